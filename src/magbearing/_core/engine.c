@@ -1,0 +1,111 @@
+/* Generic sampled-data engine: a continuous plant under a discrete controller.
+ *
+ * Timing contract (see magbearing.sim.engine for the full statement):
+ *   t_k = k * ts. At t_k the sensors read y_k = output(t_k, x(t_k), u_held) + noise_k,
+ *   quantized by the ADC. The controller maps y_k to a command, which is saturated and
+ *   quantized by the DAC, and held (zero-order hold) from t_k (delay 0) or from t_k + ts
+ *   (delay 1). The plant is integrated from t_k to t_k+1 by `substeps` classical RK4
+ *   steps. The event function is checked after each RK4 step; at a sign change the event
+ *   time is interpolated linearly and the run stops. A non-finite state stops the run as
+ *   diverged.
+ * The engine knows no specific plant or controller: it calls them through pointers. */
+#include <math.h>
+#include <string.h>
+#include "magbearing.h"
+
+double mb_quantize(double v, int bits, double lo, double hi)
+{
+    if (bits <= 0) return v;
+    double levels = ldexp(1.0, bits);
+    double q = (hi - lo) / levels;
+    double code = floor((v - lo) / q + 0.5);
+    if (!(code >= 0.0)) code = 0.0;          /* also maps NaN to the lowest code */
+    if (code > levels - 1.0) code = levels - 1.0;
+    return lo + code * q;
+}
+
+static void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
+                     double *k1, double *k2, double *k3, double *k4, double *xt)
+{
+    int n = pl->nx, i;
+    pl->rhs(t, x, u, pl->params, k1);
+    for (i = 0; i < n; i++) xt[i] = x[i] + 0.5 * h * k1[i];
+    pl->rhs(t + 0.5 * h, xt, u, pl->params, k2);
+    for (i = 0; i < n; i++) xt[i] = x[i] + 0.5 * h * k2[i];
+    pl->rhs(t + 0.5 * h, xt, u, pl->params, k3);
+    for (i = 0; i < n; i++) xt[i] = x[i] + h * k3[i];
+    pl->rhs(t + h, xt, u, pl->params, k4);
+    for (i = 0; i < n; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+}
+
+/* Runs samples rs->k .. k_stop-1. `work` holds at least 6*nx + 2*(ny+nu) doubles. */
+int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
+           mb_run_state *rs, mb_log *log, long k_stop, double *work)
+{
+    const int nx = pl->nx, nu = pl->nu, ny = pl->ny;
+    double *k1 = work, *k2 = k1 + nx, *k3 = k2 + nx, *k4 = k3 + nx, *xt = k4 + nx;
+    double *y = xt + nx, *u = y + ny;
+    const double h = cfg->ts / cfg->substeps;
+    long k;
+    int i, s;
+    if (k_stop > cfg->n_samples) k_stop = cfg->n_samples;
+    for (k = rs->k; k < k_stop; k++) {
+        const double tk = (double)k * cfg->ts;
+        /* sensors */
+        pl->output(tk, rs->x, rs->u_held, pl->params, y);
+        for (i = 0; i < ny; i++) {
+            if (cfg->noise) y[i] += cfg->noise[k * ny + i];
+            y[i] = mb_quantize(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+        }
+        /* controller and actuators */
+        if (cfg->controller_on) {
+            if (ctrl->step(ctrl->state, ctrl->config, tk, y, u)) rs->faults++;
+            for (i = 0; i < nu; i++) {
+                double v = u[i];
+                if (!(v == v)) v = 0.0;
+                if (v < cfg->u_lo[i]) v = cfg->u_lo[i];
+                if (v > cfg->u_hi[i]) v = cfg->u_hi[i];
+                u[i] = mb_quantize(v, cfg->dac_bits[i], cfg->u_lo[i], cfg->u_hi[i]);
+            }
+        } else {
+            for (i = 0; i < nu; i++) u[i] = rs->u_held[i];
+        }
+        if (cfg->delay) {
+            /* u_next was computed at t_{k-1}; it takes effect now, at t_k */
+            for (i = 0; i < nu; i++) rs->u_held[i] = rs->u_next[i];
+            for (i = 0; i < nu; i++) rs->u_next[i] = u[i];
+        } else {
+            for (i = 0; i < nu; i++) rs->u_held[i] = u[i];
+        }
+        log->t[k] = tk;
+        memcpy(log->x + k * nx, rs->x, sizeof(double) * nx);
+        memcpy(log->y + k * ny, y, sizeof(double) * ny);
+        memcpy(log->u_cmd + k * nu, u, sizeof(double) * nu);
+        memcpy(log->u_app + k * nu, rs->u_held, sizeof(double) * nu);
+        rs->k = k + 1;
+        /* plant between samples */
+        {
+            double g_prev = pl->event ? pl->event(tk, rs->x, pl->params) : 1.0;
+            for (s = 0; s < cfg->substeps; s++) {
+                double ta = tk + s * h;
+                rk4_step(pl, ta, h, rs->x, rs->u_held, k1, k2, k3, k4, xt);
+                rs->t = tk + (s + 1) * h;
+                for (i = 0; i < nx; i++) {
+                    if (!isfinite(rs->x[i])) { rs->status = 2; rs->t_event = rs->t; return 2; }
+                }
+                if (pl->event) {
+                    double g = pl->event(rs->t, rs->x, pl->params);
+                    if (g <= 0.0) {
+                        double frac = (g_prev > 0.0) ? g_prev / (g_prev - g) : 0.0;
+                        rs->status = 1;
+                        rs->t_event = ta + frac * h;
+                        return 1;
+                    }
+                    g_prev = g;
+                }
+            }
+            rs->t = (double)(k + 1) * cfg->ts;
+        }
+    }
+    return 0;
+}

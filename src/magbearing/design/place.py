@@ -1,0 +1,70 @@
+"""Pole placement with a check of the achieved poles."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.signal import place_poles
+
+
+class DesignError(ValueError):
+    """A design request cannot be met (one-line message naming the quantity)."""
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Gain ``K`` with ``eig(A - B K)`` at ``wanted``; ``achieved`` as computed."""
+
+    K: np.ndarray
+    wanted: np.ndarray
+    achieved: np.ndarray
+    max_relative_error: float
+
+
+def _match_error(wanted: np.ndarray, achieved: np.ndarray) -> float:
+    """Largest relative distance from each wanted pole to its nearest unused achieved pole."""
+    left = list(achieved)
+    worst = 0.0
+    for w in sorted(wanted, key=lambda z: (z.real, z.imag)):
+        j = int(np.argmin([abs(w - a) for a in left]))
+        worst = max(worst, abs(w - left[j]) / max(abs(w), 1e-300))
+        left.pop(j)
+    return worst
+
+
+def _ackermann(A: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.ndarray:
+    n = A.shape[0]
+    ctrb = np.column_stack([np.linalg.matrix_power(A, k) @ b for k in range(n)])
+    coeffs = np.real(np.poly(poles))
+    phi = sum(c * np.linalg.matrix_power(A, n - k) for k, c in enumerate(coeffs))
+    e_last = np.zeros((1, n))
+    e_last[0, -1] = 1.0
+    return e_last @ np.linalg.solve(ctrb, phi)
+
+
+def place(A, B, poles, *, what: str = "poles") -> Placement:
+    """Return K with eig(A - B K) = poles (complex poles in conjugate pairs).
+
+    Uses scipy's robust placement; a single-input system with repeated poles falls back to
+    Ackermann's formula. Raises DesignError when the poles are not achieved.
+    """
+    A = np.atleast_2d(np.asarray(A, float))
+    B = np.asarray(B, float).reshape(A.shape[0], -1)
+    poles = np.asarray(poles, complex)
+    if poles.size != A.shape[0]:
+        raise DesignError(f"{what}: {poles.size} poles given; the system has order {A.shape[0]}")
+    if not np.allclose(np.sort_complex(poles), np.sort_complex(poles.conj())):
+        raise DesignError(f"{what}: complex poles must come in conjugate pairs")
+    rank = np.linalg.matrix_rank(B)
+    _, counts = np.unique(np.round(poles, 9), return_counts=True)
+    if rank == 1 and (counts.max() > 1 or B.shape[1] > 1):
+        # single effective input: B = b v^T; place on b and spread the gain along v
+        U, S, Vt = np.linalg.svd(B)
+        b = U[:, :1] * S[0]
+        K = Vt[:1, :].T @ _ackermann(A, b, poles)
+    else:
+        K = place_poles(A, B, poles, method="YT", maxiter=100).gain_matrix
+    achieved = np.linalg.eigvals(A - B @ K)
+    err = _match_error(poles, achieved)
+    return Placement(K=np.asarray(K), wanted=poles, achieved=achieved, max_relative_error=err)

@@ -1,0 +1,123 @@
+"""Frozen, unit-annotated parameter dataclasses and named parameter sets.
+
+Every parameter field carries metadata: its SI unit, its allowed range and a
+one-line description. Named parameter sets are TOML files in ``params/sets``;
+each value there has a ``source`` (where it comes from) or ``assumed = true``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from importlib import resources
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+class ParameterError(ValueError):
+    """A parameter value is missing, unknown, non-numeric or out of range.
+
+    The message is one line naming the field, the value and the allowed range.
+    """
+
+
+def param(unit: str, description: str, *, gt: float | None = None, ge: float | None = None,
+          lt: float | None = None, le: float | None = None, integer: bool = False,
+          structural: bool = False) -> Any:
+    """Declare a parameter field with its unit and allowed range.
+
+    ``structural`` marks a value that changes the structure of a design
+    (a redesign is needed), as opposed to one a sweep may vary freely.
+    """
+    meta = {"unit": unit, "description": description, "gt": gt, "ge": ge, "lt": lt,
+            "le": le, "integer": integer, "structural": structural}
+    return dataclasses.field(metadata=meta)
+
+
+def allowed_range(meta: dict) -> str:
+    """Human-readable allowed range of a parameter field."""
+    lo = f"> {meta['gt']:g}" if meta["gt"] is not None else (
+        f">= {meta['ge']:g}" if meta["ge"] is not None else "")
+    hi = f"< {meta['lt']:g}" if meta["lt"] is not None else (
+        f"<= {meta['le']:g}" if meta["le"] is not None else "")
+    parts = [p for p in (lo, hi) if p]
+    kind = "an integer" if meta["integer"] else "a finite number"
+    rng = " and ".join(parts)
+    return f"{kind} {rng}".strip() + (f" [{meta['unit']}]" if meta["unit"] else "")
+
+
+def check_value(where: str, value: Any, meta: dict) -> float | int:
+    """Validate one value against a field's metadata; return it as float or int."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(f"{where}: {value!r} is not a number; allowed: {allowed_range(meta)}")
+    if meta["integer"] and not float(value).is_integer():
+        raise ParameterError(f"{where}: {value!r} is not an integer; allowed: {allowed_range(meta)}")
+    v = float(value)
+    bad = (not math.isfinite(v)
+           or (meta["gt"] is not None and not v > meta["gt"])
+           or (meta["ge"] is not None and not v >= meta["ge"])
+           or (meta["lt"] is not None and not v < meta["lt"])
+           or (meta["le"] is not None and not v <= meta["le"]))
+    if bad:
+        raise ParameterError(f"{where}: {value!r} is out of range; allowed: {allowed_range(meta)}")
+    return int(v) if meta["integer"] else v
+
+
+def validate_dataclass(obj: Any, prefix: str = "") -> None:
+    """Check every field of a parameter dataclass against its declared range."""
+    for f in dataclasses.fields(obj):
+        if "unit" in f.metadata:
+            check_value(f"{prefix}{f.name}", getattr(obj, f.name), dict(f.metadata))
+
+
+def unknown_key_message(where: str, key: str, known: list[str]) -> str:
+    """One-line message for an unknown key, with a did-you-mean suggestion."""
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    return f"{where}{key}: unknown key{hint} (allowed: {', '.join(sorted(known))})"
+
+
+def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
+    """Build a frozen params dataclass from a mapping, validating names and ranges."""
+    known = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    for key in values:
+        if key not in known:
+            raise ParameterError(unknown_key_message(where, key, known))
+    out = {}
+    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
+        if f.name not in values:
+            raise ParameterError(f"{where}{f.name}: missing; allowed: {allowed_range(dict(f.metadata))}")
+        out[f.name] = check_value(f"{where}{f.name}", values[f.name], dict(f.metadata))
+    return cls(**out)
+
+
+def load_parameter_set(cls: type[T], name: str, overrides: dict[str, Any] | None = None,
+                       *, where: str = "plant.") -> T:
+    """Load a shipped named parameter set and apply overrides (validated)."""
+    available = sorted(p.name[:-5] for p in resources.files("magbearing.params.sets").iterdir()
+                       if p.name.endswith(".toml"))
+    if name not in available:
+        raise ParameterError(unknown_key_message(f"{where}parameter_set=", name, available)
+                             .replace(": unknown key", ": unknown parameter set"))
+    raw = tomllib.loads(resources.files("magbearing.params.sets").joinpath(f"{name}.toml")
+                        .read_text(encoding="utf-8"))
+    values = {k: v["value"] for k, v in raw.get("values", {}).items()}
+    values.update(overrides or {})
+    return build_params(cls, values, where=where)
+
+
+def parameter_set_notes(name: str) -> dict[str, dict[str, Any]]:
+    """The per-value notes (unit, source or assumed) of a shipped parameter set."""
+    raw = tomllib.loads(resources.files("magbearing.params.sets").joinpath(f"{name}.toml")
+                        .read_text(encoding="utf-8"))
+    return dict(raw.get("values", {}))
+
+
+def describe(obj: Any) -> list[dict[str, Any]]:
+    """Rows (name, value, unit, description) for reports."""
+    return [{"name": f.name, "value": getattr(obj, f.name), "unit": f.metadata.get("unit", ""),
+             "description": f.metadata.get("description", "")}
+            for f in dataclasses.fields(obj)]

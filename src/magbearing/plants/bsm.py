@@ -1,0 +1,173 @@
+"""Bearingless slice motor: the 9-state nonlinear model of Huettner et al. (IFAC 2005).
+
+Corrections against the printed model (derived, see docs/bsm_model.md):
+the drive is ``J omega' = k_T i_m - T_L(omega)`` with back-EMF ``k_E omega`` in the drive
+circuit (the printed ``omega' = (m/2) Psi_PM i_m`` has no inertia, load or back-EMF), and
+the angle-dependent stiffness ``k_s (I + c_s C2(phi))`` is a negative (destabilizing)
+stiffness whose axes rotate with 2 phi.
+
+State  x = [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega]   (A, A, A, m, m, rad, m/s, m/s, rad/s)
+Input  u = [u_x, u_y, u_m]                                (V)
+Output y = [i_x, i_y, i_m, x, y, phi mod 2 pi, omega]      (what the sensors measure)
+
+Disturbances are locked to the rotor angle: a rotating vector of amplitude A at harmonic
+k, ``(A cos(k phi + psi), A sin(k phi + psi))``, entering as a force (N), as a current in
+the force-producing winding (A, not seen by the current sensor) or added to the position
+measurement (m). The amplitude is constant or grows with (omega / omega_ref)^2.
+
+This module is the slow, readable twin of ``plants/bsm_plant.c``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from magbearing.params.bsm import BSMParams
+
+STATE_NAMES = ("i_x", "i_y", "i_m", "x", "y", "phi", "v_x", "v_y", "omega")
+STATE_UNITS = ("A", "A", "A", "m", "m", "rad", "m/s", "m/s", "rad/s")
+INPUT_NAMES = ("u_x", "u_y", "u_m")
+INPUT_UNITS = ("V", "V", "V")
+OUTPUT_NAMES = ("i_x", "i_y", "i_m", "x", "y", "phi", "omega")
+OUTPUT_UNITS = ("A", "A", "A", "m", "m", "rad", "rad/s")
+
+LOCATIONS = ("force", "current", "measurement")
+LOCATION_UNITS = {"force": "N", "current": "A", "measurement": "m"}
+MAX_DISTURBANCES = 16
+
+
+@dataclass(frozen=True)
+class AngleLockedDisturbance:
+    """One harmonic locked to the rotor angle, switched on over [t_on, t_off)."""
+
+    location: str = "force"          # force (N) | current (A) | measurement (m)
+    harmonic: int = 1                # k: frequency k * omega
+    amplitude: float = 0.0           # N, A or m (at omega_ref when speed_squared)
+    phase: float = 0.0               # rad
+    speed_squared: bool = False      # amplitude * (omega / omega_ref)^2
+    omega_ref: float = 2 * math.pi * 50.0   # rad/s
+    t_on: float = 0.0                # s
+    t_off: float = math.inf          # s
+
+    def __post_init__(self) -> None:
+        if self.location not in LOCATIONS:
+            raise ValueError(f"disturbance.location: {self.location!r}; allowed: {LOCATIONS}")
+
+    def vector(self, t: float, phi: float, omega: float, lib=math) -> tuple[float, float]:
+        if t < self.t_on or t >= self.t_off:
+            return 0.0, 0.0
+        a = self.amplitude * ((omega / self.omega_ref) ** 2 if self.speed_squared else 1.0)
+        ang = self.harmonic * phi + self.phase
+        return a * lib.cos(ang), a * lib.sin(ang)
+
+
+@dataclass(frozen=True)
+class BSMPlantInputs:
+    """Everything the plant functions need besides (t, x, u)."""
+
+    params: BSMParams
+    disturbances: tuple[AngleLockedDisturbance, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if len(self.disturbances) > MAX_DISTURBANCES:
+            raise ValueError(f"disturbance: {len(self.disturbances)} entries; allowed at most "
+                             f"{MAX_DISTURBANCES}")
+
+
+def disturbance_vectors(t: float, phi: float, omega: float,
+                        disturbances: tuple[AngleLockedDisturbance, ...]) -> dict[str, list[float]]:
+    """Sum of the active disturbances at each location, as (x, y) components."""
+    out = {loc: [0.0, 0.0] for loc in LOCATIONS}
+    for d in disturbances:
+        dx, dy = d.vector(t, phi, omega)
+        out[d.location][0] += dx
+        out[d.location][1] += dy
+    return out
+
+
+def bearing_acceleration(p: BSMParams, i_x, i_y, x, y, phi, f_x=0.0, f_y=0.0, lib=math):
+    """Rotor acceleration (m/s^2) from currents (A), position (m), angle (rad), force (N).
+
+    ``m a = k_i i + k_s (I + c_s C2(phi)) r + f``, C2 = [[cos 2phi, sin 2phi],
+    [sin 2phi, -cos 2phi]]. Works with ``lib=sympy`` for the symbolic derivation.
+    """
+    c2, s2 = lib.cos(2 * phi), lib.sin(2 * phi)
+    a_x = (p.k_i * i_x + p.k_s * ((1 + p.c_s * c2) * x + p.c_s * s2 * y) + f_x) / p.mass
+    a_y = (p.k_i * i_y + p.k_s * (p.c_s * s2 * x + (1 - p.c_s * c2) * y) + f_y) / p.mass
+    return a_x, a_y
+
+
+def bearing_current_rates(p: BSMParams, i_x, i_y, v_x, v_y, u_x, u_y):
+    """di/dt (A/s) of the bearing coils: L i' = u - R i - k_i v (back-EMF of the motion)."""
+    return (u_x - p.R * i_x - p.k_i * v_x) / p.L, (u_y - p.R * i_y - p.k_i * v_y) / p.L
+
+
+def rhs(t: float, x, u, inputs: BSMPlantInputs) -> np.ndarray:
+    """State derivative dx/dt of the slice motor."""
+    p = inputs.params
+    i_x, i_y, i_m, px, py, phi, v_x, v_y, w = (float(v) for v in x)
+    d = disturbance_vectors(t, phi, w, inputs.disturbances)
+    di_x, di_y = bearing_current_rates(p, i_x, i_y, v_x, v_y, float(u[0]), float(u[1]))
+    a_x, a_y = bearing_acceleration(p, i_x + d["current"][0], i_y + d["current"][1], px, py, phi,
+                                    d["force"][0], d["force"][1])
+    di_m = (float(u[2]) - p.R_A * i_m - p.k_emf * w) / p.L_A
+    dw = (p.k_torque * i_m - p.k_load * w * abs(w)) / p.inertia
+    return np.array([di_x, di_y, di_m, v_x, v_y, w, a_x, a_y, dw])
+
+
+def output(t: float, x, u, inputs: BSMPlantInputs) -> np.ndarray:
+    """What the sensors see (before noise and ADC)."""
+    phi, w = float(x[5]), float(x[8])
+    d = disturbance_vectors(t, phi, w, inputs.disturbances)
+    return np.array([x[0], x[1], x[2], x[3] + d["measurement"][0], x[4] + d["measurement"][1],
+                     phi - 2 * math.pi * math.floor(phi / (2 * math.pi)), w])
+
+
+def touchdown_margin(t: float, x, inputs: BSMPlantInputs) -> float:
+    """Event function: clearance minus radial displacement (m); <= 0 means touchdown."""
+    return inputs.params.clearance - math.hypot(float(x[3]), float(x[4]))
+
+
+def open_loop_stiffness_eigenvalues(p: BSMParams) -> np.ndarray:
+    """Closed form of the unstable mechanical eigenvalues with zero current: +-sqrt(k_s(1+-c_s)/m)."""
+    lam = np.sqrt(p.k_s * np.array([1 + p.c_s, 1 - p.c_s]) / p.mass)
+    return np.concatenate([lam, -lam])
+
+
+def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
+    """Fill the C parameter struct and the mb_plant descriptor for the compiled engine."""
+    p = inputs.params
+    cp = ffi.new("bsm_plant_params *")
+    for name in ("mass", "k_s", "c_s", "k_i", "R", "L", "R_A", "L_A", "inertia", "k_load",
+                 "clearance"):
+        setattr(cp, name, float(getattr(p, name)))
+    cp.k_torque, cp.k_emf = p.k_torque, p.k_emf
+    cp.n_dist = len(inputs.disturbances)
+    for j, d in enumerate(inputs.disturbances):
+        cp.dist_location[j] = LOCATIONS.index(d.location)
+        cp.dist_harmonic[j] = d.harmonic
+        cp.dist_amplitude[j] = d.amplitude
+        cp.dist_phase[j] = d.phase
+        cp.dist_speed_squared[j] = int(d.speed_squared)
+        cp.dist_omega_ref[j] = d.omega_ref
+        cp.dist_t_on[j] = d.t_on
+        cp.dist_t_off[j] = d.t_off
+    plant = ffi.new("mb_plant *")
+    plant.nx, plant.nu, plant.ny = len(STATE_NAMES), len(INPUT_NAMES), len(OUTPUT_NAMES)
+    plant.rhs, plant.output, plant.event = lib.bsm_rhs, lib.bsm_output, lib.bsm_event
+    plant.params = cp
+    return plant, (cp,)
+
+
+def bsm_plant_model(inputs: BSMPlantInputs):
+    """The slice motor as a PlantModel for the engine."""
+    from magbearing.plants.model import PlantModel
+
+    return PlantModel(name="bsm", state_names=STATE_NAMES, state_units=STATE_UNITS,
+                      input_names=INPUT_NAMES, input_units=INPUT_UNITS,
+                      output_names=OUTPUT_NAMES, output_units=OUTPUT_UNITS, rhs=rhs,
+                      output=output, event=touchdown_margin, params=inputs,
+                      c_binding=c_plant_binding, event_name="touchdown")

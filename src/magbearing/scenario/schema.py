@@ -1,0 +1,476 @@
+"""Pydantic v2 models of a simulation scenario (one TOML file).
+
+Every model is frozen and forbids unknown keys. Numbers are strict: a string or
+a boolean is never accepted for a number; an integer is accepted for a float.
+All physical quantities are SI; each field's description ends with its unit.
+Bad input raises :class:`ScenarioError` whose message is one line naming the
+dotted key path, the offending value and the allowed range or choices.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated, Any, ClassVar, Literal, Union
+
+import numpy as np
+from pydantic import (AfterValidator, AllowInfNan, BaseModel, ConfigDict, Discriminator, Field,
+                      PrivateAttr, Strict, Tag, ValidationError, field_validator, model_validator)
+
+from magbearing.params.base import load_parameter_set
+from magbearing.params.bsm import DEFAULT_SET, BSMParams
+
+RPM_TO_RAD_S = 2.0 * math.pi / 60.0
+"""Conversion factor from rpm to rad/s."""
+MAX_RPM = 200_000.0
+"""Largest rotor speed a scenario may ask for [rpm]."""
+
+
+class ScenarioError(ValueError):
+    """A scenario is invalid. The message is one line: key path, value, allowed range."""
+
+
+class ScenarioProblem(ValueError):
+    """Raised by validators: ``field`` is relative to the model that raised it."""
+
+    def __init__(self, field: str, value: Any, reason: str, allowed: str) -> None:
+        self.field, self.value, self.reason, self.allowed = field, value, reason, allowed
+        super().__init__(f"{field}: {value!r} {reason}; allowed: {allowed}")
+
+
+def _num(default: Any, description: str, unit: str, *, allow_inf: bool = False,
+         allowed: str | None = None, **bounds: float) -> Any:
+    """A strict numeric field whose description ends with its SI unit."""
+    extra: dict[str, Any] = {"unit": unit}
+    if allowed:
+        extra["allowed"] = allowed
+    return Field(default, description=f"{description} [{unit}]", strict=True,
+                 allow_inf_nan=allow_inf, json_schema_extra=extra, **bounds)
+
+
+def _bits(default: int, description: str) -> Any:
+    """An ADC/DAC word length: 0 means ideal, otherwise 2..24 bits."""
+    return Field(default, description=f"{description}; 0 = ideal, else 2..24 [bit]", strict=True,
+                 ge=0, le=24, json_schema_extra={"unit": "bit",
+                                                 "allowed": "0 (ideal) or an integer 2..24 [bit]"})
+
+
+def _check_bits(value: int) -> int:
+    if value == 1:
+        raise ScenarioProblem("", value, "is out of range", "0 (ideal) or an integer 2..24 [bit]")
+    return value
+
+
+Bits = Annotated[int, AfterValidator(_check_bits)]
+"""An ADC/DAC word length in bits: 0 (ideal) or 2..24."""
+
+
+def _scalar_or_array(value: Any) -> Any:
+    """Return a python float for a 0-d result, the numpy array otherwise."""
+    arr = np.asarray(value, dtype=float)
+    return float(arr) if arr.ndim == 0 else arr
+
+
+def _like(t: Any, value: float) -> Any:
+    """``value`` broadcast to the shape of ``t`` (float for a scalar ``t``)."""
+    return float(value) if np.ndim(t) == 0 else np.full(np.shape(t), float(value))
+
+
+class FrozenMap(dict):
+    """An immutable, hashable ``dict`` (for tables of name -> number)."""
+
+    def __hash__(self) -> int:  # type: ignore[override]
+        return hash(tuple(sorted(self.items())))
+
+    def _readonly(self, *args: Any, **kwargs: Any) -> None:
+        raise TypeError("FrozenMap is immutable")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _readonly  # type: ignore
+    __ior__ = _readonly  # type: ignore[assignment]
+
+
+class Section(BaseModel):
+    """Base of every scenario model: frozen, unknown keys forbidden.
+
+    Direct construction (``ControllerSpec(sample_time=0)``) raises
+    :class:`ScenarioError` with the key path under ``toml_path``.
+    """
+
+    model_config = ConfigDict(frozen=True, extra="forbid")
+    toml_path: ClassVar[str] = ""
+
+    def __init__(self, /, **data: Any) -> None:
+        try:
+            super().__init__(**data)
+        except ValidationError as exc:
+            from magbearing.scenario.load import validation_error_message
+            raise ScenarioError(validation_error_message(exc, type(self), self.toml_path)) from None
+
+    # Nested sections are validated by pydantic-core directly, not through this __init__.
+    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
+
+
+# ----------------------------------------------------------------------------- plant
+class BSMPlant(Section):
+    """Bearingless slice motor plant: a named parameter set plus overrides."""
+
+    toml_path: ClassVar[str] = "plant"
+    model: Literal["bsm"] = Field("bsm", description="plant model")
+    parameter_set: str = Field(DEFAULT_SET, strict=True,
+                               description="name of a shipped parameter set (magbearing.params.sets)")
+    overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
+        default_factory=FrozenMap,
+        description="BSMParams field name -> value in that field's SI unit (see BSMParams)")
+    _params: BSMParams | None = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _build_params(self) -> BSMPlant:
+        load_parameter_set(BSMParams, self.parameter_set, None, where="plant.")
+        self._params = load_parameter_set(BSMParams, self.parameter_set, dict(self.overrides),
+                                          where="plant.overrides.")
+        return self
+
+    def params(self) -> BSMParams:
+        """The validated plant parameters (set + overrides), built once."""
+        if self._params is None:
+            self._params = load_parameter_set(BSMParams, self.parameter_set, dict(self.overrides),
+                                              where="plant.overrides.")
+        return self._params
+
+
+PlantSpec = Annotated[Union[Annotated[BSMPlant, Tag("bsm")]],
+                      Discriminator(
+    lambda v: v.get("model", "bsm") if isinstance(v, dict) else getattr(v, "model", None))]
+"""The plant section: a union discriminated on ``model`` (default ``"bsm"``)."""
+
+
+# ----------------------------------------------------------------------------- speed
+class ConstantSpeed(Section):
+    """Constant rotor speed."""
+
+    toml_path: ClassVar[str] = "speed"
+    profile: Literal["constant"] = Field(description="speed profile")
+    rpm: float = _num(..., "rotor speed", "rpm", gt=0.0, le=MAX_RPM)
+
+    def omega(self, t: Any) -> Any:
+        """Rotor angular speed at time ``t`` [rad/s]."""
+        return _like(t, self.rpm * RPM_TO_RAD_S)
+
+    def omega_dot(self, t: Any) -> Any:
+        """Rotor angular acceleration at time ``t`` [rad/s^2]."""
+        return _like(t, 0.0)
+
+    def omega_range(self) -> tuple[float, float]:
+        """Smallest and largest angular speed over all t [rad/s]."""
+        w = self.rpm * RPM_TO_RAD_S
+        return (w, w)
+
+
+class RampSpeed(Section):
+    """Linear speed ramp between ``ramp_start`` and ``ramp_end``, constant outside."""
+
+    toml_path: ClassVar[str] = "speed"
+    profile: Literal["ramp"] = Field(description="speed profile")
+    start_rpm: float = _num(..., "speed before the ramp", "rpm", gt=0.0, le=MAX_RPM)
+    end_rpm: float = _num(..., "speed after the ramp", "rpm", gt=0.0, le=MAX_RPM)
+    ramp_start: float = _num(..., "time the ramp begins", "s", ge=0.0)
+    ramp_end: float = _num(..., "time the ramp ends, > ramp_start", "s", gt=0.0)
+
+    @model_validator(mode="after")
+    def _check_times(self) -> RampSpeed:
+        if not self.ramp_end > self.ramp_start:
+            raise ScenarioProblem("ramp_end", self.ramp_end, "is out of range",
+                                  f"a number > ramp_start = {self.ramp_start!r} [s]")
+        return self
+
+    @property
+    def slope(self) -> float:
+        """Angular acceleration during the ramp [rad/s^2]."""
+        return (self.end_rpm - self.start_rpm) * RPM_TO_RAD_S / (self.ramp_end - self.ramp_start)
+
+    def omega(self, t: Any) -> Any:
+        """Rotor angular speed at time ``t`` [rad/s]."""
+        w = np.interp(t, [self.ramp_start, self.ramp_end],
+                      [self.start_rpm * RPM_TO_RAD_S, self.end_rpm * RPM_TO_RAD_S])
+        return _scalar_or_array(w)
+
+    def omega_dot(self, t: Any) -> Any:
+        """Rotor angular acceleration at time ``t`` [rad/s^2] (ramp on [ramp_start, ramp_end))."""
+        t_arr = np.asarray(t, dtype=float)
+        inside = (t_arr >= self.ramp_start) & (t_arr < self.ramp_end)
+        return _scalar_or_array(np.where(inside, self.slope, 0.0))
+
+    def omega_range(self) -> tuple[float, float]:
+        """Smallest and largest angular speed over all t [rad/s]."""
+        lo, hi = sorted((self.start_rpm, self.end_rpm))
+        return (lo * RPM_TO_RAD_S, hi * RPM_TO_RAD_S)
+
+
+class HeartbeatSpeed(Section):
+    """Pulsatile speed: omega(t) = 2 pi (mean_rpm/60 + swing_hz sin(2 pi rate_hz t))."""
+
+    toml_path: ClassVar[str] = "speed"
+    profile: Literal["heartbeat"] = Field(description="speed profile")
+    mean_rpm: float = _num(..., "mean rotor speed", "rpm", gt=0.0, le=MAX_RPM)
+    swing_hz: float = _num(..., "amplitude of the rotation-frequency swing", "Hz", ge=0.0)
+    rate_hz: float = _num(..., "heartbeat rate", "Hz", gt=0.0, le=10.0)
+
+    @model_validator(mode="after")
+    def _check_positive(self) -> HeartbeatSpeed:
+        if not self.mean_rpm / 60.0 - self.swing_hz > 0.0:
+            raise ScenarioProblem("swing_hz", self.swing_hz, "makes the speed reach zero",
+                                  f"a number >= 0 and < mean_rpm/60 = {self.mean_rpm / 60.0!r} [Hz]")
+        return self
+
+    def omega(self, t: Any) -> Any:
+        """Rotor angular speed at time ``t`` [rad/s]."""
+        w = 2 * np.pi * (self.mean_rpm / 60 + self.swing_hz * np.sin(2 * np.pi * self.rate_hz * t))
+        return _scalar_or_array(w)
+
+    def omega_dot(self, t: Any) -> Any:
+        """Rotor angular acceleration at time ``t`` [rad/s^2]."""
+        w_rate = 2 * np.pi * self.rate_hz
+        return _scalar_or_array(2 * np.pi * self.swing_hz * w_rate * np.cos(w_rate * t))
+
+    def omega_range(self) -> tuple[float, float]:
+        """Smallest and largest angular speed over all t [rad/s]."""
+        f0 = self.mean_rpm / 60.0
+        return (2 * math.pi * (f0 - self.swing_hz), 2 * math.pi * (f0 + self.swing_hz))
+
+
+SpeedProfile = Annotated[Union[Annotated[ConstantSpeed, Tag("constant")],
+                               Annotated[RampSpeed, Tag("ramp")],
+                               Annotated[HeartbeatSpeed, Tag("heartbeat")]],
+                         Discriminator(
+    lambda v: v.get("profile") if isinstance(v, dict) else getattr(v, "profile", None))]
+"""The speed section: a union discriminated on ``profile`` (required)."""
+
+
+# ----------------------------------------------------------------------------- initial state
+class InitialState(Section):
+    """Rotor state at t = 0 (the speed comes from the speed profile at t = 0)."""
+
+    toml_path: ClassVar[str] = "initial"
+    x: float = _num(0.0, "radial position x", "m", ge=-0.01, le=0.01)
+    y: float = _num(0.0, "radial position y", "m", ge=-0.01, le=0.01)
+    vx: float = _num(0.0, "radial velocity x", "m/s", ge=-10.0, le=10.0)
+    vy: float = _num(0.0, "radial velocity y", "m/s", ge=-10.0, le=10.0)
+    phi: float = _num(0.0, "rotor angle", "rad")
+
+
+# ----------------------------------------------------------------------------- disturbances
+class Disturbance(Section):
+    """Rotor-angle-locked rotating disturbance.
+
+    F_x = A cos(k phi + psi), F_y = A sin(k phi + psi) with k = ``harmonic``,
+    psi = ``phase_deg`` in rad and A = ``amplitude`` (times (omega/omega_ref)^2
+    for ``scaling = "speed_squared"``), active for t_on <= t < t_off.
+    """
+
+    toml_path: ClassVar[str] = "disturbance[]"
+    location: Literal["force"] = Field("force", description="where the disturbance enters")
+    harmonic: int = Field(..., strict=True, ge=1, le=32, description="multiple k of the rotor angle [1]",
+                          json_schema_extra={"unit": "1"})
+    amplitude: float = _num(..., "amplitude A (N for a force disturbance)", "N", ge=0.0)
+    phase_deg: float = _num(0.0, "phase psi", "deg")
+    scaling: Literal["constant", "speed_squared"] = Field(
+        "constant", description="constant amplitude, or A (omega / omega_ref)^2")
+    reference_rpm: float = _num(3000.0, "speed at which speed_squared amplitude equals A", "rpm",
+                                gt=0.0, le=MAX_RPM)
+    t_on: float = _num(0.0, "switch-on time", "s", ge=0.0)
+    t_off: float = _num(math.inf, "switch-off time, > t_on (inf = never)", "s", allow_inf=True)
+
+    @model_validator(mode="after")
+    def _check_times(self) -> Disturbance:
+        if not self.t_off > self.t_on:
+            raise ScenarioProblem("t_off", self.t_off, "is out of range",
+                                  f"a number > t_on = {self.t_on!r}, or inf [s]")
+        return self
+
+    @property
+    def phase_rad(self) -> float:
+        """Phase psi [rad]."""
+        return math.radians(self.phase_deg)
+
+    def amplitude_at(self, omega: Any) -> Any:
+        """Amplitude at angular speed ``omega`` [rad/s] (N for a force disturbance)."""
+        if self.scaling == "constant":
+            return _like(omega, self.amplitude)
+        ratio = np.asarray(omega, dtype=float) / (self.reference_rpm * RPM_TO_RAD_S)
+        return _scalar_or_array(self.amplitude * ratio * ratio)
+
+    def vector(self, t: Any, phi: Any, omega: Any) -> tuple[Any, Any]:
+        """(F_x, F_y) at time t [s], rotor angle phi [rad] and speed omega [rad/s]."""
+        t_arr = np.asarray(t, dtype=float)
+        on = (t_arr >= self.t_on) & (t_arr < self.t_off)
+        a = np.where(on, self.amplitude_at(omega), 0.0)
+        arg = self.harmonic * np.asarray(phi, dtype=float) + self.phase_rad
+        return _scalar_or_array(a * np.cos(arg)), _scalar_or_array(a * np.sin(arg))
+
+
+# ----------------------------------------------------------------------------- controller
+PoleValue = Annotated[float, Strict(), AllowInfNan(False)]
+PoleList = tuple[tuple[PoleValue, PoleValue], ...]
+
+
+def _poles(default: tuple, count: int, description: str) -> Any:
+    allowed = (f"exactly {count} [re, im] pair{'s' if count > 1 else ''} with re < 0, "
+               "complex poles in conjugate pairs [rad/s]")
+    return Field(default, min_length=count, max_length=count,
+                 description=f"{description}: {count} [re, im] pairs [rad/s]",
+                 json_schema_extra={"unit": "rad/s", "allowed": allowed})
+
+
+def _check_poles(value: PoleList, count: int) -> PoleList:
+    """Every pole strictly stable; complex poles come with their conjugate."""
+    allowed = (f"exactly {count} [re, im] pairs with re < 0, complex poles in conjugate pairs "
+               "[rad/s]")
+    shown = [list(p) for p in value]
+    for re, im in value:
+        if not re < 0.0:
+            raise ScenarioProblem("", shown, f"has a pole with re = {re!r} >= 0", allowed)
+        if im != 0.0 and value.count((re, im)) != value.count((re, -im)):
+            raise ScenarioProblem("", shown, f"lacks the conjugate of [{re!r}, {im!r}]", allowed)
+    return value
+
+
+class ControllerSpec(Section):
+    """Digital controller: type, sampling and pole placement."""
+
+    toml_path: ClassVar[str] = "controller"
+    type: Literal["baseline", "off"] = Field("baseline", description="controller")
+    sample_time: float = _num(1e-4, "sample time Ts", "s", gt=0.0, le=0.01)
+    compute_delay: bool = Field(False, strict=True,
+                                description="false: output held from t_k; true: from t_k + Ts")
+    state_poles: PoleList = _poles(((-1000.0, 0.0), (-700.0, 700.0), (-700.0, -700.0)), 3,
+                                   "bearing state-feedback poles")
+    observer_poles: PoleList = _poles(((-4000.0, 0.0),), 1, "disturbance observer pole")
+    drive_poles: PoleList = _poles(((-150.0, 0.0), (-150.0, 150.0), (-150.0, -150.0)), 3,
+                                   "drive (speed) controller poles")
+
+    _v_state = field_validator("state_poles")(lambda v: _check_poles(v, 3))
+    _v_observer = field_validator("observer_poles")(lambda v: _check_poles(v, 1))
+    _v_drive = field_validator("drive_poles")(lambda v: _check_poles(v, 3))
+
+    def state_poles_complex(self) -> tuple[complex, ...]:
+        """State-feedback poles as complex numbers [rad/s]."""
+        return tuple(complex(*p) for p in self.state_poles)
+
+    def observer_poles_complex(self) -> tuple[complex, ...]:
+        """Observer poles as complex numbers [rad/s]."""
+        return tuple(complex(*p) for p in self.observer_poles)
+
+    def drive_poles_complex(self) -> tuple[complex, ...]:
+        """Drive controller poles as complex numbers [rad/s]."""
+        return tuple(complex(*p) for p in self.drive_poles)
+
+
+# ----------------------------------------------------------------------------- sensors
+class PositionSensor(Section):
+    """Radial position sensor (x and y); ADC full scale [-range, +range]."""
+
+    toml_path: ClassVar[str] = "sensors.position"
+    noise_std: float = _num(0.0, "white-noise standard deviation", "m", ge=0.0)
+    adc_bits: Bits = _bits(0, "ADC word length")
+    range: float = _num(1e-3, "ADC full scale is [-range, +range], >= plant clearance", "m", gt=0.0)
+
+
+class CurrentSensor(Section):
+    """Bearing coil current sensor; ADC full scale [-range, +range]."""
+
+    toml_path: ClassVar[str] = "sensors.current"
+    noise_std: float = _num(0.0, "white-noise standard deviation", "A", ge=0.0)
+    adc_bits: Bits = _bits(0, "ADC word length")
+    range: float = _num(10.0, "ADC full scale is [-range, +range]", "A", gt=0.0)
+
+
+class SpeedSensor(Section):
+    """Rotor speed sensor; ADC full scale [-range, +range]."""
+
+    toml_path: ClassVar[str] = "sensors.speed"
+    noise_std: float = _num(0.0, "white-noise standard deviation", "rad/s", ge=0.0)
+    adc_bits: Bits = _bits(0, "ADC word length")
+    range: float = _num(2000.0, "ADC full scale is [-range, +range]", "rad/s", gt=0.0)
+
+
+class AngleSensor(Section):
+    """Rotor angle sensor, measured modulo 2 pi in [0, 2 pi); its ADC covers [0, 2 pi)."""
+
+    toml_path: ClassVar[str] = "sensors.angle"
+    noise_std: float = _num(0.0, "white-noise standard deviation", "rad", ge=0.0)
+    adc_bits: Bits = _bits(0, "ADC word length")
+    range: float = _num(4.0, "unused: the angle ADC always covers [0, 2 pi)", "rad", gt=0.0)
+
+
+class Sensors(Section):
+    """All sensors."""
+
+    toml_path: ClassVar[str] = "sensors"
+    position: PositionSensor = Field(default_factory=PositionSensor, description="position sensor")
+    current: CurrentSensor = Field(default_factory=CurrentSensor, description="current sensor")
+    speed: SpeedSensor = Field(default_factory=SpeedSensor, description="speed sensor")
+    angle: AngleSensor = Field(default_factory=AngleSensor, description="angle sensor")
+
+
+# ----------------------------------------------------------------------------- actuators, sim
+class Actuators(Section):
+    """Power stages: bearing and drive voltages saturate at +-voltage_limit."""
+
+    toml_path: ClassVar[str] = "actuators"
+    voltage_limit: float = _num(24.0, "voltage saturation limit", "V", gt=0.0)
+    dac_bits: Bits = _bits(0, "DAC word length over [-voltage_limit, +voltage_limit]")
+
+
+class SimulationSpec(Section):
+    """Numerical integration settings."""
+
+    toml_path: ClassVar[str] = "simulation"
+    integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
+    substeps: int = Field(4, strict=True, ge=1, le=1000,
+                          description="integrator steps per control sample [1]",
+                          json_schema_extra={"unit": "1"})
+    settle_time: float = _num(0.05, "metrics are taken after this time, < t_end", "s", ge=0.0)
+    engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
+
+
+# ----------------------------------------------------------------------------- scenario
+class Scenario(Section):
+    """A complete simulation scenario (the root of a scenario TOML file)."""
+
+    toml_path: ClassVar[str] = ""
+    name: str = Field(..., strict=True, min_length=1, description="scenario name")
+    description: str = Field("", strict=True, description="free text")
+    t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
+    seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
+                      json_schema_extra={"unit": "1"})
+    plant: PlantSpec = Field(default_factory=BSMPlant, description="plant model and parameters")
+    speed: SpeedProfile = Field(..., description="rotor speed profile")
+    initial: InitialState = Field(default_factory=InitialState, description="initial rotor state")
+    disturbance: tuple[Disturbance, ...] = Field((), description="rotor-locked disturbances")
+    controller: ControllerSpec = Field(default_factory=ControllerSpec, description="controller")
+    sensors: Sensors = Field(default_factory=Sensors, description="sensors")
+    actuators: Actuators = Field(default_factory=Actuators, description="power stages")
+    simulation: SimulationSpec = Field(default_factory=SimulationSpec, description="integration")
+
+    @model_validator(mode="after")
+    def _check_consistency(self) -> Scenario:
+        w_min = self.speed.omega_range()[0]
+        if not w_min > 0.0:
+            raise ScenarioProblem("speed", self.speed.profile, f"reaches {w_min!r} rad/s",
+                                  "a profile whose speed stays > 0 [rad/s]")
+        clearance = self.plant.params().clearance
+        if not self.sensors.position.range >= clearance:
+            raise ScenarioProblem("sensors.position.range", self.sensors.position.range,
+                                  "is below the plant clearance",
+                                  f"a number >= clearance = {clearance!r} [m]")
+        if not self.simulation.settle_time < self.t_end:
+            raise ScenarioProblem("simulation.settle_time", self.simulation.settle_time,
+                                  "is out of range", f"a number >= 0 and < t_end = {self.t_end!r} [s]")
+        return self
+
+    def params(self) -> BSMParams:
+        """The plant parameters (shortcut for ``plant.params()``)."""
+        return self.plant.params()
+
+    def initial_omega(self) -> float:
+        """Rotor angular speed at t = 0, from the speed profile [rad/s]."""
+        return float(self.speed.omega(0.0))

@@ -1,0 +1,251 @@
+"""Sampled-data simulation: a continuous plant under a discrete controller.
+
+Timing contract (each clause has a test in tests/unit/test_engine_contract.py):
+
+1. Samples are at t_k = k * Ts, k = 0 .. N-1, N = round(t_end / Ts); the run covers
+   [0, N Ts].
+2. At t_k the sensors read the plant as it is at t_k: y_k = output(t_k, x(t_k), u_held),
+   where u_held is the input held just before t_k, plus noise n_k (seeded Gaussian, drawn
+   once for the whole run), then quantized by the ADC.
+3. The controller maps y_k to a command u_k; the command is saturated, then quantized by
+   the DAC. A NaN command is replaced by 0.
+4. Without computation delay u_k is held (zero-order hold) on [t_k, t_k+1). With a
+   one-sample delay u_k is held on [t_k+1, t_k+2) and u_init on [t_0, t_1).
+5. Between samples the plant is integrated by ``substeps`` classical RK4 steps of
+   Ts / substeps (``integrator="rk4"``), or by scipy's DOP853 at tight tolerances
+   (``integrator="solve_ivp"``, the oracle; Python engine only).
+6. After each RK4 step the event function g(t, x) is evaluated; at g <= 0 the run stops
+   with status "touchdown" and the event time interpolated linearly in the step. A
+   non-finite state stops the run with status "diverged".
+7. The controller switched off (``controller_on=False``) leaves the input at u_init.
+
+The engine knows no plant or controller: it uses ``PlantModel`` and any controller with
+``reset()``, ``step(t, y) -> u`` and, for the compiled engine, ``c_binding(ffi, lib)``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+
+from magbearing.plants.model import PlantModel
+from magbearing.sim.blocks import ActuatorChannel, SensorChannel, quantize
+from magbearing.sim.result import SimResult, Signals
+
+STATUS = {0: "completed", 1: "touchdown", 2: "diverged"}
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Sampling of the loop."""
+
+    ts: float                     # s, control sample time
+    t_end: float                  # s
+    substeps: int = 4             # RK4 steps per sample
+    delay: bool = False           # one-sample computation delay
+    integrator: str = "rk4"       # "rk4" | "solve_ivp"
+
+    def __post_init__(self) -> None:
+        if not (self.ts > 0 and math.isfinite(self.ts)):
+            raise ValueError(f"sample_time: {self.ts!r}; allowed > 0 s")
+        if not self.t_end >= self.ts:
+            raise ValueError(f"t_end: {self.t_end!r}; allowed >= sample_time ({self.ts} s)")
+        if not (1 <= self.substeps <= 1000):
+            raise ValueError(f"substeps: {self.substeps!r}; allowed 1 to 1000")
+        if self.integrator not in ("rk4", "solve_ivp"):
+            raise ValueError(f"integrator: {self.integrator!r}; allowed rk4, solve_ivp")
+
+    @property
+    def n_samples(self) -> int:
+        return int(round(self.t_end / self.ts))
+
+
+@dataclass(frozen=True)
+class LoopSetup:
+    """Sensor and actuator chains and switches of one run."""
+
+    sensors: tuple[SensorChannel, ...]
+    actuators: tuple[ActuatorChannel, ...]
+    seed: int = 0
+    controller_on: bool = True
+    u_init: tuple[float, ...] | None = None
+    info: dict = field(default_factory=dict)
+
+    def noise(self, n: int) -> np.ndarray | None:
+        std = np.array([s.noise_std for s in self.sensors])
+        if not np.any(std > 0):
+            return None
+        return np.random.default_rng(self.seed).standard_normal((n, std.size)) * std
+
+
+def _result(plant: PlantModel, t, X, Y, U, UA, status: int, t_end: float, info) -> SimResult:
+    msg = {0: "", 1: f"{plant.event_name} at t = {t_end:.6g} s",
+           2: f"state became non-finite at t = {t_end:.6g} s"}[status]
+    return SimResult(
+        t=t, states=Signals(plant.state_names, plant.state_units, X),
+        measured=Signals(plant.output_names, plant.output_units, Y),
+        commands=Signals(plant.input_names, plant.input_units, U),
+        applied=Signals(plant.input_names, plant.input_units, UA),
+        status=STATUS[status], t_end=t_end, message=msg, info=info)
+
+
+def simulate(plant: PlantModel, controller, timing: Timing, setup: LoopSetup, x0: Sequence[float],
+             *, engine: str = "compiled", progress: Callable[[float], None] | None = None
+             ) -> SimResult:
+    """Run the closed loop; ``engine`` is "compiled" (C core) or "python" (readable twin)."""
+    if len(setup.sensors) != plant.ny or len(setup.actuators) != plant.nu:
+        raise ValueError(f"loop setup: {len(setup.sensors)} sensors / {len(setup.actuators)} "
+                         f"actuators for a plant with {plant.ny} outputs / {plant.nu} inputs")
+    x0 = np.array(x0, dtype=float)
+    if x0.shape != (plant.nx,) or not np.all(np.isfinite(x0)):
+        raise ValueError(f"initial state: needs {plant.nx} finite values")
+    if engine == "compiled" and timing.integrator == "rk4":
+        return _simulate_compiled(plant, controller, timing, setup, x0, progress)
+    if engine not in ("compiled", "python"):
+        raise ValueError(f"engine: {engine!r}; allowed compiled, python")
+    return _simulate_python(plant, controller, timing, setup, x0, progress)
+
+
+def _rk4(f, t, x, h):
+    k1 = f(t, x)
+    k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
+    k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
+    k4 = f(t + h, x + h * k3)
+    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResult:
+    n, ts, p = timing.n_samples, timing.ts, plant.params
+    h = ts / timing.substeps
+    noise = setup.noise(n)
+    X, Y = np.zeros((n, plant.nx)), np.zeros((n, plant.ny))
+    U, UA = np.zeros((n, plant.nu)), np.zeros((n, plant.nu))
+    u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
+    u_held, u_next = u_init.copy(), u_init.copy()
+    x = x0.copy()
+    controller.reset() if (controller is not None and setup.controller_on) else None
+    status, t_stop = 0, n * ts
+    last_report = time.monotonic()
+    for k in range(n):
+        tk = k * ts
+        y = np.array(plant.output(tk, x, u_held, p), float)
+        if noise is not None:
+            y = y + noise[k]
+        y = np.array([quantize(v, s.adc_bits, s.lo, s.hi) for v, s in zip(y, setup.sensors)])
+        if setup.controller_on:
+            u = np.array(controller.step(tk, y), float)
+            u = np.array([a.apply(v) for v, a in zip(u, setup.actuators)])
+        else:
+            u = u_held.copy()
+        if timing.delay:
+            u_held, u_next = u_next, u
+        else:
+            u_held = u
+        X[k], Y[k], U[k], UA[k] = x, y, u, u_held
+        x, status, t_ev = _advance(plant, x, u_held, tk, ts, h, timing)
+        if status:
+            t_stop = t_ev
+            n = k + 1
+            break
+        if progress is not None and time.monotonic() - last_report > 0.5:
+            progress((k + 1) / timing.n_samples)
+            last_report = time.monotonic()
+    return _result(plant, np.arange(n) * ts, X[:n], Y[:n], U[:n], UA[:n], status, t_stop,
+                   {"engine": "python", "integrator": timing.integrator, **setup.info})
+
+
+def _advance(plant, x, u, tk, ts, h, timing):
+    """Integrate one sample interval; returns (x, status, event time)."""
+    p = plant.params
+    f = lambda t, xx: np.asarray(plant.rhs(t, xx, u, p), float)  # noqa: E731
+    if timing.integrator == "solve_ivp":
+        from scipy.integrate import solve_ivp
+
+        events = None
+        if plant.event is not None:
+            def ev(t, xx):
+                return plant.event(t, xx, p)
+            ev.terminal, ev.direction = True, -1
+            events = ev
+        sol = solve_ivp(f, (tk, tk + ts), x, method="DOP853", rtol=1e-13, atol=1e-16,
+                        events=events)
+        xe = sol.y[:, -1]
+        if not np.all(np.isfinite(xe)):
+            return xe, 2, sol.t[-1]
+        if events is not None and sol.t_events[0].size:
+            return xe, 1, float(sol.t_events[0][0])
+        return xe, 0, 0.0
+    g_prev = plant.event(tk, x, p) if plant.event is not None else 1.0
+    for s in range(timing.substeps):
+        ta = tk + s * h
+        x = _rk4(f, ta, x, h)
+        if not np.all(np.isfinite(x)):
+            return x, 2, ta + h
+        if plant.event is not None:
+            g = plant.event(ta + h, x, p)
+            if g <= 0:
+                frac = g_prev / (g_prev - g) if g_prev > 0 else 0.0
+                return x, 1, ta + frac * h
+            g_prev = g
+    return x, 0, 0.0
+
+
+def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimResult:
+    from magbearing._core.build import load_core
+
+    ffi, lib = load_core()
+    n = timing.n_samples
+    c_plant, keep_p = plant.c_binding(ffi, lib, plant.params)
+    if setup.controller_on:
+        c_ctrl, keep_c = controller.c_binding(ffi, lib)
+    else:
+        c_ctrl, keep_c = ffi.new("mb_controller *"), None
+    noise = setup.noise(n)
+    arr = {
+        "adc_bits": np.array([s.adc_bits for s in setup.sensors], np.intc),
+        "adc_lo": np.array([s.lo for s in setup.sensors], float),
+        "adc_hi": np.array([s.hi for s in setup.sensors], float),
+        "dac_bits": np.array([a.dac_bits for a in setup.actuators], np.intc),
+        "u_lo": np.array([a.lo for a in setup.actuators], float),
+        "u_hi": np.array([a.hi for a in setup.actuators], float),
+    }
+    cfg = ffi.new("mb_config *")
+    cfg.ts, cfg.substeps, cfg.delay, cfg.n_samples = timing.ts, timing.substeps, int(timing.delay), n
+    cfg.noise = ffi.cast("double *", ffi.from_buffer(noise)) if noise is not None else ffi.NULL
+    cfg.adc_bits = ffi.cast("int *", ffi.from_buffer(arr["adc_bits"]))
+    cfg.dac_bits = ffi.cast("int *", ffi.from_buffer(arr["dac_bits"]))
+    for name in ("adc_lo", "adc_hi", "u_lo", "u_hi"):
+        setattr(cfg, name, ffi.cast("double *", ffi.from_buffer(arr[name])))
+    cfg.controller_on = int(setup.controller_on)
+    u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
+    x = x0.copy()
+    u_held, u_next = u_init.copy(), u_init.copy()
+    rs = ffi.new("mb_run_state *")
+    rs.k, rs.t = 0, 0.0
+    rs.x = ffi.cast("double *", ffi.from_buffer(x))
+    rs.u_held = ffi.cast("double *", ffi.from_buffer(u_held))
+    rs.u_next = ffi.cast("double *", ffi.from_buffer(u_next))
+    T, X, Y = np.zeros(n), np.zeros((n, plant.nx)), np.zeros((n, plant.ny))
+    U, UA = np.zeros((n, plant.nu)), np.zeros((n, plant.nu))
+    log = ffi.new("mb_log *")
+    for name, a in (("t", T), ("x", X), ("y", Y), ("u_cmd", U), ("u_app", UA)):
+        setattr(log, name, ffi.cast("double *", ffi.from_buffer(a)))
+    work = np.zeros(6 * plant.nx + 2 * (plant.ny + plant.nu))
+    wptr = ffi.cast("double *", ffi.from_buffer(work))
+    chunk = n if progress is None else max(1, n // 50)
+    t0 = time.monotonic()
+    status = 0
+    while rs.k < n and status == 0:
+        status = lib.mb_run(c_plant, c_ctrl, cfg, rs, log, min(n, rs.k + chunk), wptr)
+        if progress is not None and time.monotonic() - t0 > 0.5:
+            progress(rs.k / n)
+    del keep_p, keep_c
+    m = int(rs.k)
+    t_stop = rs.t_event if status else n * timing.ts
+    info = {"engine": "compiled", "integrator": "rk4", "controller_faults": int(rs.faults),
+            **setup.info}
+    return _result(plant, T[:m], X[:m], Y[:m], U[:m], UA[:m], status, float(t_stop), info)
