@@ -23,7 +23,7 @@ PACKAGE = "magbearing"
 STATIC_SOURCES = ("_core/engine.c", "plants/bsm_plant.c", "controllers/bsm_controller.c")
 HEADER = "_core/magbearing.h"
 GENERATOR_MODULES = ("design/linearize.py", "plants/bsm.py", "_core/build.py")
-CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-std=c99", "-Wall", "-Wextra")
+CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-std=gnu99", "-Wall", "-Wextra")
 
 
 class BuildError(RuntimeError):

@@ -9,10 +9,10 @@ allowed range.
 from magbearing.scenario.load import (dump_scenario, load_scenario, load_scenario_text,
                                       scenario_from_dict)
 from magbearing.scenario.schema import (Actuators, AngleSensor, BSMPlant, ConstantSpeed,
-                                        ControllerSpec, CurrentSensor, Disturbance, HeartbeatSpeed,
-                                        InitialState, PlantSpec, PositionSensor, RampSpeed, Scenario,
-                                        ScenarioError, Sensors, SimulationSpec, SpeedProfile,
-                                        SpeedSensor)
+                                        ControllerSpec, CurrentSensor, Disturbance,
+                                        HeartbeatSpeed, InitialState, PlantSpec, PositionSensor,
+                                        RampSpeed, Scenario, ScenarioError, Sensors,
+                                        SimulationSpec, SpeedProfile, SpeedSensor)
 
 __all__ = ["Actuators", "AngleSensor", "BSMPlant", "ConstantSpeed", "ControllerSpec",
            "CurrentSensor", "Disturbance", "HeartbeatSpeed", "InitialState", "PlantSpec",

@@ -87,7 +87,8 @@ def _union_variant(ann: Any, tag: Any) -> Any:
     for variant in map(_strip, typing.get_args(ann)):
         if isinstance(variant, type) and issubclass(variant, BaseModel):
             for f in variant.model_fields.values():
-                if typing.get_origin(f.annotation) is Literal and tag in typing.get_args(f.annotation):
+                ann_f = f.annotation
+                if typing.get_origin(ann_f) is Literal and tag in typing.get_args(ann_f):
                     return variant
     return None
 
@@ -201,14 +202,17 @@ def validation_error_message(exc: ValidationError, root: type[BaseModel], prefix
     ``root`` is the model that was validated and ``prefix`` its dotted path in
     a scenario file (``""`` for :class:`Scenario`).
     """
-    err = exc.errors(include_url=False)[0]
+    errors = exc.errors(include_url=False)
+    # A misspelt key shows up as "missing" plus "unknown key": report the unknown key.
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     kind, loc, value = err["type"], tuple(err["loc"]), err.get("input")
     ctx = err.get("ctx") or {}
     parts, field, ann = _resolve(loc, root)
     if kind == "extra_forbidden":
         parent_parts, parent_field, parent_ann = _resolve(loc[:-1], root)
         known = sorted({n for v in _variants(parent_ann)
-                        if isinstance(v, type) and issubclass(v, BaseModel) for n in v.model_fields})
+                        if isinstance(v, type) and issubclass(v, BaseModel)
+                        for n in v.model_fields})
         where = _join(prefix, parent_parts)
         return unknown_key_message(f"{where}." if where else "", str(loc[-1]), known)
     path = _join(prefix, parts) or "scenario"
@@ -227,7 +231,8 @@ def validation_error_message(exc: ValidationError, root: type[BaseModel], prefix
         choices = "one of " + ", ".join(repr(t) for t in tags)
         if kind == "union_tag_not_found":
             if not isinstance(value, dict):
-                return f"{path}: {_show(value)} is not a table; allowed: a table with {key} = {choices}"
+                return (f"{path}: {_show(value)} is not a table; "
+                        f"allowed: a table with {key} = {choices}")
             return f"{path}.{key}: missing; allowed: {choices}"
         return f"{path}.{key}: {_show(ctx.get('tag'))} is not a known {key}; allowed: {choices}"
     if kind == "missing":
@@ -315,7 +320,9 @@ def _emit(model: BaseModel, header: str, lines: list[str]) -> None:
             if any(not isinstance(getattr(value, n), BaseModel) for n in type(value).model_fields):
                 lines.extend(["", f"[{full}]"])
             _emit(value, full, lines)
-        elif value:
+        elif isinstance(value, dict):
+            if not value:
+                continue
             lines.extend(["", f"[{full}]"])
             lines.extend(f"{_key(k)} = {_value(v)}" for k, v in value.items())
         else:

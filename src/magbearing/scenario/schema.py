@@ -84,7 +84,7 @@ class FrozenMap(dict):
     def _readonly(self, *args: Any, **kwargs: Any) -> None:
         raise TypeError("FrozenMap is immutable")
 
-    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _readonly  # type: ignore
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _readonly
     __ior__ = _readonly  # type: ignore[assignment]
 
 
@@ -116,7 +116,7 @@ class BSMPlant(Section):
     toml_path: ClassVar[str] = "plant"
     model: Literal["bsm"] = Field("bsm", description="plant model")
     parameter_set: str = Field(DEFAULT_SET, strict=True,
-                               description="name of a shipped parameter set (magbearing.params.sets)")
+                               description="shipped parameter set (magbearing.params.sets)")
     overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
         default_factory=FrozenMap,
         description="BSMParams field name -> value in that field's SI unit (see BSMParams)")
@@ -124,9 +124,9 @@ class BSMPlant(Section):
 
     @model_validator(mode="after")
     def _build_params(self) -> BSMPlant:
-        load_parameter_set(BSMParams, self.parameter_set, None, where="plant.")
-        self._params = load_parameter_set(BSMParams, self.parameter_set, dict(self.overrides),
-                                          where="plant.overrides.")
+        load_parameter_set(BSMParams, self.parameter_set, None, where="plant.")  # checks the name
+        self._params = None
+        self.params()
         return self
 
     def params(self) -> BSMParams:
@@ -217,8 +217,9 @@ class HeartbeatSpeed(Section):
     @model_validator(mode="after")
     def _check_positive(self) -> HeartbeatSpeed:
         if not self.mean_rpm / 60.0 - self.swing_hz > 0.0:
+            limit = self.mean_rpm / 60.0
             raise ScenarioProblem("swing_hz", self.swing_hz, "makes the speed reach zero",
-                                  f"a number >= 0 and < mean_rpm/60 = {self.mean_rpm / 60.0!r} [Hz]")
+                                  f"a number >= 0 and < mean_rpm/60 = {limit!r} [Hz]")
         return self
 
     def omega(self, t: Any) -> Any:
@@ -268,8 +269,8 @@ class Disturbance(Section):
 
     toml_path: ClassVar[str] = "disturbance[]"
     location: Literal["force"] = Field("force", description="where the disturbance enters")
-    harmonic: int = Field(..., strict=True, ge=1, le=32, description="multiple k of the rotor angle [1]",
-                          json_schema_extra={"unit": "1"})
+    harmonic: int = Field(..., strict=True, ge=1, le=32, json_schema_extra={"unit": "1"},
+                          description="multiple k of the rotor angle [1]")
     amplitude: float = _num(..., "amplitude A (N for a force disturbance)", "N", ge=0.0)
     phase_deg: float = _num(0.0, "phase psi", "deg")
     scaling: Literal["constant", "speed_squared"] = Field(
@@ -464,7 +465,8 @@ class Scenario(Section):
                                   f"a number >= clearance = {clearance!r} [m]")
         if not self.simulation.settle_time < self.t_end:
             raise ScenarioProblem("simulation.settle_time", self.simulation.settle_time,
-                                  "is out of range", f"a number >= 0 and < t_end = {self.t_end!r} [s]")
+                                  "is out of range",
+                                  f"a number >= 0 and < t_end = {self.t_end!r} [s]")
         return self
 
     def params(self) -> BSMParams:

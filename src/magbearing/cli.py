@@ -1,0 +1,166 @@
+"""Command line: ``magbearing run | check | demo | design``.
+
+Exit status: 0 the run completed, 1 it ended early (touchdown, divergence; the summary is
+still written), 2 bad input (one line on stderr), 3 the C compiler failed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from importlib import resources
+from pathlib import Path
+
+EXIT_OK, EXIT_EARLY, EXIT_BAD_INPUT, EXIT_BUILD = 0, 1, 2, 3
+
+
+class _Progress:
+    """Prints a progress line on stderr for runs longer than a second."""
+
+    def __init__(self) -> None:
+        self.t0 = time.monotonic()
+        self.shown = False
+
+    def __call__(self, fraction: float) -> None:
+        if time.monotonic() - self.t0 > 1.0 or self.shown:
+            self.shown = True
+            print(f"\rsimulating {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
+
+    def done(self) -> None:
+        if self.shown:
+            print(f"\rsimulated in {time.monotonic() - self.t0:.1f} s      ", file=sys.stderr)
+
+
+def _json_default(o):
+    import numpy as np
+
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, complex):
+        return [o.real, o.imag]
+    raise TypeError(f"not serializable: {type(o)}")
+
+
+def write_json(path: Path, data) -> None:
+    path.write_text(json.dumps(data, indent=2, default=_json_default, allow_nan=True) + "\n")
+
+
+def _load(path: str):
+    from magbearing.scenario import load_scenario
+
+    return load_scenario(path)
+
+
+def cmd_check(args) -> int:
+    sc = _load(args.scenario)
+    from magbearing.run import build_case
+
+    build_case(sc)
+    print(f"{args.scenario}: ok ({sc.name})")
+    return EXIT_OK
+
+
+def run_and_write(sc, out: Path, *, engine: str | None = None) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from magbearing.report.plots import currents_figure, positions_figure, speed_figure
+    from magbearing.run import build_case, run_case, speed_reference, summarize
+    from magbearing.scenario import dump_scenario
+
+    case = build_case(sc)
+    out.mkdir(parents=True, exist_ok=True)
+    progress = _Progress()
+    result = run_case(case, engine=engine, progress=progress)
+    progress.done()
+    summary = summarize(case, result)
+    write_json(out / "summary.json", summary)
+    result.save_npz(out / "timeseries.npz")
+    (out / "scenario.toml").write_text(dump_scenario(sc))
+    title = f"{sc.name}: {result.status}"
+    figures = {"positions.png": positions_figure(result, title),
+               "currents.png": currents_figure(result, title),
+               "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
+    for name, fig in figures.items():
+        fig.savefig(out / name, dpi=110)
+    m = summary["metrics"]
+    print(f"{sc.name}: {result.status}, t_end = {result.t_end:.4g} s"
+          + (f", {result.message}" if result.message else "")
+          + (f", peak radial after {m['settle_time_s']} s = {m['radial_m']['peak']:.3e} m"
+             if m["radial_m"]["peak"] is not None else ""))
+    print(f"wrote {out}/summary.json, timeseries.npz, {', '.join(figures)}")
+    return EXIT_OK if result.completed else EXIT_EARLY
+
+
+def cmd_run(args) -> int:
+    return run_and_write(_load(args.scenario), Path(args.out), engine=args.engine)
+
+
+def demo_path() -> Path:
+    return Path(str(resources.files("magbearing").joinpath("scenarios/demo.toml")))
+
+
+def cmd_demo(args) -> int:
+    return run_and_write(_load(str(demo_path())), Path(args.out))
+
+
+def cmd_design(args) -> int:
+    from magbearing.run import build_case
+
+    case = build_case(_load(args.scenario))
+    info = case.design.summary() if case.design is not None else {"controller": "off"}
+    text = json.dumps(info, indent=2, default=_json_default)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    print(text)
+    return EXIT_OK
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="magbearing", description="Magnetic-bearing control toolkit")
+    sub = ap.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("run", help="simulate a scenario and write summary, time series, plots")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--engine", choices=["compiled", "python"], default=None)
+    p.set_defaults(func=cmd_run)
+    p = sub.add_parser("check", help="validate a scenario file (and its design)")
+    p.add_argument("scenario")
+    p.set_defaults(func=cmd_check)
+    p = sub.add_parser("demo", help="run the default demo scenario")
+    p.add_argument("--out", default="demo_out")
+    p.set_defaults(func=cmd_demo)
+    p = sub.add_parser("design", help="print the controller design of a scenario")
+    p.add_argument("scenario")
+    p.add_argument("--json", default=None, help="also write the design as JSON to this file")
+    p.set_defaults(func=cmd_design)
+    return ap
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(argv)
+    from magbearing.design.place import DesignError
+    from magbearing.params.base import ParameterError
+    from magbearing.scenario import ScenarioError
+
+    try:
+        return args.func(args)
+    except (ScenarioError, ParameterError, DesignError) as exc:
+        print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
+              file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RuntimeError as exc:
+        from magbearing._core.build import BuildError
+
+        if isinstance(exc, BuildError):
+            print(f"error: {exc}".splitlines()[0], file=sys.stderr)
+            return EXIT_BUILD
+        raise
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,60 @@
+"""Plots of a run. Each function returns a matplotlib Figure and has no side effects."""
+
+from __future__ import annotations
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from magbearing.sim.result import SimResult
+
+
+def _figure(rows: int, title: str) -> tuple[Figure, list]:
+    fig = Figure(figsize=(8, 2.4 * rows), layout="constrained")
+    axes = [fig.add_subplot(rows, 1, i + 1) for i in range(rows)]
+    fig.suptitle(title)
+    return fig, axes
+
+
+def positions_figure(result: SimResult, title: str = "") -> Figure:
+    fig, (ax1, ax2) = _figure(2, title or "Rotor position")
+    t = result.t
+    for name in ("x", "y"):
+        ax1.plot(t, result.states[name] * 1e6, label=name, lw=0.8)
+    ax1.set_ylabel("position [um]")
+    ax1.legend(loc="upper right")
+    ax2.plot(t, np.hypot(result.states["x"], result.states["y"]) * 1e6, lw=0.8, color="k")
+    ax2.set_ylabel("radial [um]")
+    ax2.set_xlabel("t [s]")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def currents_figure(result: SimResult, title: str = "") -> Figure:
+    fig, (ax1, ax2) = _figure(2, title or "Coil currents and voltages")
+    t = result.t
+    for name in ("i_x", "i_y", "i_m"):
+        ax1.plot(t, result.states[name], label=name, lw=0.8)
+    ax1.set_ylabel("current [A]")
+    ax1.legend(loc="upper right")
+    for name in result.applied.names:
+        ax2.plot(t, result.applied[name], label=name, lw=0.8)
+    ax2.set_ylabel("voltage [V]")
+    ax2.set_xlabel("t [s]")
+    ax2.legend(loc="upper right")
+    for ax in (ax1, ax2):
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def speed_figure(result: SimResult, reference=None, title: str = "") -> Figure:
+    fig, (ax,) = _figure(1, title or "Rotor speed")
+    t = result.t
+    ax.plot(t, result.states["omega"] * 60 / (2 * np.pi), lw=0.9, label="speed")
+    if reference is not None:
+        ax.plot(t, np.asarray(reference) * 60 / (2 * np.pi), "--", lw=0.9, label="command")
+    ax.set_ylabel("speed [rpm]")
+    ax.set_xlabel("t [s]")
+    ax.legend(loc="lower right")
+    ax.grid(True, alpha=0.3)
+    return fig
