@@ -49,7 +49,7 @@ INLINE double clip(double v)
     return v;
 }
 
-/* One run of N_SAMPLES samples from X0; x receives the final state. Returns max |x|. */
+/* One run of N_SAMPLES samples from X0; x receives the final state x(t_N). Returns max |x|. */
 static __attribute__((noinline)) double run(double *x)
 {
     const double h = TS / SUBSTEPS, two_pi = 6.283185307179586;
@@ -60,6 +60,7 @@ static __attribute__((noinline)) double run(double *x)
     x[0] = X0_0; x[1] = X0_1; x[2] = X0_2; x[3] = X0_3; x[4] = X0_4;
     x[5] = X0_5; x[6] = X0_6; x[7] = X0_7; x[8] = X0_8;
     for (k = 0; k < N_SAMPLES; k++) {
+        if (fabs(x[3]) > max_x) max_x = fabs(x[3]);   /* over x(t_0) .. x(t_N-1), as logged */
         /* sensors: currents, positions, angle mod 2 pi, speed */
         const double i_x = x[0], i_y = x[1], i_m = x[2], px = x[3], py = x[4];
         const double phi = x[5] - two_pi * floor(x[5] / two_pi), w = x[8];
@@ -103,7 +104,6 @@ static __attribute__((noinline)) double run(double *x)
             rhs(xt, u, k4);
             for (i = 0; i < 9; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
         }
-        if (fabs(x[3]) > max_x) max_x = fabs(x[3]);
     }
     return max_x;
 }
@@ -128,7 +128,8 @@ int main(int argc, char **argv)
         dt[r] = (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
     }
     qsort(dt, reps, sizeof(double), cmp);
-    printf("median_s %.9g\nmin_s %.9g\nrepeats %d\nfinal_state", dt[reps / 2], dt[0], reps);
+    printf("median_s %.9g\nmin_s %.9g\nrepeats %d\nfinal_state",
+           reps % 2 ? dt[reps / 2] : 0.5 * (dt[reps / 2 - 1] + dt[reps / 2]), dt[0], reps);
     for (i = 0; i < 9; i++) printf(" %.17g", x[i]);
     printf("\nmax_abs_x %.17g\n", max_x);
     free(dt);

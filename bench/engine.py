@@ -1,0 +1,278 @@
+"""Benchmark of magbearing's sampled-data simulation engine against its peers.
+
+One closed loop, run side by side in this process: the bearingless slice motor (9-state
+nonlinear plant with a speed-squared force disturbance) under its baseline controller
+(exact linearization + 1-state-per-axis observer-controller + drive state feedback),
+sampled at 10 kHz, +-24 V saturation, RK4 with 4 substeps per sample, 1.0 s simulated
+(10,000 samples). Measured (median wall time of whole runs):
+
+* engine        ``magbearing.sim.engine.simulate`` (compiled C core), whole call timed
+* python-control ``control.input_output_response`` of a ``control.nlsys`` plant once per
+                 sample with the held input, controller = Python twin + the same clipping
+* solve_ivp     ``scipy.integrate.solve_ivp`` (RK45, default tolerances) per sample, same
+                 Python controller
+* C floor       bench/c_floor.c: the same loop hand-written in one C function with
+                 compile-time constants (it times itself with CLOCK_MONOTONIC)
+
+Accuracy: the engine's positions against the oracle (the engine's Python path with
+DOP853 at rtol 1e-13 per sample), and the C floor's final state against the engine's.
+The last line printed is one JSON object (see bench/README.md for the keys).
+
+Usage: .venv/bin/python bench/engine.py [--repeats N] [--fast-repeats M] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+TS, T_END, SUBSTEPS, U_MAX = 1e-4, 1.0, 4, 24.0
+CFLAGS = ["-O3", "-march=native", "-std=gnu99", "-Wall", "-Wextra"]   # as the core
+# python-control integrator: RK45 at its default tolerances. Of RK45, RK23, LSODA and
+# DOP853 (per-sample calls) it is the fastest that stays within 1e-9 m of the oracle;
+# RK23 is ~15 % faster but drifts ~3e-9 m from it in 0.1 s, LSODA ~3e-7 m.
+PC_METHOD = "RK45"
+
+
+def build_loop() -> SimpleNamespace:
+    """The benchmark loop, built with the library exactly as a user would."""
+    from magbearing.controllers.bsm import BSMController, BSMControllerForm
+    from magbearing.controllers.speed_profile import SpeedProfile
+    from magbearing.design.bsm_baseline import design_axis
+    from magbearing.design.drive import design_drive
+    from magbearing.params import default_bsm_params
+    from magbearing.plants.bsm import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
+    from magbearing.sim.blocks import ActuatorChannel, SensorChannel
+    from magbearing.sim.engine import LoopSetup
+
+    p, w0 = default_bsm_params(), 2 * math.pi * 50
+    ax = design_axis(TS, [-1000, -700 + 700j, -700 - 700j], [-4000])
+    dr = design_drive(p, TS, [-150, -150 + 150j, -150 - 150j], w0)
+    c = ax.controller
+    form = BSMControllerForm(params=p, ts=TS, omega_grid=np.array([w0]), Ac=c.Ac[None],
+                             Bc=c.Bc[None], Cc=c.Cc[None], Dc=c.Dc[None], k_drive=dr.gains,
+                             speed_profile=SpeedProfile("constant", (w0,)))
+    dist = AngleLockedDisturbance("force", 1, 0.05, speed_squared=True, omega_ref=w0)
+    inputs = BSMPlantInputs(p, (dist,))
+    setup = LoopSetup(sensors=tuple(SensorChannel() for _ in range(7)),
+                      actuators=tuple(ActuatorChannel(-U_MAX, U_MAX) for _ in range(3)))
+    x0 = [0, 0, p.k_load * w0 ** 2 / p.k_torque, 1e-4, 0, 0, 0, 0, w0]
+    return SimpleNamespace(p=p, w0=w0, form=form, dist=dist, inputs=inputs, setup=setup,
+                           x0=x0, plant=bsm_plant_model(inputs), ctrl=BSMController(form))
+
+
+def engine_run(loop, t_end=T_END, substeps=SUBSTEPS, integrator="rk4"):
+    """The engine: compiled core for RK4, its Python path for the solve_ivp oracle."""
+    from magbearing.sim.engine import Timing, simulate
+    return simulate(loop.plant, loop.ctrl, Timing(TS, t_end, substeps, integrator=integrator),
+                    loop.setup, loop.x0, engine="python" if integrator == "solve_ivp" else "compiled")
+
+
+def median_time(fn, repeats: int) -> tuple[float, list[float], object]:
+    times, out = [], None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times), times, out
+
+
+# ---- Python peers: the same sampled loop, the plant advanced by a peer integrator ----
+
+def sampled_loop(loop, t_end: float, advance) -> np.ndarray:
+    """States x(t_k) of a run whose plant is advanced over each sample by ``advance``."""
+    from magbearing.controllers.bsm import BSMControllerTwin
+
+    plant, inputs, acts = loop.plant, loop.inputs, loop.setup.actuators
+    twin = BSMControllerTwin(loop.form)
+    n = int(round(t_end / TS))
+    x, u, X = np.array(loop.x0, float), np.zeros(3), np.empty((n, 9))
+    for k in range(n):
+        tk = k * TS
+        y = plant.output(tk, x, u, inputs)
+        u = np.array([a.apply(float(v)) for v, a in zip(twin.step(tk, y), acts)])
+        X[k] = x
+        x = advance(tk, x, u)
+    return X
+
+
+def python_control_run(loop, t_end: float) -> np.ndarray:
+    import control
+
+    rhs, inputs = loop.plant.rhs, loop.inputs
+    plant = control.nlsys(lambda t, x, u, params: rhs(t, x, u, inputs),
+                          lambda t, x, u, params: x, inputs=3, outputs=9, states=9, dt=0,
+                          name="bsm")
+
+    def advance(tk, x, u):
+        r = control.input_output_response(plant, [tk, tk + TS], np.column_stack([u, u]), x,
+                                          solve_ivp_method=PC_METHOD)
+        return r.states[:, -1]
+    return sampled_loop(loop, t_end, advance)
+
+
+def solve_ivp_run(loop, t_end: float) -> np.ndarray:
+    from scipy.integrate import solve_ivp
+
+    rhs, inputs = loop.plant.rhs, loop.inputs
+
+    def advance(tk, x, u):
+        return solve_ivp(lambda t, xx: rhs(t, xx, u, inputs), (tk, tk + TS), x).y[:, -1]
+    return sampled_loop(loop, t_end, advance)
+
+
+def position_deviation(X: np.ndarray, res) -> float:
+    n = X.shape[0]
+    return float(max(np.abs(X[:, 3] - res.states["x"][:n]).max(),
+                     np.abs(X[:, 4] - res.states["y"][:n]).max()))
+
+
+# ---- C floor ----------------------------------------------------------------------------
+
+def floor_header(loop, substeps: int = SUBSTEPS) -> str:
+    """The numeric constants of the loop as C definitions (exact: repr of each double)."""
+    p, f, d = loop.p, loop.form, loop.dist
+    if f.nxi != 1 or f.omega_grid.size != 1 or f.speed_profile.kind != "constant":
+        raise SystemExit("c_floor.c is written for nxi = 1, no schedule, constant speed")
+    if not (d.location == "force" and d.speed_squared and d.t_on <= 0 and d.t_off == math.inf):
+        raise SystemExit("c_floor.c is written for one always-on speed-squared force")
+    A, B, C, D = f.Ac[0], f.Bc[0], f.Cc[0], f.Dc[0]
+    consts = {
+        "P_MASS": p.mass, "P_KS": p.k_s, "P_CS": p.c_s, "P_KI": p.k_i, "P_R": p.R, "P_L": p.L,
+        "P_RA": p.R_A, "P_LA": p.L_A, "P_KT": p.k_torque, "P_KE": p.k_emf, "P_J": p.inertia,
+        "P_KL": p.k_load, "D_AMP": d.amplitude, "D_WREF": d.omega_ref,
+        "D_HARM": float(d.harmonic), "D_PHASE": d.phase,
+        "C_AC": A[0, 0], "C_BC0": B[0, 0], "C_BC1": B[0, 1], "C_CC0": C[0, 0], "C_CC1": C[1, 0],
+        "C_DC00": D[0, 0], "C_DC01": D[0, 1], "C_DC10": D[1, 0], "C_DC11": D[1, 1],
+        "C_KD1": f.k_drive[0], "C_KD2": f.k_drive[1], "C_KD3": f.k_drive[2],
+        "C_WREF": f.speed_profile.values[0], "TS": TS, "U_MAX": U_MAX,
+        **{f"X0_{i}": v for i, v in enumerate(loop.x0)},
+    }
+    lines = ["/* generated by bench/engine.py */"]
+    lines += [f"#define {k} ({float(v)!r})" for k, v in consts.items()]
+    lines += [f"#define SUBSTEPS {substeps}", f"#define N_SAMPLES {int(round(T_END / TS))}L"]
+    return "\n".join(lines) + "\n"
+
+
+def run_c_floor(loop, repeats: int, tmp: Path, substeps: int = SUBSTEPS) -> dict:
+    (tmp / "floor_params.h").write_text(floor_header(loop, substeps))
+    exe = tmp / f"c_floor_{substeps}"
+    cmd = ["gcc", *CFLAGS, f"-I{tmp}", str(HERE / "c_floor.c"), "-o", str(exe), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"compiling c_floor.c failed:\n{proc.stderr}")
+    out = subprocess.run([str(exe), str(repeats)], capture_output=True, text=True, check=True)
+    vals = {ln.split()[0]: ln.split()[1:] for ln in out.stdout.splitlines() if ln.strip()}
+    return {"median_s": float(vals["median_s"][0]), "min_s": float(vals["min_s"][0]),
+            "final_state": np.array([float(v) for v in vals["final_state"]]),
+            "max_abs_x": float(vals["max_abs_x"][0])}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=5,
+                    help="timed runs of the python-control and solve_ivp peers (>= 5)")
+    ap.add_argument("--fast-repeats", type=int, default=21,
+                    help="timed runs of the engine and the C floor (>= repeats)")
+    ap.add_argument("--quick", action="store_true",
+                    help="run the Python peers over 0.1 s and scale their times x10")
+    ap.add_argument("--breakdown", action="store_true",
+                    help="also time engine and C floor at 1, 2, 4, 8 substeps")
+    a = ap.parse_args(argv)
+    repeats = max(5, a.repeats)
+    fast = max(repeats, a.fast_repeats)
+    peer_t = 0.1 if a.quick else T_END
+    scale = T_END / peer_t
+    n = int(round(T_END / TS))
+    print(f"BSM closed loop: Ts = {TS * 1e6:.0f} us, {n} samples ({T_END} s), RK4 x{SUBSTEPS}; "
+          f"peers simulate {peer_t} s" + (f", times x{scale:.0f}" if a.quick else ""))
+    loop = build_loop()
+
+    engine_run(loop)                                   # warm-up: builds/loads the C core
+    t_eng, _, res = median_time(lambda: engine_run(loop), fast)
+    print(f"engine (compiled core)      {t_eng * 1e3:10.3f} ms  (median of {fast})")
+
+    with tempfile.TemporaryDirectory(prefix="mb_bench_") as tmpdir:
+        tmp = Path(tmpdir)
+        fl = run_c_floor(loop, fast, tmp)
+        breakdown = {}
+        if a.breakdown:
+            for s in (1, 2, 4, 8):
+                te = median_time(lambda: engine_run(loop, substeps=s), fast)[0]
+                tf = run_c_floor(loop, fast, tmp, substeps=s)["median_s"]
+                breakdown[s] = {"engine_s": te, "c_floor_s": tf}
+    t_floor = fl["median_s"]
+    print(f"C floor (c_floor.c)         {t_floor * 1e3:10.3f} ms  (median of {fast}, "
+          f"gcc {' '.join(CFLAGS[:3])})")
+    # the floor's final state x(t_N) is the state the engine logs at sample N of a longer run
+    x_end = engine_run(loop, t_end=(n + 1) * TS).states.data[n]
+    rel = np.abs(fl["final_state"] - x_end) / np.maximum(np.abs(x_end), 1e-300)
+    floor_rel = float(rel.max())
+    print(f"  final state vs engine: max relative deviation {floor_rel:.2e} "
+          f"({'OK' if floor_rel <= 1e-9 else 'MISMATCH'}, limit 1e-9); max |x| "
+          f"{fl['max_abs_x']:.9e} m (engine {np.abs(res.states['x']).max():.9e} m)")
+    print("  floor x(t_N):  " + " ".join(f"{v:.12g}" for v in fl["final_state"]))
+    print("  engine x(t_N): " + " ".join(f"{v:.12g}" for v in x_end))
+
+    t_pc, _, X_pc = median_time(lambda: python_control_run(loop, peer_t), repeats)
+    t_pc *= scale
+    dev_pc = position_deviation(X_pc, res)
+    print(f"python-control (nlsys + input_output_response per sample, solve_ivp_method="
+          f"'{PC_METHOD}', default tolerances)\n"
+          f"                            {t_pc:10.3f} s   (median of {repeats}); positions "
+          f"vs engine: max {dev_pc:.2e} m")
+
+    t_ivp, _, X_ivp = median_time(lambda: solve_ivp_run(loop, peer_t), repeats)
+    t_ivp *= scale
+    dev_ivp = position_deviation(X_ivp, res)
+    print(f"solve_ivp per sample (RK45, default tolerances)\n"
+          f"                            {t_ivp:10.3f} s   (median of {repeats}); positions "
+          f"vs engine: max {dev_ivp:.2e} m")
+
+    t0 = time.perf_counter()
+    oracle = engine_run(loop, integrator="solve_ivp")
+    t_or = time.perf_counter() - t0
+    dev = position_deviation(oracle.states.data, res)
+    print(f"oracle (engine's Python path, DOP853 rtol 1e-13, atol 1e-16): {t_or:.1f} s once; "
+          f"engine positions vs oracle: max {dev:.3e} m")
+
+    for s, b in breakdown.items():
+        print(f"  substeps {s}: engine {b['engine_s'] * 1e3:8.3f} ms, C floor "
+              f"{b['c_floor_s'] * 1e3:8.3f} ms, ratio {b['engine_s'] / b['c_floor_s']:.3f}")
+
+    out = {
+        "ratio_vs_python_control": t_pc / t_eng,
+        "ratio_vs_solve_ivp": t_ivp / t_eng,
+        "ratio_vs_c_floor": t_eng / t_floor,
+        "max_position_deviation_m": dev,
+        "engine_s": t_eng, "python_control_s": t_pc, "solve_ivp_s": t_ivp,
+        "c_floor_s": t_floor, "oracle_s": t_or,
+        "repeats": repeats, "fast_repeats": fast,
+        "peer_time_scaled": bool(a.quick), "peer_simulated_s": peer_t,
+        "python_control_method": PC_METHOD,
+        "python_control_position_deviation_m": dev_pc,
+        "solve_ivp_position_deviation_m": dev_ivp,
+        "c_floor_final_state_rel_deviation": floor_rel,
+        "targets_met": {"ratio_vs_python_control": t_pc / t_eng >= 300,
+                        "ratio_vs_c_floor": t_eng / t_floor <= 1.5,
+                        "max_position_deviation_m": dev <= 1e-9},
+    }
+    if breakdown:
+        out["breakdown_by_substeps"] = {str(s): b for s, b in breakdown.items()}
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,134 @@
+"""Baseline design: ZOH, pole placement, reduced observer, sampled-data loop check."""
+
+import math
+
+import control
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from numpy.testing import assert_allclose
+
+from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.design.bsm_baseline import (CHAIN_A, CHAIN_B, axis_statespace, design_axis,
+                                            design_model_statespace)
+from magbearing.design.bsm_design import design_bsm_baseline
+from magbearing.design.discretize import zoh
+from magbearing.design.place import DesignError, place
+from magbearing.params import default_bsm_params
+
+POLE_RTOL = 1e-9
+POLY_ATOL = 1e-7
+STATE_POLES = [-1000, -700 + 700j, -700 - 700j]
+OBS_POLES = [-4000]
+DRIVE_POLES = [-150, -150 + 150j, -150 - 150j]
+W0 = 2 * math.pi * 50
+
+
+def _sorted(z):
+    return np.sort_complex(np.asarray(z, complex))
+
+
+def test_zoh_of_the_chain_equals_its_finite_series():
+    ts = 3e-4
+    Phi, Gam = zoh(CHAIN_A, CHAIN_B, ts)
+    # A is nilpotent (A^3 = 0): exp(A ts) = I + A ts + A^2 ts^2 / 2 exactly
+    A = CHAIN_A
+    assert_allclose(Phi, np.eye(3) + A * ts + A @ A * ts**2 / 2, rtol=0, atol=1e-15)
+    # Gamma = int_0^ts exp(A s) B ds: position ts^3/6, acceleration ts, velocity ts^2/2
+    assert_allclose(Gam.ravel(), [ts**3 / 6, ts, ts**2 / 2], rtol=1e-12)
+
+
+@pytest.mark.parametrize("delay", [False, True])
+@pytest.mark.parametrize("ts", [2.5e-5, 1e-4, 4e-4])
+def test_design_model_closed_loop_poles_are_the_designed_ones(ts, delay):
+    d = design_axis(ts, STATE_POLES, OBS_POLES, delay=delay)
+    want = list(np.exp(np.array(STATE_POLES) * ts)) + list(np.exp(np.array(OBS_POLES) * ts))
+    got = _sorted(d.closed_loop_poles_z)
+    if delay:
+        # the delay adds the memory pole placed at z = 0 and the controller's copy of it
+        small = np.abs(got) < 1e-6
+        assert small.sum() == 2
+        got = got[~small]
+    assert_allclose(_sorted(got), _sorted(want), rtol=POLE_RTOL)
+
+
+def test_python_control_objects_close_the_loop_at_the_designed_poles():
+    ts = 1e-4
+    d = design_axis(ts, STATE_POLES, OBS_POLES)
+    ctrl = axis_statespace(d)
+    model = design_model_statespace(d)
+    assert isinstance(ctrl, control.StateSpace) and ctrl.dt == ts
+    loop = control.feedback(model, ctrl[0, :], sign=+1)
+    want = np.exp(np.array(STATE_POLES + OBS_POLES, complex) * ts)
+    assert_allclose(_sorted(loop.poles()), _sorted(want), rtol=POLE_RTOL)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.lists(st.floats(-5000, -50), min_size=3, max_size=3),
+       st.floats(50, 3000), st.floats(1e-5, 5e-4))
+def test_placed_poles_are_achieved(reals, imag, ts):
+    poles = [reals[0], complex(reals[1], imag), complex(reals[1], -imag)]
+    d = design_axis(ts, poles, [reals[2] * 3])
+    want = np.exp(np.array(poles + [reals[2] * 3], complex) * ts)
+    # clustered poles are ill-conditioned as roots; the characteristic polynomial is not.
+    # The gains span ~1e11 (m/s^3 per m), so forming the loop matrix costs ~1e-8 absolute.
+    assert_allclose(np.real(np.poly(d.closed_loop_poles_z)), np.real(np.poly(want)),
+                    rtol=0, atol=POLY_ATOL)
+
+
+def test_repeated_poles_use_ackermann():
+    pl = place(CHAIN_A, CHAIN_B, [-500, -500, -500])
+    assert pl.max_relative_error < 1e-4   # a triple pole is sensitive: 1e-4 relative is expected
+
+
+def _form(c_s, ts, delay=False):
+    p = default_bsm_params(c_s=c_s)
+    return design_bsm_baseline(p, ts=ts, state_poles=STATE_POLES, observer_poles=OBS_POLES,
+                               drive_poles=DRIVE_POLES, delay=delay,
+                               speed_profile=SpeedProfile("constant", (W0,)),
+                               check_sampled_loop=False).form
+
+
+def test_sampled_loop_poles_do_not_depend_on_speed_or_coupling():
+    """The exact linearization removes c_s and the speed from the loop; in the rotor-fixed
+    frame the pole moduli of the sampled-data loop are the same for all c_s and speeds,
+    up to the small effect of holding alpha(x) over a sample (below 1e-5 at 10 kHz)."""
+    from magbearing.design.sampled_loop import sampled_loop_poles
+
+    ref = np.sort(np.abs(sampled_loop_poles(_form(0.0, 1e-4), W0)))
+    for c_s in (0.0, 0.25, 0.5):
+        for w in (0.5 * W0, W0, 2.5 * W0):
+            got = np.sort(np.abs(sampled_loop_poles(_form(c_s, 1e-4), w)))
+            assert_allclose(got, ref, rtol=1e-5)
+
+
+def test_sampled_loop_poles_converge_to_the_designed_ones():
+    """Holding alpha(x) over a sample is not exact; the error shrinks with the sample time
+    (first order: a quarter of Ts gives about a quarter of the error)."""
+    from magbearing.design.sampled_loop import sampled_loop_matrix
+
+    errors = []
+    for ts in (1e-4, 2.5e-5):
+        form = _form(0.0, ts)
+        # c_s = 0 and omega = 0: inertial and rotor frames coincide, poles compare directly
+        s = np.log(np.linalg.eigvals(sampled_loop_matrix(form, 0.0)).astype(complex)) / ts
+        want = np.array(STATE_POLES + OBS_POLES, complex)
+        err = max(min(abs(s - w)) / abs(w) for w in want)
+        errors.append(err)
+    assert errors[0] < 0.08          # 10 kHz: within 8 % of the designed poles
+    assert errors[1] < errors[0] / 3
+
+
+def test_sample_time_too_long_is_refused():
+    p = default_bsm_params(c_s=0.5)
+    with pytest.raises(DesignError, match=r"controller.sample_time: 0.003 s is too long"):
+        design_bsm_baseline(p, ts=3e-3, state_poles=STATE_POLES, observer_poles=OBS_POLES,
+                            drive_poles=DRIVE_POLES, delay=False,
+                            speed_profile=SpeedProfile("constant", (W0,)))
+
+
+@pytest.mark.parametrize("poles,msg", [([-1000, 10, -5], "negative real part"),
+                                       ([-1000, -700], "3 required")])
+def test_bad_poles_are_refused(poles, msg):
+    with pytest.raises(DesignError, match=msg):
+        design_axis(1e-4, poles, OBS_POLES)

@@ -1,0 +1,91 @@
+"""Slice-motor plant: compiled twin equals the Python model; open-loop stiffness closed form."""
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+from numpy.testing import assert_allclose
+
+from magbearing._core.build import load_core
+from magbearing.params import default_bsm_params
+from magbearing.plants.bsm import (AngleLockedDisturbance, BSMPlantInputs, bearing_acceleration,
+                                   c_plant_binding, open_loop_stiffness_eigenvalues, output, rhs,
+                                   touchdown_margin)
+
+TWIN_RTOL = 1e-13
+EIG_RTOL = 1e-12
+
+
+def _inputs():
+    dist = (AngleLockedDisturbance("force", 1, 0.05, 0.3, True, 300.0),
+            AngleLockedDisturbance("current", 2, 0.1, -0.2, False, 300.0, 0.01, 0.5),
+            AngleLockedDisturbance("measurement", 3, 1e-6, 1.0, False, 300.0, 0.0, 0.02))
+    return BSMPlantInputs(default_bsm_params(c_s=0.4), dist)
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_compiled_rhs_output_event_equal_python(seed):
+    rng = np.random.default_rng(seed)
+    inputs = _inputs()
+    ffi, lib = load_core()
+    plant, keep = c_plant_binding(ffi, lib, inputs)
+    for _ in range(50):
+        x = rng.normal(size=9) * [1, 1, 1, 1e-4, 1e-4, 10, 0.1, 0.1, 300]
+        u = rng.normal(size=3) * 10
+        t = rng.uniform(0, 0.05)
+        dx_c, y_c = ffi.new("double[9]"), ffi.new("double[7]")
+        lib.bsm_rhs(t, list(x), list(u), plant.params, dx_c)
+        lib.bsm_output(t, list(x), list(u), plant.params, y_c)
+        assert_allclose(list(dx_c), rhs(t, x, u, inputs), rtol=TWIN_RTOL, atol=1e-12)
+        assert_allclose(list(y_c), output(t, x, u, inputs), rtol=TWIN_RTOL, atol=1e-15)
+        assert lib.bsm_event(t, list(x), plant.params) == pytest.approx(
+            touchdown_margin(t, x, inputs), rel=TWIN_RTOL)
+
+
+def test_disturbance_locked_to_rotor_angle_and_windowed():
+    p = default_bsm_params()
+    d = AngleLockedDisturbance("force", 2, 0.1, 0.5, True, 200.0, 0.1, 0.2)
+    fx, fy = d.vector(0.15, 1.0, 400.0)
+    assert_allclose([fx, fy], [0.4 * math.cos(2.5), 0.4 * math.sin(2.5)], rtol=1e-15)
+    assert d.vector(0.05, 1.0, 400.0) == (0.0, 0.0)
+    assert d.vector(0.2, 1.0, 400.0) == (0.0, 0.0)
+    # force enters the velocity equation as force / mass
+    inputs = BSMPlantInputs(p, (d,))
+    x = np.array([0, 0, 0, 0, 0, 1.0, 0, 0, 400.0])
+    dx = rhs(0.15, x, [0, 0, 0], inputs)
+    assert_allclose(dx[6:8], np.array([fx, fy]) / p.mass, rtol=1e-14)
+
+
+@pytest.mark.parametrize("c_s", [0.0, 0.2, 0.5, 0.9])
+@pytest.mark.parametrize("phi", [0.0, 0.3, 1.7])
+def test_open_loop_mechanical_eigenvalues_closed_form(c_s, phi):
+    """With zero current the radial motion has eigenvalues +-sqrt(k_s (1 +- c_s) / m),
+    independent of the rotor angle (the stiffness axes turn with 2 phi)."""
+    p = default_bsm_params(c_s=c_s)
+    x, y = sp.symbols("x y")
+    ax, ay = bearing_acceleration(p, 0, 0, x, y, phi, lib=sp)
+    K = np.array(sp.Matrix([ax, ay]).jacobian([x, y]).evalf(30), dtype=float)
+    A = np.block([[np.zeros((2, 2)), np.eye(2)], [K, np.zeros((2, 2))]])
+    got = np.sort(np.linalg.eigvals(A).real)
+    want = np.sort(open_loop_stiffness_eigenvalues(p))
+    assert_allclose(got, want, rtol=EIG_RTOL)
+    assert_allclose(want[-1], math.sqrt(p.k_s * (1 + c_s) / p.mass), rtol=1e-15)
+
+
+def test_full_plant_jacobian_has_the_unstable_stiffness_poles():
+    """Linearized 9-state plant at the centre, rotor at rest: the unstable eigenvalues are
+    those of the stiffness modified by the back-EMF coupling; with k_i -> 0 they tend to
+    the closed form."""
+    p = default_bsm_params(k_i=1e-6, c_s=0.3)
+    inputs = BSMPlantInputs(p)
+    x0 = np.zeros(9)
+    J = np.zeros((9, 9))
+    h = 1e-7
+    for j in range(9):
+        e = np.zeros(9)
+        e[j] = h
+        J[:, j] = (rhs(0, x0 + e, [0, 0, 0], inputs) - rhs(0, x0 - e, [0, 0, 0], inputs)) / (2 * h)
+    lam = np.linalg.eigvals(J)
+    unstable = np.sort(lam.real[lam.real > 1e-6])
+    assert_allclose(unstable, np.sort(open_loop_stiffness_eigenvalues(p))[2:], rtol=1e-6)
