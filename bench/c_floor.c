@@ -8,11 +8,14 @@
  *   force dist D_AMP D_WREF D_HARM D_PHASE (amplitude grows with (omega/omega_ref)^2)
  *   controller C_AC C_BC0 C_BC1 C_CC0 C_CC1 C_DC00 C_DC01 C_DC10 C_DC11 (1 state per axis)
  *              C_KD1 C_KD2 C_KD3 (drive gains), C_WREF (constant speed reference)
- *   timing     TS SUBSTEPS N_SAMPLES U_MAX, initial state X0_0 .. X0_8
+ *   timing     TS SUBSTEPS N_SAMPLES U_MAX
+ * The initial state is read from the command line, not compiled in: with a known x0 the
+ * compiler proves that the drive stays at its exact equilibrium (i_m, omega constant)
+ * and folds half of the trigonometry away, which no general simulator could do.
  * The expression order follows plants/bsm_plant.c, controllers/bsm_controller.c and the
  * generated linearization so that the trajectory agrees with the engine to rounding.
  *
- * Usage: c_floor [repetitions]   prints the median wall time of one 10,000-sample run,
+ * Usage: c_floor repetitions x0_0 .. x0_8   prints the median wall time of one 10,000-sample run,
  * the final state and max |x| of the last run. */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
@@ -49,16 +52,15 @@ INLINE double clip(double v)
     return v;
 }
 
-/* One run of N_SAMPLES samples from X0; x receives the final state x(t_N). Returns max |x|. */
-static __attribute__((noinline)) double run(double *x)
+/* One run of N_SAMPLES samples from x0; x receives the final state x(t_N). Returns max |x|. */
+static __attribute__((noinline)) double run(const double *x0, double *x)
 {
     const double h = TS / SUBSTEPS, two_pi = 6.283185307179586;
     double xi[2] = {0.0, 0.0}, sigma = 0.0, u[3], max_x = 0.0;
     double k1[9], k2[9], k3[9], k4[9], xt[9];
     long k;
     int i, s;
-    x[0] = X0_0; x[1] = X0_1; x[2] = X0_2; x[3] = X0_3; x[4] = X0_4;
-    x[5] = X0_5; x[6] = X0_6; x[7] = X0_7; x[8] = X0_8;
+    for (i = 0; i < 9; i++) x[i] = x0[i];
     for (k = 0; k < N_SAMPLES; k++) {
         if (fabs(x[3]) > max_x) max_x = fabs(x[3]);   /* over x(t_0) .. x(t_N-1), as logged */
         /* sensors: currents, positions, angle mod 2 pi, speed */
@@ -116,14 +118,20 @@ static int cmp(const void *a, const void *b)
 
 int main(int argc, char **argv)
 {
-    int reps = argc > 1 ? atoi(argv[1]) : 21, r, i;
-    double *dt, x[9], max_x = 0.0;
+    int reps, r, i;
+    double *dt, x0[9], x[9], max_x = 0.0;
     struct timespec t0, t1;
+    if (argc != 11) {
+        fprintf(stderr, "usage: %s repetitions x0_0 .. x0_8\n", argv[0]);
+        return 2;
+    }
+    reps = atoi(argv[1]);
     if (reps < 1) reps = 1;
+    for (i = 0; i < 9; i++) x0[i] = strtod(argv[2 + i], NULL);
     dt = malloc(sizeof(double) * reps);
     for (r = 0; r < reps; r++) {
         clock_gettime(CLOCK_MONOTONIC, &t0);
-        max_x = run(x);
+        max_x = run(x0, x);
         clock_gettime(CLOCK_MONOTONIC, &t1);
         dt[r] = (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
     }

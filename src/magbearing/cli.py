@@ -68,8 +68,7 @@ def run_and_write(sc, out: Path, *, engine: str | None = None) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
-    from magbearing.report.plots import currents_figure, positions_figure, speed_figure
-    from magbearing.run import build_case, run_case, speed_reference, summarize
+    from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 
     case = build_case(sc)
@@ -81,18 +80,12 @@ def run_and_write(sc, out: Path, *, engine: str | None = None) -> int:
     write_json(out / "summary.json", summary)
     result.save_npz(out / "timeseries.npz")
     (out / "scenario.toml").write_text(dump_scenario(sc))
-    title = f"{sc.name}: {result.status}"
-    figures = {"positions.png": positions_figure(result, title),
-               "currents.png": currents_figure(result, title),
-               "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
-    for name, fig in figures.items():
+    figs = figures(case, result)
+    for name, fig in figs.items():
         fig.savefig(out / name, dpi=110)
-    m = summary["metrics"]
     print(f"{sc.name}: {result.status}, t_end = {result.t_end:.4g} s"
-          + (f", {result.message}" if result.message else "")
-          + (f", peak radial after {m['settle_time_s']} s = {m['radial_m']['peak']:.3e} m"
-             if m["radial_m"]["peak"] is not None else ""))
-    print(f"wrote {out}/summary.json, timeseries.npz, {', '.join(figures)}")
+          + (f", {result.message}" if result.message else ""))
+    print(f"wrote {out}/summary.json, timeseries.npz, {', '.join(figs)}")
     return EXIT_OK if result.completed else EXIT_EARLY
 
 
@@ -109,10 +102,9 @@ def cmd_demo(args) -> int:
 
 
 def cmd_design(args) -> int:
-    from magbearing.run import build_case
+    from magbearing.run import build_case, design_summary
 
-    case = build_case(_load(args.scenario))
-    info = case.design.summary() if case.design is not None else {"controller": "off"}
+    info = design_summary(build_case(_load(args.scenario)))
     text = json.dumps(info, indent=2, default=_json_default)
     if args.json:
         Path(args.json).write_text(text + "\n")

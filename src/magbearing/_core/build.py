@@ -20,8 +20,11 @@ from pathlib import Path
 from cffi import FFI
 
 PACKAGE = "magbearing"
+# Every C source of the core and every header (cffi-parseable: plain declarations only;
+# lines starting with '#' are dropped for cffi). A new plant or controller adds its files here.
 STATIC_SOURCES = ("_core/engine.c", "plants/bsm_plant.c", "controllers/bsm_controller.c")
-HEADER = "_core/magbearing.h"
+HEADERS = ("_core/magbearing.h",)
+INCLUDE_DIRS = ("_core", "plants", "controllers")
 GENERATOR_MODULES = ("design/linearize.py", "plants/bsm.py", "_core/build.py")
 CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-std=gnu99", "-Wall", "-Wextra")
 
@@ -40,8 +43,8 @@ def cache_dir() -> Path:
 
 
 def cdef_text() -> str:
-    """The shared header without preprocessor lines, for cffi."""
-    text = _pkg_file(HEADER).read_text()
+    """The headers without preprocessor lines, for cffi."""
+    text = "\n".join(_pkg_file(h).read_text() for h in HEADERS)
     return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
 
 
@@ -52,7 +55,7 @@ def _generated_sources() -> dict[str, str]:
 
 def _build_key() -> str:
     h = hashlib.sha256()
-    for rel in (HEADER, *STATIC_SOURCES, *GENERATOR_MODULES):
+    for rel in (*HEADERS, *STATIC_SOURCES, *GENERATOR_MODULES):
         h.update(rel.encode())
         h.update(_pkg_file(rel).read_bytes())
     h.update(" ".join(CFLAGS).encode())
@@ -89,6 +92,6 @@ def load_core():
                 gen.append(tmpdir / name)
             tmp_lib = tmpdir / lib_path.name
             compile_shared([_pkg_file(s) for s in STATIC_SOURCES] + gen, tmp_lib,
-                           [_pkg_file("_core")])
+                           [_pkg_file(d) for d in INCLUDE_DIRS])
             os.replace(tmp_lib, lib_path)
     return ffi, ffi.dlopen(str(lib_path))

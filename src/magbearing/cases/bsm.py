@@ -1,0 +1,135 @@
+"""The slice-motor case: from a scenario to the plant, the controller and the loop; summary
+and figures of a run."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from magbearing.controllers.bsm import BSMController
+from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.design.bsm_design import BSMBaselineDesign, design_bsm_baseline
+from magbearing.plants.bsm import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
+from magbearing.plants.model import PlantModel
+from magbearing.scenario import Scenario
+from magbearing.sim.blocks import ActuatorChannel, SensorChannel
+from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.sim.result import SimResult
+
+RPM = 2.0 * math.pi / 60.0
+
+
+@dataclass(frozen=True)
+class Case:
+    """Everything one run needs, built once from a scenario."""
+
+    scenario: Scenario
+    plant: PlantModel
+    controller: BSMController | None
+    design: BSMBaselineDesign | None
+    timing: Timing
+    setup: LoopSetup
+    x0: tuple[float, ...]
+    speed_profile: SpeedProfile
+
+
+def speed_profile_of(sc: Scenario) -> SpeedProfile:
+    s = sc.speed
+    if s.profile == "constant":
+        return SpeedProfile("constant", (s.rpm * RPM,))
+    if s.profile == "ramp":
+        return SpeedProfile("ramp", (s.start_rpm * RPM, s.end_rpm * RPM, s.ramp_start, s.ramp_end))
+    return SpeedProfile("heartbeat", (s.mean_rpm * RPM, 2 * math.pi * s.swing_hz, s.rate_hz))
+
+
+def _disturbances(sc: Scenario) -> tuple[AngleLockedDisturbance, ...]:
+    return tuple(AngleLockedDisturbance(
+        location=d.location, harmonic=d.harmonic, amplitude=d.amplitude, phase=d.phase_rad,
+        speed_squared=d.scaling == "speed_squared", omega_ref=d.reference_rpm * RPM,
+        t_on=d.t_on, t_off=d.t_off) for d in sc.disturbance)
+
+
+def _sensors(sc: Scenario) -> tuple[SensorChannel, ...]:
+    s = sc.sensors
+
+    def sym(spec):
+        return SensorChannel(spec.noise_std, spec.adc_bits, -spec.range, spec.range)
+
+    cur, pos = sym(s.current), sym(s.position)
+    angle = SensorChannel(s.angle.noise_std, s.angle.adc_bits, 0.0, 2 * math.pi)
+    return (cur, cur, cur, pos, pos, angle, sym(s.speed))
+
+
+def build_case(sc: Scenario) -> Case:
+    """Design the controller and assemble the loop (raises DesignError on a bad design)."""
+    p = sc.params()
+    profile = speed_profile_of(sc)
+    plant = bsm_plant_model(BSMPlantInputs(p, _disturbances(sc)))
+    ctl = sc.controller
+    design = controller = None
+    if ctl.type == "baseline":
+        design = design_bsm_baseline(p, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
+                                     observer_poles=ctl.observer_poles_complex(),
+                                     drive_poles=ctl.drive_poles_complex(),
+                                     delay=ctl.compute_delay, speed_profile=profile)
+        controller = BSMController(design.form)
+    v = sc.actuators.voltage_limit
+    act = tuple(ActuatorChannel(-v, v, sc.actuators.dac_bits) for _ in range(3))
+    w0, w0_dot = profile.omega_and_rate(0.0)
+    i_m0 = (p.k_load * w0 * abs(w0) + p.inertia * w0_dot) / p.k_torque
+    u_init = (0.0, 0.0, p.R_A * i_m0 + p.k_emf * w0) if ctl.type == "off" else None
+    x0 = (0.0, 0.0, i_m0, sc.initial.x, sc.initial.y, sc.initial.phi, sc.initial.vx,
+          sc.initial.vy, w0)
+    timing = Timing(ts=ctl.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
+                    delay=ctl.compute_delay, integrator=sc.simulation.integrator)
+    setup = LoopSetup(sensors=_sensors(sc), actuators=act, seed=sc.seed,
+                      controller_on=ctl.type != "off", u_init=u_init)
+    return Case(scenario=sc, plant=plant, controller=controller, design=design, timing=timing,
+                setup=setup, x0=x0, speed_profile=profile)
+
+
+def run_case(case: Case, *, engine: str | None = None,
+             progress: Callable[[float], None] | None = None) -> SimResult:
+    return simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
+                    engine=engine or case.scenario.simulation.engine, progress=progress)
+
+
+def summarize(case: Case, result: SimResult) -> dict[str, Any]:
+    from magbearing.analysis.metrics import bsm_metrics
+
+    counters = case.controller.c_counters() if case.controller is not None else {}
+    if result.info.get("engine") == "python" and case.controller is not None:
+        counters = {"speed_clamped_samples": case.controller.twin.clamped}
+    return {
+        "scenario": case.scenario.name,
+        "status": result.status,
+        "t_end": result.t_end,
+        "message": result.message,
+        "engine": result.info.get("engine"),
+        "controller": case.scenario.controller.type,
+        "samples": int(result.t.size),
+        "metrics": bsm_metrics(result, case.scenario.simulation.settle_time),
+        "counters": counters,
+        "design": case.design.summary() if case.design is not None else None,
+    }
+
+
+def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:
+    return np.array([case.speed_profile.omega(float(v)) for v in t])
+
+
+def figures(case: Case, result: SimResult) -> dict:
+    """The run's figures by file name (no side effects)."""
+    from magbearing.report.plots import currents_figure, positions_figure, speed_figure
+
+    title = f"{case.scenario.name}: {result.status}"
+    return {"positions.png": positions_figure(result, title),
+            "currents.png": currents_figure(result, title),
+            "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
+
+
+def design_summary(case: Case) -> dict:
+    return case.design.summary() if case.design is not None else {"controller": "off"}
