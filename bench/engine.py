@@ -151,7 +151,7 @@ def floor_header(loop, substeps: int = SUBSTEPS) -> str:
     consts = {
         "P_MASS": p.mass, "P_KS": p.k_s, "P_CS": p.c_s, "P_KI": p.k_i, "P_R": p.R, "P_L": p.L,
         "P_RA": p.R_A, "P_LA": p.L_A, "P_KT": p.k_torque, "P_KE": p.k_emf, "P_J": p.inertia,
-        "P_KL": p.k_load, "D_AMP": d.amplitude, "D_WREF": d.omega_ref,
+        "P_KL": p.k_load, "P_CLEAR": p.clearance, "D_AMP": d.amplitude, "D_WREF": d.omega_ref,
         "D_HARM": float(d.harmonic), "D_PHASE": d.phase,
         "C_AC": A[0, 0], "C_BC0": B[0, 0], "C_BC1": B[0, 1], "C_CC0": C[0, 0], "C_CC1": C[1, 0],
         "C_DC00": D[0, 0], "C_DC01": D[0, 1], "C_DC10": D[1, 0], "C_DC11": D[1, 1],
@@ -164,10 +164,13 @@ def floor_header(loop, substeps: int = SUBSTEPS) -> str:
     return "\n".join(lines) + "\n"
 
 
-def run_c_floor(loop, repeats: int, tmp: Path, substeps: int = SUBSTEPS) -> dict:
+def run_c_floor(loop, repeats: int, tmp: Path, substeps: int = SUBSTEPS,
+                defines: tuple[str, ...] = ()) -> dict:
+    """Generate the header, compile c_floor.c in ``tmp``, run it ``repeats`` times."""
     (tmp / "floor_params.h").write_text(floor_header(loop, substeps))
-    exe = tmp / f"c_floor_{substeps}"
-    cmd = ["gcc", *CFLAGS, f"-I{tmp}", str(HERE / "c_floor.c"), "-o", str(exe), "-lm"]
+    exe = tmp / f"c_floor_{substeps}{''.join(defines)}"
+    cmd = ["gcc", *CFLAGS, *(f"-D{d}" for d in defines), f"-I{tmp}", str(HERE / "c_floor.c"),
+           "-o", str(exe), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"compiling c_floor.c failed:\n{proc.stderr}")
@@ -180,6 +183,26 @@ def run_c_floor(loop, repeats: int, tmp: Path, substeps: int = SUBSTEPS) -> dict
             "max_abs_x": float(vals["max_abs_x"][0])}
 
 
+def run_breakdown(loop, fast: int, tmp: Path) -> dict:
+    """Where the engine spends more than the floor: substeps sweep, the floor with the
+    engine's bookkeeping added, and the fixed cost of one simulate() call."""
+    out = {}
+    print("breakdown (medians of %d):" % fast)
+    for s in (1, 2, 4, 8):
+        te = median_time(lambda: engine_run(loop, substeps=s), fast)[0]
+        tf = run_c_floor(loop, fast, tmp, substeps=s)["median_s"]
+        out[f"substeps_{s}"] = {"engine_s": te, "c_floor_s": tf}
+        print(f"  substeps {s}: engine {te * 1e3:8.3f} ms, C floor {tf * 1e3:8.3f} ms, "
+              f"ratio {te / tf:.3f}")
+    for name, defs in (("log", ("FLOOR_LOG",)), ("checks", ("FLOOR_CHECKS",)),
+                       ("log_checks", ("FLOOR_LOG", "FLOOR_CHECKS"))):
+        out[f"c_floor_{name}_s"] = t = run_c_floor(loop, fast, tmp, defines=defs)["median_s"]
+        print(f"  C floor + {' + '.join(defs):27s} {t * 1e3:8.3f} ms")
+    out["engine_one_sample_s"] = t1 = median_time(lambda: engine_run(loop, t_end=TS), fast)[0]
+    print(f"  engine, one sample (fixed cost of a simulate() call) {t1 * 1e3:8.3f} ms")
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=5,
@@ -189,7 +212,8 @@ def main(argv=None) -> int:
     ap.add_argument("--quick", action="store_true",
                     help="run the Python peers over 0.1 s and scale their times x10")
     ap.add_argument("--breakdown", action="store_true",
-                    help="also time engine and C floor at 1, 2, 4, 8 substeps")
+                    help="also price the engine's extra cost: substeps 1-8, floor + logging"
+                         " / checks, fixed cost of a call")
     a = ap.parse_args(argv)
     repeats = max(5, a.repeats)
     fast = max(repeats, a.fast_repeats)
@@ -207,12 +231,7 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="mb_bench_") as tmpdir:
         tmp = Path(tmpdir)
         fl = run_c_floor(loop, fast, tmp)
-        breakdown = {}
-        if a.breakdown:
-            for s in (1, 2, 4, 8):
-                te = median_time(lambda: engine_run(loop, substeps=s), fast)[0]
-                tf = run_c_floor(loop, fast, tmp, substeps=s)["median_s"]
-                breakdown[s] = {"engine_s": te, "c_floor_s": tf}
+        breakdown = run_breakdown(loop, fast, tmp) if a.breakdown else {}
     t_floor = fl["median_s"]
     print(f"C floor (c_floor.c)         {t_floor * 1e3:10.3f} ms  (median of {fast}, "
           f"gcc {' '.join(CFLAGS[:3])})")
@@ -248,10 +267,6 @@ def main(argv=None) -> int:
     print(f"oracle (engine's Python path, DOP853 rtol 1e-13, atol 1e-16): {t_or:.1f} s once; "
           f"engine positions vs oracle: max {dev:.3e} m")
 
-    for s, b in breakdown.items():
-        print(f"  substeps {s}: engine {b['engine_s'] * 1e3:8.3f} ms, C floor "
-              f"{b['c_floor_s'] * 1e3:8.3f} ms, ratio {b['engine_s'] / b['c_floor_s']:.3f}")
-
     out = {
         "ratio_vs_python_control": t_pc / t_eng,
         "ratio_vs_solve_ivp": t_ivp / t_eng,
@@ -270,7 +285,7 @@ def main(argv=None) -> int:
                         "max_position_deviation_m": dev <= 1e-9},
     }
     if breakdown:
-        out["breakdown_by_substeps"] = {str(s): b for s, b in breakdown.items()}
+        out["breakdown"] = breakdown
     print(json.dumps(out))
     return 0
 

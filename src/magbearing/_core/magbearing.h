@@ -88,8 +88,8 @@ typedef struct {
     const double *Bc;           /* [n_omega][nxi][2]   inputs: position, acceleration */
     const double *Cc;           /* [n_omega][2][nxi]   outputs: nu, velocity estimate */
     const double *Dc;           /* [n_omega][2][2] */
-    int im_on;                  /* reserved for the internal model switch */
-    double im_off_time;         /* [s] */
+    const double *Ac_off, *Bc_off, *Cc_off, *Dc_off;  /* tables used from im_off_time on */
+    double im_off_time;         /* [s]; the internal-model part is switched off from then on */
     double k_drive[3];          /* drive state feedback: i_m error, speed error, integral */
     double drive_R_A, drive_k_emf, drive_k_torque, drive_k_load, drive_inertia;
     int profile;                /* 0 constant, 1 ramp, 2 heartbeat */

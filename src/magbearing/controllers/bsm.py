@@ -36,7 +36,11 @@ class BSMControllerForm:
     Dc: np.ndarray                  # (n_omega, 2, 2)
     k_drive: np.ndarray             # (3,) V/A, V s/rad, V/rad
     speed_profile: SpeedProfile
-    im_off_time: float = math.inf   # s; reserved for switching an internal model off
+    im_off_time: float = math.inf   # s; from then on the "off" tables are used
+    Ac_off: np.ndarray | None = None  # tables without the internal-model feedforward
+    Bc_off: np.ndarray | None = None  # (None: the same as the "on" tables)
+    Cc_off: np.ndarray | None = None
+    Dc_off: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n, nxi = self.Ac.shape[0], self.Ac.shape[1]
@@ -49,20 +53,33 @@ class BSMControllerForm:
                 raise ValueError(f"controller form: {name} has shape {getattr(self, name).shape}, "
                                  f"expected {shape}")
 
+        for name in ("Ac", "Bc", "Cc", "Dc"):
+            off = getattr(self, f"{name}_off")
+            if off is not None and off.shape != getattr(self, name).shape:
+                raise ValueError(f"controller form: {name}_off has shape {off.shape}")
+
     @property
     def nxi(self) -> int:
         return self.Ac.shape[1]
 
-    def matrices_at(self, omega: float):
+    def tables(self, regulator_off: bool) -> tuple[np.ndarray, ...]:
+        on = (self.Ac, self.Bc, self.Cc, self.Dc)
+        if not regulator_off:
+            return on
+        off = (self.Ac_off, self.Bc_off, self.Cc_off, self.Dc_off)
+        return tuple(o if o is not None else m for o, m in zip(off, on))
+
+    def matrices_at(self, omega: float, *, regulator_off: bool = False):
         """(Ac, Bc, Cc, Dc, clamped) interpolated linearly at omega (clamped to the grid)."""
         g = self.omega_grid
+        tabs = self.tables(regulator_off)
         if g.size == 1:
-            return self.Ac[0], self.Bc[0], self.Cc[0], self.Dc[0], False
+            return tabs[0][0], tabs[1][0], tabs[2][0], tabs[3][0], False
         clamped = not (g[0] <= omega <= g[-1])
         w = min(max(omega, g[0]), g[-1])
         j = min(int(np.searchsorted(g, w, side="right")) - 1, g.size - 2)
         f = (w - g[j]) / (g[j + 1] - g[j])
-        mats = [(1 - f) * M[j] + f * M[j + 1] for M in (self.Ac, self.Bc, self.Cc, self.Dc)]
+        mats = [(1 - f) * M[j] + f * M[j + 1] for M in tabs]
         return (*mats, clamped)
 
 
@@ -85,7 +102,7 @@ class BSMControllerTwin:
         f, p = self.form, self.form.params
         i_x, i_y, i_m, px, py, phi, w = (float(v) for v in y)
         a = self._accel(p, i_x, i_y, px, py, phi)
-        Ac, Bc, Cc, Dc, clamped = f.matrices_at(w)
+        Ac, Bc, Cc, Dc, clamped = f.matrices_at(w, regulator_off=t >= f.im_off_time)
         self.clamped += int(clamped)
         out = []
         for ax, pos in enumerate((px, py)):
@@ -129,13 +146,14 @@ class BSMController:
         cfg.nxi = f.nxi
         cfg.n_omega = f.omega_grid.size
         arrays = {}
-        for name in ("omega_grid", "Ac", "Bc", "Cc", "Dc"):
-            arr = np.ascontiguousarray(getattr(f, name), dtype=np.float64).ravel()
+        off_tables = dict(zip(("Ac_off", "Bc_off", "Cc_off", "Dc_off"), f.tables(True)))
+        for name in ("omega_grid", "Ac", "Bc", "Cc", "Dc", *off_tables):
+            src = off_tables[name] if name in off_tables else getattr(f, name)
+            arr = np.ascontiguousarray(src, dtype=np.float64).ravel()
             buf = ffi.new("double[]", arr.size)
             ffi.memmove(buf, ffi.from_buffer(arr), arr.nbytes)
             arrays[name] = buf
             setattr(cfg, name, buf)
-        cfg.im_on = 1
         cfg.im_off_time = f.im_off_time
         cfg.k_drive = [float(v) for v in f.k_drive]
         cfg.drive_R_A, cfg.drive_k_emf, cfg.drive_k_torque = p.R_A, p.k_emf, p.k_torque

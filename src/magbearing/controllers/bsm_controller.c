@@ -46,10 +46,13 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
         while (j < c->n_omega - 2 && wc >= g[j + 1]) j++;
         f = (wc - g[j]) / (g[j + 1] - g[j]);
     }
-    Ac0 = c->Ac + (long)j * n * n;
-    Bc0 = c->Bc + (long)j * n * 2;
-    Cc0 = c->Cc + (long)j * 2 * n;
-    Dc0 = c->Dc + (long)j * 4;
+    {
+        const int off = t >= c->im_off_time;
+        Ac0 = (off ? c->Ac_off : c->Ac) + (long)j * n * n;
+        Bc0 = (off ? c->Bc_off : c->Bc) + (long)j * n * 2;
+        Cc0 = (off ? c->Cc_off : c->Cc) + (long)j * 2 * n;
+        Dc0 = (off ? c->Dc_off : c->Dc) + (long)j * 4;
+    }
     for (ax = 0; ax < 2; ax++) {
         const double ym[2] = { ax == 0 ? px : py, a[ax] };
         double *xi = s->xi[ax];

@@ -1,0 +1,215 @@
+"""Internal-model regulator of one linearized slice-motor axis, designed in discrete time.
+
+Plant (per axis, state order of the paper's (9): z = [position, acceleration, velocity])
+with the disturbance P w entering the velocity equation (an acceleration, force / m) and
+the exosystem w' = S(omega) w: a constant mode (optional) plus one oscillator per chosen
+harmonic k (frequency k omega). Discretized exactly (ZOH for nu, the exosystem exactly):
+
+    z+ = Phi z + Gam nu + Pd w,   w+ = Sd w,   [[Phi, Pd], [0, Sd]] = exp([[A, P], [0, S]] Ts)
+
+The regulator equations Pi Sd = Phi Pi + Gam Gamma + Pd, 0 = C Pi give the control
+nu = K z^ + (Gamma - K Pi) w^ with K placing the state poles (as the baseline). The
+reduced observer estimates the velocity and w (order 2n + 2 with the constant mode) from
+the measured position and acceleration, its poles frequency-invariant: placed in the delta
+domain (Phi = I + Ts Delta), scaled in time, which keeps the placement well conditioned.
+With a computation delay the plant is augmented by the held input (memory state).
+The "off" controller is the same observer with nu = K z^ (the internal-model feedforward
+removed), used to switch the regulator off while the stabilizing part stays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+from scipy.signal import place_poles
+
+from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
+                                            VELOCITY, _check_poles)
+from magbearing.design.observer import ObserverControllerMatrices, observer_controller
+from magbearing.design.place import DesignError, _match_error, place
+from magbearing.design.regulator import harmonic_exosystem, solve_regulator_equations
+
+
+@dataclass(frozen=True)
+class IMAxisDesign:
+    """Discrete internal-model design of one axis at one speed."""
+
+    omega: float                         # rad/s
+    ts: float                            # s
+    harmonics: tuple[int, ...]
+    constant: bool
+    delay: bool
+    Phi: np.ndarray                      # augmented [z; w; (mem)] model
+    Gamma_in: np.ndarray
+    K: np.ndarray                        # state feedback on z (and mem)
+    Pi: np.ndarray
+    Gamma_reg: np.ndarray
+    K_imp: np.ndarray                    # [K, Gamma - K Pi] on the augmented state
+    on: ObserverControllerMatrices
+    off: ObserverControllerMatrices
+    observer_poles_z: np.ndarray         # wanted
+    observer_achieved_z: np.ndarray
+    observer_relative_error: float
+    regulator_residual: float
+    closed_loop_poles_z: np.ndarray      # design model (no exosystem) under the controller
+
+
+def default_observer_poles(harmonics, omega_center: float, *, constant: bool = True,
+                           zeta: float = 0.5, velocity_pole: float = -3000.0
+                           ) -> tuple[complex, ...]:
+    """A well-conditioned, frequency-invariant pattern of 2n (+2 or +1) observer poles:
+    per harmonic k a pair at k omega_c (-zeta +- j sqrt(1 - zeta^2)) (each oscillator's
+    estimate converges at its own pace, the gains stay moderate), plus real poles at
+    ``velocity_pole`` (velocity) and 1.5 times it (constant mode).
+
+    Placing all observer poles far out (a large common radius, or all real) makes the
+    single-output placement badly conditioned from n = 3 on: the achieved poles then
+    miss the wanted ones by far more than 1 % in double precision.
+    """
+    out = [complex(velocity_pole, 0.0)]
+    if constant:
+        out.append(complex(1.5 * velocity_pole, 0.0))
+    for k in harmonics:
+        p = k * omega_center * complex(-zeta, math.sqrt(1.0 - zeta * zeta))
+        out += [p, p.conjugate()]
+    return tuple(out)
+
+
+def _plant(ts: float, omega: float, harmonics, constant: bool):
+    """(Phi, Gam, Pd, Sd) of the discretized chain with its exosystem."""
+    S = harmonic_exosystem(omega, harmonics, constant=constant)
+    s = S.shape[0]
+    P = np.zeros((3, s))
+    P[VELOCITY, :] = 1.0
+    M = np.zeros((3 + s + 1, 3 + s + 1))
+    M[:3, :3], M[:3, 3:3 + s], M[3:3 + s, 3:3 + s] = CHAIN_A, P, S
+    M[:3, -1:] = CHAIN_B
+    E = expm(M * ts)
+    return E[:3, :3], E[:3, -1:], E[:3, 3:3 + s], E[3:3 + s, 3:3 + s]
+
+
+def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
+    """G placing eig(Phi_uu - G Phi_Mu), computed in the scaled delta domain."""
+    M = list(measured) + list(memory)
+    D_uu = (Phi[np.ix_(unmeasured, unmeasured)] - np.eye(len(unmeasured))) / ts
+    D_Mu = Phi[np.ix_(M, unmeasured)] / ts
+    deltas = (np.asarray(poles_z, complex) - 1.0) / ts
+    tau = 1.0 / max(np.abs(deltas).max(), 1.0)
+    At, Bt = (tau * D_uu).T, (tau * D_Mu).T
+    # drop outputs that carry no information about the unmeasured states
+    keep = np.linalg.norm(Bt, axis=0) > 1e-12 * max(np.linalg.norm(Bt), 1e-300)
+    Bk = Bt[:, keep]
+    candidates = []
+    try:
+        Kk = place_poles(At, Bk, tau * deltas, method="YT", maxiter=200).gain_matrix
+        candidates.append(Kk)
+    except (ValueError, np.linalg.LinAlgError):
+        pass
+    if Bk.shape[1] == 1 or not candidates:
+        try:
+            candidates.append(place(At, Bk, tau * deltas, what="controller.observer_poles").K)
+        except (ValueError, np.linalg.LinAlgError):
+            pass
+    if not candidates:
+        raise DesignError("controller.observer_poles: observer placement failed")
+    best, best_err = None, math.inf
+    for Kk in candidates:
+        K = np.zeros((Bt.shape[1], Bt.shape[0]))
+        K[keep] = Kk
+        G = K.T / tau * tau          # gain of the scaled problem equals the delta-domain gain
+        achieved = np.linalg.eigvals(Phi[np.ix_(unmeasured, unmeasured)]
+                                     - G @ Phi[np.ix_(M, unmeasured)])
+        err = _match_error(np.asarray(poles_z, complex), achieved)
+        if err < best_err:
+            best, best_err, best_ach = G, err, achieved
+    return best, best_ach, best_err
+
+
+def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_poles,
+                   observer_poles, delay: bool = False) -> IMAxisDesign:
+    """Design the regulator of one axis at the speed omega (rad/s)."""
+    if not omega > 0:
+        raise DesignError(f"controller.omega_min: the speed {omega!r} rad/s must be > 0 (the "
+                          "observer gains grow like 1/omega)")
+    sp_s = _check_poles(state_poles, 3, "controller.state_poles")
+    ks = tuple(harmonics)
+    s = 2 * len(ks) + (1 if constant else 0)
+    op_s = _check_poles(observer_poles, s + 1, "controller.observer_poles")
+    Phi3, Gam3, Pd, Sd = _plant(ts, omega, ks, constant)
+    sp_z = np.exp(sp_s * ts)
+    if delay:
+        Phi_p = np.block([[Phi3, Gam3], [np.zeros((1, 4))]])
+        Gam_p = np.array([[0.0], [0.0], [0.0], [1.0]])
+        Pd_p = np.vstack([Pd, np.zeros((1, s))])
+        C_p = np.hstack([CHAIN_C, np.zeros((1, 1))])
+        sp_z = np.concatenate([sp_z, [0.0]])
+    else:
+        Phi_p, Gam_p, Pd_p, C_p = Phi3, Gam3, Pd, CHAIN_C
+    npl = Phi_p.shape[0]
+    K = -place(Phi_p, Gam_p, sp_z, what="controller.state_poles").K
+    reg = solve_regulator_equations(Phi_p, Gam_p, C_p, Pd_p, np.zeros((1, s)), Sd)
+    K_imp = np.hstack([K, reg.Gamma - K @ reg.Pi])
+    K_off = np.hstack([K, np.zeros((1, s))])
+    # augmented state [z (3), w (s), mem (delay)]; reorder the plant part accordingly
+    n = 3 + s + (1 if delay else 0)
+    Phi = np.zeros((n, n))
+    Gam = np.zeros((n, 1))
+    idx_p = [0, 1, 2] + ([3 + s] if delay else [])
+    idx_w = list(range(3, 3 + s))
+    Phi[np.ix_(idx_p, idx_p)] = Phi_p
+    Phi[np.ix_(idx_p, idx_w)] = Pd_p
+    Phi[np.ix_(idx_w, idx_w)] = Sd
+    Gam[idx_p] = Gam_p
+    Kfull_on, Kfull_off = np.zeros((1, n)), np.zeros((1, n))
+    Kfull_on[0, idx_p], Kfull_on[0, idx_w] = K_imp[0, :npl], K_imp[0, npl:]
+    Kfull_off[0, idx_p] = K_off[0, :npl]
+    measured = [POSITION, ACCELERATION]
+    memory = [3 + s] if delay else []
+    unmeasured = [VELOCITY] + idx_w
+    op_z = np.exp(op_s * ts)
+    G, achieved, err = _observer_gain(Phi, ts, measured, memory, unmeasured, op_z)
+    on = observer_controller(Phi, Gam, Kfull_on, G, measured, memory, unmeasured, [VELOCITY])
+    off = observer_controller(Phi, Gam, Kfull_off, G, measured, memory, unmeasured, [VELOCITY])
+    cl = _closed_loop(Phi_p, Gam_p, on, delay)
+    return IMAxisDesign(omega=omega, ts=ts, harmonics=ks, constant=constant, delay=delay,
+                        Phi=Phi, Gamma_in=Gam, K=K, Pi=reg.Pi, Gamma_reg=reg.Gamma, K_imp=K_imp,
+                        on=on, off=off, observer_poles_z=op_z, observer_achieved_z=achieved,
+                        observer_relative_error=err, regulator_residual=reg.relative_residual,
+                        closed_loop_poles_z=np.linalg.eigvals(cl))
+
+
+def _closed_loop(Phi_p, Gam_p, ctrl: ObserverControllerMatrices, delay: bool) -> np.ndarray:
+    """Closed-loop matrix of the design plant (no exosystem) with the controller."""
+    npl, nxi = Phi_p.shape[0], ctrl.Ac.shape[0]
+    Cm = np.zeros((2, npl))
+    Cm[0, POSITION] = Cm[1, ACCELERATION] = 1.0
+    top = np.hstack([Phi_p + Gam_p @ ctrl.Dc[:1] @ Cm, Gam_p @ ctrl.Cc[:1]])
+    bottom = np.hstack([ctrl.Bc @ Cm, ctrl.Ac])
+    return np.vstack([top, bottom])
+
+
+def disturbance_to_position(design: IMAxisDesign, z: complex, *, regulator_on: bool = True
+                            ) -> complex:
+    """Closed-loop transfer (z-domain) from an acceleration disturbance held over the sample
+    (entering like nu through the velocity equation's ZOH) to the position."""
+    ctrl = design.on if regulator_on else design.off
+    delay = design.delay
+    s = 2 * len(design.harmonics) + (1 if design.constant else 0)
+    idx_p = [0, 1, 2] + ([3 + s] if delay else [])
+    Phi_p = design.Phi[np.ix_(idx_p, idx_p)]
+    Gam_p = design.Gamma_in[idx_p]
+    ts = design.ts
+    # input matrix of a held acceleration disturbance: ZOH of e_velocity
+    Md = np.zeros((4, 4))
+    Md[:3, :3], Md[2, 3] = CHAIN_A, 1.0
+    Bd3 = expm(Md * ts)[:3, 3:]
+    Bd = np.vstack([Bd3, np.zeros((1, 1))]) if delay else Bd3
+    A = _closed_loop(Phi_p, Gam_p, ctrl, delay)
+    nxi = ctrl.Ac.shape[0]
+    B = np.vstack([Bd, np.zeros((nxi, 1))])
+    C = np.zeros((1, A.shape[0]))
+    C[0, POSITION] = 1.0
+    return complex((C @ np.linalg.solve(z * np.eye(A.shape[0]) - A, B))[0, 0])
