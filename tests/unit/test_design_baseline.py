@@ -44,11 +44,11 @@ def test_design_model_closed_loop_poles_are_the_designed_ones(ts, delay):
     d = design_axis(ts, STATE_POLES, OBS_POLES, delay=delay)
     want = list(np.exp(np.array(STATE_POLES) * ts)) + list(np.exp(np.array(OBS_POLES) * ts))
     got = _sorted(d.closed_loop_poles_z)
-    if delay:
-        # the delay adds the memory pole placed at z = 0 and the controller's copy of it
-        small = np.abs(got) < 1e-6
-        assert small.sum() == 2
-        got = got[~small]
+    # the controller's prediction of the two measured states adds two poles at z = 0; the
+    # delay adds the memory pole placed at z = 0 and the controller's copy of it
+    small = np.abs(got) < 1e-6
+    assert small.sum() == (4 if delay else 2)
+    got = got[~small]
     assert_allclose(_sorted(got), _sorted(want), rtol=POLE_RTOL)
 
 

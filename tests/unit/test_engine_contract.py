@@ -519,11 +519,29 @@ def _nan_rhs_is_diverged_at_the_end_of_its_step(engine):
     assert "non-finite" in res.message
 
 
-@pytest.mark.parametrize("engine", ENGINES)
-@pytest.mark.parametrize("case", [_linear_crossing_is_interpolated_exactly,
-                                  _bsm_touchdown_time_from_cosh, _blow_up_is_diverged,
-                                  _nan_rhs_is_diverged_at_the_end_of_its_step],
-                         ids=["linear_crossing", "bsm_touchdown", "blow_up", "nan_rhs"])
+def _blow_up_with_solve_ivp_is_diverged(engine):
+    """The same blow-up under integrator="solve_ivp" (Python engine only)."""
+    ts = 0.05
+    plant = make_plant("blow_up", 1, 1, 1, rhs=lambda t, x, u, p: [x[0] * x[0]],
+                       output=lambda t, x, u, p: [x[0]])
+    with np.errstate(over="ignore", invalid="ignore"):
+        res = run(plant, None, engine, ts=ts, t_end=2.0, x0=[1.0], integrator="solve_ivp",
+                  controller_on=False, u_init=[0.0])
+    assert res.status == "diverged", (res.status, res.states.data[-3:, 0])
+    assert 1.0 - ts < res.t_end <= 1.0 + ts
+
+
+# solve_ivp giving up at the singularity (sol.success false) must count as divergence.
+
+
+@pytest.mark.parametrize("engine, case", [
+    *[pytest.param(engine, case, id=f"{name}-{engine}") for name, case in (
+        ("linear_crossing", _linear_crossing_is_interpolated_exactly),
+        ("bsm_touchdown", _bsm_touchdown_time_from_cosh),
+        ("blow_up", _blow_up_is_diverged),
+        ("nan_rhs", _nan_rhs_is_diverged_at_the_end_of_its_step)) for engine in ENGINES],
+    pytest.param("python", _blow_up_with_solve_ivp_is_diverged, id="blow_up_solve_ivp-python"),
+])
 def test_clause6_event_and_divergence_stop_the_run(engine, case):
     """g <= 0 after an RK4 step: 'touchdown' at the linearly interpolated time;
     a non-finite state: 'diverged'."""

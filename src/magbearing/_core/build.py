@@ -26,7 +26,9 @@ STATIC_SOURCES = ("_core/engine.c", "plants/bsm_plant.c", "controllers/bsm_contr
 HEADERS = ("_core/magbearing.h",)
 INCLUDE_DIRS = ("_core", "plants", "controllers")
 GENERATOR_MODULES = ("design/linearize.py", "plants/bsm.py", "_core/build.py")
-CFLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-std=gnu99", "-Wall", "-Wextra")
+# -ffp-contract=off: no fused multiply-add, so the core rounds as its Python twin does
+CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared", "-std=gnu99",
+          "-Wall", "-Wextra")
 
 
 class BuildError(RuntimeError):

@@ -12,6 +12,7 @@ import numpy as np
 from magbearing.controllers.bsm import BSMController
 from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.design.bsm_design import BSMBaselineDesign, design_bsm_baseline
+from magbearing.design.bsm_im_design import BSMInternalModelDesign, design_bsm_internal_model
 from magbearing.plants.bsm import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
 from magbearing.plants.model import PlantModel
 from magbearing.scenario import Scenario
@@ -29,7 +30,7 @@ class Case:
     scenario: Scenario
     plant: PlantModel
     controller: BSMController | None
-    design: BSMBaselineDesign | None
+    design: BSMBaselineDesign | BSMInternalModelDesign | None
     timing: Timing
     setup: LoopSetup
     x0: tuple[float, ...]
@@ -76,6 +77,15 @@ def build_case(sc: Scenario) -> Case:
                                      drive_poles=ctl.drive_poles_complex(),
                                      delay=ctl.compute_delay, speed_profile=profile)
         controller = BSMController(design.form)
+    elif ctl.type == "internal_model":
+        design = design_bsm_internal_model(
+            p, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
+            observer_poles=ctl.observer_poles_complex(), drive_poles=ctl.drive_poles_complex(),
+            delay=ctl.compute_delay, speed_profile=profile, harmonics=ctl.harmonics,
+            constant=ctl.constant_mode, omega_range=sc.scheduled_range(),
+            points=ctl.schedule_points, zeta=ctl.observer_zeta,
+            regulator_off_time=ctl.regulator_off_time)
+        controller = BSMController(design.form)
     v = sc.actuators.voltage_limit
     act = tuple(ActuatorChannel(-v, v, sc.actuators.dac_bits) for _ in range(3))
     w0, w0_dot = profile.omega_and_rate(0.0)
@@ -91,10 +101,27 @@ def build_case(sc: Scenario) -> Case:
                 setup=setup, x0=x0, speed_profile=profile)
 
 
+def reference_case(case: Case) -> Case:
+    """The same case with the internal-model part off from t = 0 (for attenuation)."""
+    from dataclasses import replace
+
+    form = replace(case.design.form, im_off_time=0.0)
+    return replace(case, controller=BSMController(form))
+
+
 def run_case(case: Case, *, engine: str | None = None,
              progress: Callable[[float], None] | None = None) -> SimResult:
-    return simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
-                    engine=engine or case.scenario.simulation.engine, progress=progress)
+    """Simulate; an internal-model case with windows also runs its reference (regulator
+    off), returned in ``result.info["reference_result"]``."""
+    eng = engine or case.scenario.simulation.engine
+    result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
+                      engine=eng, progress=progress)
+    if case.scenario.controller.type == "internal_model" and case.scenario.window:
+        ref = reference_case(case)
+        result.info["reference_result"] = simulate(ref.plant, ref.controller, ref.timing,
+                                                   ref.setup, ref.x0, engine=eng)
+        result.info["reference_counters"] = ref.controller.c_counters()
+    return result
 
 
 def summarize(case: Case, result: SimResult) -> dict[str, Any]:
@@ -114,7 +141,20 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
         "metrics": bsm_metrics(result, case.scenario.simulation.settle_time),
         "counters": counters,
         "design": case.design.summary() if case.design is not None else None,
+        "warnings": list(getattr(case.design, "warnings", ())),
+        "windows": window_summaries(case, result),
     }
+
+
+def window_summaries(case: Case, result: SimResult) -> list[dict]:
+    from magbearing.analysis.windows import bsm_window_summary
+
+    sc = case.scenario
+    ref = result.info.get("reference_result")
+    harmonics = (sc.controller.harmonics if sc.controller.type == "internal_model"
+                 else sorted({d.harmonic for d in sc.disturbance}) or [1])
+    return [bsm_window_summary(result, ref, w.t_start, w.t_end, w.label, harmonics,
+                               sc.disturbance) for w in sc.window]
 
 
 def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:
@@ -126,9 +166,15 @@ def figures(case: Case, result: SimResult) -> dict:
     from magbearing.report.plots import currents_figure, positions_figure, speed_figure
 
     title = f"{case.scenario.name}: {result.status}"
-    return {"positions.png": positions_figure(result, title),
-            "currents.png": currents_figure(result, title),
-            "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
+    out = {"positions.png": positions_figure(result, title),
+           "currents.png": currents_figure(result, title),
+           "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
+    if case.scenario.disturbance:
+        from magbearing.report.regulation_plots import regulation_figure
+
+        out["regulation.png"] = regulation_figure(result, result.info.get("reference_result"),
+                                                  case.plant.params.disturbances, title)
+    return out
 
 
 def design_summary(case: Case) -> dict:

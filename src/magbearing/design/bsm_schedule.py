@@ -81,7 +81,8 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
         s = 2 * len(exact.harmonics) + (1 if constant else 0)
         idx_p = [0, 1, 2] + ([3 + s] if delay else [])
         cl = _closed_loop(exact.Phi[np.ix_(idx_p, idx_p)], exact.Gamma_in[idx_p], ctrl, delay)
-        pole_err = max(pole_err, _match_error(exact.closed_loop_poles_z, np.linalg.eigvals(cl)))
+        pole_err = max(pole_err, _match_error(exact.closed_loop_poles_z, np.linalg.eigvals(cl),
+                                              z_plane=True))
     worst = max(d.observer_relative_error for d in designs)
     warnings = []
     if worst > WARN_POLE_ERROR:

@@ -2,12 +2,22 @@
 
 Design model z_{k+1} = Phi z_k + Gamma nu_k, partitioned into states read by the sensors
 (``measured``), states the controller itself knows exactly (``memory``: the previous input
-when a computation delay is modelled, updated as mem+ = nu) and states to estimate
-(``unmeasured``). With M = measured + memory and the estimate z_u^ = q + G y_M, the
-observer error obeys e+ = (Phi_uu - G Phi_Mu) e, and the controller is the state-space
-system (inputs y_m, outputs [nu, selected estimates])
+when a computation delay is modelled, mem+ = nu) and states to estimate (``unmeasured``).
+The observer gain G places the error dynamics e+ = (Phi_uu - G Phi_Mu) e (M = measured +
+memory), the reduced-order observer of order |unmeasured|.
 
-    xi = [q; mem],  xi+ = Ac xi + Bc y_m,  [nu; z_u^(sel)] = Cc xi + Dc y_m.
+The controller state is the one-step prediction xi_k = z^-_k of the whole design state
+(a state with a fixed physical meaning, so that tables of matrices scheduled on a
+parameter may be interpolated and switched while it runs). At sample k:
+
+    z^_u = z^-_u + G_m (y_k - z^-_m),  z^_m = y_k      (correction with the current reading)
+    nu_k = K z^                                           (state feedback on the estimate)
+    z^-_{k+1} = Phi z^ + Gamma nu_k                      (prediction)
+
+i.e. the state-space system xi+ = Ac xi + Bc y, [nu; z^(sel)] = Cc xi + Dc y with
+Ac = (Phi + Gamma K) T, Bc = (Phi + Gamma K) R, z^ = T xi + R y. Besides the designed
+poles, the loop has |measured| poles at z = 0 (the part of the prediction that the
+correction overwrites).
 """
 
 from __future__ import annotations
@@ -43,42 +53,31 @@ def observer_gain(Phi, measured, memory, unmeasured, poles_z, *, what="observer_
 def observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, estimate_out):
     """Assemble the controller matrices; K follows nu = K z (closed loop Phi + Gamma K).
 
-    ``estimate_out`` lists the indices (into z) of the unmeasured states to output.
+    ``G`` is |unmeasured| x (|measured| + |memory|) (the memory columns are not used: the
+    memory is known exactly). ``estimate_out`` lists the indices (into z) of the states
+    whose estimate is output after nu.
     """
     Phi = np.asarray(Phi, float)
-    Gamma = np.asarray(Gamma, float).reshape(-1, 1)
-    K = np.asarray(K, float).reshape(1, -1)
+    n = Phi.shape[0]
+    Gamma = np.asarray(Gamma, float).reshape(n, 1)
+    K = np.asarray(K, float).reshape(1, n)
     meas, mem, unm = list(measured), list(memory), list(unmeasured)
-    M = meas + mem
-    nm, nk, nu_ = len(meas), len(mem), len(unm)
-    if nk > 1:
+    if len(mem) > 1:
         raise DesignError("observer partition: at most one memory state (one-sample delay)")
-    if sorted(M + unm) != list(range(Phi.shape[0])):
+    if sorted(meas + mem + unm) != list(range(n)):
         raise DesignError("observer partition: measured, memory and unmeasured must cover the state")
-    F = Phi[np.ix_(unm, unm)] - G @ Phi[np.ix_(M, unm)]
-    E = Phi[np.ix_(unm, M)] - G @ Phi[np.ix_(M, M)]
-    H = Gamma[unm] - G @ Gamma[M]
-    Ku, KM = K[:, unm], K[:, M]
-    Dnu = KM + Ku @ G                           # nu = Ku q + Dnu y_M
-    Bq = F @ G + E + H @ Dnu                    # q+ = (F + H Ku) q + Bq y_M
-    nxi = nu_ + nk
-    Ac = np.zeros((nxi, nxi))
-    Bc = np.zeros((nxi, nm))
-    Ac[:nu_, :nu_] = F + H @ Ku
-    Ac[:nu_, nu_:] = Bq[:, nm:]
-    Bc[:nu_, :] = Bq[:, :nm]
-    Ac[nu_:, :nu_] = np.repeat(Ku, nk, axis=0)
-    Ac[nu_:, nu_:] = np.repeat(Dnu[:, nm:], nk, axis=0)
-    Bc[nu_:, :] = np.repeat(Dnu[:, :nm], nk, axis=0)
-    sel = [unm.index(i) for i in estimate_out]
-    Cc = np.zeros((1 + len(sel), nxi))
-    Dc = np.zeros((1 + len(sel), nm))
-    Cc[0, :nu_] = Ku
-    Cc[0, nu_:] = Dnu[:, nm:]
-    Dc[0] = Dnu[:, :nm]
-    for r, j in enumerate(sel, start=1):
-        Cc[r, j] = 1.0
-        Cc[r, nu_:] = G[j, nm:]
-        Dc[r] = G[j, :nm]
-    achieved = np.linalg.eigvals(F)
-    return ObserverControllerMatrices(Ac=Ac, Bc=Bc, Cc=Cc, Dc=Dc, G=G, observer_achieved=achieved)
+    Gm = np.asarray(G, float)[:, :len(meas)]
+    Em = np.zeros((n, len(meas)))
+    Em[meas, range(len(meas))] = 1.0
+    L = Em.copy()
+    L[unm, :] = Gm                         # z^ = xi + L (y - xi_m)
+    T = np.eye(n) - L @ Em.T
+    R = L
+    Acl = Phi + Gamma @ K
+    Sel = np.zeros((len(estimate_out), n))
+    Sel[range(len(estimate_out)), estimate_out] = 1.0
+    Cc = np.vstack([K @ T, Sel @ T])
+    Dc = np.vstack([K @ R, Sel @ R])
+    F = Phi[np.ix_(unm, unm)] - np.asarray(G, float) @ Phi[np.ix_(meas + mem, unm)]
+    return ObserverControllerMatrices(Ac=Acl @ T, Bc=Acl @ R, Cc=Cc, Dc=Dc, G=np.asarray(G, float),
+                                      observer_achieved=np.linalg.eigvals(F))

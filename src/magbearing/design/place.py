@@ -22,13 +22,14 @@ class Placement:
     max_relative_error: float
 
 
-def _match_error(wanted: np.ndarray, achieved: np.ndarray) -> float:
-    """Largest relative distance from each wanted pole to its nearest unused achieved pole."""
+def _match_error(wanted: np.ndarray, achieved: np.ndarray, *, z_plane: bool = False) -> float:
+    """Largest relative distance from each wanted pole to its nearest unused achieved pole
+    (in the z-plane relative to max(|z|, 0.1): poles at the origin compare absolutely)."""
     left = list(achieved)
     worst = 0.0
     for w in sorted(wanted, key=lambda z: (z.real, z.imag)):
         j = int(np.argmin([abs(w - a) for a in left]))
-        worst = max(worst, abs(w - left[j]) / max(abs(w), 1e-300))
+        worst = max(worst, abs(w - left[j]) / max(abs(w), 0.1 if z_plane else 1e-300))
         left.pop(j)
     return worst
 

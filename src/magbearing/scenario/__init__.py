@@ -12,10 +12,10 @@ from magbearing.scenario.schema import (Actuators, AngleSensor, BSMPlant, Consta
                                         ControllerSpec, CurrentSensor, Disturbance,
                                         HeartbeatSpeed, InitialState, PlantSpec, PositionSensor,
                                         RampSpeed, Scenario, ScenarioError, Sensors,
-                                        SimulationSpec, SpeedProfile, SpeedSensor)
+                                        SimulationSpec, SpeedProfile, SpeedSensor, Window)
 
 __all__ = ["Actuators", "AngleSensor", "BSMPlant", "ConstantSpeed", "ControllerSpec",
            "CurrentSensor", "Disturbance", "HeartbeatSpeed", "InitialState", "PlantSpec",
            "PositionSensor", "RampSpeed", "Scenario", "ScenarioError", "Sensors", "SimulationSpec",
-           "SpeedProfile", "SpeedSensor", "dump_scenario", "load_scenario", "load_scenario_text",
+           "SpeedProfile", "SpeedSensor", "Window", "dump_scenario", "load_scenario", "load_scenario_text",
            "scenario_from_dict"]

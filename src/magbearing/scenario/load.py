@@ -310,7 +310,7 @@ def _emit(model: BaseModel, header: str, lines: list[str]) -> None:
     tables = [n for n in names if isinstance(getattr(model, n), (BaseModel, dict))
               or _is_model_array(getattr(model, n))]
     for name in names:
-        if name not in tables:
+        if name not in tables and getattr(model, name) is not None:   # None: the default
             lines.append(f"{_key(name)} = {_value(getattr(model, name))}"
                          + _unit_comment(model, name))
     for name in tables:

@@ -268,10 +268,14 @@ class Disturbance(Section):
     """
 
     toml_path: ClassVar[str] = "disturbance[]"
-    location: Literal["force"] = Field("force", description="where the disturbance enters")
+    location: Literal["force", "current", "measurement"] = Field(
+        "force", description="where the disturbance enters: force on the rotor (amplitude in "
+        "N), current in the force winding, not seen by the current sensor (A), or added to the "
+        "position measurement (m)")
     harmonic: int = Field(..., strict=True, ge=1, le=32, json_schema_extra={"unit": "1"},
                           description="multiple k of the rotor angle [1]")
-    amplitude: float = _num(..., "amplitude A (N for a force disturbance)", "N", ge=0.0)
+    amplitude: float = _num(..., "amplitude A: N (force), A (current) or m (measurement)",
+                            "N | A | m", ge=0.0)
     phase_deg: float = _num(0.0, "phase psi", "deg")
     scaling: Literal["constant", "speed_squared"] = Field(
         "constant", description="constant amplitude, or A (omega / omega_ref)^2")
@@ -334,35 +338,109 @@ def _check_poles(value: PoleList, count: int) -> PoleList:
     return value
 
 
+def _check_harmonics(value: tuple[int, ...]) -> tuple[int, ...]:
+    allowed = "1 to 8 distinct integers, each 1..32 [1]"
+    if not 1 <= len(value) <= 8:
+        raise ScenarioProblem("", list(value), "has the wrong number of harmonics", allowed)
+    if len(set(value)) != len(value):
+        raise ScenarioProblem("", list(value), "lists a harmonic twice", allowed)
+    if any(not 1 <= k <= 32 for k in value):
+        raise ScenarioProblem("", list(value), "is out of range", allowed)
+    return value
+
+
 class ControllerSpec(Section):
-    """Digital controller: type, sampling and pole placement."""
+    """Digital controller: type, sampling, pole placement, internal model and schedule."""
 
     toml_path: ClassVar[str] = "controller"
-    type: Literal["baseline", "off"] = Field("baseline", description="controller")
+    type: Literal["baseline", "internal_model", "off"] = Field(
+        "baseline", description="baseline (linearization + poles + observer), internal_model "
+        "(plus output regulation of a constant and harmonics of the measured speed), off")
     sample_time: float = _num(1e-4, "sample time Ts", "s", gt=0.0, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
     state_poles: PoleList = _poles(((-1000.0, 0.0), (-700.0, 700.0), (-700.0, -700.0)), 3,
                                    "bearing state-feedback poles")
-    observer_poles: PoleList = _poles(((-4000.0, 0.0),), 1, "disturbance observer pole")
+    observer_poles: PoleList | None = Field(
+        None, description="observer poles [rad/s]: 1 pair for baseline; 2n + 2 for "
+        "internal_model (2n + 1 without the constant mode); default: a well-conditioned pattern",
+        json_schema_extra={"unit": "rad/s"})
     drive_poles: PoleList = _poles(((-150.0, 0.0), (-150.0, 150.0), (-150.0, -150.0)), 3,
                                    "drive (speed) controller poles")
+    harmonics: tuple[Annotated[int, Strict()], ...] = Field(
+        (1, 2, 3, 4), description="internal model: harmonics k of the rotor speed [1]")
+    constant_mode: bool = Field(True, strict=True,
+                                description="internal model: also reject a constant disturbance")
+    omega_min_rpm: float | None = _num(None, "lowest scheduled speed (default: 0.9 x the "
+                                       "profile's lowest)", "rpm", gt=0.0, le=MAX_RPM)
+    omega_max_rpm: float | None = _num(None, "highest scheduled speed (default: 1.1 x the "
+                                       "profile's highest)", "rpm", gt=0.0, le=MAX_RPM)
+    schedule_points: int = Field(64, strict=True, ge=2, le=4097,
+                                 description="speeds in the schedule tables [1]",
+                                 json_schema_extra={"unit": "1"})
+    observer_zeta: float = _num(0.5, "damping of the default observer poles of each harmonic",
+                                "1", gt=0.0, lt=1.0)
+    regulator_off_time: float = _num(math.inf, "the internal-model part is switched off from "
+                                     "this time on (inf = never)", "s", ge=0.0, allow_inf=True)
 
     _v_state = field_validator("state_poles")(lambda v: _check_poles(v, 3))
-    _v_observer = field_validator("observer_poles")(lambda v: _check_poles(v, 1))
     _v_drive = field_validator("drive_poles")(lambda v: _check_poles(v, 3))
+    _v_harm = field_validator("harmonics")(_check_harmonics)
+
+    @property
+    def observer_order(self) -> int:
+        if self.type == "internal_model":
+            return 2 * len(self.harmonics) + (2 if self.constant_mode else 1)
+        return 1
+
+    @model_validator(mode="after")
+    def _check_observer(self) -> ControllerSpec:
+        if self.observer_poles is not None:
+            n = self.observer_order
+            allowed = (f"exactly {n} [re, im] pair{'s' if n > 1 else ''} with re < 0 for this controller, complex poles in "
+                       "conjugate pairs [rad/s]")
+            if len(self.observer_poles) != n:
+                raise ScenarioProblem("observer_poles", [list(p) for p in self.observer_poles],
+                                      f"has {len(self.observer_poles)} poles", allowed)
+            try:
+                _check_poles(self.observer_poles, n)
+            except ScenarioProblem as exc:
+                raise ScenarioProblem("observer_poles", exc.value, exc.reason, allowed) from None
+        if (self.omega_min_rpm is not None and self.omega_max_rpm is not None
+                and not self.omega_max_rpm > self.omega_min_rpm):
+            raise ScenarioProblem("omega_max_rpm", self.omega_max_rpm, "is out of range",
+                                  f"a number > omega_min_rpm = {self.omega_min_rpm!r} [rpm]")
+        return self
 
     def state_poles_complex(self) -> tuple[complex, ...]:
         """State-feedback poles as complex numbers [rad/s]."""
         return tuple(complex(*p) for p in self.state_poles)
 
-    def observer_poles_complex(self) -> tuple[complex, ...]:
-        """Observer poles as complex numbers [rad/s]."""
+    def observer_poles_complex(self) -> tuple[complex, ...] | None:
+        """Observer poles as complex numbers [rad/s] (None: the default for the type)."""
+        if self.observer_poles is None:
+            return ((-4000.0 + 0j),) if self.type != "internal_model" else None
         return tuple(complex(*p) for p in self.observer_poles)
 
     def drive_poles_complex(self) -> tuple[complex, ...]:
         """Drive controller poles as complex numbers [rad/s]."""
         return tuple(complex(*p) for p in self.drive_poles)
+
+
+class Window(Section):
+    """A time window of the run analysed on its own (metrics, spectrum, attenuation)."""
+
+    toml_path: ClassVar[str] = "window[]"
+    t_start: float = _num(..., "window start", "s", ge=0.0)
+    t_end: float = _num(..., "window end, > t_start", "s", gt=0.0)
+    label: str = Field("", strict=True, description="what the window shows")
+
+    @model_validator(mode="after")
+    def _check_times(self) -> Window:
+        if not self.t_end > self.t_start:
+            raise ScenarioProblem("t_end", self.t_end, "is out of range",
+                                  f"a number > t_start = {self.t_start!r} [s]")
+        return self
 
 
 # ----------------------------------------------------------------------------- sensors
@@ -451,6 +529,7 @@ class Scenario(Section):
     sensors: Sensors = Field(default_factory=Sensors, description="sensors")
     actuators: Actuators = Field(default_factory=Actuators, description="power stages")
     simulation: SimulationSpec = Field(default_factory=SimulationSpec, description="integration")
+    window: tuple[Window, ...] = Field((), description="time windows analysed on their own")
 
     @model_validator(mode="after")
     def _check_consistency(self) -> Scenario:
@@ -463,6 +542,25 @@ class Scenario(Section):
             raise ScenarioProblem("sensors.position.range", self.sensors.position.range,
                                   "is below the plant clearance",
                                   f"a number >= clearance = {clearance!r} [m]")
+        for j, w in enumerate(self.window):
+            if not w.t_end <= self.t_end * (1 + 1e-12):
+                raise ScenarioProblem(f"window[{j}].t_end", w.t_end, "is out of range",
+                                      f"a number <= t_end = {self.t_end!r} [s]")
+        ctl = self.controller
+        if ctl.type == "internal_model":
+            lo, hi = self.speed.omega_range()
+            w_min = (ctl.omega_min_rpm * RPM_TO_RAD_S if ctl.omega_min_rpm is not None
+                     else 0.9 * lo)
+            w_max = (ctl.omega_max_rpm * RPM_TO_RAD_S if ctl.omega_max_rpm is not None
+                     else 1.1 * hi)
+            if not w_min <= lo * (1 + 1e-12):
+                raise ScenarioProblem("controller.omega_min_rpm", ctl.omega_min_rpm,
+                                      "does not cover the speed profile",
+                                      f"a number <= the lowest speed {lo / RPM_TO_RAD_S:.6g} [rpm]")
+            if not w_max >= hi * (1 - 1e-12):
+                raise ScenarioProblem("controller.omega_max_rpm", ctl.omega_max_rpm,
+                                      "does not cover the speed profile",
+                                      f"a number >= the highest speed {hi / RPM_TO_RAD_S:.6g} [rpm]")
         if not self.simulation.settle_time < self.t_end:
             raise ScenarioProblem("simulation.settle_time", self.simulation.settle_time,
                                   "is out of range",
@@ -472,6 +570,13 @@ class Scenario(Section):
     def params(self) -> BSMParams:
         """The plant parameters (shortcut for ``plant.params()``)."""
         return self.plant.params()
+
+    def scheduled_range(self) -> tuple[float, float]:
+        """(omega_min, omega_max) of the internal-model schedule [rad/s]."""
+        lo, hi = self.speed.omega_range()
+        c = self.controller
+        return (c.omega_min_rpm * RPM_TO_RAD_S if c.omega_min_rpm is not None else 0.9 * lo,
+                c.omega_max_rpm * RPM_TO_RAD_S if c.omega_max_rpm is not None else 1.1 * hi)
 
     def initial_omega(self) -> float:
         """Rotor angular speed at t = 0, from the speed profile [rad/s]."""

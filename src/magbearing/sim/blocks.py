@@ -8,12 +8,14 @@ from dataclasses import dataclass
 
 def quantize(v: float, bits: int, lo: float, hi: float) -> float:
     """Uniform quantizer of ``bits`` bits over [lo, hi): rounds to the nearest code and
-    clamps to codes 0 .. 2^bits - 1 (a NaN maps to the lowest code). bits = 0: ideal."""
+    clamps to codes 0 .. 2^bits - 1 (infinities clamp, a NaN maps to the lowest code).
+    bits = 0: ideal."""
     if bits <= 0:
         return v
     levels = 2.0 ** bits
     q = (hi - lo) / levels
-    code = math.floor((v - lo) / q + 0.5) if v == v else 0.0
+    r = (v - lo) / q + 0.5
+    code = 0.0 if r != r else (math.floor(r) if math.isfinite(r) else r)
     code = min(max(code, 0.0), levels - 1.0)
     return lo + code * q
 

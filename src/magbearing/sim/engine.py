@@ -174,8 +174,8 @@ def _advance(plant, x, u, tk, ts, h, timing):
         sol = solve_ivp(f, (tk, tk + ts), x, method="DOP853", rtol=1e-13, atol=1e-16,
                         events=events)
         xe = sol.y[:, -1]
-        if not np.all(np.isfinite(xe)):
-            return xe, 2, sol.t[-1]
+        if not sol.success or not np.all(np.isfinite(xe)):
+            return xe, 2, float(sol.t[-1])
         if events is not None and sol.t_events[0].size:
             return xe, 1, float(sol.t_events[0][0])
         return xe, 0, 0.0

@@ -1,0 +1,81 @@
+"""Discrete design model of one slice-motor axis under the held linearizing feedback.
+
+In continuous time the linearizing feedback turns each axis into the chain of
+integrators z = [position, acceleration, velocity], z''' = nu (the paper's (9)). A DSP holds
+the voltage u_k = alpha(x_k) + beta nu_k over a sample, so the sampled plant is not the
+sampled chain: R i and the back-EMF change during the hold. The exact sampled model of one
+axis, at c_s = 0 where the axes decouple exactly (the c_s part of the hold error is orders
+of magnitude smaller), is obtained by discretizing the physical axis
+
+    L i' = u - R i - k_i v,  p' = v,  m v' = k_i i + k_s p + m (P w),  w' = S w
+
+with the held input u = R i + beta nu~ (the velocity part of alpha, alpha_v v^, is moved
+into the input: nu~ = nu + (alpha_v / beta) v^ with alpha_v = k_i - L k_s / k_i), then
+transforming to z = T x, a = (k_i i + k_s p) / m. The controller designs nu~ and outputs
+nu = nu~ - (alpha_v / beta) v^, which is exactly what the compiled step combines with the
+full alpha. Without parameters the ideal sampled chain is returned (the paper's model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from magbearing.params.bsm import BSMParams
+
+CHAIN_A = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+CHAIN_B = np.array([[0.0], [1.0], [0.0]])
+CHAIN_C = np.array([[1.0, 0.0, 0.0]])
+POSITION, ACCELERATION, VELOCITY = 0, 1, 2
+
+
+@dataclass(frozen=True)
+class AxisModel:
+    """z+ = Phi z + Gam nu~ + Pd w, w+ = Sd w; nu = nu~ - nu_offset @ z^."""
+
+    Phi: np.ndarray
+    Gam: np.ndarray
+    Pd: np.ndarray
+    Sd: np.ndarray
+    nu_offset: np.ndarray      # (1, 3), acts on the estimate [p, a, v]
+    exact_hold: bool
+
+
+def axis_model(ts: float, S: np.ndarray | None = None, params: BSMParams | None = None
+               ) -> AxisModel:
+    """The discrete axis model with the exosystem S (s x s; None: no disturbance model)."""
+    S = np.zeros((0, 0)) if S is None else np.asarray(S, float)
+    s = S.shape[0]
+    if params is None:
+        A, B = CHAIN_A, CHAIN_B
+        P = np.zeros((3, s))
+        P[VELOCITY, :] = 1.0
+        T = np.eye(3)
+        fb = np.zeros((1, 3))
+        beta, alpha_v = 1.0, 0.0
+    else:
+        p = params
+        # physical axis in x = [i, position, velocity]
+        A = np.array([[-p.R / p.L, 0.0, -p.k_i / p.L],
+                      [0.0, 0.0, 1.0],
+                      [p.k_i / p.mass, p.k_s / p.mass, 0.0]])
+        B = np.array([[1.0 / p.L], [0.0], [0.0]])
+        P = np.zeros((3, s))
+        P[2, :] = 1.0
+        T = np.array([[0.0, 1.0, 0.0], [p.k_i / p.mass, p.k_s / p.mass, 0.0], [0.0, 0.0, 1.0]])
+        beta = p.mass * p.L / p.k_i
+        alpha_v = p.k_i - p.L * p.k_s / p.k_i
+        fb = np.array([[p.R, 0.0, 0.0]])          # the held part of alpha that uses i
+    n = 3 + s + 1
+    M = np.zeros((n, n))
+    M[:3, :3], M[:3, 3:3 + s], M[3:3 + s, 3:3 + s], M[:3, -1:] = A, P, S, B
+    E = expm(M * ts)
+    Phi_x = E[:3, :3] + E[:3, -1:] @ fb
+    Gam_x = E[:3, -1:] * beta
+    Tinv = np.linalg.inv(T)
+    nu_offset = np.zeros((1, 3))
+    nu_offset[0, VELOCITY] = alpha_v / beta
+    return AxisModel(Phi=T @ Phi_x @ Tinv, Gam=T @ Gam_x, Pd=T @ E[:3, 3:3 + s],
+                     Sd=E[3:3 + s, 3:3 + s], nu_offset=nu_offset, exact_hold=params is not None)
