@@ -62,7 +62,7 @@ def test_bad_files_exit_2_with_one_line(tmp_path, capsys, extra, needle):
 
 
 @pytest.mark.parametrize("old,new,needle", [
-    ("sample_time = 1e-4", "sample_time = 3e-3", "controller.sample_time: 0.003 s is too long"),
+    ("sample_time = 1e-4", "sample_time = 5e-3", "controller.sample_time: 0.005 s is too long"),
     ("sample_time = 1e-4", "sample_time = 0.0", "controller.sample_time"),
     ("t_end = 0.06 ", 't_end = "abc" ', "t_end"),
     ("rpm = 3000.0", "rpm = -5.0", "speed.rpm"),

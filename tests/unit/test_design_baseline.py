@@ -13,11 +13,11 @@ from magbearing.design.bsm_baseline import (CHAIN_A, CHAIN_B, axis_statespace, d
                                             design_model_statespace)
 from magbearing.design.bsm_design import design_bsm_baseline
 from magbearing.design.discretize import zoh
-from magbearing.design.place import DesignError, place
+from magbearing.design.place import DesignError, _match_error, place
 from magbearing.params import default_bsm_params
 
 POLE_RTOL = 1e-9
-POLY_ATOL = 1e-7
+POLY_ATOL = 1e-6
 STATE_POLES = [-1000, -700 + 700j, -700 - 700j]
 OBS_POLES = [-4000]
 DRIVE_POLES = [-150, -150 + 150j, -150 - 150j]
@@ -60,7 +60,9 @@ def test_python_control_objects_close_the_loop_at_the_designed_poles():
     assert isinstance(ctrl, control.StateSpace) and ctrl.dt == ts
     loop = control.feedback(model, ctrl[0, :], sign=+1)
     want = np.exp(np.array(STATE_POLES + OBS_POLES, complex) * ts)
-    assert_allclose(_sorted(loop.poles()), _sorted(want), rtol=POLE_RTOL)
+    got = loop.poles()
+    assert np.sum(np.abs(got) < 1e-6) == 2          # the prediction of the measured states
+    assert_allclose(_sorted(got[np.abs(got) >= 1e-6]), _sorted(want), rtol=POLE_RTOL)
 
 
 @settings(max_examples=40, deadline=None)
@@ -71,7 +73,8 @@ def test_placed_poles_are_achieved(reals, imag, ts):
     d = design_axis(ts, poles, [reals[2] * 3])
     want = np.exp(np.array(poles + [reals[2] * 3], complex) * ts)
     # clustered poles are ill-conditioned as roots; the characteristic polynomial is not.
-    # The gains span ~1e11 (m/s^3 per m), so forming the loop matrix costs ~1e-8 absolute.
+    # The gains span ~1e11 (m/s^3 per m), so forming the loop matrix costs ~1e-7 absolute.
+    want = np.concatenate([want, [0.0, 0.0]])        # the prediction of the measured states
     assert_allclose(np.real(np.poly(d.closed_loop_poles_z)), np.real(np.poly(want)),
                     rtol=0, atol=POLY_ATOL)
 
@@ -79,6 +82,11 @@ def test_placed_poles_are_achieved(reals, imag, ts):
 def test_repeated_poles_use_ackermann():
     pl = place(CHAIN_A, CHAIN_B, [-500, -500, -500])
     assert pl.max_relative_error < 1e-4   # a triple pole is sensitive: 1e-4 relative is expected
+
+
+def _moduli(z):
+    m = np.sort(np.abs(z))
+    return m[m > 1e-6]          # leave out the poles at the origin (prediction, memory)
 
 
 def _form(c_s, ts, delay=False):
@@ -92,37 +100,43 @@ def _form(c_s, ts, delay=False):
 def test_sampled_loop_poles_do_not_depend_on_speed_or_coupling():
     """The exact linearization removes c_s and the speed from the loop; in the rotor-fixed
     frame the pole moduli of the sampled-data loop are the same for all c_s and speeds,
-    up to the small effect of holding alpha(x) over a sample (below 1e-5 at 10 kHz)."""
+    up to the c_s part of holding alpha(x) over a sample (below 1e-5 at 10 kHz while the
+    rotor turns)."""
     from magbearing.design.sampled_loop import sampled_loop_poles
 
-    ref = np.sort(np.abs(sampled_loop_poles(_form(0.0, 1e-4), W0)))
+    ref = _moduli(sampled_loop_poles(_form(0.0, 1e-4), W0))
     for c_s in (0.0, 0.25, 0.5):
         for w in (0.5 * W0, W0, 2.5 * W0):
-            got = np.sort(np.abs(sampled_loop_poles(_form(c_s, 1e-4), w)))
+            got = _moduli(sampled_loop_poles(_form(c_s, 1e-4), w))
             assert_allclose(got, ref, rtol=1e-5)
 
 
-def test_sampled_loop_poles_converge_to_the_designed_ones():
-    """Holding alpha(x) over a sample is not exact; the error shrinks with the sample time
-    (first order: a quarter of Ts gives about a quarter of the error)."""
+@pytest.mark.parametrize("delay", [False, True])
+@pytest.mark.parametrize("ts", [1e-4, 5e-4])
+def test_sampled_loop_with_the_true_plant_has_the_designed_poles(ts, delay):
+    """The design model is the exact sampled axis under the held linearizing feedback, so at
+    c_s = 0 the loop of the true (nonlinear, linearized) plant and the discrete controller
+    has exactly the designed poles. At standstill (omega = 0) a large c_s = 0.5 makes the
+    held stiffness anisotropic and moves them by up to 2 % at 2 kHz (rotating, the effect
+    averages out: see the test above)."""
     from magbearing.design.sampled_loop import sampled_loop_matrix
 
-    errors = []
-    for ts in (1e-4, 2.5e-5):
-        form = _form(0.0, ts)
-        # c_s = 0 and omega = 0: inertial and rotor frames coincide, poles compare directly
-        s = np.log(np.linalg.eigvals(sampled_loop_matrix(form, 0.0)).astype(complex)) / ts
-        want = np.array(STATE_POLES + OBS_POLES, complex)
-        err = max(min(abs(s - w)) / abs(w) for w in want)
-        errors.append(err)
-    assert errors[0] < 0.08          # 10 kHz: within 8 % of the designed poles
-    assert errors[1] < errors[0] / 3
+    want = np.exp(np.array(STATE_POLES + OBS_POLES, complex) * ts)
+    # with the delay the held alpha is a sample old: its c_s part is not modelled, so only
+    # c_s = 0 is exact there
+    for c_s, tol in ((0.0, 1e-7),) + (() if delay else ((0.5, 0.03),)):
+        form = _form(c_s, ts, delay)
+        # omega = 0: the rotor-fixed and the inertial frame coincide, poles compare directly
+        got = np.linalg.eigvals(sampled_loop_matrix(form, 0.0, delay=delay))
+        # each designed pole appears once per axis (besides poles near the origin: the
+        # prediction of the measured states and, with the delay, the memory)
+        assert _match_error(np.repeat(want, 2), got) < tol
 
 
 def test_sample_time_too_long_is_refused():
     p = default_bsm_params(c_s=0.5)
-    with pytest.raises(DesignError, match=r"controller.sample_time: 0.003 s is too long"):
-        design_bsm_baseline(p, ts=3e-3, state_poles=STATE_POLES, observer_poles=OBS_POLES,
+    with pytest.raises(DesignError, match=r"controller.sample_time: 0.005 s is too long"):
+        design_bsm_baseline(p, ts=5e-3, state_poles=STATE_POLES, observer_poles=OBS_POLES,
                             drive_poles=DRIVE_POLES, delay=False,
                             speed_profile=SpeedProfile("constant", (W0,)))
 

@@ -22,8 +22,9 @@ from cffi import FFI
 PACKAGE = "magbearing"
 # Every C source of the core and every header (cffi-parseable: plain declarations only;
 # lines starting with '#' are dropped for cffi). A new plant or controller adds its files here.
-STATIC_SOURCES = ("_core/engine.c", "plants/bsm_plant.c", "controllers/bsm_controller.c")
-HEADERS = ("_core/magbearing.h",)
+STATIC_SOURCES = ("_core/engine.c", "plants/bsm_plant.c", "controllers/bsm_controller.c",
+                  "plants/ems_wheel.c", "controllers/ems_pid.c")
+HEADERS = ("_core/magbearing.h", "plants/ems_wheel.h", "controllers/ems_pid.h")
 INCLUDE_DIRS = ("_core", "plants", "controllers")
 GENERATOR_MODULES = ("design/linearize.py", "plants/bsm.py", "_core/build.py")
 # -ffp-contract=off: no fused multiply-add, so the core rounds as its Python twin does

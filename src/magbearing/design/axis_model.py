@@ -41,6 +41,8 @@ class AxisModel:
     Sd: np.ndarray
     nu_offset: np.ndarray      # (1, 3), acts on the estimate [p, a, v]
     exact_hold: bool
+    Phi_open: np.ndarray       # Phi without the held current feedback (for a delayed input)
+    held_feedback: np.ndarray  # (1, 3): held input / beta = held_feedback z + nu~
 
 
 def axis_model(ts: float, S: np.ndarray | None = None, params: BSMParams | None = None
@@ -78,4 +80,15 @@ def axis_model(ts: float, S: np.ndarray | None = None, params: BSMParams | None 
     nu_offset = np.zeros((1, 3))
     nu_offset[0, VELOCITY] = alpha_v / beta
     return AxisModel(Phi=T @ Phi_x @ Tinv, Gam=T @ Gam_x, Pd=T @ E[:3, 3:3 + s],
-                     Sd=E[3:3 + s, 3:3 + s], nu_offset=nu_offset, exact_hold=params is not None)
+                     Sd=E[3:3 + s, 3:3 + s], nu_offset=nu_offset, exact_hold=params is not None,
+                     Phi_open=T @ E[:3, :3] @ Tinv, held_feedback=fb @ Tinv / beta)
+
+
+def delayed(model: AxisModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(Phi, Gam, Pd) of the model with a one-sample computation delay: the state gains
+    the held input m (nu units), z+ = Phi_open z + Gam m + Pd w, m+ = held_feedback z + nu~."""
+    s = model.Pd.shape[1]
+    Phi = np.block([[model.Phi_open, model.Gam], [model.held_feedback, np.zeros((1, 1))]])
+    Gam = np.array([[0.0], [0.0], [0.0], [1.0]])
+    Pd = np.vstack([model.Pd, np.zeros((1, s))])
+    return Phi, Gam, Pd

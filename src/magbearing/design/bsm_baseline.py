@@ -17,14 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.design.discretize import zoh
+from magbearing.design.axis_model import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
+                                          VELOCITY, axis_model, delayed)
 from magbearing.design.observer import ObserverControllerMatrices, observer_controller, observer_gain
 from magbearing.design.place import DesignError, place
+from magbearing.params.bsm import BSMParams
 
-CHAIN_A = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
-CHAIN_B = np.array([[0.0], [1.0], [0.0]])
-CHAIN_C = np.array([[1.0, 0.0, 0.0]])
-POSITION, ACCELERATION, VELOCITY = 0, 1, 2
+__all__ = ["ACCELERATION", "CHAIN_A", "CHAIN_B", "CHAIN_C", "POSITION", "VELOCITY", "AxisDesign",
+           "axis_statespace", "closed_loop_design_model", "design_axis", "design_model_statespace"]
 
 
 @dataclass(frozen=True)
@@ -54,28 +54,40 @@ def _check_poles(poles, n: int, what: str) -> np.ndarray:
     return poles
 
 
-def design_axis(ts: float, state_poles, observer_poles, *, delay: bool = False) -> AxisDesign:
-    """Design the discrete controller of one linearized axis."""
+def design_axis(ts: float, state_poles, observer_poles, *, delay: bool = False,
+                params: BSMParams | None = None) -> AxisDesign:
+    """Design the discrete controller of one linearized axis.
+
+    With ``params`` the design model is the exact sampled axis under the held linearizing
+    feedback (``axis_model``); without, the ideal sampled chain.
+    """
     if not ts > 0:
         raise DesignError(f"controller.sample_time: {ts!r}; allowed > 0 s")
     sp_s = _check_poles(state_poles, 3, "controller.state_poles")
     op_s = _check_poles(observer_poles, 1, "controller.observer_poles")
-    Phi, Gamma = zoh(CHAIN_A, CHAIN_B, ts)
+    model = axis_model(ts, None, params)
     sp_z, op_z = np.exp(sp_s * ts), np.exp(op_s * ts)
+    offset = model.nu_offset
     if delay:
-        Phi = np.block([[Phi, Gamma], [np.zeros((1, 4))]])
-        Gamma = np.array([[0.0], [0.0], [0.0], [1.0]])
+        Phi, Gamma, _ = delayed(model)
         sp_z_all = np.concatenate([sp_z, [0.0]])
         memory = [3]
+        offset = np.hstack([offset, np.zeros((1, 1))])
     else:
+        Phi, Gamma = model.Phi, model.Gam
         sp_z_all = sp_z
         memory = []
     fb = place(Phi, Gamma, sp_z_all, what="controller.state_poles")
     K = -fb.K
     measured, unmeasured = [POSITION, ACCELERATION], [VELOCITY]
-    G, _ = observer_gain(Phi, measured, memory, unmeasured, op_z, what="controller.observer_poles")
-    ctrl = observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, [VELOCITY])
-    cl = closed_loop_design_model(Phi, Gamma, ctrl, measured)
+    # innovation from the position only (the acceleration reading enters through the model)
+    G, _ = observer_gain(Phi, measured, memory, unmeasured, op_z, innovation=[POSITION],
+                         what="controller.observer_poles")
+    ctrl = observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, [VELOCITY],
+                               nu_output_offset=offset)
+    # the loop of the design model: its input is nu~ = nu + offset z^ (see axis_model)
+    ctrl_loop = observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, [VELOCITY])
+    cl = closed_loop_design_model(Phi, Gamma, ctrl_loop, measured)
     return AxisDesign(ts=ts, delay=delay, Phi=Phi, Gamma=Gamma, K=K, state_poles_s=sp_s,
                       observer_poles_s=op_s, state_poles_z=sp_z_all, observer_poles_z=op_z,
                       controller=ctrl, closed_loop_poles_z=np.linalg.eigvals(cl))

@@ -62,7 +62,7 @@ def _form(p: BSMParams, axis: AxisDesign, drive: DriveDesign, profile: SpeedProf
 
 
 def _max_modulus(p, ts, state_poles, observer_poles, delay, omegas, profile) -> float:
-    axis = design_axis(ts, state_poles, observer_poles, delay=delay)
+    axis = design_axis(ts, state_poles, observer_poles, delay=delay, params=p)
     form = _form(p, axis, design_drive(p, ts, [-1.0, -2.0, -3.0], omegas[0]), profile, omegas[0])
     return max(np.abs(sampled_loop_poles(form, w, delay=delay)).max() for w in omegas)
 
@@ -73,7 +73,7 @@ def design_bsm_baseline(p: BSMParams, *, ts: float, state_poles, observer_poles,
     """Design and check; raises DesignError naming the field when the loop cannot work."""
     w_lo, w_hi = speed_profile.range()
     w_nom = 0.5 * (w_lo + w_hi)
-    axis = design_axis(ts, state_poles, observer_poles, delay=delay)
+    axis = design_axis(ts, state_poles, observer_poles, delay=delay, params=p)
     drive = design_drive(p, ts, drive_poles, w_nom)
     form = _form(p, axis, drive, speed_profile, w_nom)
     poles: dict[float, np.ndarray] = {}

@@ -98,7 +98,7 @@ def design_bsm_internal_model(p: BSMParams, *, ts: float, state_poles, observer_
                                                 constant=constant, zeta=zeta)
     sch = schedule_im(ts=ts, omega_min=w_min, omega_max=w_max, points=points,
                       harmonics=harmonics, constant=constant, state_poles=state_poles,
-                      observer_poles=observer_poles, delay=delay)
+                      observer_poles=observer_poles, delay=delay, params=p)
     drive = design_drive(p, ts, drive_poles, 0.5 * (lo + hi))
     on, off = sch.tables_on, sch.tables_off
     form = BSMControllerForm(params=p, ts=ts, omega_grid=sch.grid, Ac=on["Ac"], Bc=on["Bc"],

@@ -26,8 +26,9 @@ import numpy as np
 from scipy.linalg import expm
 from scipy.signal import place_poles
 
-from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
-                                            VELOCITY, _check_poles)
+from magbearing.design.axis_model import axis_model, delayed
+from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_A, CHAIN_C, POSITION, VELOCITY,
+                                            _check_poles)
 from magbearing.design.observer import ObserverControllerMatrices, observer_controller
 from magbearing.design.place import DesignError, _match_error, place
 from magbearing.design.regulator import harmonic_exosystem, solve_regulator_equations
@@ -48,13 +49,16 @@ class IMAxisDesign:
     Pi: np.ndarray
     Gamma_reg: np.ndarray
     K_imp: np.ndarray                    # [K, Gamma - K Pi] on the augmented state
-    on: ObserverControllerMatrices
+    on: ObserverControllerMatrices       # what runs: outputs nu (and v^)
     off: ObserverControllerMatrices
+    on_loop: ObserverControllerMatrices  # the same, with the design model's input nu~
+    off_loop: ObserverControllerMatrices
     observer_poles_z: np.ndarray         # wanted
     observer_achieved_z: np.ndarray
     observer_relative_error: float
     regulator_residual: float
     closed_loop_poles_z: np.ndarray      # design model (no exosystem) under the controller
+    params: object = None                # BSMParams of the exact-hold model, or None
 
 
 def default_observer_poles(harmonics, omega_center: float, *, constant: bool = True,
@@ -78,19 +82,6 @@ def default_observer_poles(harmonics, omega_center: float, *, constant: bool = T
     return tuple(out)
 
 
-def _plant(ts: float, omega: float, harmonics, constant: bool):
-    """(Phi, Gam, Pd, Sd) of the discretized chain with its exosystem."""
-    S = harmonic_exosystem(omega, harmonics, constant=constant)
-    s = S.shape[0]
-    P = np.zeros((3, s))
-    P[VELOCITY, :] = 1.0
-    M = np.zeros((3 + s + 1, 3 + s + 1))
-    M[:3, :3], M[:3, 3:3 + s], M[3:3 + s, 3:3 + s] = CHAIN_A, P, S
-    M[:3, -1:] = CHAIN_B
-    E = expm(M * ts)
-    return E[:3, :3], E[:3, -1:], E[:3, 3:3 + s], E[3:3 + s, 3:3 + s]
-
-
 def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
     """G placing eig(Phi_uu - G Phi_Mu), computed in the scaled delta domain."""
     M = list(measured) + list(memory)
@@ -99,8 +90,11 @@ def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
     deltas = (np.asarray(poles_z, complex) - 1.0) / ts
     tau = 1.0 / max(np.abs(deltas).max(), 1.0)
     At, Bt = (tau * D_uu).T, (tau * D_Mu).T
-    # drop outputs that carry no information about the unmeasured states
-    keep = np.linalg.norm(Bt, axis=0) > 1e-12 * max(np.linalg.norm(Bt), 1e-300)
+    # innovation from the position only: the acceleration reading enters through the model
+    # (with it as a second innovation the placement takes huge gains on the acceleration
+    # channel, which the c_s part of the hold error then destabilizes)
+    keep = np.zeros(Bt.shape[1], bool)
+    keep[list(M).index(POSITION)] = True
     Bk = Bt[:, keep]
     candidates = []
     try:
@@ -129,8 +123,11 @@ def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
 
 
 def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_poles,
-                   observer_poles, delay: bool = False) -> IMAxisDesign:
-    """Design the regulator of one axis at the speed omega (rad/s)."""
+                   observer_poles, delay: bool = False, params=None) -> IMAxisDesign:
+    """Design the regulator of one axis at the speed omega (rad/s).
+
+    With ``params`` (BSMParams) the design model is the exact sampled axis under the held
+    linearizing feedback (``axis_model``), else the ideal sampled chain."""
     if not omega > 0:
         raise DesignError(f"controller.omega_min: the speed {omega!r} rad/s must be > 0 (the "
                           "observer gains grow like 1/omega)")
@@ -138,16 +135,16 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
     ks = tuple(harmonics)
     s = 2 * len(ks) + (1 if constant else 0)
     op_s = _check_poles(observer_poles, s + 1, "controller.observer_poles")
-    Phi3, Gam3, Pd, Sd = _plant(ts, omega, ks, constant)
+    model = axis_model(ts, harmonic_exosystem(omega, ks, constant=constant), params)
+    Sd = model.Sd
     sp_z = np.exp(sp_s * ts)
+    offset3 = model.nu_offset
     if delay:
-        Phi_p = np.block([[Phi3, Gam3], [np.zeros((1, 4))]])
-        Gam_p = np.array([[0.0], [0.0], [0.0], [1.0]])
-        Pd_p = np.vstack([Pd, np.zeros((1, s))])
+        Phi_p, Gam_p, Pd_p = delayed(model)
         C_p = np.hstack([CHAIN_C, np.zeros((1, 1))])
         sp_z = np.concatenate([sp_z, [0.0]])
     else:
-        Phi_p, Gam_p, Pd_p, C_p = Phi3, Gam3, Pd, CHAIN_C
+        Phi_p, Gam_p, Pd_p, C_p = model.Phi, model.Gam, model.Pd, CHAIN_C
     npl = Phi_p.shape[0]
     K = -place(Phi_p, Gam_p, sp_z, what="controller.state_poles").K
     reg = solve_regulator_equations(Phi_p, Gam_p, C_p, Pd_p, np.zeros((1, s)), Sd)
@@ -171,12 +168,21 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
     unmeasured = [VELOCITY] + idx_w
     op_z = np.exp(op_s * ts)
     G, achieved, err = _observer_gain(Phi, ts, measured, memory, unmeasured, op_z)
-    on = observer_controller(Phi, Gam, Kfull_on, G, measured, memory, unmeasured, [VELOCITY])
-    off = observer_controller(Phi, Gam, Kfull_off, G, measured, memory, unmeasured, [VELOCITY])
-    cl = _closed_loop(Phi_p, Gam_p, on, delay)
+    offset = np.zeros((1, n))
+    offset[0, :3] = offset3
+    on = observer_controller(Phi, Gam, Kfull_on, G, measured, memory, unmeasured, [VELOCITY],
+                             nu_output_offset=offset)
+    off = observer_controller(Phi, Gam, Kfull_off, G, measured, memory, unmeasured, [VELOCITY],
+                              nu_output_offset=offset)
+    # loop of the design model, whose input is nu~ = nu + offset z^ (see axis_model)
+    on_loop = observer_controller(Phi, Gam, Kfull_on, G, measured, memory, unmeasured, [VELOCITY])
+    off_loop = observer_controller(Phi, Gam, Kfull_off, G, measured, memory, unmeasured,
+                                   [VELOCITY])
+    cl = _closed_loop(Phi_p, Gam_p, on_loop, delay)
     return IMAxisDesign(omega=omega, ts=ts, harmonics=ks, constant=constant, delay=delay,
                         Phi=Phi, Gamma_in=Gam, K=K, Pi=reg.Pi, Gamma_reg=reg.Gamma, K_imp=K_imp,
-                        on=on, off=off, observer_poles_z=op_z, observer_achieved_z=achieved,
+                        on=on, off=off, on_loop=on_loop, off_loop=off_loop, params=params,
+                        observer_poles_z=op_z, observer_achieved_z=achieved,
                         observer_relative_error=err, regulator_residual=reg.relative_residual,
                         closed_loop_poles_z=np.linalg.eigvals(cl))
 
@@ -195,17 +201,15 @@ def disturbance_to_position(design: IMAxisDesign, z: complex, *, regulator_on: b
                             ) -> complex:
     """Closed-loop transfer (z-domain) from an acceleration disturbance held over the sample
     (entering like nu through the velocity equation's ZOH) to the position."""
-    ctrl = design.on if regulator_on else design.off
+    ctrl = design.on_loop if regulator_on else design.off_loop
     delay = design.delay
     s = 2 * len(design.harmonics) + (1 if design.constant else 0)
     idx_p = [0, 1, 2] + ([3 + s] if delay else [])
     Phi_p = design.Phi[np.ix_(idx_p, idx_p)]
     Gam_p = design.Gamma_in[idx_p]
     ts = design.ts
-    # input matrix of a held acceleration disturbance: ZOH of e_velocity
-    Md = np.zeros((4, 4))
-    Md[:3, :3], Md[2, 3] = CHAIN_A, 1.0
-    Bd3 = expm(Md * ts)[:3, 3:]
+    # input matrix of a held acceleration disturbance: the model's response to a constant
+    Bd3 = axis_model(ts, np.zeros((1, 1)), design.params).Pd
     Bd = np.vstack([Bd3, np.zeros((1, 1))]) if delay else Bd3
     A = _closed_loop(Phi_p, Gam_p, ctrl, delay)
     nxi = ctrl.Ac.shape[0]

@@ -52,7 +52,8 @@ def _interp(tables: dict, grid: np.ndarray, omega: float) -> dict:
 
 
 def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, harmonics,
-                constant: bool, state_poles, observer_poles, delay: bool) -> ScheduledIM:
+                constant: bool, state_poles, observer_poles, delay: bool,
+                params=None) -> ScheduledIM:
     if not omega_min > 0:
         raise DesignError(f"controller.omega_min_rpm: {omega_min * 30 / np.pi:g} rpm; allowed > 0 "
                           "(the observer gains grow like 1/omega)")
@@ -64,10 +65,12 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
 
     def design(w):
         return design_im_axis(ts, float(w), harmonics, constant=constant,
-                              state_poles=state_poles, observer_poles=observer_poles, delay=delay)
+                              state_poles=state_poles, observer_poles=observer_poles, delay=delay,
+                              params=params)
 
     designs = tuple(design(w) for w in grid)
     on, off = _stack([d.on for d in designs]), _stack([d.off for d in designs])
+    on_loop = _stack([d.on_loop for d in designs])
     mat_err, pole_err = 0.0, 0.0
     for a, b in zip(grid[:-1], grid[1:]):
         mid = 0.5 * (a + b)
@@ -76,6 +79,7 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
         for k in ("Ac", "Bc", "Cc", "Dc"):
             ref = getattr(exact.on, k)
             mat_err = max(mat_err, float(np.linalg.norm(got[k] - ref) / max(np.linalg.norm(ref), 1e-300)))
+        got = _interp(on_loop, grid, mid)
         ctrl = ObserverControllerMatrices(Ac=got["Ac"], Bc=got["Bc"], Cc=got["Cc"], Dc=got["Dc"],
                                           G=exact.on.G, observer_achieved=exact.observer_achieved_z)
         s = 2 * len(exact.harmonics) + (1 if constant else 0)

@@ -41,17 +41,28 @@ class ObserverControllerMatrices:
     observer_achieved: np.ndarray  # eig(Phi_uu - G Phi_Mu)
 
 
-def observer_gain(Phi, measured, memory, unmeasured, poles_z, *, what="observer_poles"):
-    """G placing eig(Phi_uu - G Phi_Mu) at ``poles_z``; returns (G, achieved)."""
+def observer_gain(Phi, measured, memory, unmeasured, poles_z, *, innovation=None,
+                  what="observer_poles"):
+    """G placing eig(Phi_uu - G Phi_Mu) at ``poles_z``; returns (G, achieved).
+
+    ``innovation`` limits the measured states whose innovation corrects the estimate (the
+    other columns of G are zero); default: all measured states.
+    """
     M = list(measured) + list(memory)
+    rows = list(innovation) if innovation is not None else list(measured)
     Phi_uu = Phi[np.ix_(unmeasured, unmeasured)]
-    Phi_Mu = Phi[np.ix_(M, unmeasured)]
-    pl = place(Phi_uu.T, Phi_Mu.T, poles_z, what=what)
-    return pl.K.T, pl.achieved
+    pl = place(Phi_uu.T, Phi[np.ix_(rows, unmeasured)].T, poles_z, what=what)
+    G = np.zeros((len(unmeasured), len(M)))
+    G[:, [M.index(r) for r in rows]] = pl.K.T
+    return G, np.linalg.eigvals(Phi_uu - G @ Phi[np.ix_(M, unmeasured)])
 
 
-def observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, estimate_out):
+def observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, estimate_out,
+                        nu_output_offset=None):
     """Assemble the controller matrices; K follows nu = K z (closed loop Phi + Gamma K).
+
+    ``nu_output_offset`` (a row over z) is subtracted from the nu output only (not from the
+    input the prediction uses): the output is K z^ - offset z^.
 
     ``G`` is |unmeasured| x (|measured| + |memory|) (the memory columns are not used: the
     memory is known exactly). ``estimate_out`` lists the indices (into z) of the states
@@ -76,8 +87,10 @@ def observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, estimate
     Acl = Phi + Gamma @ K
     Sel = np.zeros((len(estimate_out), n))
     Sel[range(len(estimate_out)), estimate_out] = 1.0
-    Cc = np.vstack([K @ T, Sel @ T])
-    Dc = np.vstack([K @ R, Sel @ R])
+    Kout = K - (np.zeros((1, n)) if nu_output_offset is None
+                else np.asarray(nu_output_offset, float).reshape(1, n))
+    Cc = np.vstack([Kout @ T, Sel @ T])
+    Dc = np.vstack([Kout @ R, Sel @ R])
     F = Phi[np.ix_(unm, unm)] - np.asarray(G, float) @ Phi[np.ix_(meas + mem, unm)]
     return ObserverControllerMatrices(Ac=Acl @ T, Bc=Acl @ R, Cc=Cc, Dc=Dc, G=np.asarray(G, float),
                                       observer_achieved=np.linalg.eigvals(F))

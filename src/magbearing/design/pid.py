@@ -1,0 +1,133 @@
+"""Discrete PID: gains, transfer function, and a loop-shaping tuner.
+
+The controller (``magbearing.controllers.ems_pid``) runs the parallel form with a filtered
+derivative, discretized with backward Euler::
+
+    C(z) = K_P + K_I Ts z/(z - 1) + K_D (z - 1)/((T_f + Ts) z - T_f)
+
+The tuner shapes the series form K (1 + 1/(T_i s)) (1 + T_d s) / (1 + T_f s) with
+T_d = alpha/w_c, T_i = beta/w_c, T_f = T_d/N (beta = ``integral_ratio``, N =
+``filter_ratio``): for every crossover w_c of a logarithmic grid and every lead ratio alpha
+it converts to the parallel form (exact), scales K so that the *discrete* loop has unit
+gain at w_c, and evaluates the discrete loop (``evaluate``). Among the candidates whose
+closed loop is stable and whose gain margins reach ``gain_margin_db`` upwards and
+downwards, it keeps the one of largest phase margin (or, with a given crossover, the best
+alpha at that crossover).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+
+from magbearing.design.place import DesignError
+
+
+@dataclass(frozen=True)
+class PIDGains:
+    """One loop, parallel form; units are those of the loop (e.g. N/m, N/(m s), N s/m)."""
+
+    kp: float
+    ki: float
+    kd: float
+    tf: float = 0.0         # s, derivative filter time constant
+
+    def as_dict(self) -> dict:
+        return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "tf_s": self.tf}
+
+    def scaled(self, g: float) -> PIDGains:
+        return PIDGains(self.kp * g, self.ki * g, self.kd * g, self.tf)
+
+
+@dataclass(frozen=True)
+class LoopMargins:
+    """Margins of a discrete loop L(e^{j w Ts}) broken at the controller output."""
+
+    phase_margin_deg: float          # smallest over the gain crossovers (nan: no crossover)
+    crossover_rad_s: float
+    gain_margin_db: float            # gain increase to instability (inf: none)
+    gain_margin_rad_s: float
+    gain_margin_lower_db: float      # gain decrease to instability (negative; -inf: none)
+    gain_margin_lower_rad_s: float
+    stable: bool                     # closed loop (from its poles)
+    max_pole_modulus: float
+
+
+def series_to_parallel(k: float, ti: float, td: float, tf: float) -> PIDGains:
+    """K (1 + 1/(T_i s))(1 + T_d s)/(1 + T_f s) as K_P + K_I/s + K_D s/(T_f s + 1)."""
+    ki = k / ti
+    kp = k * (ti + td - tf) / ti
+    kd = k * td - kp * tf
+    return PIDGains(kp=kp, ki=ki, kd=kd, tf=tf)
+
+
+def pid_tf_coeffs(g: PIDGains, ts: float) -> tuple[np.ndarray, np.ndarray]:
+    """Numerator and denominator of C(z) in descending powers of z."""
+    c = g.tf + ts
+    den = np.polymul([1.0, -1.0], [c, -g.tf])
+    num = (g.kp * den
+           + g.ki * ts * np.polymul([1.0, 0.0], [c, -g.tf])
+           + g.kd * np.polymul([1.0, -1.0], [1.0, -1.0]))
+    return num, den
+
+
+def pid_response(g: PIDGains, ts: float, w) -> np.ndarray:
+    """C(e^{j w Ts}) evaluated from the formula (not from the polynomials)."""
+    z = np.exp(1j * np.asarray(w, float) * ts)
+    return g.kp + g.ki * ts * z / (z - 1.0) + g.kd * (z - 1.0) / ((g.tf + ts) * z - g.tf)
+
+
+@dataclass(frozen=True)
+class PIDTuning:
+    gains: PIDGains
+    crossover_rad_s: float
+    lead_ratio: float
+    margins: LoopMargins
+
+
+def tune_pid(plant_response: Callable[[np.ndarray], np.ndarray],
+             evaluate: Callable[[PIDGains], LoopMargins], *, ts: float, name: str,
+             phase_margin_deg: float, gain_margin_db: float, crossover_rad_s: float | None = None,
+             integral_ratio: float = 10.0, filter_ratio: float = 10.0,
+             lead_ratios=(1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0), n_grid: int = 48,
+             field: str = "controller.tuning") -> PIDTuning:
+    """Best PID of the shape above for a discrete plant (see the module text).
+
+    Raises DesignError naming ``field`` when no candidate reaches ``phase_margin_deg``.
+    """
+    w_nyq = math.pi / ts
+    if crossover_rad_s is not None:
+        if not 0.0 < crossover_rad_s < 0.9 * w_nyq:
+            raise DesignError(f"{field}.crossover_hz: {crossover_rad_s / (2 * math.pi):.6g} Hz is "
+                              f"out of range; allowed: 0 (automatic) or below "
+                              f"{0.9 * w_nyq / (2 * math.pi):.4g} Hz at this sample time")
+        grid = np.array([crossover_rad_s])
+    else:
+        grid = np.geomspace(0.005 * w_nyq, 0.5 * w_nyq, n_grid)
+    best: PIDTuning | None = None
+    for wc in grid:
+        pr = complex(plant_response(np.array([wc]))[0])
+        for alpha in lead_ratios:
+            td, ti = alpha / wc, integral_ratio / wc
+            shape = series_to_parallel(1.0, ti, td, td / filter_ratio)
+            lw = abs(complex(pid_response(shape, ts, [wc])[0]) * pr)
+            if not (lw > 0 and math.isfinite(lw)):
+                continue
+            gains = shape.scaled(1.0 / lw)
+            m = evaluate(gains)
+            ok = (m.stable and m.gain_margin_db >= gain_margin_db
+                  and m.gain_margin_lower_db <= -gain_margin_db
+                  and math.isfinite(m.phase_margin_deg))
+            if ok and (best is None or m.phase_margin_deg > best.margins.phase_margin_deg):
+                best = PIDTuning(gains=gains, crossover_rad_s=float(wc), lead_ratio=alpha,
+                                 margins=m)
+    if best is None or best.margins.phase_margin_deg < phase_margin_deg:
+        got = "no stable candidate" if best is None else (
+            f"at best {best.margins.phase_margin_deg:.1f} deg (crossover "
+            f"{best.crossover_rad_s / (2 * math.pi):.3g} Hz)")
+        raise DesignError(f"{field}.phase_margin_deg: {phase_margin_deg:g} deg is not reachable "
+                          f"in the {name} loop with this PID shape at Ts = {ts:g} s: {got}")
+    return best

@@ -1,0 +1,322 @@
+"""EMS magnetic-bearing wheel: a rigid rotor under four attraction electromagnets.
+
+Model (derived in docs/ems_wheel.md; the printed equations (1)-(7), (23) of Park et al.
+are checked there):
+
+* rigid rotor, 3 DOF: axial z (up, from the rest position on the base), tilts phi about X
+  and theta about Y, small angles: a rotor point (x, y) rises by ``z + y phi - x theta``;
+* four electromagnets E1..E4 on the axes at radius W_e, each pulling up with
+  ``f = k_mag i^2 / l^2`` (k_mag = mu0 G n^2 / 8) at its own gap
+  ``l = gap_rest - rise(magnet)``; the gap is floored at ``GAP_FLOOR`` to keep the law finite;
+* gravity; mechanical stops: four contact points (on the magnet axes, radius
+  ``contact_radius``) touch the base at rise 0 and the cover stop at rise
+  ``cover_clearance``; each contact is a spring-damper ``k d + c d' min(1, d/d0)``, never
+  pulling; the damping fades in over d0 so the force is continuous;
+* current amplifiers: ideal current source (coil current = command) or a first-order lag
+  ``i' = 2 pi f_a (u - i)``; the command is limited to [0, current_limit] by the actuator
+  channel;
+* test forces ("pushes"): vertical half-sine forces at a point of the rotor.
+
+State  x = [z, phi, theta, v_z, w_phi, w_theta, (i_1..i_4 with the lag), p_base, p_cover]
+       (m, rad, rad, m/s, rad/s, rad/s, (A), N s, N s); p_base, p_cover integrate the contact
+       forces (contact impulses: a contact between two samples still shows as an increase).
+Input  u = [i_cmd_1 .. i_cmd_4] (A)
+Output y = [l_s1 .. l_s4], the four sensor gaps (m)
+
+This module is the slow, readable twin of ``plants/ems_wheel.c``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from magbearing.params.ems_wheel import EMSWheelParams
+
+GAP_FLOOR = 1.0e-5
+"""Smallest gap at which the force law is evaluated [m] (numerical guard; the cover stop
+keeps the real gap at 0.2 mm or more in the shipped set)."""
+DIVERGENCE_BOUND = 0.01
+"""The run stops (event) when |z| or a tilt times the rotor radius exceeds this [m]: the
+rotor can only get there if the contact model broke down numerically."""
+MAX_PUSHES = 8
+AMPLIFIERS = ("ideal", "lag")
+INPUT_NAMES = ("i_cmd_1", "i_cmd_2", "i_cmd_3", "i_cmd_4")
+INPUT_UNITS = ("A",) * 4
+OUTPUT_NAMES = ("l_s1", "l_s2", "l_s3", "l_s4")
+OUTPUT_UNITS = ("m",) * 4
+COIL_NAMES = ("i_1", "i_2", "i_3", "i_4")
+
+
+# ----------------------------------------------------------------------------- geometry
+def magnet_xy(p: EMSWheelParams) -> tuple[tuple[float, float], ...]:
+    """(x, y) of E1..E4: on the axes, consistent with eqs. (2) and (7)."""
+    w = p.magnet_radius
+    return ((w, 0.0), (0.0, w), (-w, 0.0), (0.0, -w))
+
+
+def sensor_xy(p: EMSWheelParams) -> tuple[tuple[float, float], ...]:
+    """(x, y) of S1..S4: on the diagonals, consistent with eq. (3)."""
+    s = p.sensor_offset
+    return ((s, s), (-s, s), (-s, -s), (s, -s))
+
+
+def contact_xy(p: EMSWheelParams) -> tuple[tuple[float, float], ...]:
+    r = p.contact_radius
+    return ((r, 0.0), (0.0, r), (-r, 0.0), (0.0, -r))
+
+
+def rise(x: float, y: float, z, phi, theta):
+    """Upward displacement of the rotor point (x, y) (small angles) [m]."""
+    return z + y * phi - x * theta
+
+
+def magnet_gaps(p: EMSWheelParams, z, phi, theta) -> list:
+    """Air gap of each magnet, eq. (7) with L_e = gap_rest [m]."""
+    return [p.gap_rest - rise(x, y, z, phi, theta) for x, y in magnet_xy(p)]
+
+
+def sensor_gaps(p: EMSWheelParams, z, phi, theta) -> list:
+    """Gap seen by each sensor, eq. (3) with L_s = sensor_gap_rest [m]."""
+    return [p.sensor_gap_rest - rise(x, y, z, phi, theta) for x, y in sensor_xy(p)]
+
+
+def pose_from_sensor_gaps(p: EMSWheelParams, l1, l2, l3, l4) -> tuple:
+    """(z, phi, theta) from the four sensor gaps, eqs. (4)-(6) with L_si = sensor_gap_rest."""
+    L, ws = p.sensor_gap_rest, p.sensor_offset
+    z = (4.0 * L - (l1 + l2 + l3 + l4)) / 4.0
+    phi = (l3 + l4 - l1 - l2) / (4.0 * ws)
+    theta = (l1 + l4 - l2 - l3) / (4.0 * ws)
+    return z, phi, theta
+
+
+# ----------------------------------------------------------------------------- force law
+def magnet_force(k_mag: float, current, gap, lib=math):
+    """Attraction force k i^2 / l^2 of one electromagnet [N] (l floored at GAP_FLOOR;
+    with ``lib=None`` the floor is left out, for symbolic use)."""
+    if lib is None:
+        return k_mag * current ** 2 / gap ** 2
+    l = gap if gap > GAP_FLOOR else GAP_FLOOR
+    return k_mag * current * current / (l * l)
+
+
+def current_for_force(k_mag: float, force, gap, lib=math):
+    """Inverse law, eq. (23): i = l sqrt(f / k_mag) = (l / n) sqrt(8 f / (mu0 G)) [A]."""
+    return gap * lib.sqrt(force / k_mag)
+
+
+@dataclass(frozen=True)
+class LevitationPoint:
+    """The equilibrium at height z_ref, level, and the force law linearized there."""
+
+    z_ref: float            # m
+    gap: float              # m, magnet gap l0
+    force: float            # N, per magnet, m g / 4
+    current: float          # A, per magnet
+    k_s: float              # N/m, per magnet: -df/dl = 2 f0 / l0 (negative stiffness)
+    k_i: float              # N/A, per magnet: df/di = 2 f0 / i0
+    stiffness_z: float      # N/m, z loop: 4 k_s
+    stiffness_tilt: float   # N m/rad, each tilt loop: 2 k_s W_e^2
+
+
+def levitation_point(p: EMSWheelParams, z_ref: float) -> LevitationPoint:
+    l0 = p.gap_rest - z_ref
+    f0 = p.weight / 4.0
+    i0 = current_for_force(p.k_mag, f0, l0)
+    k_s, k_i = 2.0 * f0 / l0, 2.0 * f0 / i0
+    return LevitationPoint(z_ref=z_ref, gap=l0, force=f0, current=i0, k_s=k_s, k_i=k_i,
+                           stiffness_z=4.0 * k_s,
+                           stiffness_tilt=2.0 * k_s * p.magnet_radius ** 2)
+
+
+# ----------------------------------------------------------------------------- pushes
+@dataclass(frozen=True)
+class Push:
+    """Vertical half-sine force F(t) = peak sin(pi (t - t_start) / duration) on
+    [t_start, t_start + duration), acting at the rotor point (x, y)."""
+
+    t_start: float          # s
+    duration: float         # s
+    peak: float             # N, positive up
+    x: float = 0.0          # m
+    y: float = 0.0          # m
+
+    def force(self, t: float) -> float:
+        if t < self.t_start or t >= self.t_start + self.duration:
+            return 0.0
+        return self.peak * math.sin(math.pi * (t - self.t_start) / self.duration)
+
+
+def push_wrench(t: float, pushes) -> tuple[float, float, float]:
+    """(F_z, T_x, T_y) of the active pushes [N, N m, N m]."""
+    fz = tx = ty = 0.0
+    for q in pushes:
+        f = q.force(t)
+        fz += f
+        tx += q.y * f
+        ty -= q.x * f
+    return fz, tx, ty
+
+
+# ----------------------------------------------------------------------------- model
+@dataclass(frozen=True)
+class EMSPlantInputs:
+    """Everything the plant functions need besides (t, x, u)."""
+
+    params: EMSWheelParams
+    amplifier: str = "lag"
+    pushes: tuple[Push, ...] = field(default_factory=tuple)
+
+    def __post_init__(self) -> None:
+        if self.amplifier not in AMPLIFIERS:
+            raise ValueError(f"plant.amplifier: {self.amplifier!r}; allowed: {AMPLIFIERS}")
+        if len(self.pushes) > MAX_PUSHES:
+            raise ValueError(f"push: {len(self.pushes)} entries; allowed at most {MAX_PUSHES}")
+
+    @property
+    def lag(self) -> bool:
+        return self.amplifier == "lag"
+
+
+def state_names(amplifier: str) -> tuple[str, ...]:
+    coils = COIL_NAMES if amplifier == "lag" else ()
+    return ("z", "phi", "theta", "v_z", "w_phi", "w_theta", *coils, "p_base", "p_cover")
+
+
+def state_units(amplifier: str) -> tuple[str, ...]:
+    coils = ("A",) * 4 if amplifier == "lag" else ()
+    return ("m", "rad", "rad", "m/s", "rad/s", "rad/s", *coils, "N s", "N s")
+
+
+def contact_force(depth: float, rate: float, p: EMSWheelParams) -> float:
+    """Normal force of one contact point at penetration ``depth`` (m) growing at ``rate``
+    (m/s): k d + c d' min(1, d/d0), zero when not in contact and never pulling [N]."""
+    if depth <= 0.0:
+        return 0.0
+    fade = depth / p.contact_damping_depth if depth < p.contact_damping_depth else 1.0
+    f = p.contact_stiffness * depth + p.contact_damping * rate * fade
+    return f if f > 0.0 else 0.0
+
+
+def contact_forces(p: EMSWheelParams, x) -> tuple[list[float], list[float]]:
+    """Base (up) and cover (down) force of each contact point for state x [N]."""
+    z, phi, th, vz, wp, wt = (float(v) for v in x[:6])
+    base, cover = [], []
+    for cx, cy in contact_xy(p):
+        zp = z + cy * phi - cx * th
+        zpd = vz + cy * wp - cx * wt
+        base.append(contact_force(-zp, -zpd, p))
+        cover.append(contact_force(zp - p.cover_clearance, zpd, p))
+    return base, cover
+
+
+def coil_currents(x, u, inputs: EMSPlantInputs) -> list[float]:
+    return [float(v) for v in (x[6:10] if inputs.lag else u[:4])]
+
+
+def rhs(t: float, x, u, inputs: EMSPlantInputs) -> np.ndarray:
+    """State derivative dx/dt."""
+    p = inputs.params
+    z, phi, th, vz, wp, wt = (float(v) for v in x[:6])
+    cur = coil_currents(x, u, inputs)
+    fz = tx = ty = 0.0
+    for j, (mx, my) in enumerate(magnet_xy(p)):
+        gap = p.gap_rest - (z + my * phi - mx * th)
+        f = magnet_force(p.k_mag, cur[j], gap)
+        fz += f
+        tx += my * f
+        ty -= mx * f
+    pb = pc = 0.0
+    for cx, cy in contact_xy(p):
+        zp = z + cy * phi - cx * th
+        zpd = vz + cy * wp - cx * wt
+        fb = contact_force(-zp, -zpd, p)
+        fc = contact_force(zp - p.cover_clearance, zpd, p)
+        fn = fb - fc
+        fz += fn
+        tx += cy * fn
+        ty -= cx * fn
+        pb += fb
+        pc += fc
+    for q in inputs.pushes:
+        f = q.force(t)
+        fz += f
+        tx += q.y * f
+        ty -= q.x * f
+    out = [vz, wp, wt, fz / p.mass - p.gravity, tx / p.inertia, ty / p.inertia]
+    if inputs.lag:
+        w = p.amp_omega
+        out += [w * (float(u[j]) - cur[j]) for j in range(4)]
+    out += [pb, pc]
+    return np.array(out)
+
+
+def output(t: float, x, u, inputs: EMSPlantInputs) -> np.ndarray:
+    """The four sensor gaps (before noise and ADC) [m]."""
+    p = inputs.params
+    z, phi, th = float(x[0]), float(x[1]), float(x[2])
+    return np.array([p.sensor_gap_rest - (z + sy * phi - sx * th) for sx, sy in sensor_xy(p)])
+
+
+def divergence_margin(t: float, x, inputs: EMSPlantInputs) -> float:
+    """Event function: > 0 unless the rotor is far beyond the stops (numerical breakdown)."""
+    r = inputs.params.rotor_radius
+    return 1.0 - max(abs(float(x[0])), r * abs(float(x[1])), r * abs(float(x[2]))) \
+        / DIVERGENCE_BOUND
+
+
+def rest_state(inputs: EMSPlantInputs) -> np.ndarray:
+    """Rotor resting level on the base, static contact compression, coils off."""
+    p = inputs.params
+    x = np.zeros(len(state_names(inputs.amplifier)))
+    x[0] = -p.weight / (4.0 * p.contact_stiffness)
+    return x
+
+
+def levitated_state(inputs: EMSPlantInputs, z_ref: float) -> np.ndarray:
+    """Rotor at the levitation point, coils at the equilibrium current."""
+    x = np.zeros(len(state_names(inputs.amplifier)))
+    x[0] = z_ref
+    if inputs.lag:
+        x[6:10] = levitation_point(inputs.params, z_ref).current
+    return x
+
+
+def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
+    """Fill the C parameter struct and the mb_plant descriptor for the compiled engine."""
+    p = inputs.params
+    cp = ffi.new("ems_plant_params *")
+    cp.mass, cp.inertia, cp.gravity, cp.k_mag = p.mass, p.inertia, p.gravity, p.k_mag
+    cp.gap_rest, cp.sensor_gap_rest, cp.cover_clearance = (p.gap_rest, p.sensor_gap_rest,
+                                                           p.cover_clearance)
+    cp.contact_k, cp.contact_c, cp.contact_depth = (p.contact_stiffness, p.contact_damping,
+                                                    p.contact_damping_depth)
+    cp.amp_omega, cp.amp_lag = p.amp_omega, int(inputs.lag)
+    cp.gap_floor, cp.bound, cp.rotor_radius = GAP_FLOOR, DIVERGENCE_BOUND, p.rotor_radius
+    for name, pts in (("m", magnet_xy(p)), ("s", sensor_xy(p)), ("c", contact_xy(p))):
+        setattr(cp, f"{name}x", [v[0] for v in pts])
+        setattr(cp, f"{name}y", [v[1] for v in pts])
+    cp.n_push = len(inputs.pushes)
+    for j, q in enumerate(inputs.pushes):
+        cp.push_t0[j], cp.push_T[j], cp.push_peak[j] = q.t_start, q.duration, q.peak
+        cp.push_x[j], cp.push_y[j] = q.x, q.y
+    plant = ffi.new("mb_plant *")
+    plant.nx = len(state_names(inputs.amplifier))
+    plant.nu, plant.ny = 4, 4
+    plant.rhs, plant.output, plant.event = lib.ems_rhs, lib.ems_output, lib.ems_event
+    plant.params = cp
+    return plant, (cp,)
+
+
+def ems_plant_model(inputs: EMSPlantInputs):
+    """The EMS wheel as a PlantModel for the engine."""
+    from magbearing.plants.model import PlantModel
+
+    return PlantModel(name="ems_wheel", state_names=state_names(inputs.amplifier),
+                      state_units=state_units(inputs.amplifier), input_names=INPUT_NAMES,
+                      input_units=INPUT_UNITS, output_names=OUTPUT_NAMES,
+                      output_units=OUTPUT_UNITS, rhs=rhs, output=output,
+                      event=divergence_margin, params=inputs, c_binding=c_plant_binding,
+                      event_name="divergence bound (rotor far beyond the stops)")
