@@ -151,8 +151,8 @@ def window_summaries(case: Case, result: SimResult) -> list[dict]:
 
     sc = case.scenario
     ref = result.info.get("reference_result")
-    harmonics = (sc.controller.harmonics if sc.controller.type == "internal_model"
-                 else sorted({d.harmonic for d in sc.disturbance}) or [1])
+    design_k = set(sc.controller.harmonics) if sc.controller.type == "internal_model" else set()
+    harmonics = sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
     return [bsm_window_summary(result, ref, w.t_start, w.t_end, w.label, harmonics,
                                sc.disturbance) for w in sc.window]
 

@@ -69,6 +69,13 @@ class BSMControllerForm:
         off = (self.Ac_off, self.Bc_off, self.Cc_off, self.Dc_off)
         return tuple(o if o is not None else m for o, m in zip(off, on))
 
+    def clamp_speed(self, omega: float) -> float:
+        """The speed the scheduled step uses: clamped to the table (NaN -> lowest)."""
+        g = self.omega_grid
+        if g.size == 1 or g[0] <= omega <= g[-1]:
+            return omega
+        return float(g[-1]) if omega > g[-1] else float(g[0])
+
     def matrices_at(self, omega: float, *, regulator_off: bool = False):
         """(Ac, Bc, Cc, Dc, clamped) interpolated linearly at omega (clamped to the grid)."""
         g = self.omega_grid
@@ -76,7 +83,7 @@ class BSMControllerForm:
         if g.size == 1:
             return tabs[0][0], tabs[1][0], tabs[2][0], tabs[3][0], False
         clamped = not (g[0] <= omega <= g[-1])
-        w = min(max(omega, g[0]), g[-1])
+        w = self.clamp_speed(omega)
         j = min(int(np.searchsorted(g, w, side="right")) - 1, g.size - 2)
         f = (w - g[j]) / (g[j + 1] - g[j])
         mats = [(1 - f) * M[j] + f * M[j + 1] for M in tabs]
@@ -110,7 +117,7 @@ class BSMControllerTwin:
             out.append(Cc @ self.xi[ax] + Dc @ ym)
             self.xi[ax] = Ac @ self.xi[ax] + Bc @ ym
         (nu_x, vh_x), (nu_y, vh_y) = out
-        al_x, al_y, beta = self._alpha(p, i_x, i_y, px, py, phi, vh_x, vh_y, w)
+        al_x, al_y, beta = self._alpha(p, i_x, i_y, px, py, phi, vh_x, vh_y, f.clamp_speed(w))
         w_ref, w_dot = f.speed_profile.omega_and_rate(t)
         i_ff = (p.k_load * w_ref * abs(w_ref) + p.inertia * w_dot) / p.k_torque
         u_ff = p.R_A * i_ff + p.k_emf * w_ref

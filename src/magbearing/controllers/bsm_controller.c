@@ -32,13 +32,12 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
     const bsm_ctrl_config *c = (const bsm_ctrl_config *)cv;
     const int n = c->nxi;
     const double i_x = y[0], i_y = y[1], i_m = y[2], px = y[3], py = y[4], phi = y[5], w = y[6];
-    double a[2], out[2][2], alpha[2], beta, f = 0.0, xi_new[40];
+    double a[2], out[2][2], alpha[2], beta, f = 0.0, xi_new[40], wc = w;
     int j = 0, ax, r, k;
     const double *Ac0, *Bc0, *Cc0, *Dc0;
     bsm_accel(c, i_x, i_y, px, py, phi, a);
     if (c->n_omega > 1) {
         const double *g = c->omega_grid;
-        double wc = w;
         if (!(wc >= g[0] && wc <= g[c->n_omega - 1])) {
             s->clamped++;
             wc = (wc > g[c->n_omega - 1]) ? g[c->n_omega - 1] : g[0];
@@ -82,7 +81,8 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
         }
         memcpy(xi, xi_new, sizeof(double) * n);
     }
-    bsm_alpha(c, i_x, i_y, px, py, phi, out[0][1], out[1][1], w, alpha, &beta);
+    /* the linearizing feedback uses the speed as clamped to the schedule */
+    bsm_alpha(c, i_x, i_y, px, py, phi, out[0][1], out[1][1], wc, alpha, &beta);
     u[0] = alpha[0] + beta * out[0][0];
     u[1] = alpha[1] + beta * out[1][0];
     s->last_nu[0] = out[0][0];

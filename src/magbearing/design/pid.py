@@ -6,13 +6,14 @@ derivative, discretized with backward Euler::
     C(z) = K_P + K_I Ts z/(z - 1) + K_D (z - 1)/((T_f + Ts) z - T_f)
 
 The tuner shapes the series form K (1 + 1/(T_i s)) (1 + T_d s) / (1 + T_f s) with
-T_d = alpha/w_c, T_i = beta/w_c, T_f = T_d/N (beta = ``integral_ratio``, N =
-``filter_ratio``): for every crossover w_c of a logarithmic grid and every lead ratio alpha
+T_d = alpha/w_c, T_i = beta/w_c, T_f = 1/(N w_c) (beta = ``integral_ratio``, N =
+``filter_ratio``: the derivative filter pole sits N times above the crossover): for every crossover w_c of a logarithmic grid and every lead ratio alpha
 it converts to the parallel form (exact), scales K so that the *discrete* loop has unit
 gain at w_c, and evaluates the discrete loop (``evaluate``). Among the candidates whose
-closed loop is stable and whose gain margins reach ``gain_margin_db`` upwards and
-downwards, it keeps the one of largest phase margin (or, with a given crossover, the best
-alpha at that crossover).
+closed loop is stable, whose gain margins reach ``gain_margin_db`` upwards and downwards
+and whose phase margin reaches ``phase_margin_deg``, it keeps the one whose slowest
+closed-loop pole decays fastest (smallest largest |z|), i.e. the fastest loop with the
+wanted robustness. With a given crossover only alpha is searched.
 """
 
 from __future__ import annotations
@@ -108,11 +109,12 @@ def tune_pid(plant_response: Callable[[np.ndarray], np.ndarray],
     else:
         grid = np.geomspace(0.005 * w_nyq, 0.5 * w_nyq, n_grid)
     best: PIDTuning | None = None
+    best_pm: PIDTuning | None = None
     for wc in grid:
         pr = complex(plant_response(np.array([wc]))[0])
         for alpha in lead_ratios:
             td, ti = alpha / wc, integral_ratio / wc
-            shape = series_to_parallel(1.0, ti, td, td / filter_ratio)
+            shape = series_to_parallel(1.0, ti, td, 1.0 / (filter_ratio * wc))
             lw = abs(complex(pid_response(shape, ts, [wc])[0]) * pr)
             if not (lw > 0 and math.isfinite(lw)):
                 continue
@@ -121,13 +123,18 @@ def tune_pid(plant_response: Callable[[np.ndarray], np.ndarray],
             ok = (m.stable and m.gain_margin_db >= gain_margin_db
                   and m.gain_margin_lower_db <= -gain_margin_db
                   and math.isfinite(m.phase_margin_deg))
-            if ok and (best is None or m.phase_margin_deg > best.margins.phase_margin_deg):
-                best = PIDTuning(gains=gains, crossover_rad_s=float(wc), lead_ratio=alpha,
-                                 margins=m)
-    if best is None or best.margins.phase_margin_deg < phase_margin_deg:
-        got = "no stable candidate" if best is None else (
-            f"at best {best.margins.phase_margin_deg:.1f} deg (crossover "
-            f"{best.crossover_rad_s / (2 * math.pi):.3g} Hz)")
+            if not ok:
+                continue
+            cand = PIDTuning(gains=gains, crossover_rad_s=float(wc), lead_ratio=alpha, margins=m)
+            if best_pm is None or m.phase_margin_deg > best_pm.margins.phase_margin_deg:
+                best_pm = cand
+            if m.phase_margin_deg >= phase_margin_deg and (
+                    best is None or m.max_pole_modulus < best.margins.max_pole_modulus):
+                best = cand
+    if best is None:
+        got = "no stable candidate" if best_pm is None else (
+            f"at best {best_pm.margins.phase_margin_deg:.1f} deg (crossover "
+            f"{best_pm.crossover_rad_s / (2 * math.pi):.3g} Hz)")
         raise DesignError(f"{field}.phase_margin_deg: {phase_margin_deg:g} deg is not reachable "
                           f"in the {name} loop with this PID shape at Ts = {ts:g} s: {got}")
     return best

@@ -1,0 +1,327 @@
+"""Discrete loop analysis of the EMS wheel at the levitation point.
+
+Linearized about the level rotor at z_ref, the three loops (z, phi, theta) decouple
+exactly (the allocation is linear and the geometry symmetric). Per loop, with M the mass
+or inertia, K the negative stiffness of the magnets (4 k_s for z, 2 k_s W_e^2 per tilt,
+k_s = 2 f0 / l0) and F_a the force (torque) of the coil-current deviations::
+
+    M q'' = K q + F_a            (plant between samples)
+    F_a = w (ideal amplifier)    or   F_a' = w_a (w - F_a)  (first-order lag)
+    w_k = F_k - K q_k            (held: ZOH; with the computation delay, w_{k-1})
+
+The last line is the force-to-current law (23) evaluated at the *measured* gap, refreshed
+only at the samples: it cancels the stiffness at t_k, but not between samples. F_k is the
+PID output (f_z, T_x or T_y). The loop is broken at F_k: L(z) = C(z) P(z) with
+P = D(z) P_zoh / (1 + K D(z) P_zoh), D = 1 or z^-1. For the ideal amplifier,
+P(z) = (cosh(w0 Ts) - 1)(z + 1) / (K (z - 1)(z - cosh(w0 Ts))), w0 = sqrt(K/M): one pole
+is moved from z = 1 to cosh(w0 Ts) > 1, a negative damping of about K Ts / 2 that the
+derivative gain must overcome (see docs/ems_wheel.md).
+
+Margins come from ``control.stability_margins`` (polynomial method) on the loop transfer
+function; :func:`margins_dense` recomputes them independently from the state-space
+frequency response on a dense grid. Closed-loop poles are the eigenvalues of the
+closed-loop state matrix.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import brentq
+
+from magbearing.design.discretize import zoh
+from magbearing.design.pid import LoopMargins, PIDGains, pid_response, pid_tf_coeffs
+from magbearing.params.ems_wheel import EMSWheelParams
+from magbearing.plants.ems_wheel import levitation_point
+
+LOOPS = ("z", "phi", "theta")
+PM_MIN_DEG = 30.0
+GM_MIN_DB = 6.0
+CONFIRM_TOL = 1e-6     # relative: |L| = 1 resp. Im L = 0 at a reported crossing
+UNITS = {"z": {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"},
+         "phi": {"kp": "N m/rad", "ki": "N m/(rad s)", "kd": "N m s/rad"},
+         "theta": {"kp": "N m/rad", "ki": "N m/(rad s)", "kd": "N m s/rad"}}
+
+
+@dataclass(frozen=True)
+class LoopModel:
+    """One linearized loop: M q'' = K q + F_a; sampled at ts."""
+
+    name: str
+    inertia: float               # kg or kg m^2
+    stiffness: float             # N/m or N m/rad (negative stiffness magnitude)
+    ts: float                    # s
+    delay: bool = False          # one-sample computation delay
+    amp_omega: float | None = None   # rad/s; None: ideal current source
+
+    @property
+    def omega0(self) -> float:
+        """sqrt(K/M): the open-loop unstable pole without the force-law refresh [rad/s]."""
+        return math.sqrt(self.stiffness / self.inertia)
+
+    @property
+    def negative_damping(self) -> float:
+        """K Ts / 2: damping removed by refreshing the force law only at samples
+        (the continuous equivalent of the pole at cosh(w0 Ts)) [N s/m or N m s/rad]."""
+        return self.stiffness * self.ts / 2.0
+
+    def continuous(self) -> tuple[np.ndarray, np.ndarray]:
+        M, K = self.inertia, self.stiffness
+        if self.amp_omega is None:
+            return np.array([[0.0, 1.0], [K / M, 0.0]]), np.array([[0.0], [1.0 / M]])
+        wa = self.amp_omega
+        return (np.array([[0.0, 1.0, 0.0], [K / M, 0.0, 1.0 / M], [0.0, 0.0, -wa]]),
+                np.array([[0.0], [0.0], [wa]]))
+
+    def discrete(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C) of the plant seen by the PID: input F_k, output q_k (own ZOH)."""
+        return _discrete(self)
+
+    def response(self, w) -> np.ndarray:
+        """P(e^{j w Ts}) from the state-space matrices."""
+        A, B, C = self.discrete()
+        z = np.exp(1j * np.asarray(w, float) * self.ts)
+        eye = np.eye(A.shape[0])
+        mats = z[:, None, None] * eye[None] - A[None]
+        sol = np.linalg.solve(mats, np.broadcast_to(B, (z.size, *B.shape)).astype(complex))
+        return (C[None] @ sol)[:, 0, 0]
+
+
+@functools.lru_cache(maxsize=64)
+def _discrete(loop: LoopModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ZOH of the loop plant, then the sampled stiffness compensation w = F - K q_k
+    (and the computation delay as one more state). Matrices are cached per model."""
+    Ac, Bc = loop.continuous()
+    Phi, Gam = zoh(Ac, Bc, loop.ts)
+    n = Phi.shape[0]
+    C = np.zeros((1, n))
+    C[0, 0] = 1.0
+    if not loop.delay:
+        out = (Phi - Gam @ (loop.stiffness * C), Gam, C)
+    else:
+        out = (np.block([[Phi, Gam], [-loop.stiffness * C, np.zeros((1, 1))]]),
+               np.vstack([np.zeros((n, 1)), [[1.0]]]), np.hstack([C, [[0.0]]]))
+    for m in out:
+        m.setflags(write=False)
+    return out
+
+
+def loop_models(p: EMSWheelParams, z_ref: float, *, ts: float, delay: bool,
+                amplifier: str) -> dict[str, LoopModel]:
+    lev = levitation_point(p, z_ref)
+    wa = p.amp_omega if amplifier == "lag" else None
+    return {"z": LoopModel("z", p.mass, lev.stiffness_z, ts, delay, wa),
+            "phi": LoopModel("phi", p.inertia, lev.stiffness_tilt, ts, delay, wa),
+            "theta": LoopModel("theta", p.inertia, lev.stiffness_tilt, ts, delay, wa)}
+
+
+# ----------------------------------------------------------------------------- closed loop
+def closed_loop_matrix(loop: LoopModel, g: PIDGains) -> np.ndarray:
+    """State matrix of plant + PID in the loop (PID states: integral, filter, last input)."""
+    A, B, C = loop.discrete()
+    ts, c = loop.ts, g.tf + loop.ts
+    a = g.tf / c
+    n = A.shape[0]
+    # PID on e = -q: s' = s + ts e; d' = a d + (e - e_prev)/c; e_prev' = e
+    # u = kp e + ki (s + ts e) + kd (a d + (e - e_prev)/c), all with the updated states.
+    # States xi = [s, d, e_prev]; e = -C x.
+    Ax = np.zeros((3, 3))
+    Bx = np.zeros((3, 1))
+    Ax[0, 0], Bx[0, 0] = 1.0, ts
+    Ax[1, 1], Ax[1, 2], Bx[1, 0] = a, -1.0 / c, 1.0 / c
+    Bx[2, 0] = 1.0
+    Cu = np.array([[g.ki, g.kd * a, -g.kd / c]])
+    Du = g.kp + g.ki * ts + g.kd / c
+    top = np.hstack([A - B @ (Du * C), B @ Cu])
+    bot = np.hstack([-Bx @ C, Ax])
+    M = np.vstack([top, bot])
+    assert M.shape == (n + 3, n + 3)
+    return M
+
+
+def closed_loop_poles(loop: LoopModel, g: PIDGains) -> np.ndarray:
+    """Closed-loop poles (z-plane); the realization has one extra pole at 0 (or at
+    T_f/(T_f+Ts)) from the non-minimal PID state."""
+    return np.linalg.eigvals(closed_loop_matrix(loop, g))
+
+
+# ----------------------------------------------------------------------------- margins
+def _crossings(fun, w: np.ndarray) -> list[float]:
+    v = fun(w)
+    idx = np.where(np.sign(v[:-1]) * np.sign(v[1:]) < 0)[0]
+    return [brentq(lambda x: float(fun(np.array([x]))[0]), w[i], w[i + 1], xtol=1e-12,
+                   rtol=1e-13) for i in idx]
+
+
+def margins_dense(loop: LoopModel, g: PIDGains, *, n: int = 4000) -> LoopMargins:
+    """Margins from the frequency response on a dense log grid, crossings refined by
+    Brent's method (independent of python-control)."""
+    w = np.geomspace(1e-2, math.pi / loop.ts * (1 - 1e-9), n)
+
+    def L(x):
+        return pid_response(g, loop.ts, x) * loop.response(x)
+
+    wc = _crossings(lambda x: np.abs(L(x)) - 1.0, w)
+    pms = [(x, math.degrees(math.remainder(np.angle(L(np.array([x]))[0]) + math.pi,
+                                           2 * math.pi))) for x in wc]
+    w180 = [x for x in _crossings(lambda x: L(x).imag, w) if L(np.array([x]))[0].real < 0]
+    gms = [(x, 1.0 / abs(L(np.array([x]))[0])) for x in w180]
+    return _assemble(pms, gms, closed_loop_poles(loop, g))
+
+
+def _assemble(pms, gms, poles) -> LoopMargins:
+    wc, pm = min(pms, key=lambda v: abs(v[1])) if pms else (math.nan, math.nan)
+    up = [(x, v) for x, v in gms if v > 1.0]
+    lo = [(x, v) for x, v in gms if v < 1.0]
+    w_up, g_up = min(up, key=lambda v: v[1]) if up else (math.nan, math.inf)
+    w_lo, g_lo = max(lo, key=lambda v: v[1]) if lo else (math.nan, 0.0)
+    rho = float(np.max(np.abs(poles)))
+    return LoopMargins(
+        phase_margin_deg=float(pm) if pms else math.nan, crossover_rad_s=float(wc),
+        gain_margin_db=20 * math.log10(g_up) if up else math.inf,
+        gain_margin_rad_s=float(w_up),
+        gain_margin_lower_db=20 * math.log10(g_lo) if lo else -math.inf,
+        gain_margin_lower_rad_s=float(w_lo), stable=rho < 1.0, max_pole_modulus=rho)
+
+
+def loop_transfer_function(loop: LoopModel, g: PIDGains):
+    """L(z) = C(z) P(z) as a python-control TransferFunction (dt = Ts)."""
+    import control
+
+    Ac, Bc = loop.continuous()
+    Cc = np.zeros((1, Ac.shape[0]))
+    Cc[0, 0] = 1.0
+    Pd = control.c2d(control.ss(Ac, Bc, Cc, 0), loop.ts, method="zoh")
+    if loop.delay:
+        Pd = Pd * control.tf([1.0], [1.0, 0.0], loop.ts)
+    P = control.feedback(Pd, loop.stiffness)
+    num, den = pid_tf_coeffs(g, loop.ts)
+    return control.tf(num, den, loop.ts) * control.tf(control.ss(P))
+
+
+def margins_control(loop: LoopModel, g: PIDGains) -> LoopMargins:
+    """Margins by ``control.stability_margins`` (poly method) on the loop transfer function."""
+    import control
+
+    L = loop_transfer_function(loop, g)
+    gm, pm, _sm, w180, wc, _ws = control.stability_margins(L, returnall=True, method="poly",
+                                                           epsw=1e-6)
+    # The polynomial method can return spurious roots when L has poles close together
+    # near z = 1 (the integrator and the plant's pole at 1): keep only the crossings that
+    # the transfer function itself confirms.
+    def at(x):
+        return complex(L(np.exp(1j * x * loop.ts)))
+
+    pms = [(float(x), float(v)) for x, v in zip(np.atleast_1d(wc), np.atleast_1d(pm))
+           if 0 < x < math.pi / loop.ts and abs(abs(at(x)) - 1.0) < CONFIRM_TOL]
+    gms = [(float(x), float(v)) for x, v in zip(np.atleast_1d(w180), np.atleast_1d(gm))
+           if 0 < x < math.pi / loop.ts and math.isfinite(v)
+           and abs(at(x).imag) < CONFIRM_TOL * abs(at(x))]
+    return _assemble(pms, gms, closed_loop_poles(loop, g))
+
+
+# ----------------------------------------------------------------------------- verdicts
+def verdict(m: LoopMargins) -> str:
+    """"unstable" (a closed-loop pole on or outside the unit circle), "marginal" (stable
+    but PM < 30 deg or a gain margin below 6 dB), else "stable"."""
+    if not m.stable:
+        return "unstable"
+    if (not m.phase_margin_deg >= PM_MIN_DEG or not m.gain_margin_db >= GM_MIN_DB
+            or not m.gain_margin_lower_db <= -GM_MIN_DB):
+        return "marginal"
+    return "stable"
+
+
+def _f(v: float):
+    return float(v) if math.isfinite(v) else (None if math.isnan(v) else str(v))
+
+
+def loop_report(loop: LoopModel, g: PIDGains, m: LoopMargins, *, check: LoopMargins | None = None
+                ) -> dict:
+    """JSON-ready description of one loop."""
+    poles = closed_loop_poles(loop, g)
+    poles = poles[np.abs(poles) > 1e-12]
+    s = np.log(poles.astype(complex)) / loop.ts
+    dom = s[np.argmax(s.real)]
+    out = {
+        "verdict": verdict(m),
+        "gains": {**{k: getattr(g, k) for k in ("kp", "ki", "kd")}, "tf_s": g.tf},
+        "gain_units": UNITS[loop.name],
+        "phase_margin_deg": _f(m.phase_margin_deg),
+        "crossover_hz": _f(m.crossover_rad_s / (2 * math.pi)),
+        "gain_margin_db": _f(m.gain_margin_db),
+        "gain_margin_hz": _f(m.gain_margin_rad_s / (2 * math.pi)),
+        "gain_margin_lower_db": _f(m.gain_margin_lower_db),
+        "gain_margin_lower_hz": _f(m.gain_margin_lower_rad_s / (2 * math.pi)),
+        "max_pole_modulus": m.max_pole_modulus,
+        "closed_loop_poles_z": [[float(v.real), float(v.imag)] for v in np.sort_complex(poles)],
+        "dominant_pole_rad_s": [float(dom.real), float(dom.imag)],
+        "open_loop_pole_rad_s": loop.omega0,
+        "negative_damping_K_ts_over_2": loop.negative_damping,
+        "kd_over_negative_damping": g.kd / loop.negative_damping,
+    }
+    if check is not None:
+        out["phase_margin_deg_dense_grid"] = _f(check.phase_margin_deg)
+    return out
+
+
+def analyze(loops: dict[str, LoopModel], gains: dict[str, PIDGains]) -> dict[str, dict]:
+    """Margins (python-control, cross-checked on a dense grid), poles and verdict per loop."""
+    out = {}
+    for name, loop in loops.items():
+        m = margins_control(loop, gains[name])
+        out[name] = loop_report(loop, gains[name], m, check=margins_dense(loop, gains[name]))
+    return out
+
+
+# ----------------------------------------------------------------------------- tuning
+def _grid_margins(loop: LoopModel, g: PIDGains, w: np.ndarray, pw: np.ndarray) -> LoopMargins:
+    """Margins on a fixed grid with linear interpolation (fast; used by the tuner search)."""
+    lw = pid_response(g, loop.ts, w) * pw
+    mag = np.log(np.abs(lw))
+    pms, gms = [], []
+    for i in np.where(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0)[0]:
+        f = mag[i] / (mag[i] - mag[i + 1])
+        v = lw[i] + f * (lw[i + 1] - lw[i])
+        pms.append((w[i] + f * (w[i + 1] - w[i]),
+                    math.degrees(math.remainder(np.angle(v) + math.pi, 2 * math.pi))))
+    im = lw.imag
+    for i in np.where(np.sign(im[:-1]) * np.sign(im[1:]) < 0)[0]:
+        f = im[i] / (im[i] - im[i + 1])
+        v = lw[i] + f * (lw[i + 1] - lw[i])
+        if v.real < 0:
+            gms.append((w[i] + f * (w[i + 1] - w[i]), 1.0 / abs(v.real)))
+    return _assemble(pms, gms, closed_loop_poles(loop, g))
+
+
+def tune_loops(loops: dict[str, LoopModel], *, phase_margin_deg: float, gain_margin_db: float,
+               crossover_hz: float = 0.0, integral_ratio: float = 10.0,
+               filter_ratio: float = 10.0) -> dict:
+    """Tune each loop with :func:`magbearing.design.pid.tune_pid` (largest phase margin of
+    the PID shape; with ``crossover_hz > 0`` at that crossover). Returns name -> PIDTuning
+    with the margins re-evaluated by :func:`margins_dense`."""
+    from dataclasses import replace
+
+    from magbearing.design.pid import tune_pid
+
+    out = {}
+    done: dict[LoopModel, object] = {}
+    for name, loop in loops.items():
+        key = replace(loop, name="")
+        if key not in done:
+            w = np.geomspace(1e-1, math.pi / loop.ts * (1 - 1e-9), 1500)
+            pw = loop.response(w)
+
+            def evaluate(g, loop=loop, w=w, pw=pw):
+                return _grid_margins(loop, g, w, pw)
+
+            t = tune_pid(loop.response, evaluate, ts=loop.ts, name=name,
+                         phase_margin_deg=phase_margin_deg, gain_margin_db=gain_margin_db,
+                         crossover_rad_s=2 * math.pi * crossover_hz if crossover_hz > 0 else None,
+                         integral_ratio=integral_ratio, filter_ratio=filter_ratio)
+            done[key] = replace(t, margins=margins_dense(loop, t.gains))
+        out[name] = done[key]
+    return out
