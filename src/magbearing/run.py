@@ -10,7 +10,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-CASE_MODULES = {"bsm": "magbearing.cases.bsm"}
+CASE_MODULES = {"bsm": "magbearing.cases.bsm", "ems_wheel": "magbearing.cases.ems_wheel"}
 
 
 def case_module(scenario) -> ModuleType:

@@ -24,6 +24,7 @@ def _stats(result: SimResult, t0: float, t1: float, harmonics) -> dict:
         "x_peak_m": float(np.max(np.abs(x))) if x.size else float("nan"),
         "y_peak_m": float(np.max(np.abs(y))) if y.size else float("nan"),
         "x_rms_m": _rms(x), "y_rms_m": _rms(y),
+        "x_measured_rms_m": _rms(result.measured["x"][sel]),
         "x_harmonic_amplitude_m": {str(k): a for k, a in
                                    angle_locked_amplitudes(x, phi, harmonics).items()},
     }
@@ -31,8 +32,9 @@ def _stats(result: SimResult, t0: float, t1: float, harmonics) -> dict:
 
 def bsm_window_summary(result: SimResult, reference: SimResult | None, t0: float, t1: float,
                        label: str, harmonics, disturbances) -> dict:
-    """Summary of [t0, t1): what is active, how big x and y are, and (with a reference run
-    with the internal model off) the attenuation in dB of the RMS radial residual."""
+    """Summary of [t0, t1): what is active, how big x and y are (the true rotor position;
+    the measured one differs under a measurement disturbance), and, with a reference run
+    with the internal model off, the attenuation in dB of the RMS radial residual."""
     active = sorted({d.location for d in disturbances if d.t_on < t1 and d.t_off > t0})
     out = {"t_start": t0, "t_end": t1, "label": label, "disturbance_locations": active,
            **_stats(result, t0, t1, harmonics)}

@@ -19,3 +19,7 @@ __all__ = ["Actuators", "AngleSensor", "BSMPlant", "ConstantSpeed", "ControllerS
            "PositionSensor", "RampSpeed", "Scenario", "ScenarioError", "Sensors", "SimulationSpec",
            "SpeedProfile", "SpeedSensor", "Window", "dump_scenario", "load_scenario", "load_scenario_text",
            "scenario_from_dict"]
+
+from magbearing.scenario.ems_schema import EMSScenario  # noqa: E402  (EMS wheel scenarios)
+
+__all__ += ["EMSScenario"]

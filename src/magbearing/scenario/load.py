@@ -58,6 +58,13 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
     """Validate a plain mapping (as parsed from TOML) into a :class:`Scenario`."""
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")
+    plant = data.get("plant")
+    if isinstance(plant, dict) and plant.get("model") == "ems_wheel":   # EMS wheel scenario
+        from magbearing.scenario.ems_schema import EMSScenario
+        try:
+            return EMSScenario.model_validate(data)
+        except ValidationError as exc:
+            raise ScenarioError(validation_error_message(exc, EMSScenario)) from None
     try:
         return Scenario.model_validate(data)
     except ValidationError as exc:
