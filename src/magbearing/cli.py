@@ -64,7 +64,8 @@ def cmd_check(args) -> int:
     return EXIT_OK
 
 
-def run_and_write(sc, out: Path, *, engine: str | None = None) -> int:
+def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str = "builtin",
+                  precision: str = "double") -> int:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -72,6 +73,15 @@ def run_and_write(sc, out: Path, *, engine: str | None = None) -> int:
     from magbearing.scenario import dump_scenario
 
     case = build_case(sc)
+    if controller == "c":
+        from magbearing.run import generate_code, with_generated_controller
+
+        if (engine or sc.simulation.engine) != "compiled":
+            print("error: --controller c: needs the compiled engine (simulation.engine)",
+                  file=sys.stderr)
+            return EXIT_BAD_INPUT
+        case = with_generated_controller(case, generate_code(case, name="sil_ctl",
+                                                             precision=precision))
     out.mkdir(parents=True, exist_ok=True)
     progress = _Progress()
     result = run_case(case, engine=engine, progress=progress)
@@ -90,7 +100,46 @@ def run_and_write(sc, out: Path, *, engine: str | None = None) -> int:
 
 
 def cmd_run(args) -> int:
-    return run_and_write(_load(args.scenario), Path(args.out), engine=args.engine)
+    return run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
+                         controller=args.controller, precision=args.precision)
+
+
+def cmd_codegen(args) -> int:
+    from magbearing.codegen.harness import (FLOAT_RELATIVE_BOUND, arm_sizes,
+                                            closed_loop_deviation, strict_compile)
+    from magbearing.run import build_case, generate_code, run_case, with_generated_controller
+
+    sc = _load(args.scenario)
+    case = build_case(sc)
+    code = generate_code(case, name=args.name, precision=args.precision)
+    strict_compile(code)
+    ref = run_case(case, engine="compiled")
+    dev = closed_loop_deviation(ref, run_case(with_generated_controller(case, code),
+                                              engine="compiled"))
+    accuracy = (f"## Checked against the simulation\n\nIn the loop of scenario `{sc.name}` "
+                f"(compiled engine, {ref.t.size} samples), this code reproduces the built-in "
+                f"controller's closed loop to a maximum relative deviation of {dev:.2e} over "
+                "positions and currents (relative to each signal's peak).")
+    if args.precision == "float":
+        accuracy += (f" The documented bound for the float variant is {FLOAT_RELATIVE_BOUND:g}; "
+                     + ("it holds." if dev <= FLOAT_RELATIVE_BOUND else "IT IS EXCEEDED."))
+    sizes = arm_sizes(code) if args.precision == "float" else None
+    target = ("## Cortex-M4F\n\n`arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 "
+              f"-mfloat-abi=hard -O2`: .text {sizes['text']} B, .data {sizes['data']} B, "
+              f".bss {sizes['bss']} B." if sizes else
+              "## Cortex-M4F\n\nNot built: " + ("the cross compiler arm-none-eabi-gcc is not "
+              "installed." if args.precision == "float" else "generate with --precision float."))
+    from magbearing.codegen.bsm import render_markdown
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for fname, text in code.files.items():
+        (out / fname).write_text(text)
+    (out / f"{args.name}.md").write_text(render_markdown(code, accuracy=accuracy,
+                                                         target_sizes=target))
+    print(f"wrote {out}/{args.name}.h, {args.name}.c, {args.name}.md "
+          f"(closed-loop deviation from the built-in controller {dev:.2e})")
+    return EXIT_OK
 
 
 def demo_path() -> Path:
@@ -119,7 +168,17 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--engine", choices=["compiled", "python"], default=None)
+    p.add_argument("--controller", choices=["builtin", "c"], default="builtin",
+                   help="c: the generated C controller, compiled, in the loop")
+    p.add_argument("--precision", choices=["double", "float"], default="double",
+                   help="precision of the generated controller with --controller c")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("codegen", help="write the scenario's controller as C99")
+    p.add_argument("scenario")
+    p.add_argument("--out", required=True)
+    p.add_argument("--precision", choices=["double", "float"], default="double")
+    p.add_argument("--name", default="mbctl", help="prefix of every C symbol")
+    p.set_defaults(func=cmd_codegen)
     p = sub.add_parser("check", help="validate a scenario file (and its design)")
     p.add_argument("scenario")
     p.set_defaults(func=cmd_check)
@@ -135,13 +194,14 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
+    from magbearing.codegen.bsm import CodegenError
     from magbearing.design.place import DesignError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError
 
     try:
         return args.func(args)
-    except (ScenarioError, ParameterError, DesignError) as exc:
+    except (ScenarioError, ParameterError, DesignError, CodegenError) as exc:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
               file=sys.stderr)
         return EXIT_BAD_INPUT

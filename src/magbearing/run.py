@@ -2,7 +2,9 @@
 
 Each case module (``magbearing.cases.<model>``) provides ``build_case(scenario)``,
 ``run_case(case, engine=, progress=)``, ``summarize(case, result)``,
-``figures(case, result)`` (file name -> Figure) and ``design_summary(case)``.
+``figures(case, result)`` (file name -> Figure), ``design_summary(case)``, and for code
+generation ``generate_code(case, name=, precision=)`` and
+``with_generated_controller(case, code)``.
 """
 
 from __future__ import annotations
@@ -38,3 +40,11 @@ def figures(case, result) -> dict:
 
 def design_summary(case) -> dict:
     return case_module(case.scenario).design_summary(case)
+
+
+def generate_code(case, *, name: str, precision: str):
+    return case_module(case.scenario).generate_code(case, name=name, precision=precision)
+
+
+def with_generated_controller(case, code):
+    return case_module(case.scenario).with_generated_controller(case, code)

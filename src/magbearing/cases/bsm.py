@@ -128,6 +128,7 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
     from magbearing.analysis.metrics import bsm_metrics
 
     counters = case.controller.c_counters() if case.controller is not None else {}
+    ran = "generated C" if "controller" in counters else "built-in"
     if result.info.get("engine") == "python" and case.controller is not None:
         counters = {"speed_clamped_samples": case.controller.twin.clamped}
     return {
@@ -137,6 +138,7 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
         "message": result.message,
         "engine": result.info.get("engine"),
         "controller": case.scenario.controller.type,
+        "controller_implementation": ran,
         "samples": int(result.t.size),
         "metrics": bsm_metrics(result, case.scenario.simulation.settle_time),
         "counters": counters,
@@ -179,3 +181,31 @@ def figures(case: Case, result: SimResult) -> dict:
 
 def design_summary(case: Case) -> dict:
     return case.design.summary() if case.design is not None else {"controller": "off"}
+
+
+def generate_code(case: Case, *, name: str, precision: str):
+    """The scenario's controller as C99 (``magbearing.codegen.bsm``)."""
+    from magbearing.codegen.bsm import CodegenError, generate_bsm
+
+    if case.design is None:
+        raise CodegenError("controller.type: 'off' has no controller to generate")
+    sc = case.scenario
+    kind = sc.controller.type
+    if kind == "internal_model":
+        kind += f" (harmonics {list(sc.controller.harmonics)}"
+        kind += ", constant mode)" if sc.controller.constant_mode else ")"
+    return generate_bsm(case.design.form, name=name, precision=precision,
+                        voltage_limit=sc.actuators.voltage_limit, scenario=sc.name, kind=kind,
+                        delay=sc.controller.compute_delay)
+
+
+def with_generated_controller(case: Case, code) -> Case:
+    """The same case with the generated C controller in the loop (software in the loop)."""
+    from dataclasses import replace
+
+    from magbearing.codegen.sil import SILController
+
+    sil = SILController(code, profile_code=case.speed_profile.code,
+                        profile_values=case.speed_profile.values,
+                        regulator_off_time=case.design.form.im_off_time)
+    return replace(case, controller=sil)

@@ -68,6 +68,18 @@ class LoopModel:
         (the continuous equivalent of the pole at cosh(w0 Ts)) [N s/m or N m s/rad]."""
         return self.stiffness * self.ts / 2.0
 
+    @property
+    def equivalent_delay(self) -> float:
+        """Ts/2 (ZOH) + Ts (computation delay) + 1/w_a (amplifier lag) [s]."""
+        return (0.5 + (1.0 if self.delay else 0.0)) * self.ts + (
+            1.0 / self.amp_omega if self.amp_omega is not None else 0.0)
+
+    def kd_min_estimate(self, kp: float) -> float:
+        """First-order estimate of the derivative gain below which the loop is unstable:
+        the delay tau turns the stiffness compensation and K_P into a negative damping
+        (K + K_P) tau (K Ts/2 of it is the sampled refresh of the force law)."""
+        return (self.stiffness + kp) * self.equivalent_delay
+
     def continuous(self) -> tuple[np.ndarray, np.ndarray]:
         M, K = self.inertia, self.stiffness
         if self.amp_omega is None:
@@ -260,8 +272,11 @@ def loop_report(loop: LoopModel, g: PIDGains, m: LoopMargins, *, check: LoopMarg
         "closed_loop_poles_z": [[float(v.real), float(v.imag)] for v in np.sort_complex(poles)],
         "dominant_pole_rad_s": [float(dom.real), float(dom.imag)],
         "open_loop_pole_rad_s": loop.omega0,
-        "negative_damping_K_ts_over_2": loop.negative_damping,
-        "kd_over_negative_damping": g.kd / loop.negative_damping,
+        "damping_budget": {
+            "kd": g.kd,
+            "refresh_negative_damping_K_ts_over_2": loop.negative_damping,
+            "equivalent_delay_s": loop.equivalent_delay,
+            "kd_min_estimate_K_plus_kp_times_delay": loop.kd_min_estimate(g.kp)},
     }
     if check is not None:
         out["phase_margin_deg_dense_grid"] = _f(check.phase_margin_deg)

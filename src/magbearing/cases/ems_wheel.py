@@ -1,0 +1,237 @@
+"""The EMS-wheel case: from a scenario to the plant, the PID (explicit or tuned), the loop
+analysis and the sampled-data loop; summary and figures of a run.
+
+``summarize`` keeps the engine's ``status`` ("completed", "touchdown", "diverged"),
+except that the engine's event, which for this plant is only a divergence bound (the
+stops are modelled as contacts, not as events), is reported as ``"diverged"`` with the
+engine's own word in ``engine_status``. What the run *shows* is in ``verdict``: one line
+that combines the loop analysis (``loops``: margins, poles and a verdict per loop) with
+what happened (``levitation``: lift-off, contacts, levitating at the end).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+from magbearing.controllers.ems_pid import EMSController, EMSControllerForm
+from magbearing.design.ems_loops import LOOPS, LoopModel, analyze, loop_models, tune_loops
+from magbearing.design.pid import PIDGains
+from magbearing.design.place import DesignError
+from magbearing.plants.ems_wheel import (EMSPlantInputs, LevitationPoint, Push, ems_plant_model,
+                                         levitated_state, levitation_point, rest_state)
+from magbearing.plants.model import PlantModel
+from magbearing.scenario.ems_schema import EMSScenario
+from magbearing.sim.blocks import ActuatorChannel, SensorChannel
+from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.sim.result import SimResult
+
+
+@dataclass(frozen=True)
+class Case:
+    """Everything one run needs, built once from a scenario."""
+
+    scenario: EMSScenario
+    plant: PlantModel
+    inputs: EMSPlantInputs
+    controller: EMSController | None
+    form: EMSControllerForm | None
+    levitation: LevitationPoint
+    loops: dict[str, LoopModel]
+    gains: dict[str, PIDGains]
+    loop_analysis: dict[str, dict]
+    tuning: dict[str, Any] | None
+    timing: Timing
+    setup: LoopSetup
+    x0: tuple[float, ...]
+
+
+def _gains(sc: EMSScenario, loops: dict[str, LoopModel]):
+    c = sc.controller
+    if c.gains == "explicit":
+        tf = c.filter_time()
+        return {n: PIDGains(c.kp[j], c.ki[j], c.kd[j], tf) for j, n in enumerate(LOOPS)}, None
+    tu = c.tuning_or_default()
+    res = tune_loops(loops, phase_margin_deg=tu.phase_margin_deg,
+                     gain_margin_db=tu.gain_margin_db, crossover_hz=tu.crossover_hz,
+                     integral_ratio=tu.integral_ratio, filter_ratio=tu.filter_ratio)
+    info = {"method": "largest closed-loop decay rate with phase margin >= "
+                      f"{tu.phase_margin_deg:g} deg and gain margins >= {tu.gain_margin_db:g} dB "
+                      "(magbearing.design.pid.tune_pid)",
+            "targets": tu.model_dump(),
+            "loops": {n: {"crossover_hz": r.crossover_rad_s / (2 * math.pi),
+                          "lead_ratio": r.lead_ratio} for n, r in res.items()}}
+    return {n: PIDGains(*(float(v) for v in (r.gains.kp, r.gains.ki, r.gains.kd, r.gains.tf)))
+            for n, r in res.items()}, info
+
+
+def build_case(sc: EMSScenario) -> Case:
+    """Tune or take the gains, analyze the loops (DesignError when ``require_stable`` and a
+    loop is unstable) and assemble the sampled-data loop."""
+    p = sc.params()
+    c = sc.controller
+    pushes = tuple(Push(q.t_start, q.duration, q.peak, q.x, q.y) for q in sc.push)
+    inputs = EMSPlantInputs(p, sc.plant.amplifier, pushes)
+    plant = ems_plant_model(inputs)
+    lev = levitation_point(p, c.z_ref)
+    loops = loop_models(p, c.z_ref, ts=c.sample_time, delay=c.compute_delay,
+                        amplifier=sc.plant.amplifier)
+    controller = form = None
+    gains: dict[str, PIDGains] = {}
+    analysis: dict[str, dict] = {}
+    tuning = None
+    if c.type == "pid":
+        gains, tuning = _gains(sc, loops)
+        analysis = analyze(loops, gains)
+        bad = [n for n in LOOPS if analysis[n]["verdict"] == "unstable"]
+        if bad and c.require_stable:
+            n = bad[0]
+            g = gains[n]
+            raise DesignError(
+                f"controller.gains: the {n} loop is unstable with kp = {g.kp:.6g}, "
+                f"ki = {g.ki:.6g}, kd = {g.kd:.6g} at sample_time = {c.sample_time:g} s "
+                f"(largest closed-loop |z| = {analysis[n]['max_pole_modulus']:.4f}, phase margin "
+                f"{analysis[n]['phase_margin_deg']:.1f} deg); allowed: gains giving stable "
+                f"loops, or require_stable = false to simulate anyway")
+        form = EMSControllerForm(
+            ts=c.sample_time, mass=p.mass, gravity=p.gravity, k_mag=p.k_mag,
+            magnet_radius=p.magnet_radius, sensor_offset=p.sensor_offset, gap_rest=p.gap_rest,
+            sensor_gap_rest=p.sensor_gap_rest, current_limit=p.current_limit, ref=c.ref(),
+            ramp_time=c.ramp_time, kp=tuple(gains[n].kp for n in LOOPS),
+            ki=tuple(gains[n].ki for n in LOOPS), kd=tuple(gains[n].kd for n in LOOPS),
+            tf=tuple(gains[n].tf for n in LOOPS),
+            derivative_on_measurement=c.derivative == "measurement",
+            anti_windup=c.anti_windup, tracking_time=c.tracking_time)
+        controller = EMSController(form)
+    g = sc.sensors.gap
+    sensors = tuple(SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range) for _ in range(4))
+    act = tuple(ActuatorChannel(0.0, p.current_limit, sc.actuators.dac_bits) for _ in range(4))
+    levitated = sc.initial.start == "levitated"
+    x0 = levitated_state(inputs, c.z_ref) if levitated else rest_state(inputs)
+    u_init = (lev.current,) * 4 if levitated else (0.0,) * 4
+    timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
+                    delay=c.compute_delay, integrator=sc.simulation.integrator)
+    setup = LoopSetup(sensors=sensors, actuators=act, seed=sc.seed, controller_on=c.type == "pid",
+                      u_init=u_init)
+    return Case(scenario=sc, plant=plant, inputs=inputs, controller=controller, form=form,
+                levitation=lev, loops=loops, gains=gains, loop_analysis=analysis, tuning=tuning,
+                timing=timing, setup=setup, x0=tuple(float(v) for v in x0))
+
+
+def run_case(case: Case, *, engine: str | None = None,
+             progress: Callable[[float], None] | None = None) -> SimResult:
+    return simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
+                    engine=engine or case.scenario.simulation.engine, progress=progress)
+
+
+def _overall_loop_verdict(analysis: dict[str, dict]) -> str:
+    if not analysis:
+        return "no controller"
+    vs = [analysis[n]["verdict"] for n in LOOPS]
+    return "unstable" if "unstable" in vs else ("marginal" if "marginal" in vs else "stable")
+
+
+def _verdict(analysis, lev: dict, status: str) -> str:
+    loops = _overall_loop_verdict(analysis)
+    weak = [n for n in LOOPS if analysis and analysis[n]["verdict"] != "stable"]
+    c = lev["contacts"]
+    if status != "completed":
+        what = f"the run ended early ({status})"
+    elif not lev["lifted_off"]:
+        what = "the rotor never lifts off the base"
+    elif lev["levitating_at_end"] and c["total_entries"] == 0:
+        what = "the rotor lifts off, levitates and never touches a stop"
+    elif lev["levitating_at_end"]:
+        what = (f"the rotor levitates at the end but touched the stops {c['total_entries']} "
+                f"times")
+    else:
+        what = (f"the rotor lifts off but does not levitate: {c['total_entries']} contacts with "
+                f"the stops ({c['base_entries']} base, {c['cover_entries']} cover)")
+    if loops == "no controller":
+        return f"controller off: {what}"
+    head = "loops stable" if loops == "stable" else f"{loops} loop(s): {', '.join(weak)}"
+    return f"{head}; {what}"
+
+
+def summarize(case: Case, result: SimResult) -> dict[str, Any]:
+    from magbearing.analysis.ems_metrics import ems_metrics
+
+    sc = case.scenario
+    p = sc.params()
+    status = "diverged" if result.status == "touchdown" else result.status
+    engine = result.info.get("engine")
+    counters = case.controller.counters(engine) if case.controller is not None else {}
+    m = ems_metrics(result, z_ref=sc.controller.z_ref, magnet_radius=p.magnet_radius,
+                    current_limit=p.current_limit, push_times=[q.t_start for q in sc.push])
+    alloc = {"infeasible_samples": counters.get("shifted", 0) + counters.get("nnls", 0),
+             "null_space_shift_samples": counters.get("shifted", 0),
+             "nnls_samples": counters.get("nnls", 0),
+             "current_limited_samples": counters.get("clipped", 0),
+             "gap_floor_samples": counters.get("gap_floor", 0),
+             "samples": counters.get("samples", 0)}
+    if engine == "compiled":
+        alloc["controller_faults"] = result.info.get("controller_faults", 0)
+    return {
+        "scenario": sc.name,
+        "status": status,
+        "engine_status": result.status,
+        "verdict": _verdict(case.loop_analysis, m, status),
+        "loops_verdict": _overall_loop_verdict(case.loop_analysis),
+        "t_end": result.t_end,
+        "message": result.message,
+        "engine": engine,
+        "samples": int(result.t.size),
+        "controller": sc.controller.type,
+        "gains": sc.controller.gains,
+        "levitation": {k: m[k] for k in ("lifted_off", "lift_off_time_s", "levitating_at_end")},
+        "z_ref_m": sc.controller.z_ref,
+        "z_step": m["z_step"],
+        "peak_abs_phi_rad": m["peak_abs_phi_rad"],
+        "peak_abs_theta_rad": m["peak_abs_theta_rad"],
+        "levitated_before_push": m["levitated_before_push"],
+        "peak_coil_current_A": m["peak_coil_current_A"],
+        "coil_currents_within_limit": m["coil_currents_within_limit"],
+        "current_limit_A": m["current_limit_A"],
+        "push": m["push"],
+        "allocation": alloc,
+        "contacts": m["contacts"],
+        "loops": case.loop_analysis,
+    }
+
+
+def figures(case: Case, result: SimResult) -> dict:
+    """The run's figures by file name (no side effects)."""
+    from magbearing.report.ems_plots import (currents_figure, loops_figure, push_figure,
+                                             response_figure)
+
+    sc = case.scenario
+    title = f"{sc.name}: {result.status}"
+    figs = {"response.png": response_figure(result, sc.controller.z_ref, case.form, title),
+            "currents.png": currents_figure(result, sc.params().current_limit, title)}
+    if sc.push:
+        figs["push.png"] = push_figure(result, sc.controller.z_ref, sc.push[0].t_start,
+                                       sc.push[0].duration, title)
+    if case.gains:
+        figs["loops.png"] = loops_figure(case.loops, case.gains, case.loop_analysis, title)
+    return figs
+
+
+def design_summary(case: Case) -> dict:
+    sc = case.scenario
+    lev = case.levitation
+    p = sc.params()
+    return {
+        "plant": {"amplifier": sc.plant.amplifier, "k_mag_N_m2_per_A2": p.k_mag,
+                  "levitation_gap_m": lev.gap, "force_per_magnet_N": lev.force,
+                  "current_per_magnet_A": lev.current, "k_s_per_magnet_N_per_m": lev.k_s,
+                  "k_i_per_magnet_N_per_A": lev.k_i, "stiffness_z_N_per_m": lev.stiffness_z,
+                  "stiffness_tilt_N_m_per_rad": lev.stiffness_tilt},
+        "sample_time_s": sc.controller.sample_time,
+        "compute_delay": sc.controller.compute_delay,
+        "controller": sc.controller.type,
+        "gains": sc.controller.gains,
+        "tuning": case.tuning,
+        "loops_verdict": _overall_loop_verdict(case.loop_analysis),
+        "loops": case.loop_analysis,
+    }

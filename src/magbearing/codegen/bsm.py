@@ -1,0 +1,168 @@
+"""C99 code of the slice-motor controller from its canonical form, through templates.
+
+The controller data come from ``BSMControllerForm`` (the same object the simulation runs):
+tables over the speed, the model constants of the linearizing feedback (whose expressions
+are emitted by sympy with the constants folded) and the drive gains.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import re
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+from magbearing.controllers.bsm import BSMControllerForm
+
+PRECISIONS = {"double": ("double", 8), "float": ("float", 4)}
+NAME_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
+
+
+class CodegenError(ValueError):
+    """Bad code generation request (one-line message naming the option)."""
+
+
+@dataclass(frozen=True)
+class GeneratedCode:
+    name: str
+    precision: str
+    files: dict[str, str]          # file name -> text
+    sil_source: str                # the test-harness adapter (not for firmware)
+    info: dict
+
+
+def _env():
+    import jinja2
+
+    loader = jinja2.FunctionLoader(
+        lambda n: resources.files("magbearing.codegen").joinpath("templates", n).read_text())
+    return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=False)
+
+
+def _lit(v: float, precision: str) -> str:
+    text = repr(float(v))
+    if not np.isfinite(v):
+        raise CodegenError(f"controller constant {v!r} is not finite")
+    return text + ("F" if precision == "float" else "")
+
+
+def _table_body(arr: np.ndarray, precision: str) -> str:
+    rows = []
+    for block in arr:
+        inner = ", ".join("{" + ", ".join(_lit(v, precision) for v in row) + "}" for row in block)
+        rows.append("    {" + inner + "}")
+    return ",\n".join(rows)
+
+
+def _sympy_block(assignments, params, precision: str) -> tuple[str, dict]:
+    """C statements for the assignments with the parameters folded in; op counts."""
+    import sympy as sp
+    from sympy.codegen.ast import float32, float64, real
+
+    from magbearing.design.linearize import PARAM_NAMES, derive_bsm_linearization
+
+    d = derive_bsm_linearization()
+    subs = {s: sp.Float(getattr(params, n), 17) for s, n in zip(d["symbols"]["params"], PARAM_NAMES)}
+    exprs = [sp.sympify(d[key]).subs(subs) for _, key in assignments]
+    temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_"))
+    alias = {real: float32 if precision == "float" else float64}
+    ctype = PRECISIONS[precision][0]
+    lines = ["    {"]
+    lines += [f"        const {ctype} {t} = {sp.ccode(e, type_aliases=alias)};" for t, e in temps]
+    lines += [f"        {target} = {sp.ccode(e, type_aliases=alias)};"
+              for (target, _), e in zip(assignments, reduced)]
+    lines.append("    }")
+    ops = {"mul": 0, "add": 0, "div": 0, "trig": 0}
+    for e in [e for _, e in temps] + list(reduced):
+        counted = sp.count_ops(e, visual=True)
+        for sym, n in (counted.as_coefficients_dict().items() if counted != 0 else []):
+            name = str(sym)
+            if name in ("MUL",):
+                ops["mul"] += int(n)
+            elif name in ("ADD", "SUB", "NEG"):
+                ops["add"] += int(n)
+            elif name == "DIV":
+                ops["div"] += int(n)
+            elif name in ("SIN", "COS"):
+                ops["trig"] += int(n)
+            elif name == "POW":
+                ops["mul"] += int(n)
+    return "\n".join(lines), ops
+
+
+def _state_bytes(nxi: int, precision: str) -> int:
+    real = ctypes.c_double if precision == "double" else ctypes.c_float
+
+    class Out(ctypes.Structure):
+        _fields_ = [("u", real * 3), ("fault", ctypes.c_uint)]
+
+    class State(ctypes.Structure):
+        _fields_ = [("xi", real * (2 * nxi)), ("sigma", real), ("last", Out),
+                    ("regulator_on", ctypes.c_int), ("clamped", ctypes.c_ulong),
+                    ("rejected", ctypes.c_ulong)]
+
+    return ctypes.sizeof(State)
+
+
+def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double",
+                 voltage_limit: float, scenario: str = "", kind: str = "",
+                 delay: bool = False) -> GeneratedCode:
+    """Render NAME.h, NAME.c, NAME.md (and the SIL adapter) for the slice-motor controller."""
+    if not NAME_RE.match(name):
+        raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
+                           "1 to 31 characters, starting with a letter")
+    if precision not in PRECISIONS:
+        raise CodegenError(f"--precision: {precision!r}; allowed: float, double")
+    p = form.params
+    real, size = PRECISIONS[precision]
+    accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision)
+    alpha, ops_b = _sympy_block([("alpha[0]", "alpha_x"), ("alpha[1]", "alpha_y"),
+                                 ("beta", "beta")], p, precision)
+    tables = []
+    for label, arrays in (("", form.tables(False)), ("_off", form.tables(True))):
+        for key, arr in zip(("Ac", "Bc", "Cc", "Dc"), arrays):
+            tables.append({"name": key + label, "rows": arr.shape[1], "cols": arr.shape[2],
+                           "body": _table_body(arr, precision)})
+    nxi, n_omega = form.nxi, form.omega_grid.size
+    evals = 2 if n_omega > 1 else 1
+    macs = 2 * evals * (2 * nxi + 4 + nxi * nxi + 2 * nxi)
+    ops = {"mul": macs + ops_a["mul"] + ops_b["mul"] + 12 + (2 * (2 + nxi) * 2 if evals > 1 else 0),
+           "add": macs + ops_a["add"] + ops_b["add"] + 8 + (2 * (2 + nxi) if evals > 1 else 0),
+           "div": ops_a["div"] + ops_b["div"] + 1 + (1 if evals > 1 else 0),
+           "trig": ops_a["trig"] + ops_b["trig"]}
+    table_entries = n_omega + sum(t["rows"] * t["cols"] * n_omega for t in tables)
+    k1, k2, k3 = (float(v) for v in form.k_drive)
+    ctx = {
+        "name": name, "NAME": name.upper(), "kind": kind or "baseline", "scenario": scenario,
+        "precision": precision, "real": real, "ts": f"{form.ts:g}", "ts_lit": _lit(form.ts, precision),
+        "nxi": nxi, "n_omega": n_omega,
+        "grid": ", ".join(_lit(v, precision) for v in form.omega_grid), "tables": tables,
+        "u_max": _lit(voltage_limit, precision), "u_max_text": f"{voltage_limit:g}",
+        "accel": accel, "alpha": alpha,
+        "fabs": "fabsf" if precision == "float" else "fabs",
+        "k_load": _lit(p.k_load, precision), "inertia": _lit(p.inertia, precision),
+        "k_torque": _lit(p.k_torque, precision), "R_A": _lit(p.R_A, precision),
+        "k_emf": _lit(p.k_emf, precision), "k1": _lit(k1, precision), "k2": _lit(k2, precision),
+        "k3": _lit(k3, precision), "omega_min": f"{form.omega_grid[0]:.6g}",
+        "omega_max": f"{form.omega_grid[-1]:.6g}", "delay": delay, "ops": ops,
+        "table_entries": table_entries, "table_bytes": table_entries * size,
+        "state_bytes": _state_bytes(nxi, precision),
+        "accuracy": "", "target_sizes": "",
+    }
+    env = _env()
+    files = {f"{name}.h": env.get_template("bsm.h.j2").render(ctx),
+             f"{name}.c": env.get_template("bsm.c.j2").render(ctx)}
+    info = {k: ctx[k] for k in ("nxi", "n_omega", "ops", "table_entries", "table_bytes",
+                                "state_bytes", "precision")}
+    sil = env.get_template("bsm_sil.c.j2").render(ctx)
+    return GeneratedCode(name=name, precision=precision, files=files, sil_source=sil,
+                         info={**info, "context": ctx})
+
+
+def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: str = "") -> str:
+    ctx = dict(code.info["context"])
+    ctx["accuracy"], ctx["target_sizes"] = accuracy, target_sizes
+    return _env().get_template("bsm.md.j2").render(ctx)
