@@ -57,6 +57,42 @@ def _table_body(arr: np.ndarray, precision: str) -> str:
     return ",\n".join(rows)
 
 
+def _sparse_program(form: BSMControllerForm, precision: str):
+    """The stacked matrix [[Cc, Dc], [Ac, Bc]] of every speed (on and off) reduced to its
+    structurally nonzero entries: (table text, rows with their terms, nnz, dense size)."""
+    on = np.concatenate([np.concatenate([form.tables(False)[2], form.tables(False)[3]], axis=2),
+                         np.concatenate([form.tables(False)[0], form.tables(False)[1]], axis=2)],
+                        axis=1)
+    off = np.concatenate([np.concatenate([form.tables(True)[2], form.tables(True)[3]], axis=2),
+                          np.concatenate([form.tables(True)[0], form.tables(True)[1]], axis=2)],
+                         axis=1)
+    pattern = (np.abs(on).max(axis=0) > 0) | (np.abs(off).max(axis=0) > 0)
+    entries = [(r, c) for r in range(pattern.shape[0]) for c in range(pattern.shape[1])
+               if pattern[r, c]]
+    nxi = form.nxi
+    rows = []
+    slot = {rc: n for n, rc in enumerate(entries)}
+    for r in range(pattern.shape[0]):
+        terms = []
+        for c in range(pattern.shape[1]):
+            if pattern[r, c]:
+                src = ((f"s->xi[0][{c}]", f"s->xi[1][{c}]") if c < nxi else
+                       (("x", "y") if c == nxi else ("a[0]", "a[1]")))
+                terms.append({"slot": slot[(r, c)], "src": src})
+        if r < 2:
+            rows.append({"var": "O" if r == 0 else "V", "terms": terms,
+                         "dest": (f"o[0][{r}]", f"o[1][{r}]")})
+        else:
+            rows.append({"var": f"X{r - 2}_", "terms": terms,
+                         "dest": (f"xi_new[0][{r - 2}]", f"xi_new[1][{r - 2}]")})
+    blocks = []
+    for tab in (on, off):
+        per_speed = ["      {" + ", ".join(_lit(tab[j, r, c], precision) for r, c in entries) + "}"
+                     for j in range(tab.shape[0])]
+        blocks.append("    {\n" + ",\n".join(per_speed) + "\n    }")
+    return ",\n".join(blocks), rows, len(entries), int(pattern.size)
+
+
 def _sympy_block(assignments, params, precision: str) -> tuple[str, dict]:
     """C statements for the assignments with the parameters folded in; op counts."""
     import sympy as sp
@@ -121,25 +157,22 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
     accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision)
     alpha, ops_b = _sympy_block([("alpha[0]", "alpha_x"), ("alpha[1]", "alpha_y"),
                                  ("beta", "beta")], p, precision)
-    tables = []
-    for label, arrays in (("", form.tables(False)), ("_off", form.tables(True))):
-        for key, arr in zip(("Ac", "Bc", "Cc", "Dc"), arrays):
-            tables.append({"name": key + label, "rows": arr.shape[1], "cols": arr.shape[2],
-                           "body": _table_body(arr, precision)})
+    table_body, rows, nnz, dense = _sparse_program(form, precision)
     nxi, n_omega = form.nxi, form.omega_grid.size
     evals = 2 if n_omega > 1 else 1
-    macs = 2 * evals * (2 * nxi + 4 + nxi * nxi + 2 * nxi)
+    macs = 2 * evals * nnz
     ops = {"mul": macs + ops_a["mul"] + ops_b["mul"] + 12 + (2 * (2 + nxi) * 2 if evals > 1 else 0),
            "add": macs + ops_a["add"] + ops_b["add"] + 8 + (2 * (2 + nxi) if evals > 1 else 0),
            "div": ops_a["div"] + ops_b["div"] + 1 + (1 if evals > 1 else 0),
            "trig": ops_a["trig"] + ops_b["trig"]}
-    table_entries = n_omega + sum(t["rows"] * t["cols"] * n_omega for t in tables)
+    table_entries = (n_omega if n_omega > 1 else 0) + 2 * n_omega * nnz
     k1, k2, k3 = (float(v) for v in form.k_drive)
     ctx = {
         "name": name, "NAME": name.upper(), "kind": kind or "baseline", "scenario": scenario,
         "precision": precision, "real": real, "ts": f"{form.ts:g}", "ts_lit": _lit(form.ts, precision),
         "nxi": nxi, "n_omega": n_omega,
-        "grid": ", ".join(_lit(v, precision) for v in form.omega_grid), "tables": tables,
+        "grid": ", ".join(_lit(v, precision) for v in form.omega_grid),
+        "table_body": table_body, "rows": rows, "nnz": nnz, "dense": dense,
         "u_max": _lit(voltage_limit, precision), "u_max_text": f"{voltage_limit:g}",
         "accel": accel, "alpha": alpha,
         "fabs": "fabsf" if precision == "float" else "fabs",
@@ -148,6 +181,7 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         "k_emf": _lit(p.k_emf, precision), "k1": _lit(k1, precision), "k2": _lit(k2, precision),
         "k3": _lit(k3, precision), "omega_min": f"{form.omega_grid[0]:.6g}",
         "omega_max": f"{form.omega_grid[-1]:.6g}", "delay": delay, "ops": ops,
+        "evals": ["", "1"] if n_omega > 1 else [""],
         "table_entries": table_entries, "table_bytes": table_entries * size,
         "state_bytes": _state_bytes(nxi, precision),
         "accuracy": "", "target_sizes": "",

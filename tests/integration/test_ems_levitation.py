@@ -1,0 +1,113 @@
+"""The two shipped EMS experiments end to end (30 s at 1 kHz, compiled), and the CLI."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import pytest
+
+from magbearing.cli import main
+from magbearing.run import build_case, design_summary, run_case, summarize
+from magbearing.scenario import load_scenario
+
+SCEN = Path(__file__).resolve().parents[2] / "src" / "magbearing" / "scenarios"
+Z_REF = 3e-4
+RUN_SECONDS_MAX = 5.0       # a 30 s run (30,000 samples, 20 RK4 substeps) in the C engine
+
+
+@pytest.fixture(scope="module")
+def levitation():
+    case = build_case(load_scenario(SCEN / "ems_levitation.toml"))
+    t0 = time.perf_counter()
+    result = run_case(case)
+    return case, result, summarize(case, result), time.perf_counter() - t0
+
+
+@pytest.fixture(scope="module")
+def paper():
+    case = build_case(load_scenario(SCEN / "ems_paper_gains.toml"))
+    result = run_case(case)
+    return case, result, summarize(case, result)
+
+
+def test_tuned_rotor_lifts_off_settles_survives_the_push_and_recovers(levitation):
+    case, result, s, seconds = levitation
+    assert seconds < RUN_SECONDS_MAX
+    assert s["status"] == "completed" and s["loops_verdict"] == "stable"
+    assert s["levitation"]["lifted_off"] and s["levitation"]["levitating_at_end"]
+    st = s["z_step"]
+    assert st["rise_time_s"] < 0.05 and st["settling_time_2pct_s"] < 0.5
+    assert abs(st["steady_state_error_m"]) < 0.01 * Z_REF
+    assert s["levitated_before_push"]["z_rms_deviation_m"] < 0.01 * Z_REF
+    push = s["push"][0]
+    assert 0.1 * Z_REF < push["peak_z_deviation_m"] < Z_REF        # visible, but no touch
+    assert push["recovery_time_s"] is not None and push["recovery_time_s"] < 1.0
+    assert s["contacts"]["total_entries"] == 0
+    assert s["coil_currents_within_limit"]
+    assert max(s["peak_coil_current_A"].values()) <= case.scenario.params().current_limit
+    assert s["allocation"]["nnls_samples"] == 0
+    for loop in s["loops"].values():
+        assert loop["verdict"] == "stable" and loop["phase_margin_deg"] >= 30.0
+
+
+def test_paper_gains_are_shown_and_stated(paper):
+    case, result, s = paper
+    assert s["status"] == "completed"                  # the run itself went through
+    assert s["loops"]["z"]["verdict"] == "stable"
+    for n in ("phi", "theta"):
+        loop = s["loops"][n]
+        assert loop["verdict"] == "unstable" and loop["phase_margin_deg"] < 0
+        assert loop["max_pole_modulus"] > 1.0
+        budget = loop["damping_budget"]
+        assert budget["kd"] < budget["kd_min_estimate_K_plus_kp_times_delay"]
+    assert s["loops_verdict"] == "unstable"
+    assert s["verdict"].startswith("unstable loop(s): phi, theta")
+    assert s["levitation"]["lifted_off"] and not s["levitation"]["levitating_at_end"]
+    assert s["contacts"]["total_entries"] > 100        # it bangs between base and cover
+    d = design_summary(case)
+    assert d["loops_verdict"] == "unstable" and d["loops"]["phi"]["verdict"] == "unstable"
+
+
+def test_cli_runs_both_experiments_and_prints_the_design(tmp_path, capsys):
+    for name, code in (("ems_levitation", 0), ("ems_paper_gains", 0)):
+        out = tmp_path / name
+        assert main(["run", str(SCEN / f"{name}.toml"), "--out", str(out)]) == code
+        s = json.loads((out / "summary.json").read_text())
+        for key in ("status", "verdict", "z_step", "peak_coil_current_A", "push", "contacts",
+                    "allocation", "loops", "peak_abs_phi_rad", "peak_abs_theta_rad"):
+            assert key in s
+        for png in ("response.png", "currents.png", "push.png", "loops.png"):
+            assert (out / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    capsys.readouterr()
+    j = tmp_path / "d.json"
+    assert main(["design", str(SCEN / "ems_paper_gains.toml"), "--json", str(j)]) == 0
+    d = json.loads(j.read_text())
+    assert d["loops"]["phi"]["verdict"] == "unstable"
+    assert d["loops"]["z"]["phase_margin_deg"] == pytest.approx(62.74, abs=0.01)
+
+
+@pytest.mark.parametrize("old,new,needle", [
+    ("sample_time = 1e-3 ", "sample_time = 0.0 ", "controller.sample_time"),
+    ("range = 2e-3 ", "range = 5e-4 ", "sensors.gap.range"),
+    ("require_stable = false ", "require_stable = true ", "controller.gains: the phi loop"),
+    ("x = 0.03 ", "x = 0.08 ", "push[0].x"),
+])
+def test_cli_bad_input_exits_2_with_one_line(tmp_path, capsys, old, new, needle):
+    text = (SCEN / "ems_paper_gains.toml").read_text()
+    assert old in text
+    p = tmp_path / "bad.toml"
+    p.write_text(text.replace(old, new))
+    assert main(["run", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and needle in err, err
+
+
+def test_cli_negative_gap_exits_2(tmp_path, capsys):
+    text = (SCEN / "ems_levitation.toml").read_text() + "\n[plant.overrides]\ngap_rest = -1e-4\n"
+    p = tmp_path / "bad.toml"
+    p.write_text(text)
+    assert main(["check", str(p)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "plant.overrides.gap_rest" in err

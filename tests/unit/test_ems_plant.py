@@ -1,0 +1,173 @@
+"""EMS-wheel plant: kinematics (eqs. 2-7), the force law and its linearization (eq. 23),
+contacts, and the C twin of the plant functions."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+from magbearing.params.ems_wheel import MU0, default_ems_params
+from magbearing.plants.ems_wheel import (EMSPlantInputs, Push, contact_force, current_for_force,
+                                         levitated_state, levitation_point, magnet_force,
+                                         magnet_gaps, magnet_xy, pose_from_sensor_gaps, rest_state,
+                                         rhs, sensor_gaps, output, ems_plant_model)
+
+P = default_ems_params()
+pose = st.tuples(st.floats(-1e-3, 1e-3), st.floats(-0.01, 0.01), st.floats(-0.01, 0.01))
+
+
+# ----------------------------------------------------------------------------- kinematics
+@settings(max_examples=200, deadline=None)
+@given(pose)
+def test_sensor_equations_invert_the_gap_kinematics(q):
+    z, phi, th = q
+    got = pose_from_sensor_gaps(P, *sensor_gaps(P, z, phi, th))
+    assert_allclose(got, q, rtol=0, atol=1e-15)
+
+
+def test_gaps_are_the_papers_eqs_3_and_7():
+    z, phi, th = sp.symbols("z phi theta")
+    Ls, Le, Ws, We = P.sensor_gap_rest, P.gap_rest, P.sensor_offset, P.magnet_radius
+    paper3 = [Ls - z + Ws * th - Ws * phi, Ls - z - Ws * th - Ws * phi,
+              Ls - z - Ws * th + Ws * phi, Ls - z + Ws * th + Ws * phi]
+    paper7 = [Le - z + We * th, Le - z - We * phi, Le - z - We * th, Le - z + We * phi]
+    for got, want in zip(sensor_gaps(P, z, phi, th), paper3):
+        assert sp.simplify(got - want) == 0
+    for got, want in zip(magnet_gaps(P, z, phi, th), paper7):
+        assert sp.simplify(got - want) == 0
+
+
+def test_eqs_4_to_6_are_the_least_squares_inverse_of_eq_3():
+    """Eq. (3) has 4 equations in 3 unknowns; (4)-(6) is its exact left inverse."""
+    z, phi, th = sp.symbols("z phi theta")
+    l = sp.symbols("l1:5")
+    gaps = sensor_gaps(P, z, phi, th)
+    J = sp.Matrix([[sp.diff(g, v) for v in (z, phi, th)] for g in gaps])
+    c = sp.Matrix([g.subs({z: 0, phi: 0, th: 0}) for g in gaps])
+    ls = (J.T * J).inv() * J.T * (sp.Matrix(l) - c)
+    for a, b in zip(ls, pose_from_sensor_gaps(P, *l)):
+        assert sp.simplify(sp.nsimplify(a - b, tolerance=1e-14, rational=True)) == 0
+
+
+def test_magnet_forces_give_the_papers_wrench_eq_2():
+    """Torques of the plant's magnets: T_x = W (f2 - f4), T_y = W (f3 - f1) (eq. 2)."""
+    inputs = EMSPlantInputs(P, "ideal")
+    x = levitated_state(inputs, 3e-4)
+    i = np.array([0.5, 0.7, 0.6, 0.4])
+    d = rhs(0.0, x, i, inputs)
+    f = [magnet_force(P.k_mag, v, g) for v, g in zip(i, magnet_gaps(P, *x[:3]))]
+    W = P.magnet_radius
+    assert_allclose(d[3], sum(f) / P.mass - P.gravity, rtol=1e-14)
+    assert_allclose(d[4] * P.inertia, W * (f[1] - f[3]), rtol=1e-13)
+    assert_allclose(d[5] * P.inertia, W * (f[2] - f[0]), rtol=1e-13)
+    assert magnet_xy(P)[0] == (W, 0.0)
+
+
+# ----------------------------------------------------------------------------- force law
+def test_force_law_from_the_magnetic_circuit_and_its_inverse_23():
+    """Two gaps l in series, n turns, pole faces G/2 each: B = mu0 n i / (2 l),
+    f = 2 B^2 (G/2) / (2 mu0) = mu0 G n^2 i^2 / (8 l^2); (23) is its inverse."""
+    mu0, G, n, i, l, f = sp.symbols("mu0 G n i l f", positive=True)
+    B = mu0 * n * i / (2 * l)
+    force = 2 * B**2 * (G / 2) / (2 * mu0)
+    assert sp.simplify(force - mu0 * G * n**2 * i**2 / (8 * l**2)) == 0
+    eq23 = l / n * sp.sqrt(8 * f / (mu0 * G))
+    assert sp.simplify(force.subs(i, eq23) - f) == 0
+    assert P.k_mag == pytest.approx(MU0 * P.pole_area * P.turns**2 / 8, rel=1e-15)
+    for cur, gap in ((0.3, 5e-4), (1.7, 8e-4)):
+        fv = magnet_force(P.k_mag, cur, gap)
+        assert current_for_force(P.k_mag, fv, gap) == pytest.approx(cur, rel=1e-14)
+        assert current_for_force(P.k_mag, fv, gap) == pytest.approx(
+            gap / P.turns * math.sqrt(8 * fv / (MU0 * P.pole_area)), rel=1e-14)
+
+
+def test_linearization_negative_stiffness_and_force_current_factor():
+    k, i, l = sp.symbols("k i l", positive=True)
+    f = k * i**2 / l**2
+    lev = levitation_point(P, 3e-4)
+    subs = {k: P.k_mag, i: lev.current, l: lev.gap}
+    assert float(f.subs(subs)) == pytest.approx(P.weight / 4, rel=1e-14)
+    assert float(-sp.diff(f, l).subs(subs)) == pytest.approx(lev.k_s, rel=1e-13)
+    assert float(sp.diff(f, i).subs(subs)) == pytest.approx(lev.k_i, rel=1e-13)
+    assert lev.k_s == pytest.approx(2 * lev.force / lev.gap, rel=1e-15)
+    assert lev.k_i == pytest.approx(2 * lev.force / lev.current, rel=1e-15)
+    assert lev.gap == pytest.approx(5e-4)
+
+
+@pytest.mark.parametrize("amplifier", ["ideal", "lag"])
+def test_plant_jacobian_at_levitation_matches_the_loop_stiffnesses(amplifier):
+    inputs = EMSPlantInputs(P, amplifier)
+    lev = levitation_point(P, 3e-4)
+    x0 = levitated_state(inputs, 3e-4)
+    u0 = np.full(4, lev.current)
+    d0 = rhs(0.0, x0, u0, inputs)
+    assert_allclose(d0[:6], 0.0, atol=1e-12)             # an equilibrium
+    h = 1e-9
+
+    def col(j):
+        e = np.zeros_like(x0)
+        e[j] = h
+        return (rhs(0.0, x0 + e, u0, inputs) - rhs(0.0, x0 - e, u0, inputs)) / (2 * h)
+
+    assert col(0)[3] * P.mass == pytest.approx(lev.stiffness_z, rel=1e-6)
+    assert col(1)[4] * P.inertia == pytest.approx(lev.stiffness_tilt, rel=1e-6)
+    assert col(2)[5] * P.inertia == pytest.approx(lev.stiffness_tilt, rel=1e-6)
+    if amplifier == "lag":
+        assert col(6)[3] * P.mass == pytest.approx(lev.k_i, rel=1e-6)
+
+
+# ----------------------------------------------------------------------------- contacts
+def test_rest_state_is_static_and_contact_force_is_continuous():
+    inputs = EMSPlantInputs(P, "lag")
+    x = rest_state(inputs)
+    d = rhs(0.0, x, np.zeros(4), inputs)
+    assert_allclose(d[:6], 0.0, atol=1e-9)
+    assert d[-2] == pytest.approx(P.weight, rel=1e-12)      # base impulse grows with m g
+    for rate in (-1.0, 0.0, 1.0):
+        assert contact_force(0.0, rate, P) == 0.0
+        assert contact_force(1e-15, rate, P) < 1e-3
+    assert contact_force(1e-6, -10.0, P) == 0.0             # never pulls
+
+
+# ----------------------------------------------------------------------------- C twin
+@pytest.fixture(scope="module")
+def core():
+    from magbearing._core.build import load_core
+
+    return load_core()
+
+
+@pytest.mark.parametrize("amplifier", ["ideal", "lag"])
+def test_c_plant_equals_python(core, amplifier):
+    ffi, lib = core
+    pushes = (Push(0.1, 0.2, -4.0, 0.03, 0.02), Push(0.15, 0.1, 2.0, -0.01, 0.0))
+    inputs = EMSPlantInputs(P, amplifier, pushes)
+    model = ems_plant_model(inputs)
+    cplant, keep = model.c_binding(ffi, lib, inputs)
+    rng = np.random.default_rng(3)
+    for k in range(200):
+        x = np.zeros(model.nx)
+        x[0] = rng.uniform(-2e-5, 7e-4)          # from base contact to cover contact
+        x[1:3] = rng.uniform(-8e-3, 8e-3, 2)
+        x[3:6] = rng.normal(size=3) * [0.01, 0.3, 0.3]
+        if amplifier == "lag":
+            x[6:10] = rng.uniform(0, 3, 4)
+        u = rng.uniform(0, 3, 4)
+        t = rng.uniform(0.0, 0.3)
+        dx = ffi.new("double[]", model.nx)
+        y = ffi.new("double[4]")
+        xb = ffi.new("double[]", list(x))
+        ub = ffi.new("double[4]", list(u))
+        cplant.rhs(t, xb, ub, cplant.params, dx)
+        cplant.output(t, xb, ub, cplant.params, y)
+        assert_allclose(list(dx), rhs(t, x, u, inputs), rtol=1e-13, atol=1e-9)
+        assert_allclose(list(y), output(t, x, u, inputs), rtol=1e-15, atol=1e-19)
+        assert cplant.event(t, xb, cplant.params) == pytest.approx(model.event(t, x, inputs),
+                                                                   rel=1e-15)
+    del keep
