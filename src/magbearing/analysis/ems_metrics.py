@@ -55,7 +55,7 @@ def step_metrics(t: np.ndarray, z: np.ndarray, z_ref: float, t_stop: float) -> d
         return out
     i10 = np.argmax(z >= 0.1 * z_ref) if np.any(z >= 0.1 * z_ref) else None
     i90 = np.argmax(z >= 0.9 * z_ref) if np.any(z >= 0.9 * z_ref) else None
-    if i10 is not None and i90 is not None:
+    if i10 is not None and i90 is not None and z[0] < 0.1 * z_ref:   # a lift from below
         out["rise_time_s"] = float(t[i90] - t[i10])
     if i90 is not None:
         out["overshoot_percent"] = float(max(0.0, (z.max() - z_ref) / z_ref * 100.0))

@@ -168,7 +168,8 @@ def figures(case: Case, result: SimResult) -> dict:
     from magbearing.report.plots import currents_figure, positions_figure, speed_figure
 
     title = f"{case.scenario.name}: {result.status}"
-    out = {"positions.png": positions_figure(result, title),
+    out = {"positions.png": positions_figure(result, title,
+                                             settle_time=case.scenario.simulation.settle_time),
            "currents.png": currents_figure(result, title),
            "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
     if case.scenario.disturbance:

@@ -15,15 +15,18 @@ def _figure(rows: int, title: str) -> tuple[Figure, list]:
     return fig, axes
 
 
-def positions_figure(result: SimResult, title: str = "") -> Figure:
+def positions_figure(result: SimResult, title: str = "", settle_time: float = 0.0) -> Figure:
+    """Rotor position over the run, and zoomed after the settle time."""
     fig, (ax1, ax2) = _figure(2, title or "Rotor position")
     t = result.t
     for name in ("x", "y"):
         ax1.plot(t, result.states[name] * 1e6, label=name, lw=0.8)
     ax1.set_ylabel("position [um]")
     ax1.legend(loc="upper right")
-    ax2.plot(t, np.hypot(result.states["x"], result.states["y"]) * 1e6, lw=0.8, color="k")
-    ax2.set_ylabel("radial [um]")
+    after = t >= settle_time
+    for name in ("x", "y"):
+        ax2.plot(t[after], result.states[name][after] * 1e6, label=name, lw=0.8)
+    ax2.set_ylabel(f"after {settle_time:g} s [um]")
     ax2.set_xlabel("t [s]")
     for ax in (ax1, ax2):
         ax.grid(True, alpha=0.3)
