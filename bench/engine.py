@@ -12,7 +12,8 @@ sampled at 10 kHz, +-24 V saturation, RK4 with 4 substeps per sample, 1.0 s simu
 * solve_ivp     ``scipy.integrate.solve_ivp`` (RK45, default tolerances) per sample, same
                  Python controller
 * C floor       bench/c_floor.c: the same loop hand-written in one C function with
-                 compile-time constants (it times itself with CLOCK_MONOTONIC)
+                 compile-time constants (it times itself with CLOCK_MONOTONIC); engine and
+                 floor runs are interleaved so that both see the same machine load
 
 Accuracy: the engine's positions against the oracle (the engine's Python path with
 DOP853 at rtol 1e-13 per sample), and the C floor's final state against the engine's.
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import statistics
 import subprocess
 import sys
@@ -243,6 +245,7 @@ def main(argv=None) -> int:
     print(f"BSM closed loop: Ts = {TS * 1e6:.0f} us, {n} samples ({T_END} s), RK4 x{SUBSTEPS}; "
           f"peers simulate {peer_t} s" + (f", times x{scale:.0f}" if a.quick else ""))
     loop = build_loop()
+    load_start = os.getloadavg()[0]
 
     engine_run(loop)                                   # warm-up: builds/loads the C core
     with tempfile.TemporaryDirectory(prefix="mb_bench_") as tmpdir:
@@ -299,6 +302,7 @@ def main(argv=None) -> int:
         "python_control_position_deviation_m": dev_pc,
         "solve_ivp_position_deviation_m": dev_ivp,
         "c_floor_final_state_rel_deviation": floor_rel,
+        "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
         "targets_met": {"ratio_vs_python_control": t_pc / t_eng >= 300,
                         "ratio_vs_c_floor": t_eng / t_floor <= 1.5,
                         "max_position_deviation_m": dev <= 1e-9},

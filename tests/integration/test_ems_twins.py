@@ -54,9 +54,11 @@ def test_compiled_equals_python_twin_through_saturation_and_every_option():
     setpoint ramp, back-calculation, derivative on error: same path in C and Python."""
     sc = _short("ems_paper_gains", t_end="0.12", push_at="0.04", extra={
         "peak = -4.0 ": "peak = -60.0 ", "x = 0.03 ": "x = 0.065 ", "y = 0.02 ": "y = 0.0 ",
-        "compute_delay = false": "compute_delay = true", 'amplifier = "lag"': 'amplifier = "ideal"',
+        "compute_delay = false": "compute_delay = true",
+        'amplifier = "lag"': 'amplifier = "ideal"',
         "ramp_time = 0.0 ": "ramp_time = 0.02 ", 'anti_windup = "none"':
-        'anti_windup = "back_calculation"', "kp = [1000.0, 20.0, 20.0]": "kp = [24000.0, 29.0, 29.0]",
+        'anti_windup = "back_calculation"',
+        "kp = [1000.0, 20.0, 20.0]": "kp = [24000.0, 29.0, 29.0]",
         "ki = [5000.0, 8.33, 8.33]": "ki = [4.4e5, 540.0, 540.0]",
         "kd = [100.0, 0.013, 0.013]": "kd = [700.0, 0.9, 0.9]",
         "derivative_filter_time = 0.0 ": "derivative_filter_time = 3e-4 ",

@@ -53,16 +53,17 @@ static void ems_nnls_scaled(const double *bs, double *best_f)
         const int n = EMS_SUP_N[q];
         double a[3][4], sol[3] = {0.0, 0.0, 0.0}, f[4] = {0.0, 0.0, 0.0, 0.0}, res[3], rr, nn, tol, mn;
         for (i = 0; i < n; i++) {
+            const double *ci = EMS_COLS[EMS_SUP[q][i]];
+            double acc = 0.0;
             for (j = 0; j < n; j++) {
-                double acc = 0.0;
-                for (r = 0; r < 3; r++) acc += EMS_COLS[EMS_SUP[q][i]][r] * EMS_COLS[EMS_SUP[q][j]][r];
+                const double *cj = EMS_COLS[EMS_SUP[q][j]];
+                acc = 0.0;
+                for (r = 0; r < 3; r++) acc += ci[r] * cj[r];
                 a[i][j] = acc;
             }
-            {
-                double acc = 0.0;
-                for (r = 0; r < 3; r++) acc += EMS_COLS[EMS_SUP[q][i]][r] * bs[r];
-                a[i][n] = acc;
-            }
+            acc = 0.0;
+            for (r = 0; r < 3; r++) acc += ci[r] * bs[r];
+            a[i][n] = acc;
         }
         if (ems_solve_small(n, a, sol)) continue;
         mn = sol[0];
@@ -76,7 +77,7 @@ static void ems_nnls_scaled(const double *bs, double *best_f)
         }
         rr = res[0] * res[0] + res[1] * res[1] + res[2] * res[2];
         nn = f[0] * f[0] + f[1] * f[1] + f[2] * f[2] + f[3] * f[3];
-        tol = 1e-12 * (1.0 + best_r);
+        tol = 1e-12 * best_r;
         if (rr < best_r - tol || (rr <= best_r + tol && nn < best_n)) {
             memcpy(best_f, f, sizeof(f));
             best_r = rr;

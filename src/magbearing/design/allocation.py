@@ -68,7 +68,7 @@ def _nnls_scaled(bs: list[float]) -> list[float]:
             res = [bs[r] - sum(cols[j][r] * f[j] for j in range(4)) for r in range(3)]
             rr = res[0] * res[0] + res[1] * res[1] + res[2] * res[2]
             nn = f[0] * f[0] + f[1] * f[1] + f[2] * f[2] + f[3] * f[3]
-            tol = TIE * (1.0 + best_r)
+            tol = TIE * best_r
             if rr < best_r - tol or (rr <= best_r + tol and nn < best_n):
                 best_f, best_r, best_n = f, rr, nn
     return best_f

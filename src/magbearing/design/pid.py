@@ -7,7 +7,8 @@ derivative, discretized with backward Euler::
 
 The tuner shapes the series form K (1 + 1/(T_i s)) (1 + T_d s) / (1 + T_f s) with
 T_d = alpha/w_c, T_i = beta/w_c, T_f = 1/(N w_c) (beta = ``integral_ratio``, N =
-``filter_ratio``: the derivative filter pole sits N times above the crossover): for every crossover w_c of a logarithmic grid and every lead ratio alpha
+``filter_ratio``: the derivative filter pole sits N times above the crossover): for every
+crossover w_c of a logarithmic grid and every lead ratio alpha
 it converts to the parallel form (exact), scales K so that the *discrete* loop has unit
 gain at w_c, and evaluates the discrete loop (``evaluate``). Among the candidates whose
 closed loop is stable, whose gain margins reach ``gain_margin_db`` upwards and downwards

@@ -57,8 +57,8 @@ class EMSWheelParams:
         validate_dataclass(self, "plant.")
         from magbearing.params.base import ParameterError
         if not self.cover_clearance < self.gap_rest:
-            raise ParameterError(f"plant.overrides.cover_clearance: {self.cover_clearance!r} is out of "
-                                 f"range; allowed: a finite number > 0 and < gap_rest = "
+            raise ParameterError(f"plant.overrides.cover_clearance: {self.cover_clearance!r} is "
+                                 f"out of range; allowed: a finite number > 0 and < gap_rest = "
                                  f"{self.gap_rest!r} [m]")
 
     @property
