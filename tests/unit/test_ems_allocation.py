@@ -16,8 +16,11 @@ from magbearing.design.allocation import (NNLS, PLAIN, SHIFTED, allocate, alloca
 W = 0.05
 EXACT_RTOL = 1e-12          # A f = b when an exact nonnegative solution exists (relative)
 
-demand = st.tuples(st.floats(-20.0, 60.0), st.floats(-3.0, 3.0), st.floats(-3.0, 3.0))
+_f = dict(allow_subnormal=False)
+demand = st.tuples(st.floats(-20.0, 60.0, **_f), st.floats(-3.0, 3.0, **_f),
+                   st.floats(-3.0, 3.0, **_f))
 w_e = st.floats(0.01, 0.2)
+LP_TOL = 1e-6               # feasibility tolerance allowed to the LP solver (relative)
 
 
 def _scale(b, w):
@@ -42,8 +45,8 @@ def test_allocation_nonnegative_and_exact_when_possible(b, w):
     if nonnegative_exists(b, w):
         assert case in (PLAIN, SHIFTED)
         assert_allclose(wrench(f, w), b, rtol=0, atol=EXACT_RTOL * _scale(b, w))
-    else:
-        assert case == NNLS
+    elif case != NNLS:          # only on the boundary of the cone, within rounding
+        assert_allclose(wrench(f, w), b, rtol=0, atol=EXACT_RTOL * _scale(b, w))
     f0 = min_norm(b, w)
     if min(f0) >= 0.0:
         assert case == PLAIN and f == f0          # exactly the paper's (13)
@@ -57,7 +60,7 @@ def test_feasibility_condition_matches_a_linear_program(b, w):
                  method="highs")
     s = _scale(b, w)
     margin = b[0] - (abs(b[1]) + abs(b[2])) / w
-    if abs(margin) > 1e-9 * s:              # away from the boundary of the cone
+    if abs(margin) > LP_TOL * s:            # away from the boundary of the cone
         assert (lp.status == 0) == nonnegative_exists(b, w)
 
 

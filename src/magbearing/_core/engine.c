@@ -63,6 +63,7 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
             for (i = 0; i < nu; i++) {
                 double v = u[i];
                 if (!(v == v)) v = 0.0;
+                if (cfg->injection) v += cfg->injection[k * nu + i];
                 if (v < cfg->u_lo[i]) v = cfg->u_lo[i];
                 if (v > cfg->u_hi[i]) v = cfg->u_hi[i];
                 u[i] = mb_quantize(v, cfg->dac_bits[i], cfg->u_lo[i], cfg->u_hi[i]);

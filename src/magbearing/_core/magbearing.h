@@ -35,6 +35,8 @@ typedef struct {
     const int *dac_bits;    /* [nu], 0 = ideal */
     const double *u_lo, *u_hi;      /* [nu] saturation */
     int controller_on;      /* 0: the input stays at u_init */
+    const double *injection; /* [n_samples][nu] test signal added to the command before
+                                saturation (an excitation at the controller output), or NULL */
 } mb_config;
 
 typedef struct {

@@ -145,7 +145,26 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
         "design": case.design.summary() if case.design is not None else None,
         "warnings": list(getattr(case.design, "warnings", ())),
         "windows": window_summaries(case, result),
+        "sensitivity_iso14839_3": sensitivity_summary(case),
     }
+
+
+def sensitivity_summary(case: Case) -> dict | None:
+    """Peak of the axis sensitivity function and ISO 14839-3 zone at the profile's lowest,
+    mean and highest speed (the model of ``analysis.sensitivity``, c_s = 0 axis)."""
+    from magbearing.analysis.sensitivity import bsm_axis_sensitivity
+
+    if case.design is None:
+        return None
+    lo, hi = case.speed_profile.range()
+    out = {}
+    for w in sorted({lo, 0.5 * (lo + hi), hi}):
+        out[f"{w:.6g}"] = bsm_axis_sensitivity(case.design.form, w,
+                                               delay=case.scenario.controller.compute_delay,
+                                               points=600).summary()
+    worst = max(v["peak"] for v in out.values())
+    return {"per_speed_rad_s": out, "worst_peak": worst,
+            "worst_zone": next(v["zone"] for v in out.values() if v["peak"] == worst)}
 
 
 def window_summaries(case: Case, result: SimResult) -> list[dict]:

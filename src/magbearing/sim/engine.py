@@ -7,8 +7,9 @@ Timing contract (each clause has a test in tests/unit/test_engine_contract.py):
 2. At t_k the sensors read the plant as it is at t_k: y_k = output(t_k, x(t_k), u_held),
    where u_held is the input held just before t_k, plus noise n_k (seeded Gaussian, drawn
    once for the whole run), then quantized by the ADC.
-3. The controller maps y_k to a command u_k; the command is saturated, then quantized by
-   the DAC. A NaN command is replaced by 0.
+3. The controller maps y_k to a command u_k; an optional test signal (``injection``, an
+   excitation at the controller output) is added; the sum is saturated, then quantized by
+   the DAC. A NaN command is replaced by 0 before the test signal is added.
 4. Without computation delay u_k is held (zero-order hold) on [t_k, t_k+1). With a
    one-sample delay u_k is held on [t_k+1, t_k+2) and u_init on [t_0, t_1).
 5. Between samples the plant is integrated by ``substeps`` classical RK4 steps of
@@ -73,6 +74,7 @@ class LoopSetup:
     seed: int = 0
     controller_on: bool = True
     u_init: tuple[float, ...] | None = None
+    injection: np.ndarray | None = None       # (n_samples, nu) added to the command
     info: dict = field(default_factory=dict)
 
     def noise(self, n: int) -> np.ndarray | None:
@@ -138,6 +140,9 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
         y = np.array([quantize(v, s.adc_bits, s.lo, s.hi) for v, s in zip(y, setup.sensors)])
         if setup.controller_on:
             u = np.array(controller.step(tk, y), float)
+            u = np.where(np.isnan(u), 0.0, u)
+            if setup.injection is not None:
+                u = u + setup.injection[k]
             u = np.array([a.apply(v) for v, a in zip(u, setup.actuators)])
         else:
             u = u_held.copy()
@@ -221,6 +226,14 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
     for name in ("adc_lo", "adc_hi", "u_lo", "u_hi"):
         setattr(cfg, name, ffi.cast("double *", ffi.from_buffer(arr[name])))
     cfg.controller_on = int(setup.controller_on)
+    inj = None
+    if setup.injection is not None:
+        inj = np.ascontiguousarray(setup.injection, dtype=float)
+        if inj.shape != (n, plant.nu):
+            raise ValueError(f"injection: shape {inj.shape}; needs ({n}, {plant.nu})")
+        cfg.injection = ffi.cast("double *", ffi.from_buffer(inj))
+    else:
+        cfg.injection = ffi.NULL
     u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
     x = x0.copy()
     u_held, u_next = u_init.copy(), u_init.copy()
