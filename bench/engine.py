@@ -2,7 +2,7 @@
 
 One closed loop, run side by side in this process: the bearingless slice motor (9-state
 nonlinear plant with a speed-squared force disturbance) under its baseline controller
-(exact linearization + 1-state-per-axis observer-controller + drive state feedback),
+(exact linearization + per-axis observer-controller from design_axis + drive feedback),
 sampled at 10 kHz, +-24 V saturation, RK4 with 4 substeps per sample, 1.0 s simulated
 (10,000 samples). Measured (median wall time of whole runs):
 
@@ -20,6 +20,7 @@ DOP853 at rtol 1e-13 per sample), and the C floor's final state against the engi
 The last line printed is one JSON object (see bench/README.md for the keys).
 
 Usage: .venv/bin/python bench/engine.py [--repeats N] [--fast-repeats M] [--quick]
+                                        [--breakdown]
 """
 
 from __future__ import annotations

@@ -63,8 +63,9 @@ def test_compiled_and_python_linearization_agree(seed):
     a_c, al_c, beta_c = ffi.new("double[2]"), ffi.new("double[2]"), ffi.new("double *")
     for _ in range(100):
         s = rng.normal(size=8) * [2, 2, 1e-4, 1e-4, 5, 0.1, 0.1, 400]
-        lib.bsm_accel(cfg, *s[:5], a_c)
-        lib.bsm_alpha(cfg, *s, al_c, beta_c)
+        c2, s2 = math.cos(2 * s[4]), math.sin(2 * s[4])
+        lib.bsm_accel(cfg, *s[:4], c2, s2, a_c)
+        lib.bsm_alpha(cfg, *s[:4], c2, s2, *s[5:], al_c, beta_c)
         assert_allclose(list(a_c), accel(p, *s[:5]), rtol=TWIN_RTOL, atol=1e-9)
         assert_allclose(list(al_c) + [beta_c[0]], alpha(p, *s), rtol=TWIN_RTOL, atol=1e-12)
     assert beta_c[0] == pytest.approx(p.mass * p.L / p.k_i, rel=1e-15)

@@ -111,9 +111,11 @@ void bsm_ctrl_reset(bsm_ctrl_state *s);
 double bsm_speed_reference(const bsm_ctrl_config *c, double t, double *w_dot);
 
 /* derived symbolically (sympy) from the plant model, see magbearing.design.linearize */
+/* c2 = cos(2 phi), s2 = sin(2 phi) */
 void bsm_accel(const bsm_ctrl_config *c, double i_x, double i_y, double x, double y,
-               double phi, double *a);
+               double c2, double s2, double *a);
 void bsm_alpha(const bsm_ctrl_config *c, double i_x, double i_y, double x, double y,
-               double phi, double v_x, double v_y, double omega, double *alpha, double *beta);
+               double c2, double s2, double v_x, double v_y, double omega, double *alpha,
+               double *beta);
 
 #endif

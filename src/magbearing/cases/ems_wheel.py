@@ -235,3 +235,23 @@ def design_summary(case: Case) -> dict:
         "loops_verdict": _overall_loop_verdict(case.loop_analysis),
         "loops": case.loop_analysis,
     }
+
+
+def generate_code(case: Case, *, name: str, precision: str):
+    """The scenario's controller as C99 (``magbearing.codegen.ems``)."""
+    from magbearing.codegen.bsm import CodegenError
+    from magbearing.codegen.ems import generate_ems
+
+    if case.form is None:
+        raise CodegenError("controller: this scenario has no controller to generate")
+    return generate_ems(case.form, name=name, precision=precision, scenario=case.scenario.name)
+
+
+def with_generated_controller(case: Case, code) -> Case:
+    """The same case with the generated C controller in the loop (software in the loop)."""
+    from dataclasses import replace
+
+    from magbearing.codegen.sil import SILController
+
+    return replace(case, controller=SILController(code, profile_code=0, profile_values=[0.0],
+                                                  regulator_off_time=0.0))

@@ -199,4 +199,4 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
 def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: str = "") -> str:
     ctx = dict(code.info["context"])
     ctx["accuracy"], ctx["target_sizes"] = accuracy, target_sizes
-    return _env().get_template("bsm.md.j2").render(ctx)
+    return _env().get_template(code.info.get("md_template", "bsm.md.j2")).render(ctx)

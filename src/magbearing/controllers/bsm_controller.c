@@ -35,7 +35,8 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
     double a[2], out[2][2], alpha[2], beta, f = 0.0, xi_new[40], wc = w;
     int j = 0, ax, r, k;
     const double *Ac0, *Bc0, *Cc0, *Dc0;
-    bsm_accel(c, i_x, i_y, px, py, phi, a);
+    const double c2 = cos(2.0 * phi), s2 = sin(2.0 * phi);
+    bsm_accel(c, i_x, i_y, px, py, c2, s2, a);
     if (c->n_omega > 1) {
         const double *g = c->omega_grid;
         if (!(wc >= g[0] && wc <= g[c->n_omega - 1])) {
@@ -82,7 +83,7 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
         memcpy(xi, xi_new, sizeof(double) * n);
     }
     /* the linearizing feedback uses the speed as clamped to the schedule */
-    bsm_alpha(c, i_x, i_y, px, py, phi, out[0][1], out[1][1], wc, alpha, &beta);
+    bsm_alpha(c, i_x, i_y, px, py, c2, s2, out[0][1], out[1][1], wc, alpha, &beta);
     u[0] = alpha[0] + beta * out[0][0];
     u[1] = alpha[1] + beta * out[1][0];
     s->last_nu[0] = out[0][0];

@@ -67,15 +67,19 @@ def derive_bsm_linearization() -> dict:
 
 
 def bsm_linearization_c_source() -> str:
-    """C code of ``bsm_accel`` and ``bsm_alpha`` (declared in magbearing.h)."""
+    """C code of ``bsm_accel`` and ``bsm_alpha`` (declared in magbearing.h); they take
+    c2 = cos(2 phi), s2 = sin(2 phi), computed once per sample by the caller."""
     import sympy as sp
 
     d = derive_bsm_linearization()
     pars = d["symbols"]["params"]
+    phi = d["symbols"]["state"][4]
     repl = {s: sp.Symbol(f"c->{s.name}") for s in pars}
+    # the caller computes cos(2 phi) and sin(2 phi) once per sample
+    trig = {sp.cos(2 * phi): sp.Symbol("c2"), sp.sin(2 * phi): sp.Symbol("s2")}
 
     def body(assignments: list[tuple[str, object]]) -> str:
-        exprs = [sp.sympify(e).subs(repl) for _, e in assignments]
+        exprs = [sp.sympify(e).subs(trig).subs(repl) for _, e in assignments]
         subs, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_"))
         lines = [f"    const double {s} = {sp.ccode(e)};" for s, e in subs]
         lines += [f"    {target} = {sp.ccode(e)};" for (target, _), e in zip(assignments, reduced)]
@@ -87,13 +91,14 @@ def bsm_linearization_c_source() -> str:
 #include "magbearing.h"
 
 void bsm_accel(const bsm_ctrl_config *c, double i_x, double i_y, double x, double y,
-               double phi, double *a)
+               double c2, double s2, double *a)
 {{
 {body([("a[0]", d["a_x"]), ("a[1]", d["a_y"])])}
 }}
 
 void bsm_alpha(const bsm_ctrl_config *c, double i_x, double i_y, double x, double y,
-               double phi, double v_x, double v_y, double omega, double *alpha, double *beta)
+               double c2, double s2, double v_x, double v_y, double omega, double *alpha,
+               double *beta)
 {{
 {body([("alpha[0]", d["alpha_x"]), ("alpha[1]", d["alpha_y"]), ("*beta", d["beta"])])}
 }}

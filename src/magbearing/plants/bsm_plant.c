@@ -5,13 +5,15 @@
 #include <math.h>
 #include "magbearing.h"
 
+/* sum of the active disturbances per location; only >= 0 restricts to one location */
 static void bsm_disturbance(const bsm_plant_params *p, double t, double phi, double omega,
-                            double d[3][2])
+                            int only, double d[3][2])
 {
     int j;
     for (j = 0; j < 3; j++) { d[j][0] = 0.0; d[j][1] = 0.0; }
     for (j = 0; j < p->n_dist; j++) {
         double a, ang;
+        if (only >= 0 && p->dist_location[j] != only) continue;
         if (t < p->dist_t_on[j] || t >= p->dist_t_off[j]) continue;
         a = p->dist_amplitude[j];
         if (p->dist_speed_squared[j]) {
@@ -31,7 +33,7 @@ void bsm_rhs(double t, const double *x, const double *u, const void *pv, double 
     const double v_x = x[6], v_y = x[7], w = x[8];
     const double c2 = cos(2.0 * phi), s2 = sin(2.0 * phi);
     double d[3][2];
-    bsm_disturbance(p, t, phi, w, d);
+    bsm_disturbance(p, t, phi, w, -1, d);
     dx[0] = (u[0] - p->R * i_x - p->k_i * v_x) / p->L;
     dx[1] = (u[1] - p->R * i_y - p->k_i * v_y) / p->L;
     dx[2] = (u[2] - p->R_A * i_m - p->k_emf * w) / p->L_A;
@@ -51,7 +53,7 @@ void bsm_output(double t, const double *x, const double *u, const void *pv, doub
     const double two_pi = 6.283185307179586;
     double d[3][2];
     (void)u;
-    bsm_disturbance(p, t, x[5], x[8], d);
+    bsm_disturbance(p, t, x[5], x[8], 2, d);     /* the sensors see measurement ones only */
     y[0] = x[0];
     y[1] = x[1];
     y[2] = x[2];

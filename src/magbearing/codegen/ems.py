@@ -1,0 +1,68 @@
+"""C99 code of the EMS-wheel controller from its canonical form (``EMSControllerForm``),
+through templates. The generated step follows the compiled built-in step operation by
+operation, with the constants folded in."""
+
+from __future__ import annotations
+
+import ctypes
+
+from magbearing.codegen.bsm import NAME_RE, PRECISIONS, CodegenError, GeneratedCode, _env, _lit
+from magbearing.controllers.ems_pid import ANTI_WINDUP, EMSControllerForm
+
+
+def _state_bytes(precision: str) -> int:
+    real = ctypes.c_double if precision == "double" else ctypes.c_float
+
+    class Out(ctypes.Structure):
+        _fields_ = [("current", real * 4), ("fault", ctypes.c_uint)]
+
+    class State(ctypes.Structure):
+        _fields_ = [("v", real * 15), ("sat", ctypes.c_int * 3), ("started", ctypes.c_int),
+                    ("k", ctypes.c_ulong), ("counts", ctypes.c_ulong * 4), ("last", Out)]
+
+    return ctypes.sizeof(State)
+
+
+def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double",
+                 scenario: str = "") -> GeneratedCode:
+    if not NAME_RE.match(name):
+        raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
+                           "1 to 31 characters, starting with a letter")
+    if precision not in PRECISIONS:
+        raise CodegenError(f"--precision: {precision!r}; allowed: float, double")
+    real, size = PRECISIONS[precision]
+
+    def lit(v):
+        return _lit(v, precision)
+
+    def triple(v):
+        return ", ".join(lit(x) for x in v)
+
+    ctx = {
+        "name": name, "NAME": name.upper(), "scenario": scenario, "precision": precision,
+        "real": real, "ts": f"{form.ts:g}", "ts_lit": lit(form.ts),
+        "fabs": "fabsf" if precision == "float" else "fabs",
+        "sqrt": "sqrtf" if precision == "float" else "sqrt",
+        "ref": triple(form.ref), "kp": triple(form.kp), "ki": triple(form.ki),
+        "kd": triple(form.kd), "tf": triple(form.tf),
+        "sensor_gap_rest": lit(form.sensor_gap_rest), "gap_rest": lit(form.gap_rest),
+        "w_s": lit(form.sensor_offset), "w_e": lit(form.magnet_radius),
+        "mass": lit(form.mass), "gravity": lit(form.gravity), "k_mag": lit(form.k_mag),
+        "gap_floor": lit(form.gap_floor), "current_limit": lit(form.current_limit),
+        "current_limit_text": f"{form.current_limit:g}",
+        "ramp_time": form.ramp_time, "ramp_time_lit": lit(form.ramp_time) if form.ramp_time > 0 else "",
+        "ramp_time_text": f"{form.ramp_time:g}",
+        "tracking_time": lit(form.tracking_time),
+        "anti_windup": ANTI_WINDUP.index(form.anti_windup),
+        "deriv_on_measurement": form.derivative_on_measurement,
+        "state_bytes": _state_bytes(precision), "table_bytes": (12 * 3 + 14 + 42) * 4 + 15 * size,
+        "ops": {"mul": 60, "add": 60, "div": 18},
+        "accuracy": "", "target_sizes": "",
+    }
+    env = _env()
+    files = {f"{name}.h": env.get_template("ems.h.j2").render(ctx),
+             f"{name}.c": env.get_template("ems.c.j2").render(ctx)}
+    info = {"precision": precision, "state_bytes": ctx["state_bytes"], "context": ctx,
+            "md_template": "ems.md.j2"}
+    return GeneratedCode(name=name, precision=precision, files=files,
+                         sil_source=env.get_template("ems_sil.c.j2").render(ctx), info=info)
