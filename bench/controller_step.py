@@ -1,5 +1,7 @@
 """Host time per step of generated controllers.
 
+Also the EMS-wheel PID with allocation and force-to-current law (ems_levitation).
+
 The slice-motor internal-model regulator for n = 1, 2, 4 and 6 harmonics (both axes,
 scheduled tables, linearizing feedback, drive) and the baseline controller are generated
 from the shipped Fig. 6 scenario with the harmonic set changed, compiled with
@@ -63,12 +65,45 @@ int main(void) {
 """
 
 
-def time_step(case, name: str) -> float:
+EMS_DRIVER = r"""
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <time.h>
+#include "NAME.h"
+#define M 4096
+static NAME_inputs tab[M];
+static int cmp(const void *a, const void *b) {
+    double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y); }
+int main(void) {
+    NAME_state st; NAME_outputs out; double times[7], sink = 0;
+    long n, N = 1000000; int r, j;
+    for (n = 0; n < M; n++)
+        for (j = 0; j < 4; j++) tab[n].gap[j] = 0.5e-3 + 2e-6 * sin(0.01 * n + j);
+    NAME_init(&st);
+    for (r = 0; r < 7; r++) {
+        struct timespec a, b;
+        clock_gettime(CLOCK_MONOTONIC, &a);
+        for (n = 0; n < N; n++) {
+            NAME_step(&st, &tab[n & (M - 1)], &out);
+            sink += out.current[0];
+        }
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        times[r] = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / N;
+    }
+    qsort(times, 7, sizeof(double), cmp);
+    printf("%.3f %g\n", times[3], sink);
+    return 0;
+}
+"""
+
+
+def time_step(case, name: str, driver: str = DRIVER) -> float:
     code = generate_code(case, name=name, precision="double")
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         write_sources(code, d)
-        (d / "driver.c").write_text(DRIVER.replace("NAME", name))
+        (d / "driver.c").write_text(driver.replace("NAME", name))
         exe = d / "bench"
         subprocess.run(["gcc", "-O3", "-march=native", "-std=gnu99", "-I", str(d),
                         str(d / f"{name}.c"), str(d / "driver.c"), "-o", str(exe), "-lm"],
@@ -88,8 +123,10 @@ def main() -> None:
     result = {}
     for label, case in cases.items():
         result[label] = time_step(case, "c" + label.replace("_", ""))
-        print(f"{label:14s} {result[label]:8.1f} ns per step",
-              file=sys.stderr)
+    ems = resources.files("magbearing").joinpath("scenarios", "ems_levitation.toml").read_text()
+    result["ems_pid"] = time_step(build_case(load_scenario_text(ems)), "cems", EMS_DRIVER)
+    for label, ns in result.items():
+        print(f"{label:14s} {ns:8.1f} ns per step", file=sys.stderr)
     print(json.dumps({"ns_per_step": result, "note": "median of 7 x 1e6 steps over 4096 "
                       "precomputed input vectors, gcc -O3 -march=native"}))
 

@@ -41,7 +41,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 TS, T_END, SUBSTEPS, U_MAX = 1e-4, 1.0, 4, 24.0
-CFLAGS = ["-O3", "-march=native", "-std=gnu99", "-Wall", "-Wextra"]   # as the core
+# the core's own flags, less those that make a shared library
+CFLAGS = [f for f in __import__("magbearing._core.build", fromlist=["CFLAGS"]).CFLAGS
+          if f not in ("-fPIC", "-shared")]
 # python-control integrator: RK45 at its default tolerances. Of RK45, RK23, LSODA and
 # DOP853 (per-sample calls) it is the fastest that stays within 1e-9 m of the oracle;
 # RK23 is ~15 % faster but drifts ~3e-9 m from it in 0.1 s, LSODA ~3e-7 m.

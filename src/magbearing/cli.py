@@ -106,7 +106,8 @@ def cmd_run(args) -> int:
 
 def cmd_codegen(args) -> int:
     from magbearing.codegen.harness import (FLOAT_RELATIVE_BOUND, arm_sizes,
-                                            closed_loop_deviation, strict_compile)
+                                            closed_loop_deviation, ideal_converters,
+                                            strict_compile)
     from magbearing.run import build_case, generate_code, run_case, with_generated_controller
 
     sc = _load(args.scenario)
@@ -121,8 +122,15 @@ def cmd_codegen(args) -> int:
                 f"controller's closed loop to a maximum relative deviation of {dev:.2e} over "
                 "positions and currents (relative to each signal's peak).")
     if args.precision == "float":
-        accuracy += (f" The documented bound for the float variant is {FLOAT_RELATIVE_BOUND:g}; "
-                     + ("it holds." if dev <= FLOAT_RELATIVE_BOUND else "IT IS EXCEEDED."))
+        ideal = ideal_converters(case)
+        dev_ideal = closed_loop_deviation(
+            run_case(ideal, engine="compiled"),
+            run_case(with_generated_controller(ideal, code), engine="compiled"))
+        accuracy += (" With noise-free sensors and ideal converters (the arithmetic alone; with "
+                     "converters a rounding difference can flip an ADC code and the runs part by "
+                     f"about the noise level) the deviation is {dev_ideal:.2e}; the documented "
+                     f"bound for the float variant there is {FLOAT_RELATIVE_BOUND:g}: "
+                     + ("it holds." if dev_ideal <= FLOAT_RELATIVE_BOUND else "IT IS EXCEEDED."))
     sizes = arm_sizes(code) if args.precision == "float" else None
     target = ("## Cortex-M4F\n\n`arm-none-eabi-gcc -mcpu=cortex-m4 -mfpu=fpv4-sp-d16 "
               f"-mfloat-abi=hard -O2`: .text {sizes['text']} B, .data {sizes['data']} B, "

@@ -182,6 +182,8 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         "k3": _lit(k3, precision), "omega_min": f"{form.omega_grid[0]:.6g}",
         "omega_max": f"{form.omega_grid[-1]:.6g}", "delay": delay, "ops": ops,
         "evals": ["", "1"] if n_omega > 1 else [""],
+        "inv_step": _lit((n_omega - 1) / (form.omega_grid[-1] - form.omega_grid[0]), precision)
+        if n_omega > 1 else "0",
         "table_entries": table_entries, "table_bytes": table_entries * size,
         "state_bytes": _state_bytes(nxi, precision),
         "accuracy": "", "target_sizes": "",

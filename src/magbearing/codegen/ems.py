@@ -58,6 +58,8 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
         "state_bytes": _state_bytes(precision), "table_bytes": (12 * 3 + 14 + 42) * 4 + 15 * size,
         "ops": {"mul": 60, "add": 60, "div": 18},
         "accuracy": "", "target_sizes": "",
+        # the built-in step's tolerance in double; in float the forces round at ~1e-7
+        "sat_tol": "1e-9" if precision == "double" else "1e-5F",
     }
     env = _env()
     files = {f"{name}.h": env.get_template("ems.h.j2").render(ctx),

@@ -33,7 +33,7 @@ def strict_compile(code, *, extra=()) -> None:
 def closed_loop_deviation(reference, other) -> float:
     """Max over positions and currents of |a - b| / max|a| between two runs."""
     names = [n for n in reference.states.names if n in ("x", "y", "i_x", "i_y", "i_m", "z",
-                                                         "phi_x", "theta_y")]
+                                                         "phi", "theta")]
     names += [n for n in reference.states.names if n.startswith("i_") and n not in names]
     worst = 0.0
     m = min(reference.t.size, other.t.size)
@@ -42,6 +42,20 @@ def closed_loop_deviation(reference, other) -> float:
         scale = float(np.max(np.abs(a))) or 1.0
         worst = max(worst, float(np.max(np.abs(a - b))) / scale)
     return worst
+
+
+def ideal_converters(case):
+    """The case with noise-free sensors and ideal ADC/DAC (saturation kept): a comparison of
+    float and double code then measures the arithmetic, not 1-LSB decisions of a converter
+    that a rounding difference can flip."""
+    from dataclasses import replace
+
+    from magbearing.sim.blocks import ActuatorChannel, SensorChannel
+
+    setup = case.setup
+    sensors = tuple(SensorChannel(0.0, 0, s.lo, s.hi) for s in setup.sensors)
+    actuators = tuple(ActuatorChannel(a.lo, a.hi, 0) for a in setup.actuators)
+    return replace(case, setup=replace(setup, sensors=sensors, actuators=actuators))
 
 
 def arm_sizes(code) -> dict | None:
@@ -63,4 +77,4 @@ def arm_sizes(code) -> dict | None:
 
 
 __all__ = ["FLOAT_RELATIVE_BOUND", "arm_sizes", "closed_loop_deviation", "compile_shared",
-           "strict_compile"]
+           "ideal_converters", "strict_compile"]

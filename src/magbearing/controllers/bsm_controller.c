@@ -33,6 +33,7 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
     const int n = c->nxi;
     const double i_x = y[0], i_y = y[1], i_m = y[2], px = y[3], py = y[4], phi = y[5], w = y[6];
     double a[2], out[2][2], alpha[2], beta, f = 0.0, xi_new[40], wc = w;
+    double m_a[40 * 40], m_b[40 * 2], m_c[2 * 40], m_d[4];
     int j = 0, ax, r, k;
     const double *Ac0, *Bc0, *Cc0, *Dc0;
     const double c2 = cos(2.0 * phi), s2 = sin(2.0 * phi);
@@ -53,32 +54,29 @@ int bsm_ctrl_step(void *sv, const void *cv, double t, const double *y, double *u
         Cc0 = (off ? c->Cc_off : c->Cc) + (long)j * 2 * n;
         Dc0 = (off ? c->Dc_off : c->Dc) + (long)j * 4;
     }
+    if (f != 0.0) {
+        /* interpolate the tables first (as the Python twin does), then one product */
+        const int na = n * n, nb = n * 2, nd = 4;
+        for (k = 0; k < na; k++) m_a[k] = (1.0 - f) * Ac0[k] + f * Ac0[na + k];
+        for (k = 0; k < nb; k++) m_b[k] = (1.0 - f) * Bc0[k] + f * Bc0[nb + k];
+        for (k = 0; k < nb; k++) m_c[k] = (1.0 - f) * Cc0[k] + f * Cc0[nb + k];
+        for (k = 0; k < nd; k++) m_d[k] = (1.0 - f) * Dc0[k] + f * Dc0[nd + k];
+        Ac0 = m_a; Bc0 = m_b; Cc0 = m_c; Dc0 = m_d;
+    }
     for (ax = 0; ax < 2; ax++) {
         const double ym[2] = { ax == 0 ? px : py, a[ax] };
         double *xi = s->xi[ax];
         for (r = 0; r < 2; r++) {
-            double acc = 0.0, acc1 = 0.0;
-            for (k = 0; k < n; k++) {
-                acc += Cc0[r * n + k] * xi[k];
-                if (f != 0.0) acc1 += Cc0[2 * n + r * n + k] * xi[k];
-            }
-            for (k = 0; k < 2; k++) {
-                acc += Dc0[r * 2 + k] * ym[k];
-                if (f != 0.0) acc1 += Dc0[4 + r * 2 + k] * ym[k];
-            }
-            out[ax][r] = (f != 0.0) ? (1.0 - f) * acc + f * acc1 : acc;
+            double acc = 0.0;
+            for (k = 0; k < n; k++) acc += Cc0[r * n + k] * xi[k];
+            for (k = 0; k < 2; k++) acc += Dc0[r * 2 + k] * ym[k];
+            out[ax][r] = acc;
         }
         for (r = 0; r < n; r++) {
-            double acc = 0.0, acc1 = 0.0;
-            for (k = 0; k < n; k++) {
-                acc += Ac0[r * n + k] * xi[k];
-                if (f != 0.0) acc1 += Ac0[n * n + r * n + k] * xi[k];
-            }
-            for (k = 0; k < 2; k++) {
-                acc += Bc0[r * 2 + k] * ym[k];
-                if (f != 0.0) acc1 += Bc0[n * 2 + r * 2 + k] * ym[k];
-            }
-            xi_new[r] = (f != 0.0) ? (1.0 - f) * acc + f * acc1 : acc;
+            double acc = 0.0;
+            for (k = 0; k < n; k++) acc += Ac0[r * n + k] * xi[k];
+            for (k = 0; k < 2; k++) acc += Bc0[r * 2 + k] * ym[k];
+            xi_new[r] = acc;
         }
         memcpy(xi, xi_new, sizeof(double) * n);
     }

@@ -1,0 +1,72 @@
+"""Generated EMS-wheel controller code: strict C99, sanitizers, in the loop."""
+
+import shutil
+import subprocess
+from importlib import resources
+from pathlib import Path
+
+import pytest
+
+from magbearing.codegen.harness import (FLOAT_RELATIVE_BOUND, closed_loop_deviation,
+                                        ideal_converters, strict_compile)
+from magbearing.codegen.sil import write_sources
+from magbearing.run import build_case, generate_code, run_case, with_generated_controller
+from magbearing.scenario import load_scenario
+
+SCEN = resources.files("magbearing").joinpath("scenarios")
+SIL_RTOL = 1e-9
+FUZZ_VECTORS = 100_000
+
+
+@pytest.fixture(scope="module")
+def case():
+    return build_case(load_scenario(str(SCEN.joinpath("ems_levitation.toml"))))
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_generated_ems_code_compiles_strictly(case, precision):
+    strict_compile(generate_code(case, name="ems", precision=precision))
+
+
+def test_double_code_in_the_loop_reproduces_ems_levitation(case):
+    ref = run_case(case, engine="compiled")
+    sil = run_case(with_generated_controller(case, generate_code(case, name="ems",
+                                                                 precision="double")))
+    assert ref.status == sil.status == "completed"
+    assert closed_loop_deviation(ref, sil) < SIL_RTOL
+
+
+def test_float_code_within_its_bound_with_ideal_converters(case):
+    ideal = ideal_converters(case)
+    code = generate_code(case, name="emsf", precision="float")
+    dev = closed_loop_deviation(run_case(ideal, engine="compiled"),
+                                run_case(with_generated_controller(ideal, code)))
+    assert 0 < dev < FLOAT_RELATIVE_BOUND
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_ems_random_inputs_under_sanitizers(case, tmp_path, precision):
+    code = generate_code(case, name="fe", precision=precision)
+    write_sources(code, tmp_path)
+    driver = (Path(__file__).with_name("fuzz_driver_ems.c.in").read_text()
+              .replace("@NAME@", "fe").replace("@UNAME@", "FE").replace("@N@", str(FUZZ_VECTORS)))
+    (tmp_path / "driver.c").write_text(driver)
+    exe = tmp_path / "fuzz"
+    subprocess.run(["gcc", "-std=c99", "-O1", "-g", "-fsanitize=address,undefined",
+                    "-fno-sanitize-recover=all", "-I", str(tmp_path), str(tmp_path / "fe.c"),
+                    str(tmp_path / "driver.c"), "-o", str(exe), "-lm"],
+                   check=True, capture_output=True, text=True)
+    proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "runtime error" not in proc.stderr
+    steps, bad, unflagged, flagged = (int(v) for v in proc.stdout.split()[1::2])
+    assert steps == FUZZ_VECTORS and bad == 0 and unflagged == 0 and flagged > 0
+
+
+@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
+                    reason="gcc-arm-none-eabi is not installed: the Cortex-M4F build is skipped")
+def test_ems_float_code_builds_for_cortex_m4(case):
+    from magbearing.codegen.harness import arm_sizes
+
+    sizes = arm_sizes(generate_code(case, name="m4e", precision="float"))
+    assert sizes["text"] > 0
