@@ -183,6 +183,8 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
         "engine": engine,
         "samples": int(result.t.size),
         "controller": sc.controller.type,
+        "controller_implementation": ("generated C" if counters.get("controller") == "generated C"
+                                      else "built-in"),
         "gains": sc.controller.gains,
         "levitation": {k: m[k] for k in ("lifted_off", "lift_off_time_s", "levitating_at_end")},
         "z_ref_m": sc.controller.z_ref,

@@ -95,3 +95,7 @@ class SILController:
 
     def c_counters(self) -> dict:
         return {"controller": "generated C", "precision": self.code.precision}
+
+    def counters(self, engine=None) -> dict:
+        """Counters of the generated controller live in its own state; not read back."""
+        return self.c_counters()
