@@ -38,68 +38,42 @@ static int cmp(const void *a, const void *b) {
     double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y); }
 int main(void) {
     NAME_state st; NAME_outputs out; double times[7], sink = 0;
-    long n, N = 1000000; int r;
+    long n, N = 1000000; int r, j;
     for (n = 0; n < M; n++) {
-        double t = n * 1e-4;
+        FILL
+    }
+    NAME_init(&st);
+    for (r = 0; r < 7; r++) {
+        struct timespec a, b;
+        clock_gettime(CLOCK_MONOTONIC, &a);
+        for (n = 0; n < N; n++) {
+            NAME_step(&st, &tab[n & (M - 1)], &out);
+            sink += OUT;
+        }
+        clock_gettime(CLOCK_MONOTONIC, &b);
+        times[r] = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / N;
+    }
+    qsort(times, 7, sizeof(double), cmp);
+    printf("%.3f %g\n", times[3], sink);
+    return 0;
+}
+"""
+
+
+
+
+BSM_FILL = """double t = n * 1e-4;
         tab[n].i_x = 0.1 * sin(3.0 * t); tab[n].i_y = 0.1 * cos(3.0 * t); tab[n].i_m = 1.0;
         tab[n].x = 1e-6 * sin(314.0 * t); tab[n].y = 1e-6 * cos(314.0 * t);
         tab[n].phi = fmod(314.0 * t, 6.283185307179586);
         tab[n].omega = 314.0 + 40.0 * sin(7.5 * t); tab[n].omega_ref = 314.0;
-        tab[n].omega_ref_dot = 0;
-    }
-    NAME_init(&st);
-    for (r = 0; r < 7; r++) {
-        struct timespec a, b;
-        clock_gettime(CLOCK_MONOTONIC, &a);
-        for (n = 0; n < N; n++) {
-            NAME_step(&st, &tab[n & (M - 1)], &out);
-            sink += out.u_x;
-        }
-        clock_gettime(CLOCK_MONOTONIC, &b);
-        times[r] = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / N;
-    }
-    qsort(times, 7, sizeof(double), cmp);
-    printf("%.3f %g\n", times[3], sink);
-    return 0;
-}
-"""
+        tab[n].omega_ref_dot = 0; (void)j;"""
+EMS_FILL = "for (j = 0; j < 4; j++) tab[n].gap[j] = 0.5e-3 + 2e-6 * sin(0.01 * n + j);"
 
 
-EMS_DRIVER = r"""
-#include <math.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <time.h>
-#include "NAME.h"
-#define M 4096
-static NAME_inputs tab[M];
-static int cmp(const void *a, const void *b) {
-    double x = *(const double *)a, y = *(const double *)b; return (x > y) - (x < y); }
-int main(void) {
-    NAME_state st; NAME_outputs out; double times[7], sink = 0;
-    long n, N = 1000000; int r, j;
-    for (n = 0; n < M; n++)
-        for (j = 0; j < 4; j++) tab[n].gap[j] = 0.5e-3 + 2e-6 * sin(0.01 * n + j);
-    NAME_init(&st);
-    for (r = 0; r < 7; r++) {
-        struct timespec a, b;
-        clock_gettime(CLOCK_MONOTONIC, &a);
-        for (n = 0; n < N; n++) {
-            NAME_step(&st, &tab[n & (M - 1)], &out);
-            sink += out.current[0];
-        }
-        clock_gettime(CLOCK_MONOTONIC, &b);
-        times[r] = ((b.tv_sec - a.tv_sec) * 1e9 + (b.tv_nsec - a.tv_nsec)) / N;
-    }
-    qsort(times, 7, sizeof(double), cmp);
-    printf("%.3f %g\n", times[3], sink);
-    return 0;
-}
-"""
-
-
-def time_step(case, name: str, driver: str = DRIVER) -> float:
+def time_step(case, name: str, fill: str = BSM_FILL, out: str = "out.u_x") -> float:
     code = generate_code(case, name=name, precision="double")
+    driver = DRIVER.replace("FILL", fill).replace("OUT", out)
     with tempfile.TemporaryDirectory() as tmp:
         d = Path(tmp)
         write_sources(code, d)
@@ -124,7 +98,8 @@ def main() -> None:
     for label, case in cases.items():
         result[label] = time_step(case, "c" + label.replace("_", ""))
     ems = resources.files("magbearing").joinpath("scenarios", "ems_levitation.toml").read_text()
-    result["ems_pid"] = time_step(build_case(load_scenario_text(ems)), "cems", EMS_DRIVER)
+    result["ems_pid"] = time_step(build_case(load_scenario_text(ems)), "cems", EMS_FILL,
+                                  "out.current[0]")
     for label, ns in result.items():
         print(f"{label:14s} {ns:8.1f} ns per step", file=sys.stderr)
     print(json.dumps({"ns_per_step": result, "note": "median of 7 x 1e6 steps over 4096 "

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from magbearing.controllers.base import TwinBackedController, c_double_array
 from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.params.bsm import BSMParams
 
@@ -128,22 +129,12 @@ class BSMControllerTwin:
         return np.array([al_x + beta * nu_x, al_y + beta * nu_y, u_m])
 
 
-class BSMController:
+class BSMController(TwinBackedController):
     """The slice-motor controller for the engine: compiled step plus its Python twin."""
 
     def __init__(self, form: BSMControllerForm):
-        self.form = form
-        self.twin = BSMControllerTwin(form)
-        self._c_state = None
+        super().__init__(form, BSMControllerTwin(form))
 
-    # Python protocol
-    def reset(self) -> None:
-        self.twin.reset()
-
-    def step(self, t: float, y) -> np.ndarray:
-        return self.twin.step(t, y)
-
-    # compiled protocol
     def c_binding(self, ffi, lib):
         f, p = self.form, self.form.params
         cfg = ffi.new("bsm_ctrl_config *")
@@ -156,11 +147,8 @@ class BSMController:
         off_tables = dict(zip(("Ac_off", "Bc_off", "Cc_off", "Dc_off"), f.tables(True)))
         for name in ("omega_grid", "Ac", "Bc", "Cc", "Dc", *off_tables):
             src = off_tables[name] if name in off_tables else getattr(f, name)
-            arr = np.ascontiguousarray(src, dtype=np.float64).ravel()
-            buf = ffi.new("double[]", arr.size)
-            ffi.memmove(buf, ffi.from_buffer(arr), arr.nbytes)
-            arrays[name] = buf
-            setattr(cfg, name, buf)
+            arrays[name] = c_double_array(ffi, src)
+            setattr(cfg, name, arrays[name])
         cfg.im_off_time = f.im_off_time
         cfg.k_drive = [float(v) for v in f.k_drive]
         cfg.drive_R_A, cfg.drive_k_emf, cfg.drive_k_torque = p.R_A, p.k_emf, p.k_torque
@@ -170,12 +158,7 @@ class BSMController:
         cfg.prof = vals
         state = ffi.new("bsm_ctrl_state *")
         lib.bsm_ctrl_reset(state)
-        self._c_state = state
-        ctrl = ffi.new("mb_controller *")
-        ctrl.step = lib.bsm_ctrl_step
-        ctrl.state = state
-        ctrl.config = cfg
-        return ctrl, (cfg, state, arrays)
+        return self._descriptor(ffi, lib.bsm_ctrl_step, state, cfg), (cfg, state, arrays)
 
     def c_counters(self) -> dict:
         """Counters of the last compiled run."""

@@ -35,6 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from magbearing.controllers.base import TwinBackedController
+
 from magbearing.design.allocation import NNLS, SHIFTED, allocate
 from magbearing.plants.ems_wheel import GAP_FLOOR
 
@@ -160,22 +162,12 @@ class EMSControllerTwin:
         return np.array(cur)
 
 
-class EMSController:
+class EMSController(TwinBackedController):
     """The EMS controller for the engine: compiled step plus its Python twin."""
 
     def __init__(self, form: EMSControllerForm):
-        self.form = form
-        self.twin = EMSControllerTwin(form)
-        self._c_state = None
+        super().__init__(form, EMSControllerTwin(form))
 
-    # Python protocol
-    def reset(self) -> None:
-        self.twin.reset()
-
-    def step(self, t: float, y) -> np.ndarray:
-        return self.twin.step(t, y)
-
-    # compiled protocol
     def c_binding(self, ffi, lib):
         f = self.form
         cfg = ffi.new("ems_ctrl_config *")
@@ -189,12 +181,7 @@ class EMSController:
         cfg.anti_windup = ANTI_WINDUP.index(f.anti_windup)
         state = ffi.new("ems_ctrl_state *")
         lib.ems_ctrl_reset(state)
-        self._c_state = state
-        ctrl = ffi.new("mb_controller *")
-        ctrl.step = lib.ems_ctrl_step
-        ctrl.state = state
-        ctrl.config = cfg
-        return ctrl, (cfg, state)
+        return self._descriptor(ffi, lib.ems_ctrl_step, state, cfg), (cfg, state)
 
     def c_counters(self) -> dict:
         """Counters of the last compiled run."""

@@ -14,7 +14,8 @@ from pydantic import AfterValidator, AllowInfNan, Field, PrivateAttr, Strict, mo
 
 from magbearing.params.base import load_parameter_set
 from magbearing.params.ems_wheel import DEFAULT_SET, EMSWheelParams
-from magbearing.scenario.schema import (Bits, FrozenMap, ScenarioError, ScenarioProblem, Section,
+from magbearing.scenario.schema import (Bits, FrozenMap, ScenarioError, ScenarioHeader,
+                                        ScenarioProblem, Section,
                                         _bits, _num)
 
 __all__ = ["EMSActuators", "EMSControllerSpec", "EMSInitial", "EMSPlant", "EMSScenario",
@@ -201,15 +202,9 @@ class EMSSimulation(Section):
     engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
 
 
-class EMSScenario(Section):
+class EMSScenario(ScenarioHeader):
     """A complete EMS-wheel scenario (the root of the TOML file)."""
 
-    toml_path: ClassVar[str] = ""
-    name: str = Field(..., strict=True, min_length=1, description="scenario name")
-    description: str = Field("", strict=True, description="free text")
-    t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
-    seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
-                      json_schema_extra={"unit": "1"})
     plant: EMSPlant = Field(..., description="plant model and parameters")
     initial: EMSInitial = Field(default_factory=EMSInitial, description="initial state")
     push: tuple[PushSpec, ...] = Field((), max_length=MAX_PUSHES, description="test forces")

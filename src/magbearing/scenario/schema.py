@@ -512,8 +512,8 @@ class SimulationSpec(Section):
 
 
 # ----------------------------------------------------------------------------- scenario
-class Scenario(Section):
-    """A complete simulation scenario (the root of a scenario TOML file)."""
+class ScenarioHeader(Section):
+    """The keys every scenario file starts with, whatever its plant."""
 
     toml_path: ClassVar[str] = ""
     name: str = Field(..., strict=True, min_length=1, description="scenario name")
@@ -521,6 +521,11 @@ class Scenario(Section):
     t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
     seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
                       json_schema_extra={"unit": "1"})
+
+
+class Scenario(ScenarioHeader):
+    """A complete simulation scenario (the root of a scenario TOML file)."""
+
     plant: PlantSpec = Field(default_factory=BSMPlant, description="plant model and parameters")
     speed: SpeedProfile = Field(..., description="rotor speed profile")
     initial: InitialState = Field(default_factory=InitialState, description="initial rotor state")
