@@ -1,7 +1,8 @@
 """Command line: ``magbearing run | check | demo | design``.
 
-Exit status: 0 the run completed, 1 it ended early (touchdown, divergence; the summary is
-still written), 2 bad input (one line on stderr), 3 the C compiler failed.
+Exit status: 0 the run completed, 1 it did not (touchdown, divergence, or a loop of the
+design unstable so that the rotor does not levitate; the summary is still written), 2 bad
+input (one line on stderr), 3 the C compiler failed.
 """
 
 from __future__ import annotations
@@ -93,10 +94,12 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     figs = figures(case, result)
     for name, fig in figs.items():
         fig.savefig(out / name, dpi=110)
-    print(f"{sc.name}: {result.status}, t_end = {result.t_end:.4g} s"
-          + (f", {result.message}" if result.message else ""))
+    status = summary.get("status", result.status)
+    print(f"{sc.name}: {status}, t_end = {result.t_end:.4g} s"
+          + (f", {result.message}" if result.message else "")
+          + (f"; {summary['verdict']}" if summary.get("verdict") and status != "completed" else ""))
     print(f"wrote {out}/summary.json, timeseries.npz, {', '.join(figs)}")
-    return EXIT_OK if result.completed else EXIT_EARLY
+    return EXIT_OK if status == "completed" else EXIT_EARLY
 
 
 def cmd_run(args) -> int:

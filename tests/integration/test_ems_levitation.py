@@ -54,7 +54,8 @@ def test_tuned_rotor_lifts_off_settles_survives_the_push_and_recovers(levitation
 
 def test_paper_gains_are_shown_and_stated(paper):
     case, result, s = paper
-    assert s["status"] == "completed"                  # the run itself went through
+    assert s["status"] == "unstable"                   # said in the status ...
+    assert s["engine_status"] == "completed"           # ... though the run itself went through
     assert s["loops"]["z"]["verdict"] == "stable"
     for n in ("phi", "theta"):
         loop = s["loops"][n]
@@ -71,7 +72,8 @@ def test_paper_gains_are_shown_and_stated(paper):
 
 
 def test_cli_runs_both_experiments_and_prints_the_design(tmp_path, capsys):
-    for name, code in (("ems_levitation", 0), ("ems_paper_gains", 0)):
+    # the paper gains: the rotor never levitates, so the run exits 1 (summary written)
+    for name, code in (("ems_levitation", 0), ("ems_paper_gains", 1)):
         out = tmp_path / name
         assert main(["run", str(SCEN / f"{name}.toml"), "--out", str(out)]) == code
         s = json.loads((out / "summary.json").read_text())

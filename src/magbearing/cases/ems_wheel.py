@@ -172,11 +172,16 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
              "samples": counters.get("samples", 0)}
     if engine == "compiled":
         alloc["controller_faults"] = result.info.get("controller_faults", 0)
+    # a run that reached t_end with an unstable loop did not levitate: say so in the status
+    loops = _overall_loop_verdict(case.loop_analysis)
+    verdict = _verdict(case.loop_analysis, m, status)
+    if status == "completed" and loops == "unstable":
+        status = "unstable"
     return {
         "scenario": sc.name,
         "status": status,
         "engine_status": result.status,
-        "verdict": _verdict(case.loop_analysis, m, status),
+        "verdict": verdict,
         "loops_verdict": _overall_loop_verdict(case.loop_analysis),
         "t_end": result.t_end,
         "message": result.message,
