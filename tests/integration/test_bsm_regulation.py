@@ -102,3 +102,24 @@ def test_measured_speed_outside_the_table_is_clamped_and_counted():
         np.testing.assert_allclose(list(u), u_py, rtol=1e-9, atol=1e-9)
     assert case.controller.c_counters()["speed_clamped_samples"] == 3
     assert twin.clamped == 3
+
+
+def test_notch_leaves_the_harmonics_in_the_position_and_takes_them_out_of_the_current():
+    """Baseline, speed-tracking notch and internal model on the same force harmonics at
+    constant speed: the notch stops answering them (harmonic current down more than 10x
+    from the baseline; the rotor turns about its inertia axis, its vibration grows), the
+    internal model holds the rotor still (its current is what cancels the forces)."""
+    text = _constant_speed(FIG6).replace("regulator_off_time = 0.26", "regulator_off_time = inf")
+    out = {}
+    for typ in ("baseline", "notch", "internal_model"):
+        t = text.replace('type = "internal_model"', f'type = "{typ}"')
+        if typ == "notch":
+            t = t.replace("constant_mode = true", "constant_mode = false")
+        case = build_case(load_scenario_text(t))
+        r = run_case(case)
+        sel = r.t >= 0.2
+        out[typ] = (np.sqrt(np.mean(r.states["x"][sel] ** 2)),
+                    np.sqrt(np.mean(r.states["i_x"][sel] ** 2)))
+    assert out["notch"][1] < out["baseline"][1] / 10
+    assert out["notch"][0] > out["baseline"][0]
+    assert out["internal_model"][0] < out["baseline"][0] * 1e-3

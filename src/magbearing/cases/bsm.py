@@ -77,14 +77,15 @@ def build_case(sc: Scenario) -> Case:
                                      drive_poles=ctl.drive_poles_complex(),
                                      delay=ctl.compute_delay, speed_profile=profile)
         controller = BSMController(design.form)
-    elif ctl.type == "internal_model":
+    elif ctl.type in ("internal_model", "notch"):
         design = design_bsm_internal_model(
             p, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
             observer_poles=ctl.observer_poles_complex(), drive_poles=ctl.drive_poles_complex(),
             delay=ctl.compute_delay, speed_profile=profile, harmonics=ctl.harmonics,
             constant=ctl.constant_mode, omega_range=sc.scheduled_range(),
             points=ctl.schedule_points, zeta=ctl.observer_zeta,
-            regulator_off_time=ctl.regulator_off_time)
+            regulator_off_time=ctl.regulator_off_time,
+            mode="notch" if ctl.type == "notch" else "regulator")
         controller = BSMController(design.form)
     v = sc.actuators.voltage_limit
     act = tuple(ActuatorChannel(-v, v, sc.actuators.dac_bits) for _ in range(3))
@@ -116,7 +117,7 @@ def run_case(case: Case, *, engine: str | None = None,
     eng = engine or case.scenario.simulation.engine
     result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
                       engine=eng, progress=progress)
-    if case.scenario.controller.type == "internal_model" and case.scenario.window:
+    if case.scenario.controller.type in ("internal_model", "notch") and case.scenario.window:
         ref = reference_case(case)
         result.info["reference_result"] = simulate(ref.plant, ref.controller, ref.timing,
                                                    ref.setup, ref.x0, engine=eng)
@@ -172,7 +173,8 @@ def window_summaries(case: Case, result: SimResult) -> list[dict]:
 
     sc = case.scenario
     ref = result.info.get("reference_result")
-    design_k = set(sc.controller.harmonics) if sc.controller.type == "internal_model" else set()
+    design_k = (set(sc.controller.harmonics) if sc.controller.type in ("internal_model", "notch")
+                else set())
     harmonics = sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
     return [bsm_window_summary(result, ref, w.t_start, w.t_end, w.label, harmonics,
                                sc.disturbance) for w in sc.window]
@@ -211,7 +213,7 @@ def generate_code(case: Case, *, name: str, precision: str):
         raise CodegenError("controller.type: 'off' has no controller to generate")
     sc = case.scenario
     kind = sc.controller.type
-    if kind == "internal_model":
+    if kind in ("internal_model", "notch"):
         kind += f" (harmonics {list(sc.controller.harmonics)}"
         kind += ", constant mode)" if sc.controller.constant_mode else ")"
     return generate_bsm(case.design.form, name=name, precision=precision,

@@ -34,6 +34,7 @@ class BSMInternalModelDesign:
     observer_poles_s: tuple[complex, ...]
     sampled_poles_z: dict[float, np.ndarray]
     max_sampled_pole_modulus: float
+    mode: str = "regulator"
 
     @property
     def warnings(self) -> tuple[str, ...]:
@@ -57,7 +58,7 @@ class BSMInternalModelDesign:
                 "closed_loop_poles_z": _pairs(d.closed_loop_poles_z),
             })
         return {
-            "controller": "internal_model",
+            "controller": "notch" if self.mode == "notch" else "internal_model",
             "sample_time_s": d0.ts,
             "compute_delay": d0.delay,
             "harmonics": list(d0.harmonics),
@@ -87,7 +88,8 @@ def design_bsm_internal_model(p: BSMParams, *, ts: float, state_poles, observer_
                               harmonics, constant: bool, omega_range: tuple[float, float],
                               points: int, zeta: float = 0.5,
                               regulator_off_time: float = math.inf,
-                              check_sampled_loop: bool = True) -> BSMInternalModelDesign:
+                              check_sampled_loop: bool = True,
+                              mode: str = "regulator") -> BSMInternalModelDesign:
     w_min, w_max = omega_range
     lo, hi = speed_profile.range()
     if not (w_min <= lo and hi <= w_max):
@@ -98,7 +100,7 @@ def design_bsm_internal_model(p: BSMParams, *, ts: float, state_poles, observer_
                                                 constant=constant, zeta=zeta)
     sch = schedule_im(ts=ts, omega_min=w_min, omega_max=w_max, points=points,
                       harmonics=harmonics, constant=constant, state_poles=state_poles,
-                      observer_poles=observer_poles, delay=delay, params=p)
+                      observer_poles=observer_poles, delay=delay, params=p, mode=mode)
     drive = design_drive(p, ts, drive_poles, 0.5 * (lo + hi))
     on, off = sch.tables_on, sch.tables_off
     form = BSMControllerForm(params=p, ts=ts, omega_grid=sch.grid, Ac=on["Ac"], Bc=on["Bc"],
@@ -118,4 +120,4 @@ def design_bsm_internal_model(p: BSMParams, *, ts: float, state_poles, observer_
                 "slow the poles down")
     return BSMInternalModelDesign(schedule=sch, drive=drive, form=form,
                                   observer_poles_s=tuple(complex(v) for v in observer_poles),
-                                  sampled_poles_z=poles, max_sampled_pole_modulus=worst)
+                                  sampled_poles_z=poles, max_sampled_pole_modulus=worst, mode=mode)

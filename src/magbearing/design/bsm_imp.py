@@ -31,7 +31,8 @@ from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_A, CHAIN_C, POSI
                                             _check_poles)
 from magbearing.design.observer import ObserverControllerMatrices, observer_controller
 from magbearing.design.place import DesignError, _match_error, place
-from magbearing.design.regulator import harmonic_exosystem, solve_regulator_equations
+from magbearing.design.regulator import (RegulatorSolution, harmonic_exosystem,
+                                         solve_regulator_equations)
 
 
 @dataclass(frozen=True)
@@ -123,11 +124,21 @@ def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
 
 
 def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_poles,
-                   observer_poles, delay: bool = False, params=None) -> IMAxisDesign:
+                   observer_poles, delay: bool = False, params=None,
+                   mode: str = "regulator") -> IMAxisDesign:
     """Design the regulator of one axis at the speed omega (rad/s).
 
     With ``params`` (BSMParams) the design model is the exact sampled axis under the held
-    linearizing feedback (``axis_model``), else the ideal sampled chain."""
+    linearizing feedback (``axis_model``), else the ideal sampled chain.
+
+    ``mode = "notch"`` designs instead the speed-tracking notch: the harmonics are modelled
+    as a disturbance of the position *reading* (p_m = p + Q w, and the acceleration computed
+    from it, a_m = a + (k_s / m) Q w); the observer separates them and the state feedback
+    acts on the estimated rotor state only, so the controller does not answer the
+    harmonics (no harmonic current; the rotor turns about its inertia axis). Its "off"
+    tables feed the measured position back as the baseline does."""
+    if mode not in ("regulator", "notch"):
+        raise DesignError(f"controller.type: mode {mode!r}; allowed regulator, notch")
     if not omega > 0:
         raise DesignError(f"controller.omega_min: the speed {omega!r} rad/s must be > 0 (the "
                           "observer gains grow like 1/omega)")
@@ -147,7 +158,12 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
         Phi_p, Gam_p, Pd_p, C_p = model.Phi, model.Gam, model.Pd, CHAIN_C
     npl = Phi_p.shape[0]
     K = -place(Phi_p, Gam_p, sp_z, what="controller.state_poles").K
-    reg = solve_regulator_equations(Phi_p, Gam_p, C_p, Pd_p, np.zeros((1, s)), Sd)
+    if mode == "notch":
+        Pd_p = np.zeros_like(Pd_p)
+        reg = RegulatorSolution(Pi=np.zeros((npl, s)), Gamma=np.zeros((1, s)),
+                                relative_residual=0.0)
+    else:
+        reg = solve_regulator_equations(Phi_p, Gam_p, C_p, Pd_p, np.zeros((1, s)), Sd)
     K_imp = np.hstack([K, reg.Gamma - K @ reg.Pi])
     K_off = np.hstack([K, np.zeros((1, s))])
     # augmented state [z (3), w (s), mem (delay)]; reorder the plant part accordingly
@@ -163,6 +179,15 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
     Kfull_on, Kfull_off = np.zeros((1, n)), np.zeros((1, n))
     Kfull_on[0, idx_p], Kfull_on[0, idx_w] = K_imp[0, :npl], K_imp[0, npl:]
     Kfull_off[0, idx_p] = K_off[0, :npl]
+    if mode == "notch":
+        # coordinates with the readings as states: z~ = T [z; w], p_m = p + Q w,
+        # a_m = a + (k_s / m) Q w; the feedback acts on the true-state estimate
+        T = np.eye(n)
+        T[POSITION, idx_w] = 1.0
+        T[ACCELERATION, idx_w] = (params.k_s / params.mass) if params is not None else 0.0
+        Tinv = np.linalg.inv(T)
+        Phi, Gam = T @ Phi @ Tinv, T @ Gam
+        Kfull_on = Kfull_on @ Tinv            # K on the estimated rotor state, no w
     measured = [POSITION, ACCELERATION]
     memory = [3 + s] if delay else []
     unmeasured = [VELOCITY] + idx_w

@@ -53,7 +53,7 @@ def _interp(tables: dict, grid: np.ndarray, omega: float) -> dict:
 
 def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, harmonics,
                 constant: bool, state_poles, observer_poles, delay: bool,
-                params=None) -> ScheduledIM:
+                params=None, mode: str = "regulator") -> ScheduledIM:
     if not omega_min > 0:
         raise DesignError(f"controller.omega_min_rpm: {omega_min * 30 / np.pi:g} rpm; allowed > 0 "
                           "(the observer gains grow like 1/omega)")
@@ -66,7 +66,7 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
     def design(w):
         return design_im_axis(ts, float(w), harmonics, constant=constant,
                               state_poles=state_poles, observer_poles=observer_poles, delay=delay,
-                              params=params)
+                              params=params, mode=mode)
 
     designs = tuple(design(w) for w in grid)
     on, off = _stack([d.on for d in designs]), _stack([d.off for d in designs])

@@ -353,9 +353,10 @@ class ControllerSpec(Section):
     """Digital controller: type, sampling, pole placement, internal model and schedule."""
 
     toml_path: ClassVar[str] = "controller"
-    type: Literal["baseline", "internal_model", "off"] = Field(
+    type: Literal["baseline", "internal_model", "notch", "off"] = Field(
         "baseline", description="baseline (linearization + poles + observer), internal_model "
-        "(plus output regulation of a constant and harmonics of the measured speed), off")
+        "(plus output regulation of a constant and harmonics of the measured speed), notch "
+        "(baseline that does not answer the harmonics: speed-tracking notch), off")
     sample_time: float = _num(1e-4, "sample time Ts", "s", gt=0.0, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
@@ -389,7 +390,7 @@ class ControllerSpec(Section):
 
     @property
     def observer_order(self) -> int:
-        if self.type == "internal_model":
+        if self.type in ("internal_model", "notch"):
             return 2 * len(self.harmonics) + (2 if self.constant_mode else 1)
         return 1
 
@@ -419,7 +420,7 @@ class ControllerSpec(Section):
     def observer_poles_complex(self) -> tuple[complex, ...] | None:
         """Observer poles as complex numbers [rad/s] (None: the default for the type)."""
         if self.observer_poles is None:
-            return ((-4000.0 + 0j),) if self.type != "internal_model" else None
+            return ((-4000.0 + 0j),) if self.type not in ("internal_model", "notch") else None
         return tuple(complex(*p) for p in self.observer_poles)
 
     def drive_poles_complex(self) -> tuple[complex, ...]:
@@ -552,7 +553,7 @@ class Scenario(ScenarioHeader):
                 raise ScenarioProblem(f"window[{j}].t_end", w.t_end, "is out of range",
                                       f"a number <= t_end = {self.t_end!r} [s]")
         ctl = self.controller
-        if ctl.type == "internal_model":
+        if ctl.type in ("internal_model", "notch"):
             lo, hi = self.speed.omega_range()
             w_min = (ctl.omega_min_rpm * RPM_TO_RAD_S if ctl.omega_min_rpm is not None
                      else 0.9 * lo)
