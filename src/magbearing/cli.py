@@ -172,6 +172,28 @@ def cmd_design(args) -> int:
     return EXIT_OK
 
 
+def cmd_compare(args) -> int:
+    from magbearing.study import load_study, run_study
+
+    study, base = load_study(args.study)
+    out = Path(args.out)
+    rows = run_study(study, base, out, progress=lambda label: print(f"  ran {label}",
+                                                                     file=sys.stderr))
+    try:
+        from magbearing.report.html import write_comparison_table
+
+        cols = list(dict.fromkeys(k for r in rows for k in r))
+        (out / "comparison.html").write_text(
+            "<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
+            f"{study.name}</title></head><body><h1>{study.name}</h1>"
+            + write_comparison_table(rows, cols) + "</body></html>\n")
+    except ImportError:
+        pass
+    print((out / "comparison.md").read_text(), end="")
+    print(f"wrote {out}/comparison.json, comparison.md and one folder per run")
+    return EXIT_OK
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="magbearing", description="Magnetic-bearing control toolkit")
     sub = ap.add_subparsers(dest="command", required=True)
@@ -196,6 +218,10 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("demo", help="run the default demo scenario")
     p.add_argument("--out", default="demo_out")
     p.set_defaults(func=cmd_demo)
+    p = sub.add_parser("compare", help="run a comparison study and tabulate it")
+    p.add_argument("study")
+    p.add_argument("--out", required=True)
+    p.set_defaults(func=cmd_compare)
     p = sub.add_parser("design", help="print the controller design of a scenario")
     p.add_argument("scenario")
     p.add_argument("--json", default=None, help="also write the design as JSON to this file")

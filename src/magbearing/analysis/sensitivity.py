@@ -41,6 +41,7 @@ class SensitivityResult:
     peak: float
     peak_freq_hz: float
     zone: str
+    stable: bool = True            # False: the closed loop is unstable, the peak means nothing
 
     @property
     def peak_db(self) -> float:
@@ -105,3 +106,20 @@ def measured_sensitivity(injection: np.ndarray, applied: np.ndarray, ts: float,
     U = np.fft.rfft(applied)
     freqs = np.fft.rfftfreq(injection.size, ts)
     return freqs[bins], np.abs(U[bins] / D[bins])
+
+
+def ems_loop_sensitivity(loop, gains, *, points: int = 2000) -> SensitivityResult:
+    """|S| = |1 / (1 + L)| of one EMS-wheel loop (``design.ems_loops``: the discrete PID
+    times the sampled plant with the force law refreshed at samples), up to half the
+    sample rate; ``stable`` from the closed-loop poles."""
+    from magbearing.design.ems_loops import closed_loop_poles
+    from magbearing.design.pid import pid_response
+
+    w = np.geomspace(2 * math.pi * 0.1, math.pi / loop.ts * (1 - 1e-9), points)
+    L = pid_response(gains, loop.ts, w) * loop.response(w)
+    mag = np.abs(1.0 / (1.0 + L))
+    j = int(np.argmax(mag))
+    stable = bool(np.all(np.abs(closed_loop_poles(loop, gains)) < 1.0))
+    return SensitivityResult(freq_hz=w / (2 * math.pi), magnitude=mag, peak=float(mag[j]),
+                             peak_freq_hz=float(w[j] / (2 * math.pi)),
+                             zone=iso_zone(float(mag[j])) if stable else "unstable", stable=stable)

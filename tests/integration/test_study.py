@@ -1,0 +1,80 @@
+"""Comparison studies: the shipped study validates; a short study runs and tabulates."""
+
+import json
+from importlib import resources
+
+import pytest
+
+from magbearing.cli import main
+from magbearing.study import load_study
+
+SCEN = resources.files("magbearing").joinpath("scenarios")
+STUDIES = resources.files("magbearing").joinpath("studies")
+
+SHORT = """
+name = "short"
+[analysis]
+t_start = 0.2
+t_end = 0.3
+[[run]]
+label = "baseline"
+scenario = "{s}/bsm_lvad.toml"
+[run.overrides]
+t_end = 0.3
+[run.overrides.simulation]
+settle_time = 0.2
+[run.overrides.controller]
+type = "baseline"
+[[run]]
+label = "notch"
+scenario = "{s}/bsm_lvad.toml"
+[run.overrides]
+t_end = 0.3
+[run.overrides.simulation]
+settle_time = 0.2
+[run.overrides.controller]
+type = "notch"
+constant_mode = false
+[[run]]
+label = "internal model"
+scenario = "{s}/bsm_lvad.toml"
+[run.overrides]
+t_end = 0.3
+[run.overrides.simulation]
+settle_time = 0.2
+[[run]]
+label = "ems paper"
+scenario = "{s}/ems_paper_gains.toml"
+"""
+
+
+def test_shipped_study_loads():
+    study, _ = load_study(str(STUDIES.joinpath("bsm_lvad.toml")))
+    assert len(study.run) == 7
+
+
+def test_short_study_tabulates_the_trade_off(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(SHORT.replace("{s}", str(SCEN)))
+    out = tmp_path / "out"
+    assert main(["compare", str(p), "--out", str(out)]) == 0
+    rows = {r["label"]: r for r in json.loads((out / "comparison.json").read_text())}
+    base, notch, im = rows["baseline"], rows["notch"], rows["internal model"]
+    # the internal model takes the harmonics out of the position ...
+    assert im["x_h1_m"] < base["x_h1_m"] / 50 and im["x_h2_m"] < base["x_h2_m"] / 50
+    # ... the notch out of the bearing current, leaving them in the position
+    assert notch["bearing_copper_loss_W"] < base["bearing_copper_loss_W"] / 10
+    assert notch["x_h1_m"] > base["x_h1_m"]
+    for r in (base, notch, im):
+        assert r["sensitivity_zone"] in "ABCD" and r["sensitivity_peak"] > 1.0
+    assert rows["ems paper"]["sensitivity_zone"] == "unstable loop"
+    assert (out / "comparison.md").read_text().count("\n") == 6
+    assert (out / "baseline" / "summary.json").exists()
+
+
+def test_bad_override_names_the_run(tmp_path, capsys):
+    p = tmp_path / "s.toml"
+    p.write_text(SHORT.replace("{s}", str(SCEN)).replace('type = "notch"', 'type = "notchh"'))
+    assert main(["compare", str(p), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "run[1] (notch)" in err and "controller.type" in err and err.count("\n") == 1
