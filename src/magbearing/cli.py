@@ -103,8 +103,24 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
 
 
 def cmd_run(args) -> int:
-    return run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
+    code = run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
                          controller=args.controller, precision=args.precision)
+    if args.report:
+        from magbearing.report.html import write_report
+
+        print(f"wrote {write_report(Path(args.out))}")
+    return code
+
+
+def cmd_report(args) -> int:
+    from magbearing.report.html import write_report
+
+    folder = Path(args.dir)
+    if not (folder / "summary.json").exists():
+        print(f"error: {folder}: no summary.json (write one with magbearing run)", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"wrote {write_report(folder)}")
+    return EXIT_OK
 
 
 def cmd_codegen(args) -> int:
@@ -179,16 +195,24 @@ def cmd_compare(args) -> int:
     out = Path(args.out)
     rows = run_study(study, base, out, progress=lambda label: print(f"  ran {label}",
                                                                      file=sys.stderr))
-    try:
-        from magbearing.report.html import write_comparison_table
+    import html as _html
 
-        cols = list(dict.fromkeys(k for r in rows for k in r))
-        (out / "comparison.html").write_text(
-            "<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
-            f"{study.name}</title></head><body><h1>{study.name}</h1>"
-            + write_comparison_table(rows, cols) + "</body></html>\n")
-    except ImportError:
-        pass
+    from magbearing.report.html import write_comparison_table, write_report
+
+    links = ""
+    if args.report:
+        items = []
+        for r in rows:
+            write_report(out / r["folder"], title=f"{study.name}: {r['label']}")
+            items.append(f"<li><a href='{_html.escape(r['folder'])}/report.html'>"
+                         f"{_html.escape(r['label'])}</a></li>")
+        links = "<h2>Runs</h2><ul>" + "".join(items) + "</ul>"
+    cols = [c for c in dict.fromkeys(k for r in rows for k in r) if c != "folder"]
+    (out / "comparison.html").write_text(
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
+        f"{_html.escape(study.name)}</title></head><body><h1>{_html.escape(study.name)}</h1>"
+        f"<p>{_html.escape(study.description)}</p>" + write_comparison_table(rows, cols)
+        + links + "</body></html>\n")
     print((out / "comparison.md").read_text(), end="")
     print(f"wrote {out}/comparison.json, comparison.md and one folder per run")
     return EXIT_OK
@@ -205,7 +229,11 @@ def parser() -> argparse.ArgumentParser:
                    help="c: the generated C controller, compiled, in the loop")
     p.add_argument("--precision", choices=["double", "float"], default="double",
                    help="precision of the generated controller with --controller c")
+    p.add_argument("--report", action="store_true", help="also write report.html")
     p.set_defaults(func=cmd_run)
+    p = sub.add_parser("report", help="write report.html for the results in a folder")
+    p.add_argument("dir")
+    p.set_defaults(func=cmd_report)
     p = sub.add_parser("codegen", help="write the scenario's controller as C99")
     p.add_argument("scenario")
     p.add_argument("--out", required=True)
@@ -221,6 +249,7 @@ def parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="run a comparison study and tabulate it")
     p.add_argument("study")
     p.add_argument("--out", required=True)
+    p.add_argument("--report", action="store_true", help="also write a report per run")
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("design", help="print the controller design of a scenario")
     p.add_argument("scenario")

@@ -143,8 +143,10 @@ def _ems_row(case, result, summary) -> dict:
 
 
 def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dict]:
-    """Run every case of the study; write per-run summaries and the comparison table."""
-    from magbearing.run import build_case, run_case, summarize
+    """Run every case of the study; write per-run results (summary, time series, figures,
+    scenario) and the comparison table."""
+    from magbearing.run import build_case, figures, run_case, summarize
+    from magbearing.scenario import dump_scenario
 
     out.mkdir(parents=True, exist_ok=True)
     scenarios = [_scenario(r, base, j) for j, r in enumerate(study.run)]   # validate all first
@@ -156,9 +158,13 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
         folder = out / "".join(c if c.isalnum() else "_" for c in run.label)
         folder.mkdir(exist_ok=True)
         (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
+        result.save_npz(folder / "timeseries.npz")
+        (folder / "scenario.toml").write_text(dump_scenario(sc))
+        for fname, fig in figures(case, result).items():
+            fig.savefig(folder / fname, dpi=90)
         row = (_bsm_row(case, result, summary, study.analysis.t_start, study.analysis.t_end)
                if sc.plant.model == "bsm" else _ems_row(case, result, summary))
-        rows.append({"label": run.label, **row})
+        rows.append({"label": run.label, "folder": folder.name, **row})
         if progress is not None:
             progress(run.label)
     (out / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json))

@@ -28,24 +28,23 @@ ZONES = ((0.0, 3.0, "A", "#d8f0d8"), (3.0, 4.0, "B", "#fbf3c4"), (4.0, 5.0, "C",
          (5.0, math.inf, "D", "#f8cccc"))
 
 CSS = """
-body{font-family:system-ui,-apple-system,'Segoe UI',sans-serif;margin:1.5em auto;max-width:1150px;
- color:#222;padding:0 1em;line-height:1.4}
-h1{font-size:1.6em;margin-bottom:.2em}h2{border-bottom:2px solid #3b6ea5;padding-bottom:.15em;
- margin-top:1.6em;color:#1f3f66}h3{margin-bottom:.3em}
+body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1150px;color:#222;padding:0 1em}
+h1{font-size:1.6em;margin-bottom:.2em}h3{margin-bottom:.3em}
+h2{border-bottom:2px solid #3b6ea5;padding-bottom:.15em;margin-top:1.6em;color:#1f3f66}
 table{border-collapse:collapse;margin:.4em 0;font-size:.88em}
 th,td{border:1px solid #c8ccd2;padding:.2em .5em;text-align:left;vertical-align:top}
 thead th{background:#e8eef6}table.kv>tbody>tr>th{background:#f4f6f9;font-weight:600}
+.body>table.kv>tbody>tr>th{min-width:11em}
 td.num{text-align:right;font-variant-numeric:tabular-nums;font-family:ui-monospace,monospace}
 pre{background:#f6f8fa;border:1px solid #d8dde3;padding:.7em;overflow-x:auto;font-size:.82em}
 .badge{display:inline-block;padding:.15em .6em;border-radius:.8em;color:#fff;font-weight:600}
-.ok{background:#2e8b57}.bad{background:#c0392b}.warn{background:#d98b1d}
+.ok{background:#2e8b57}.bad{background:#c0392b}.body{overflow-x:auto}
 .warnings{background:#fff4e5;border-left:5px solid #d98b1d;padding:.5em 1em}
 .nowarn{background:#eef8ee;border-left:5px solid #2e8b57;padding:.5em 1em}
 .figs{display:grid;grid-template-columns:repeat(auto-fill,minmax(540px,1fr));gap:1em}
 figure{margin:0;border:1px solid #d8dde3;padding:.4em;background:#fff}
-figure img{width:100%;height:auto}figcaption{font-size:.85em;color:#555}
-nav a{margin-right:1em}.muted{color:#666;font-size:.9em}
-table.kv th{overflow-wrap:anywhere;min-width:4em}.body{overflow-x:auto}
+figure img{width:100%;height:auto}figcaption{font-size:.85em;color:#555}nav a{margin-right:1em}
+.muted{color:#666;font-size:.9em}
 """
 
 
@@ -95,46 +94,46 @@ def _scalar(v: Any) -> bool:
     return v is None or isinstance(v, (str, int, float, bool, np.number))
 
 
-def _pair(v: list, complex_pair: bool) -> str:
+def _key(k: Any) -> str:
+    """An escaped key that may wrap after its underscores."""
+    return _esc(k).replace("_", "_<wbr>")
+
+
+def _flat(v: list, complex_pair: bool = False) -> str:
     if complex_pair and len(v) == 2 and all(isinstance(x, (int, float)) for x in v):
         return f"{_fmt(v[0])} {'-' if v[1] < 0 else '+'} {_fmt(abs(v[1]))}j"
-    return "[" + ", ".join(_fmt(x) for x in v[:MAX_ITEMS]) + (", …" if len(v) > MAX_ITEMS else "") + "]"
+    more = f", … ({len(v)} in all)" if len(v) > MAX_ITEMS else ""
+    return "[" + ", ".join(_fmt(x) for x in v[:MAX_ITEMS]) + more + "]"
 
 
 def nested_html(obj: Any, key: str = "") -> str:
-    """A JSON-like value as nested tables; long lists are truncated ("… (n in all)")."""
+    """A JSON-like value as nested tables; long lists are truncated ("… (n in all)"), pairs
+    under a key naming poles are shown as complex numbers, and tables of tables with the
+    same keys as one table with a column each."""
     if isinstance(obj, dict):
         if not obj:
             return '<span class="muted">empty</span>'
         cols = list(obj.values())
         if len(cols) > 1 and all(isinstance(c, dict) and c.keys() == cols[0].keys() for c in cols):
-            head = "".join(f"<th>{_esc(k)}</th>" for k in obj)   # same keys: one column each
-            body = "".join(f"<tr><th>{_esc(r)}</th>" + "".join(
+            head = "".join(f"<th>{_esc(k)}</th>" for k in obj)
+            body = "".join(f"<tr><th>{_key(r)}</th>" + "".join(
                 f"<td>{nested_html(c[r], str(r))}</td>" for c in cols) + "</tr>" for r in cols[0])
             return (f'<table class="kv"><thead><tr><th></th>{head}</tr></thead>'
                     f"<tbody>{body}</tbody></table>")
-        rows = "".join(f"<tr><th>{_esc(k)}</th><td>{nested_html(v, str(k))}</td></tr>"
+        rows = "".join(f"<tr><th>{_key(k)}</th><td>{nested_html(v, str(k))}</td></tr>"
                        for k, v in obj.items())
         return f'<table class="kv"><tbody>{rows}</tbody></table>'
     if not isinstance(obj, (list, tuple)):
         return _esc(_fmt(obj))
-    n, more = len(obj), ""
+    n = len(obj)
     if all(_scalar(x) for x in obj):
-        more = f", … ({n} in all)" if n > MAX_ITEMS else ""
-        return _esc("[" + ", ".join(_fmt(x) for x in obj[:MAX_ITEMS]) + more + "]")
+        return _esc(_flat(list(obj)))
     if all(isinstance(x, (list, tuple)) and all(_scalar(y) for y in x) for x in obj):
-        lines = [_pair(list(x), "pole" in key) for x in obj[:MAX_ROWS]]
-        if n > MAX_ROWS:
-            lines.append(f"… ({n} rows in all)")
-        return "<br>".join(_esc(s) for s in lines)
-    if all(isinstance(x, dict) for x in obj) and n > 1:   # table per entry, as columns
-        more = f"… ({n} entries in all)" if n > MAX_DICTS else ""
-        cols = {f"[{j}]": x for j, x in enumerate(obj[:MAX_DICTS])}
-        return nested_html(cols, key) + (f'<span class="muted">{more}</span>' if more else "")
-    parts = [nested_html(x, key) for x in obj[:MAX_DICTS]]
-    if n > MAX_DICTS:
-        parts.append(f'<span class="muted">… ({n} entries in all)</span>')
-    return "".join(f"<div>{p}</div>" for p in parts)
+        lines = [_flat(list(x), "pole" in key) for x in obj[:MAX_ROWS]]
+        return "<br>".join(_esc(s) for s in lines + ([f"… ({n} rows in all)"] if n > MAX_ROWS
+                                                        else []))
+    more = f'<span class="muted">… ({n} entries in all)</span>' if n > MAX_DICTS else ""
+    return nested_html({f"[{j}]": x for j, x in enumerate(obj[:MAX_DICTS])}, key) + more
 
 
 def _lookup(row: dict, column: str) -> Any:
@@ -204,7 +203,7 @@ def _loops(s: dict) -> str:
             for n, lp in s.get("loops", {}).items()]
     head = ["loop", "verdict", "phase margin [deg]", "crossover [Hz]", "gain margin [dB]",
             "lower gain margin [dB]", "max |z| closed loop", "kp", "ki", "kd"]
-    return _table(head, rows) + "<h3>Loop details</h3>" + nested_html(s.get("loops", {}))
+    return _table(head, rows) + "<h3>Loop details (design)</h3>" + nested_html(s.get("loops", {}))
 
 
 def _warnings(s: dict, notes: list[str]) -> list[str]:
@@ -240,8 +239,8 @@ def _warnings(s: dict, notes: list[str]) -> list[str]:
     c = s.get("contacts") or {}
     if c.get("total_entries", 0) > 0:
         w.append(f"Contacts: the rotor touched the stops {c['total_entries']} times "
-                 f"({c.get('base_entries', 0)} base, {c.get('cover_entries', 0)} cover), in contact "
-                 f"{100 * c.get('fraction_of_time_in_contact', 0.0):.1f} % of the time.")
+                 f"({c.get('base_entries', 0)} base, {c.get('cover_entries', 0)} cover), in "
+                 f"contact {100 * c.get('fraction_of_time_in_contact', 0.0):.1f} % of the time.")
     lev = s.get("levitation") or {}
     if lev and not lev.get("lifted_off", True):
         w.append("The rotor never lifts off the base.")
@@ -276,6 +275,9 @@ def _windows(s: dict) -> str:
     wins = s.get("windows") or []
     if not wins:
         return '<p class="muted">The scenario defines no time windows.</p>'
+    def um(d: dict, k: str) -> float | None:
+        return None if d.get(k) is None else 1e6 * d[k]
+
     rows = []
     for w in wins:
         ref = w.get("reference_internal_model_off") or {}
@@ -283,9 +285,8 @@ def _windows(s: dict) -> str:
         amp = w.get("x_harmonic_amplitude_m") or {}
         rows.append([w.get("label"), f"[{_fmt(w.get('t_start'))}, {_fmt(w.get('t_end'))})",
                      ", ".join(w.get("disturbance_locations", [])) or "none", w.get("samples"),
-                     *(w.get(k, math.nan) * 1e6 for k in ("x_peak_m", "y_peak_m", "x_rms_m",
-                                                            "y_rms_m")),
-                     ref.get("x_rms_m", math.nan) * 1e6, w.get("attenuation_db"),
+                     *(um(w, k) for k in ("x_peak_m", "y_peak_m", "x_rms_m", "y_rms_m")),
+                     um(ref, "x_rms_m"), w.get("attenuation_db"),
                      "; ".join(f"{k}: {_fmt(a * 1e6, 3)}" for k, a in amp.items()),
                      "; ".join(f"{k}: {_fmt(a, 3)}" for k, a in att.items())])
     head = ["window", "t [s]", "disturbances", "samples", "x peak [µm]", "y peak [µm]",
