@@ -167,9 +167,27 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
         rows.append({"label": run.label, "folder": folder.name, **row})
         if progress is not None:
             progress(run.label)
+    add_attenuation(rows)
     (out / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json))
     (out / "comparison.md").write_text(markdown_table(rows))
     return rows
+
+
+def add_attenuation(rows: list[dict]) -> None:
+    """Per harmonic, the attenuation of x in dB against the study's baseline run (the first
+    slice-motor run with the baseline controller), side by side with the sensitivity peak."""
+    ref = next((r for r in rows if r.get("plant") == "bsm" and r.get("controller") == "baseline"),
+               None)
+    if ref is None:
+        return
+    for r in rows:
+        if r.get("plant") != "bsm":
+            continue
+        for key in [k for k in r if k.startswith("x_h") and k.endswith("_m")]:
+            a, b = ref.get(key), r[key]
+            k = key[3:-2]
+            r[f"attenuation_h{k}_db"] = (20 * math.log10(a / b) if a and b and a > 0 and b > 0
+                                         else None)
 
 
 def _json(o):

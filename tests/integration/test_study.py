@@ -68,6 +68,7 @@ def test_short_study_tabulates_the_trade_off(tmp_path, capsys):
     for r in (base, notch, im):
         assert r["sensitivity_zone"] in "ABCD" and r["sensitivity_peak"] > 1.0
     assert rows["ems paper"]["sensitivity_zone"] == "unstable loop"
+    assert im["attenuation_h1_db"] > 30 and base["attenuation_h1_db"] == 0.0
     assert (out / "comparison.md").read_text().count("\n") == 6
     assert (out / "baseline" / "summary.json").exists()
 

@@ -31,13 +31,21 @@ def _stats(result: SimResult, t0: float, t1: float, harmonics) -> dict:
 
 
 def bsm_window_summary(result: SimResult, reference: SimResult | None, t0: float, t1: float,
-                       label: str, harmonics, disturbances) -> dict:
+                       label: str, harmonics, disturbances, params=None) -> dict:
     """Summary of [t0, t1): what is active, how big x and y are (the true rotor position;
     the measured one differs under a measurement disturbance), and, with a reference run
     with the internal model off, the attenuation in dB of the RMS radial residual."""
     active = sorted({d.location for d in disturbances if d.t_on < t1 and d.t_off > t0})
     out = {"t_start": t0, "t_end": t1, "label": label, "disturbance_locations": active,
            **_stats(result, t0, t1, harmonics)}
+    if params is not None:
+        from magbearing.analysis.power import bsm_coil_power
+
+        pw = bsm_coil_power(result, params, t0, t1)
+        out["coil_power"] = {"rms_current_A": {c: v["rms_A"] for c, v in pw["coils"].items()},
+                             "copper_loss_W": {c: v["copper_loss_W"] for c, v in pw["coils"].items()},
+                             "total_copper_loss_W": pw["total_copper_loss_W"],
+                             "peak_voltage_V": pw["peak_voltage_V"]}
     if reference is not None:
         ref = _stats(reference, t0, t1, harmonics)
         out["reference_internal_model_off"] = ref
