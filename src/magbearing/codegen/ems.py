@@ -23,6 +23,14 @@ def _state_bytes(precision: str) -> int:
     return ctypes.sizeof(State)
 
 
+def _count_ops(source: str, start: str) -> dict:
+    """Arithmetic operators written in the step function's source (loops counted once per
+    iteration of the 3 axes / 4 magnets they run over is not attempted: a lower bound)."""
+    body = source[source.index(start):]
+    return {"mul": body.count(" * "), "add": body.count(" + ") + body.count(" - ")
+            + body.count("+= "), "div": body.count(" / ")}
+
+
 def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double",
                  scenario: str = "") -> GeneratedCode:
     if not NAME_RE.match(name):
@@ -56,7 +64,7 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
         "anti_windup": ANTI_WINDUP.index(form.anti_windup),
         "deriv_on_measurement": form.derivative_on_measurement,
         "state_bytes": _state_bytes(precision), "table_bytes": (12 * 3 + 14 + 42) * 4 + 15 * size,
-        "ops": {"mul": 60, "add": 60, "div": 18},
+        "ops": {"mul": 0, "add": 0, "div": 0},
         "accuracy": "", "target_sizes": "",
         # the built-in step's tolerance in double; in float the forces round at ~1e-7
         "sat_tol": "1e-9" if precision == "double" else "1e-5F",
@@ -64,6 +72,7 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
     env = _env()
     files = {f"{name}.h": env.get_template("ems.h.j2").render(ctx),
              f"{name}.c": env.get_template("ems.c.j2").render(ctx)}
+    ctx["ops"] = _count_ops(files[f"{name}.c"], f"void {name}_step(")
     info = {"precision": precision, "state_bytes": ctx["state_bytes"], "context": ctx,
             "md_template": "ems.md.j2"}
     return GeneratedCode(name=name, precision=precision, files=files,
