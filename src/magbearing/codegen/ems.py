@@ -24,8 +24,8 @@ def _state_bytes(precision: str) -> int:
 
 
 def _count_ops(source: str, start: str) -> dict:
-    """Arithmetic operators written in the step function's source (loops counted once per
-    iteration of the 3 axes / 4 magnets they run over is not attempted: a lower bound)."""
+    """Arithmetic operators written in the step function's source, each loop body counted
+    once (the loops over the 3 axes and 4 magnets run it more often): a lower bound."""
     body = source[source.index(start):]
     return {"mul": body.count(" * "), "add": body.count(" + ") + body.count(" - ")
             + body.count("+= "), "div": body.count(" / ")}
