@@ -129,7 +129,8 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
     u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
     u_held, u_next = u_init.copy(), u_init.copy()
     x = x0.copy()
-    controller.reset() if (controller is not None and setup.controller_on) else None
+    if controller is not None and setup.controller_on:
+        controller.reset()
     status, t_stop = 0, n * ts
     last_report = time.monotonic()
     for k in range(n):
