@@ -2,7 +2,6 @@
 closed loop (multisine injected at the controller output, as on a test rig)."""
 
 from dataclasses import replace
-from importlib import resources
 
 import numpy as np
 import pytest

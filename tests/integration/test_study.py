@@ -3,7 +3,6 @@
 import json
 from importlib import resources
 
-import pytest
 
 from magbearing.cli import main
 from magbearing.study import load_study

@@ -49,14 +49,6 @@ def _lit(v: float, precision: str) -> str:
     return text + ("F" if precision == "float" else "")
 
 
-def _table_body(arr: np.ndarray, precision: str) -> str:
-    rows = []
-    for block in arr:
-        inner = ", ".join("{" + ", ".join(_lit(v, precision) for v in row) + "}" for row in block)
-        rows.append("    {" + inner + "}")
-    return ",\n".join(rows)
-
-
 def _sparse_program(form: BSMControllerForm, precision: str):
     """The stacked matrix [[Cc, Dc], [Ac, Bc]] of every speed (on and off) reduced to its
     structurally nonzero entries: (table text, rows with their terms, nnz, dense size)."""

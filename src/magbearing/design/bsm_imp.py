@@ -23,16 +23,18 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import expm
 from scipy.signal import place_poles
 
 from magbearing.design.axis_model import axis_model, delayed
-from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_A, CHAIN_C, POSITION, VELOCITY,
-                                            _check_poles)
+from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_C, POSITION, VELOCITY,
+                                            _check_poles, closed_loop_design_model)
 from magbearing.design.observer import ObserverControllerMatrices, observer_controller
 from magbearing.design.place import DesignError, _match_error, place
 from magbearing.design.regulator import (RegulatorSolution, harmonic_exosystem,
                                          solve_regulator_equations)
+
+
+MEASURED = [POSITION, ACCELERATION]
 
 
 @dataclass(frozen=True)
@@ -188,7 +190,7 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
         Tinv = np.linalg.inv(T)
         Phi, Gam = T @ Phi @ Tinv, T @ Gam
         Kfull_on = Kfull_on @ Tinv            # K on the estimated rotor state, no w
-    measured = [POSITION, ACCELERATION]
+    measured = MEASURED
     memory = [3 + s] if delay else []
     unmeasured = [VELOCITY] + idx_w
     op_z = np.exp(op_s * ts)
@@ -203,23 +205,13 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
     on_loop = observer_controller(Phi, Gam, Kfull_on, G, measured, memory, unmeasured, [VELOCITY])
     off_loop = observer_controller(Phi, Gam, Kfull_off, G, measured, memory, unmeasured,
                                    [VELOCITY])
-    cl = _closed_loop(Phi_p, Gam_p, on_loop, delay)
+    cl = closed_loop_design_model(Phi_p, Gam_p, on_loop, MEASURED)
     return IMAxisDesign(omega=omega, ts=ts, harmonics=ks, constant=constant, delay=delay,
                         Phi=Phi, Gamma_in=Gam, K=K, Pi=reg.Pi, Gamma_reg=reg.Gamma, K_imp=K_imp,
                         on=on, off=off, on_loop=on_loop, off_loop=off_loop, params=params,
                         observer_poles_z=op_z, observer_achieved_z=achieved,
                         observer_relative_error=err, regulator_residual=reg.relative_residual,
                         closed_loop_poles_z=np.linalg.eigvals(cl))
-
-
-def _closed_loop(Phi_p, Gam_p, ctrl: ObserverControllerMatrices, delay: bool) -> np.ndarray:
-    """Closed-loop matrix of the design plant (no exosystem) with the controller."""
-    npl, nxi = Phi_p.shape[0], ctrl.Ac.shape[0]
-    Cm = np.zeros((2, npl))
-    Cm[0, POSITION] = Cm[1, ACCELERATION] = 1.0
-    top = np.hstack([Phi_p + Gam_p @ ctrl.Dc[:1] @ Cm, Gam_p @ ctrl.Cc[:1]])
-    bottom = np.hstack([ctrl.Bc @ Cm, ctrl.Ac])
-    return np.vstack([top, bottom])
 
 
 def disturbance_to_position(design: IMAxisDesign, z: complex, *, regulator_on: bool = True
@@ -236,7 +228,7 @@ def disturbance_to_position(design: IMAxisDesign, z: complex, *, regulator_on: b
     # input matrix of a held acceleration disturbance: the model's response to a constant
     Bd3 = axis_model(ts, np.zeros((1, 1)), design.params).Pd
     Bd = np.vstack([Bd3, np.zeros((1, 1))]) if delay else Bd3
-    A = _closed_loop(Phi_p, Gam_p, ctrl, delay)
+    A = closed_loop_design_model(Phi_p, Gam_p, ctrl, MEASURED)
     nxi = ctrl.Ac.shape[0]
     B = np.vstack([Bd, np.zeros((nxi, 1))])
     C = np.zeros((1, A.shape[0]))

@@ -13,7 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from magbearing.design.bsm_imp import IMAxisDesign, _closed_loop, design_im_axis
+from magbearing.design.bsm_baseline import closed_loop_design_model
+from magbearing.design.bsm_imp import MEASURED, IMAxisDesign, design_im_axis
 from magbearing.design.observer import ObserverControllerMatrices
 from magbearing.design.place import DesignError, _match_error
 
@@ -84,7 +85,8 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
                                           G=exact.on.G, observer_achieved=exact.observer_achieved_z)
         s = 2 * len(exact.harmonics) + (1 if constant else 0)
         idx_p = [0, 1, 2] + ([3 + s] if delay else [])
-        cl = _closed_loop(exact.Phi[np.ix_(idx_p, idx_p)], exact.Gamma_in[idx_p], ctrl, delay)
+        cl = closed_loop_design_model(exact.Phi[np.ix_(idx_p, idx_p)], exact.Gamma_in[idx_p],
+                                      ctrl, MEASURED)
         pole_err = max(pole_err, _match_error(exact.closed_loop_poles_z, np.linalg.eigvals(cl),
                                               z_plane=True))
     worst = max(d.observer_relative_error for d in designs)

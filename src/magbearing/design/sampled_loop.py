@@ -81,13 +81,11 @@ def sampled_loop_matrix(form: BSMControllerForm, omega: float, *, delay: bool = 
     """
     nxi = form.nxi
     n = 6 + 2 * nxi + (2 if delay else 0)
-    base = _sample_map(form, omega, delay, np.zeros(n))
     J = np.zeros((n, n))
     for j in range(n):
         e = np.zeros(n)
         e[j] = scale
         J[:, j] = (_sample_map(form, omega, delay, e) - _sample_map(form, omega, delay, -e)) / (2 * scale)
-    del base
     return _rotation(-omega * form.ts, nxi, delay) @ J
 
 
