@@ -52,12 +52,12 @@ PC_METHOD = "RK45"
 
 def build_loop() -> SimpleNamespace:
     """The benchmark loop, built with the library exactly as a user would."""
-    from magbearing.controllers.bsm import BSMController, BSMControllerForm
+    from magbearing.plants.bsm.controller import BSMController, BSMControllerForm
     from magbearing.controllers.speed_profile import SpeedProfile
-    from magbearing.design.bsm_baseline import design_axis
-    from magbearing.design.drive import design_drive
+    from magbearing.plants.bsm.baseline import design_axis
+    from magbearing.plants.bsm.drive import design_drive
     from magbearing.params import default_bsm_params
-    from magbearing.plants.bsm import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
+    from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
     from magbearing.sim.blocks import ActuatorChannel, SensorChannel
     from magbearing.sim.engine import LoopSetup
 
@@ -97,7 +97,7 @@ def median_time(fn, repeats: int) -> tuple[float, list[float], object]:
 
 def sampled_loop(loop, t_end: float, advance) -> np.ndarray:
     """States x(t_k) of a run whose plant is advanced over each sample by ``advance``."""
-    from magbearing.controllers.bsm import BSMControllerTwin
+    from magbearing.plants.bsm.controller import BSMControllerTwin
 
     plant, inputs, acts = loop.plant, loop.inputs, loop.setup.actuators
     twin = BSMControllerTwin(loop.form)

@@ -156,7 +156,7 @@ def cmd_codegen(args) -> int:
               f".bss {sizes['bss']} B." if sizes else
               "## Cortex-M4F\n\nNot built: " + ("the cross compiler arm-none-eabi-gcc is not "
               "installed." if args.precision == "float" else "generate with --precision float."))
-    from magbearing.codegen.bsm import render_markdown
+    from magbearing.codegen.render import render_markdown
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -260,7 +260,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
-    from magbearing.codegen.bsm import CodegenError
+    from magbearing.codegen.render import CodegenError
     from magbearing.design.place import DesignError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError

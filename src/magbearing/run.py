@@ -12,7 +12,7 @@ from __future__ import annotations
 import importlib
 from types import ModuleType
 
-CASE_MODULES = {"bsm": "magbearing.cases.bsm", "ems_wheel": "magbearing.cases.ems_wheel"}
+CASE_MODULES = {"bsm": "magbearing.plants.bsm.case", "ems_wheel": "magbearing.plants.ems_wheel.case"}
 
 
 def case_module(scenario) -> ModuleType:

@@ -9,12 +9,12 @@ from hypothesis import given, settings, strategies as st
 from numpy.testing import assert_allclose
 
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.design.bsm_baseline import (CHAIN_A, CHAIN_B, axis_statespace, design_axis,
+from magbearing.plants.bsm.baseline import (CHAIN_A, CHAIN_B, axis_statespace, design_axis,
                                             design_model_statespace)
-from magbearing.design.bsm_design import design_bsm_baseline
+from magbearing.plants.bsm.baseline_design import design_bsm_baseline
 from magbearing.design.discretize import zoh
 from magbearing.design.place import DesignError, _match_error, place
-from magbearing.params import default_bsm_params
+from magbearing.plants.bsm.params import default_bsm_params
 
 POLE_RTOL = 1e-9
 POLY_ATOL = 1e-6
@@ -102,7 +102,7 @@ def test_sampled_loop_poles_do_not_depend_on_speed_or_coupling():
     frame the pole moduli of the sampled-data loop are the same for all c_s and speeds,
     up to the c_s part of holding alpha(x) over a sample (below 1e-5 at 10 kHz while the
     rotor turns)."""
-    from magbearing.design.sampled_loop import sampled_loop_poles
+    from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 
     ref = _moduli(sampled_loop_poles(_form(0.0, 1e-4), W0))
     for c_s in (0.0, 0.25, 0.5):
@@ -119,7 +119,7 @@ def test_sampled_loop_with_the_true_plant_has_the_designed_poles(ts, delay):
     has exactly the designed poles. At standstill (omega = 0) a large c_s = 0.5 makes the
     held stiffness anisotropic and moves them by up to 2 % at 2 kHz (rotating, the effect
     averages out: see the test above)."""
-    from magbearing.design.sampled_loop import sampled_loop_matrix
+    from magbearing.plants.bsm.sampled_loop import sampled_loop_matrix
 
     want = np.exp(np.array(STATE_POLES + OBS_POLES, complex) * ts)
     # with the delay the held alpha is a sample old: its c_s part is not modelled, so only

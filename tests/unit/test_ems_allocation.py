@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.optimize import linprog, nnls
 
-from magbearing.design.allocation import (NNLS, PLAIN, SHIFTED, allocate, allocation_matrix,
+from magbearing.plants.ems_wheel.allocation import (NNLS, PLAIN, SHIFTED, allocate, allocation_matrix,
                                           min_norm, nonnegative_exists, wrench)
 
 W = 0.05

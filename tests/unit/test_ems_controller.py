@@ -9,10 +9,10 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from magbearing.controllers.ems_pid import EMSController, EMSControllerForm, EMSControllerTwin
-from magbearing.design.allocation import wrench
-from magbearing.params.ems_wheel import default_ems_params
-from magbearing.plants.ems_wheel import EMSPlantInputs, output
+from magbearing.plants.ems_wheel.controller import EMSController, EMSControllerForm, EMSControllerTwin
+from magbearing.plants.ems_wheel.allocation import wrench
+from magbearing.plants.ems_wheel.params import default_ems_params
+from magbearing.plants.ems_wheel.model import EMSPlantInputs, output
 
 P = default_ems_params()
 INPUTS = EMSPlantInputs(P, "lag")

@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from magbearing.controllers.ems_pid import EMSControllerForm, EMSControllerTwin
-from magbearing.design.ems_loops import (closed_loop_poles, loop_models, loop_transfer_function,
+from magbearing.plants.ems_wheel.controller import EMSControllerForm, EMSControllerTwin
+from magbearing.plants.ems_wheel.loops import (closed_loop_poles, loop_models, loop_transfer_function,
                                          margins_control, margins_dense, tune_loops, verdict)
 from magbearing.design.pid import PIDGains, pid_tf_coeffs
 from magbearing.design.place import DesignError
-from magbearing.params.ems_wheel import default_ems_params
-from magbearing.plants.ems_wheel import (EMSPlantInputs, levitated_state, levitation_point, output,
+from magbearing.plants.ems_wheel.params import default_ems_params
+from magbearing.plants.ems_wheel.model import (EMSPlantInputs, levitated_state, levitation_point, output,
                                          rhs)
 
 P = default_ems_params()

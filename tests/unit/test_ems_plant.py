@@ -12,8 +12,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from magbearing.params.ems_wheel import MU0, default_ems_params
-from magbearing.plants.ems_wheel import (EMSPlantInputs, Push, contact_force, current_for_force,
+from magbearing.plants.ems_wheel.params import MU0, default_ems_params
+from magbearing.plants.ems_wheel.model import (EMSPlantInputs, Push, contact_force, current_for_force,
                                          levitated_state, levitation_point, magnet_force,
                                          magnet_gaps, magnet_xy, pose_from_sensor_gaps, rest_state,
                                          rhs, sensor_gaps, output, ems_plant_model)

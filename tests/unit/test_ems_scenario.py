@@ -81,7 +81,7 @@ def test_bad_input_is_one_line_naming_the_field(text, exc, needle):
 
 
 def test_params_refuse_a_bad_value_directly():
-    from magbearing.params.ems_wheel import default_ems_params
+    from magbearing.plants.ems_wheel.params import default_ems_params
 
     with pytest.raises(ParameterError, match="plant.gap_rest"):
         default_ems_params(gap_rest=-1e-4)

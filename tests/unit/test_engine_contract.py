@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from magbearing.params import default_bsm_params
-from magbearing.plants.bsm import BSMPlantInputs, bsm_plant_model
-from magbearing.plants.model import PlantModel
+from magbearing.plants.bsm.params import default_bsm_params
+from magbearing.plants.bsm.model import BSMPlantInputs, bsm_plant_model
+from magbearing.sim.plant import PlantModel
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 

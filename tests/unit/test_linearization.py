@@ -8,8 +8,8 @@ import sympy as sp
 from numpy.testing import assert_allclose
 
 from magbearing._core.build import load_core
-from magbearing.design.linearize import derive_bsm_linearization, python_linearization
-from magbearing.params import default_bsm_params
+from magbearing.plants.bsm.linearize import derive_bsm_linearization, python_linearization
+from magbearing.plants.bsm.params import default_bsm_params
 
 TWIN_RTOL = 1e-12
 
@@ -33,7 +33,7 @@ def test_alpha_equals_corrected_paper_formula():
 def test_closed_loop_in_z_coordinates_is_the_chain():
     """Along the plant with u = alpha + beta nu, z = [x, a_x, v_x] obeys z1' = z3,
     z3' = z2 (+ force/m), z2' = nu exactly, for every angle, speed and c_s."""
-    from magbearing.plants.bsm import bearing_acceleration, bearing_current_rates
+    from magbearing.plants.bsm.model import bearing_acceleration, bearing_current_rates
     from types import SimpleNamespace
 
     d = derive_bsm_linearization()

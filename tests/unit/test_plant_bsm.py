@@ -8,8 +8,8 @@ import sympy as sp
 from numpy.testing import assert_allclose
 
 from magbearing._core.build import load_core
-from magbearing.params import default_bsm_params
-from magbearing.plants.bsm import (AngleLockedDisturbance, BSMPlantInputs, bearing_acceleration,
+from magbearing.plants.bsm.params import default_bsm_params
+from magbearing.plants.bsm.model import (AngleLockedDisturbance, BSMPlantInputs, bearing_acceleration,
                                    c_plant_binding, open_loop_stiffness_eigenvalues, output, rhs,
                                    touchdown_margin)
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from magbearing.analysis.power import bsm_coil_power, coil_power
-from magbearing.params import default_bsm_params
+from magbearing.plants.bsm.params import default_bsm_params
 from magbearing.sim.result import SimResult, Signals
 
 TS = 1e-4                 # s, sample time

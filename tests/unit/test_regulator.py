@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from magbearing.design.bsm_baseline import CHAIN_A, CHAIN_B, CHAIN_C
-from magbearing.design.bsm_imp import (default_observer_poles, design_im_axis,
+from magbearing.plants.bsm.baseline import CHAIN_A, CHAIN_B, CHAIN_C
+from magbearing.plants.bsm.internal_model import (default_observer_poles, design_im_axis,
                                        disturbance_to_position)
 from magbearing.design.place import DesignError, _match_error
 from magbearing.design.regulator import (check_harmonics, harmonic_exosystem,
                                          solve_regulator_equations)
-from magbearing.params import default_bsm_params
+from magbearing.plants.bsm.params import default_bsm_params
 
 RESIDUAL_RTOL = 1e-10
 STATE_POLES = [-1000, -700 + 700j, -700 - 700j]

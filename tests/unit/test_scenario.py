@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from magbearing.params.bsm import DEFAULT_SET, BSMParams
+from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
 from magbearing.scenario import (ConstantSpeed, ControllerSpec, HeartbeatSpeed, RampSpeed,
                                  Scenario, ScenarioError, dump_scenario, load_scenario,
                                  load_scenario_text)

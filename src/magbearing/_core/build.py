@@ -22,11 +22,11 @@ from cffi import FFI
 PACKAGE = "magbearing"
 # Every C source of the core and every header (cffi-parseable: plain declarations only;
 # lines starting with '#' are dropped for cffi). A new plant or controller adds its files here.
-STATIC_SOURCES = ("_core/engine.c", "plants/bsm_plant.c", "controllers/bsm_controller.c",
-                  "plants/ems_wheel.c", "controllers/ems_pid.c")
-HEADERS = ("_core/magbearing.h", "plants/ems_wheel.h", "controllers/ems_pid.h")
-INCLUDE_DIRS = ("_core", "plants", "controllers")
-GENERATOR_MODULES = ("design/linearize.py", "plants/bsm.py", "_core/build.py")
+STATIC_SOURCES = ("_core/engine.c", "plants/bsm/model.c", "plants/bsm/controller.c",
+                  "plants/ems_wheel/model.c", "plants/ems_wheel/controller.c")
+HEADERS = ("_core/magbearing.h", "plants/ems_wheel/model.h", "plants/ems_wheel/controller.h")
+INCLUDE_DIRS = ("_core", "plants/bsm", "plants/ems_wheel")
+GENERATOR_MODULES = ("plants/bsm/linearize.py", "plants/bsm/model.py", "_core/build.py")
 # -ffp-contract=off: no fused multiply-add, so the core rounds as its Python twin does
 CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared", "-std=gnu99",
           "-Wall", "-Wextra")
@@ -52,7 +52,7 @@ def cdef_text() -> str:
 
 
 def _generated_sources() -> dict[str, str]:
-    from magbearing.design.linearize import bsm_linearization_c_source
+    from magbearing.plants.bsm.linearize import bsm_linearization_c_source
     return {"bsm_linearization.c": bsm_linearization_c_source()}
 
 

@@ -110,7 +110,7 @@ int bsm_ctrl_step(void *state, const void *config, double t, const double *y, do
 void bsm_ctrl_reset(bsm_ctrl_state *s);
 double bsm_speed_reference(const bsm_ctrl_config *c, double t, double *w_dot);
 
-/* derived symbolically (sympy) from the plant model, see magbearing.design.linearize */
+/* derived symbolically (sympy) from the plant model, see magbearing.plants.bsm.linearize */
 /* c2 = cos(2 phi), s2 = sin(2 phi) */
 void bsm_accel(const bsm_ctrl_config *c, double i_x, double i_y, double x, double y,
                double c2, double s2, double *a);

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.controllers.bsm import BSMControllerForm
+from magbearing.plants.bsm.controller import BSMControllerForm
 from magbearing.design.discretize import zoh
 
 ZONE_LIMITS = ((3.0, "A"), (4.0, "B"), (5.0, "C"))
@@ -112,7 +112,7 @@ def ems_loop_sensitivity(loop, gains, *, points: int = 2000) -> SensitivityResul
     """|S| = |1 / (1 + L)| of one EMS-wheel loop (``design.ems_loops``: the discrete PID
     times the sampled plant with the force law refreshed at samples), up to half the
     sample rate; ``stable`` from the closed-loop poles."""
-    from magbearing.design.ems_loops import closed_loop_poles
+    from magbearing.plants.ems_wheel.loops import closed_loop_poles
     from magbearing.design.pid import pid_response
 
     w = np.geomspace(2 * math.pi * 0.1, math.pi / loop.ts * (1 - 1e-9), points)

@@ -16,7 +16,7 @@ from pathlib import Path
 from cffi import FFI
 
 from magbearing._core.build import cache_dir, compile_shared
-from magbearing.codegen.bsm import GeneratedCode
+from magbearing.codegen.render import GeneratedCode
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 SIL_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")

@@ -1,6 +1,6 @@
 """Discrete PID: gains, transfer function, and a loop-shaping tuner.
 
-The controller (``magbearing.controllers.ems_pid``) runs the parallel form with a filtered
+The controller (``magbearing.plants.ems_wheel.controller``) runs the parallel form with a filtered
 derivative, discretized with backward Euler::
 
     C(z) = K_P + K_I Ts z/(z - 1) + K_D (z - 1)/((T_f + Ts) z - T_f)

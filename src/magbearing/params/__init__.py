@@ -1,7 +1,7 @@
-"""Frozen, unit-annotated parameter sets."""
+"""Frozen, unit-annotated parameters: fields with unit, range and description, named sets
+in a kit's ``sets/`` folder, one-line errors."""
 
-from magbearing.params.base import ParameterError, describe, load_parameter_set, parameter_set_notes
-from magbearing.params.bsm import BSMParams, default_bsm_params
+from magbearing.params.base import (ParameterError, describe, load_parameter_set, param,
+                                    parameter_set_notes)
 
-__all__ = ["BSMParams", "ParameterError", "default_bsm_params", "describe", "load_parameter_set",
-           "parameter_set_notes"]
+__all__ = ["ParameterError", "describe", "load_parameter_set", "param", "parameter_set_notes"]

@@ -97,22 +97,25 @@ def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
 def load_parameter_set(cls: type[T], name: str, overrides: dict[str, Any] | None = None,
                        *, where: str = "plant.") -> T:
     """Load a shipped named parameter set and apply overrides (validated)."""
-    available = sorted(p.name[:-5] for p in resources.files("magbearing.params.sets").iterdir()
-                       if p.name.endswith(".toml"))
+    available = sorted(p.name[:-5] for p in sets_folder(cls).iterdir() if p.name.endswith(".toml"))
     if name not in available:
         raise ParameterError(unknown_key_message(f"{where}parameter_set=", name, available)
                              .replace(": unknown key", ": unknown parameter set"))
-    raw = tomllib.loads(resources.files("magbearing.params.sets").joinpath(f"{name}.toml")
-                        .read_text(encoding="utf-8"))
+    raw = tomllib.loads(sets_folder(cls).joinpath(f"{name}.toml").read_text(encoding="utf-8"))
     values = {k: v["value"] for k, v in raw.get("values", {}).items()}
     values.update(overrides or {})
     return build_params(cls, values, where=where)
 
 
-def parameter_set_notes(name: str) -> dict[str, dict[str, Any]]:
-    """The per-value notes (unit, source or assumed) of a shipped parameter set."""
-    raw = tomllib.loads(resources.files("magbearing.params.sets").joinpath(f"{name}.toml")
-                        .read_text(encoding="utf-8"))
+def sets_folder(cls: type):
+    """The folder of a parameter class's named sets: ``sets/`` beside its module (a kit's
+    ``params.py`` and its ``sets/*.toml``)."""
+    return resources.files(cls.__module__.rpartition(".")[0]).joinpath("sets")
+
+
+def parameter_set_notes(cls: type, name: str) -> dict[str, dict[str, Any]]:
+    """The per-value notes (unit, source or assumed) of a shipped parameter set of ``cls``."""
+    raw = tomllib.loads(sets_folder(cls).joinpath(f"{name}.toml").read_text(encoding="utf-8"))
     return dict(raw.get("values", {}))
 
 

@@ -258,7 +258,7 @@ def _params(sc) -> str:
     from magbearing.params import describe, parameter_set_notes
 
     set_name = sc.plant.parameter_set
-    notes = parameter_set_notes(set_name)
+    notes = parameter_set_notes(type(sc.params()), set_name)
     overrides = dict(getattr(sc.plant, "overrides", {}) or {})
     rows = []
     for r in describe(sc.params()):

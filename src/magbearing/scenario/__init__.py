@@ -20,6 +20,6 @@ __all__ = ["Actuators", "AngleSensor", "BSMPlant", "ConstantSpeed", "ControllerS
            "SpeedProfile", "SpeedSensor", "Window", "dump_scenario", "load_scenario", "load_scenario_text",
            "scenario_from_dict"]
 
-from magbearing.scenario.ems_schema import EMSScenario  # noqa: E402  (EMS wheel scenarios)
+from magbearing.plants.ems_wheel.scenario import EMSScenario  # noqa: E402  (EMS wheel scenarios)
 
 __all__ += ["EMSScenario"]

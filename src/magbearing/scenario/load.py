@@ -60,7 +60,7 @@ def scenario_from_dict(data: dict[str, Any]) -> Scenario:
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")
     plant = data.get("plant")
     if isinstance(plant, dict) and plant.get("model") == "ems_wheel":   # EMS wheel scenario
-        from magbearing.scenario.ems_schema import EMSScenario
+        from magbearing.plants.ems_wheel.scenario import EMSScenario
         try:
             return EMSScenario.model_validate(data)
         except ValidationError as exc:

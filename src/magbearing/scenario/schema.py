@@ -17,7 +17,7 @@ from pydantic import (AfterValidator, AllowInfNan, BaseModel, ConfigDict, Discri
                       PrivateAttr, Strict, Tag, ValidationError, field_validator, model_validator)
 
 from magbearing.params.base import load_parameter_set
-from magbearing.params.bsm import DEFAULT_SET, BSMParams
+from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 """Conversion factor from rpm to rad/s."""
@@ -116,7 +116,7 @@ class BSMPlant(Section):
     toml_path: ClassVar[str] = "plant"
     model: Literal["bsm"] = Field("bsm", description="plant model")
     parameter_set: str = Field(DEFAULT_SET, strict=True,
-                               description="shipped parameter set (magbearing.params.sets)")
+                               description="shipped parameter set (the sets folder of the plant kit)")
     overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
         default_factory=FrozenMap,
         description="BSMParams field name -> value in that field's SI unit (see BSMParams)")

@@ -33,7 +33,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from magbearing.plants.model import PlantModel
+from magbearing.sim.plant import PlantModel
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel, quantize
 from magbearing.sim.result import SimResult, Signals
 

@@ -15,14 +15,14 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from magbearing.controllers.ems_pid import EMSController, EMSControllerForm
-from magbearing.design.ems_loops import LOOPS, LoopModel, analyze, loop_models, tune_loops
+from magbearing.plants.ems_wheel.controller import EMSController, EMSControllerForm
+from magbearing.plants.ems_wheel.loops import LOOPS, LoopModel, analyze, loop_models, tune_loops
 from magbearing.design.pid import PIDGains
 from magbearing.design.place import DesignError
-from magbearing.plants.ems_wheel import (EMSPlantInputs, LevitationPoint, Push, ems_plant_model,
+from magbearing.plants.ems_wheel.model import (EMSPlantInputs, LevitationPoint, Push, ems_plant_model,
                                          levitated_state, levitation_point, rest_state)
-from magbearing.plants.model import PlantModel
-from magbearing.scenario.ems_schema import EMSScenario
+from magbearing.sim.plant import PlantModel
+from magbearing.plants.ems_wheel.scenario import EMSScenario
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 from magbearing.sim.result import SimResult
@@ -155,7 +155,7 @@ def _verdict(analysis, lev: dict, status: str) -> str:
 
 
 def summarize(case: Case, result: SimResult) -> dict[str, Any]:
-    from magbearing.analysis.ems_metrics import ems_metrics
+    from magbearing.plants.ems_wheel.metrics import ems_metrics
 
     sc = case.scenario
     p = sc.params()
@@ -209,7 +209,7 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
 
 def figures(case: Case, result: SimResult) -> dict:
     """The run's figures by file name (no side effects)."""
-    from magbearing.report.ems_plots import (currents_figure, loops_figure, push_figure,
+    from magbearing.plants.ems_wheel.figures import (currents_figure, loops_figure, push_figure,
                                              response_figure)
 
     sc = case.scenario
@@ -245,9 +245,9 @@ def design_summary(case: Case) -> dict:
 
 
 def generate_code(case: Case, *, name: str, precision: str):
-    """The scenario's controller as C99 (``magbearing.codegen.ems``)."""
-    from magbearing.codegen.bsm import CodegenError
-    from magbearing.codegen.ems import generate_ems
+    """The scenario's controller as C99 (``magbearing.plants.ems_wheel.codegen``)."""
+    from magbearing.codegen.render import CodegenError
+    from magbearing.plants.ems_wheel.codegen import generate_ems
 
     if case.form is None:
         raise CodegenError("controller: this scenario has no controller to generate")

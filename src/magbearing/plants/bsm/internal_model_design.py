@@ -12,14 +12,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.controllers.bsm import BSMControllerForm
+from magbearing.plants.bsm.controller import BSMControllerForm
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.design.bsm_imp import default_observer_poles
-from magbearing.design.bsm_schedule import ScheduledIM, schedule_im
-from magbearing.design.drive import DriveDesign, design_drive
+from magbearing.plants.bsm.internal_model import default_observer_poles
+from magbearing.plants.bsm.schedule import ScheduledIM, schedule_im
+from magbearing.plants.bsm.drive import DriveDesign, design_drive
 from magbearing.design.place import DesignError
-from magbearing.design.sampled_loop import sampled_loop_poles
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
+from magbearing.plants.bsm.params import BSMParams
 
 
 def _pairs(z) -> list[list[float]]:

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from magbearing.controllers.bsm import BSMControllerForm, BSMControllerTwin
-from magbearing.plants.bsm import BSMPlantInputs, rhs
+from magbearing.plants.bsm.controller import BSMControllerForm, BSMControllerTwin
+from magbearing.plants.bsm.model import BSMPlantInputs, rhs
 
 # plant states of the bearing (indices into the 9-state vector), as (x, y) pairs
 _PAIRS = ((0, 1), (3, 4), (6, 7))

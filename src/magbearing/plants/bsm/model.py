@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.params import BSMParams
 
 STATE_NAMES = ("i_x", "i_y", "i_m", "x", "y", "phi", "v_x", "v_y", "omega")
 STATE_UNITS = ("A", "A", "A", "m", "m", "rad", "m/s", "m/s", "rad/s")
@@ -164,7 +164,7 @@ def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
 
 def bsm_plant_model(inputs: BSMPlantInputs):
     """The slice motor as a PlantModel for the engine."""
-    from magbearing.plants.model import PlantModel
+    from magbearing.sim.plant import PlantModel
 
     return PlantModel(name="bsm", state_names=STATE_NAMES, state_units=STATE_UNITS,
                       input_names=INPUT_NAMES, input_units=INPUT_UNITS,

@@ -1,5 +1,5 @@
 /* EMS-wheel controller: pose from gap sensors, PID, force allocation, force-to-current
- * law (compiled twin of magbearing.controllers.ems_pid). cffi-parseable declarations. */
+ * law (compiled twin of magbearing.plants.ems_wheel.controller). cffi-parseable declarations. */
 #ifndef EMS_PID_H
 #define EMS_PID_H
 

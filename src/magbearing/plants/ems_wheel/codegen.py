@@ -6,8 +6,9 @@ from __future__ import annotations
 
 import ctypes
 
-from magbearing.codegen.bsm import NAME_RE, PRECISIONS, CodegenError, GeneratedCode, _env, _lit
-from magbearing.controllers.ems_pid import ANTI_WINDUP, EMSControllerForm
+from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
+                                      template_environment)
+from magbearing.plants.ems_wheel.controller import ANTI_WINDUP, EMSControllerForm
 
 
 def _state_bytes(precision: str) -> int:
@@ -33,15 +34,11 @@ def _count_ops(source: str, start: str) -> dict:
 
 def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double",
                  scenario: str = "") -> GeneratedCode:
-    if not NAME_RE.match(name):
-        raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
-                           "1 to 31 characters, starting with a letter")
-    if precision not in PRECISIONS:
-        raise CodegenError(f"--precision: {precision!r}; allowed: float, double")
+    check_request(name, precision)
     real, size = PRECISIONS[precision]
 
     def lit(v):
-        return _lit(v, precision)
+        return c_literal(v, precision)
 
     def triple(v):
         return ", ".join(lit(x) for x in v)
@@ -69,11 +66,11 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
         # the built-in step's tolerance in double; in float the forces round at ~1e-7
         "sat_tol": "1e-9" if precision == "double" else "1e-5F",
     }
-    env = _env()
+    env = template_environment("magbearing.plants.ems_wheel")
     files = {f"{name}.h": env.get_template("ems.h.j2").render(ctx),
              f"{name}.c": env.get_template("ems.c.j2").render(ctx)}
     ctx["ops"] = _count_ops(files[f"{name}.c"], f"void {name}_step(")
     info = {"precision": precision, "state_bytes": ctx["state_bytes"], "context": ctx,
-            "md_template": "ems.md.j2"}
+            "md_template": "ems.md.j2", "template_package": "magbearing.plants.ems_wheel"}
     return GeneratedCode(name=name, precision=precision, files=files,
                          sil_source=env.get_template("ems_sil.c.j2").render(ctx), info=info)

@@ -21,7 +21,7 @@ import numpy as np
 
 from magbearing.controllers.base import TwinBackedController, c_double_array
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.params import BSMParams
 
 MAX_XI = 40
 
@@ -95,7 +95,7 @@ class BSMControllerTwin:
     """Readable Python implementation of the canonical step (slow; for tests)."""
 
     def __init__(self, form: BSMControllerForm):
-        from magbearing.design.linearize import python_linearization
+        from magbearing.plants.bsm.linearize import python_linearization
 
         self.form = form
         self._accel, self._alpha = python_linearization()

@@ -15,7 +15,7 @@ sensor gaps y = [l_s1 .. l_s4] (m):
 
    discrete transfer function K_P + K_I Ts z/(z-1) + K_D (z-1)/((T_f+Ts) z - T_f);
 3. allocation of b = (f_z + m g, T_x, T_y) to four forces >= 0
-   (``magbearing.design.allocation``: eq. (13), null-space shift, or NNLS), counted;
+   (``magbearing.plants.ems_wheel.allocation``: eq. (13), null-space shift, or NNLS), counted;
 4. force-to-current law (23) at each magnet's measured gap (eq. (7) from the measured pose,
    floored at GAP_FLOOR): i = l sqrt(f / k_mag), limited to current_limit (counted).
 
@@ -37,8 +37,8 @@ import numpy as np
 
 from magbearing.controllers.base import TwinBackedController
 
-from magbearing.design.allocation import NNLS, SHIFTED, allocate
-from magbearing.plants.ems_wheel import GAP_FLOOR
+from magbearing.plants.ems_wheel.allocation import NNLS, SHIFTED, allocate
+from magbearing.plants.ems_wheel.model import GAP_FLOOR
 
 ANTI_WINDUP = ("none", "clamp", "back_calculation")
 AXES = ("z", "phi", "theta")

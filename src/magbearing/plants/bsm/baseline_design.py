@@ -12,13 +12,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.controllers.bsm import BSMControllerForm
+from magbearing.plants.bsm.controller import BSMControllerForm
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.design.bsm_baseline import AxisDesign, design_axis
-from magbearing.design.drive import DriveDesign, design_drive
+from magbearing.plants.bsm.baseline import AxisDesign, design_axis
+from magbearing.plants.bsm.drive import DriveDesign, design_drive
 from magbearing.design.place import DesignError
-from magbearing.design.sampled_loop import sampled_loop_poles
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
+from magbearing.plants.bsm.params import BSMParams
 
 
 @dataclass(frozen=True)

@@ -8,45 +8,22 @@ are emitted by sympy with the constants folded) and the drive gains.
 from __future__ import annotations
 
 import ctypes
-import re
-from dataclasses import dataclass
-from importlib import resources
 
 import numpy as np
 
-from magbearing.controllers.bsm import BSMControllerForm
+from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
+                                      template_environment)
+from magbearing.plants.bsm.controller import BSMControllerForm
 
-PRECISIONS = {"double": ("double", 8), "float": ("float", 4)}
-NAME_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
-
-
-class CodegenError(ValueError):
-    """Bad code generation request (one-line message naming the option)."""
-
-
-@dataclass(frozen=True)
-class GeneratedCode:
-    name: str
-    precision: str
-    files: dict[str, str]          # file name -> text
-    sil_source: str                # the test-harness adapter (not for firmware)
-    info: dict
+PACKAGE = "magbearing.plants.bsm"
 
 
 def _env():
-    import jinja2
-
-    loader = jinja2.FunctionLoader(
-        lambda n: resources.files("magbearing.codegen").joinpath("templates", n).read_text())
-    return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
-                              keep_trailing_newline=True, trim_blocks=False)
+    return template_environment(PACKAGE)
 
 
 def _lit(v: float, precision: str) -> str:
-    text = repr(float(v))
-    if not np.isfinite(v):
-        raise CodegenError(f"controller constant {v!r} is not finite")
-    return text + ("F" if precision == "float" else "")
+    return c_literal(v, precision)
 
 
 def _sparse_program(form: BSMControllerForm, precision: str):
@@ -90,7 +67,7 @@ def _sympy_block(assignments, params, precision: str) -> tuple[str, dict]:
     import sympy as sp
     from sympy.codegen.ast import float32, float64, real
 
-    from magbearing.design.linearize import PARAM_NAMES, derive_bsm_linearization
+    from magbearing.plants.bsm.linearize import PARAM_NAMES, derive_bsm_linearization
 
     d = derive_bsm_linearization()
     subs = {s: sp.Float(getattr(params, n), 17) for s, n in zip(d["symbols"]["params"], PARAM_NAMES)}
@@ -139,11 +116,7 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
                  voltage_limit: float, scenario: str = "", kind: str = "",
                  delay: bool = False) -> GeneratedCode:
     """Render NAME.h, NAME.c, NAME.md (and the SIL adapter) for the slice-motor controller."""
-    if not NAME_RE.match(name):
-        raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
-                           "1 to 31 characters, starting with a letter")
-    if precision not in PRECISIONS:
-        raise CodegenError(f"--precision: {precision!r}; allowed: float, double")
+    check_request(name, precision)
     p = form.params
     real, size = PRECISIONS[precision]
     accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision)
@@ -187,10 +160,5 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
                                 "state_bytes", "precision")}
     sil = env.get_template("bsm_sil.c.j2").render(ctx)
     return GeneratedCode(name=name, precision=precision, files=files, sil_source=sil,
-                         info={**info, "context": ctx})
-
-
-def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: str = "") -> str:
-    ctx = dict(code.info["context"])
-    ctx["accuracy"], ctx["target_sizes"] = accuracy, target_sizes
-    return _env().get_template(code.info.get("md_template", "bsm.md.j2")).render(ctx)
+                         info={**info, "context": ctx, "template_package": PACKAGE,
+                               "md_template": "bsm.md.j2"})

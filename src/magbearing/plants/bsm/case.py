@@ -9,12 +9,12 @@ from typing import Any, Callable
 
 import numpy as np
 
-from magbearing.controllers.bsm import BSMController
+from magbearing.plants.bsm.controller import BSMController
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.design.bsm_design import BSMBaselineDesign, design_bsm_baseline
-from magbearing.design.bsm_im_design import BSMInternalModelDesign, design_bsm_internal_model
-from magbearing.plants.bsm import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
-from magbearing.plants.model import PlantModel
+from magbearing.plants.bsm.baseline_design import BSMBaselineDesign, design_bsm_baseline
+from magbearing.plants.bsm.internal_model_design import BSMInternalModelDesign, design_bsm_internal_model
+from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
+from magbearing.sim.plant import PlantModel
 from magbearing.scenario import Scenario
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
@@ -126,7 +126,7 @@ def run_case(case: Case, *, engine: str | None = None,
 
 
 def summarize(case: Case, result: SimResult) -> dict[str, Any]:
-    from magbearing.analysis.metrics import bsm_metrics
+    from magbearing.plants.bsm.metrics import bsm_metrics
 
     counters = case.controller.c_counters() if case.controller is not None else {}
     ran = "generated C" if "controller" in counters else "built-in"
@@ -169,7 +169,7 @@ def sensitivity_summary(case: Case) -> dict | None:
 
 
 def window_summaries(case: Case, result: SimResult) -> list[dict]:
-    from magbearing.analysis.windows import bsm_window_summary
+    from magbearing.plants.bsm.windows import bsm_window_summary
 
     sc = case.scenario
     ref = result.info.get("reference_result")
@@ -186,7 +186,7 @@ def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:
 
 def figures(case: Case, result: SimResult) -> dict:
     """The run's figures by file name (no side effects)."""
-    from magbearing.report.plots import currents_figure, positions_figure, speed_figure
+    from magbearing.plants.bsm.figures import currents_figure, positions_figure, speed_figure
 
     title = f"{case.scenario.name}: {result.status}"
     out = {"positions.png": positions_figure(result, title,
@@ -194,7 +194,7 @@ def figures(case: Case, result: SimResult) -> dict:
            "currents.png": currents_figure(result, title),
            "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
     if case.scenario.disturbance:
-        from magbearing.report.regulation_plots import regulation_figure
+        from magbearing.plants.bsm.regulation_figures import regulation_figure
 
         out["regulation.png"] = regulation_figure(result, result.info.get("reference_result"),
                                                   case.plant.params.disturbances, title)
@@ -206,8 +206,9 @@ def design_summary(case: Case) -> dict:
 
 
 def generate_code(case: Case, *, name: str, precision: str):
-    """The scenario's controller as C99 (``magbearing.codegen.bsm``)."""
-    from magbearing.codegen.bsm import CodegenError, generate_bsm
+    """The scenario's controller as C99 (``magbearing.plants.bsm.codegen``)."""
+    from magbearing.codegen.render import CodegenError
+    from magbearing.plants.bsm.codegen import generate_bsm
 
     if case.design is None:
         raise CodegenError("controller.type: 'off' has no controller to generate")

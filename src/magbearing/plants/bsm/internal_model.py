@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import place_poles
 
-from magbearing.design.axis_model import axis_model, delayed
-from magbearing.design.bsm_baseline import (ACCELERATION, CHAIN_C, POSITION, VELOCITY,
+from magbearing.plants.bsm.axis_model import axis_model, delayed
+from magbearing.plants.bsm.baseline import (ACCELERATION, CHAIN_C, POSITION, VELOCITY,
                                             _check_poles, closed_loop_design_model)
 from magbearing.design.observer import ObserverControllerMatrices, observer_controller
 from magbearing.design.place import DesignError, _match_error, place

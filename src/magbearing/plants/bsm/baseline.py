@@ -17,11 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.design.axis_model import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
+from magbearing.plants.bsm.axis_model import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
                                           VELOCITY, axis_model, delayed)
 from magbearing.design.observer import ObserverControllerMatrices, observer_controller, observer_gain
 from magbearing.design.place import DesignError, place
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.params import BSMParams
 
 __all__ = ["ACCELERATION", "CHAIN_A", "CHAIN_B", "CHAIN_C", "POSITION", "VELOCITY", "AxisDesign",
            "axis_statespace", "closed_loop_design_model", "design_axis", "design_model_statespace"]

@@ -1,9 +1,9 @@
-/* EMS magnetic-bearing wheel plant, compiled twin of magbearing.plants.ems_wheel
+/* EMS magnetic-bearing wheel plant, compiled twin of magbearing.plants.ems_wheel.model
  * (same formulas, same order of operations).
  * State x = [z, phi, theta, v_z, w_phi, w_theta, (i_1..i_4 if amp_lag), p_base, p_cover];
  * input u = coil current commands (A); output y = the four sensor gaps (m). */
 #include <math.h>
-#include "ems_wheel.h"
+#include "model.h"
 
 double ems_contact_force(double depth, double rate, const ems_plant_params *p)
 {

@@ -13,7 +13,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import AfterValidator, AllowInfNan, Field, PrivateAttr, Strict, model_validator
 
 from magbearing.params.base import load_parameter_set
-from magbearing.params.ems_wheel import DEFAULT_SET, EMSWheelParams
+from magbearing.plants.ems_wheel.params import DEFAULT_SET, EMSWheelParams
 from magbearing.scenario.schema import (Bits, FrozenMap, ScenarioError, ScenarioHeader,
                                         ScenarioProblem, Section,
                                         _bits, _num)
@@ -51,7 +51,7 @@ class EMSPlant(Section):
     toml_path: ClassVar[str] = "plant"
     model: Literal["ems_wheel"] = Field(description="plant model")
     parameter_set: str = Field(DEFAULT_SET, strict=True,
-                               description="shipped parameter set (magbearing.params.sets)")
+                               description="shipped parameter set (the sets folder of the plant kit)")
     overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
         default_factory=FrozenMap,
         description="EMSWheelParams field name -> value in that field's SI unit")

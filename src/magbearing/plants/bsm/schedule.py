@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from magbearing.design.bsm_baseline import closed_loop_design_model
-from magbearing.design.bsm_imp import MEASURED, IMAxisDesign, design_im_axis
+from magbearing.plants.bsm.baseline import closed_loop_design_model
+from magbearing.plants.bsm.internal_model import MEASURED, IMAxisDesign, design_im_axis
 from magbearing.design.observer import ObserverControllerMatrices
 from magbearing.design.place import DesignError, _match_error
 

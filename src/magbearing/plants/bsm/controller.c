@@ -1,4 +1,4 @@
-/* Slice-motor controller step, compiled twin of magbearing.controllers.bsm. */
+/* Slice-motor controller step, compiled twin of magbearing.plants.bsm.controller. */
 #include <math.h>
 #include <string.h>
 #include "magbearing.h"

@@ -15,7 +15,7 @@ import numpy as np
 
 from magbearing.design.discretize import zoh
 from magbearing.design.place import DesignError, place
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.params import BSMParams
 
 
 @dataclass(frozen=True)

@@ -34,8 +34,8 @@ from scipy.optimize import brentq
 
 from magbearing.design.discretize import zoh
 from magbearing.design.pid import LoopMargins, PIDGains, pid_response, pid_tf_coeffs
-from magbearing.params.ems_wheel import EMSWheelParams
-from magbearing.plants.ems_wheel import levitation_point
+from magbearing.plants.ems_wheel.params import EMSWheelParams
+from magbearing.plants.ems_wheel.model import levitation_point
 
 LOOPS = ("z", "phi", "theta")
 PM_MIN_DEG = 30.0

@@ -1,4 +1,4 @@
-/* Bearingless slice motor plant (compiled twin of magbearing.plants.bsm).
+/* Bearingless slice motor plant (compiled twin of magbearing.plants.bsm.model).
  * State x = [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega] (A, A, A, m, m, rad, m/s, m/s,
  * rad/s); input u = [u_x, u_y, u_m] (V); measured y = [i_x, i_y, i_m, x, y, phi mod 2pi,
  * omega]. */

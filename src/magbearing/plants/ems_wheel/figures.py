@@ -9,7 +9,7 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from magbearing.analysis.ems_metrics import coil_currents
+from magbearing.plants.ems_wheel.metrics import coil_currents
 from magbearing.sim.result import SimResult
 
 RAD_TO_DEG = 180.0 / math.pi

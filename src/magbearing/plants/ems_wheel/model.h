@@ -1,4 +1,4 @@
-/* EMS magnetic-bearing wheel plant (compiled twin of magbearing.plants.ems_wheel).
+/* EMS magnetic-bearing wheel plant (compiled twin of magbearing.plants.ems_wheel.model).
  * cffi-parseable: plain declarations only. */
 #ifndef EMS_WHEEL_H
 #define EMS_WHEEL_H

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import expm
 
-from magbearing.params.bsm import BSMParams
+from magbearing.plants.bsm.params import BSMParams
 
 CHAIN_A = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
 CHAIN_B = np.array([[0.0], [1.0], [0.0]])

@@ -1,9 +1,9 @@
 /* EMS-wheel controller step and force allocation, compiled twin of
- * magbearing.controllers.ems_pid and magbearing.design.allocation (same steps, same
+ * magbearing.plants.ems_wheel.controller and magbearing.plants.ems_wheel.allocation (same steps, same
  * order of operations). */
 #include <math.h>
 #include <string.h>
-#include "ems_pid.h"
+#include "controller.h"
 
 void ems_ctrl_reset(ems_ctrl_state *s)
 {

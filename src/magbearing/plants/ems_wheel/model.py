@@ -33,7 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from magbearing.params.ems_wheel import EMSWheelParams
+from magbearing.plants.ems_wheel.params import EMSWheelParams
 
 GAP_FLOOR = 1.0e-5
 """Smallest gap at which the force law is evaluated [m] (numerical guard; the cover stop
@@ -312,7 +312,7 @@ def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
 
 def ems_plant_model(inputs: EMSPlantInputs):
     """The EMS wheel as a PlantModel for the engine."""
-    from magbearing.plants.model import PlantModel
+    from magbearing.sim.plant import PlantModel
 
     return PlantModel(name="ems_wheel", state_names=state_names(inputs.amplifier),
                       state_units=state_units(inputs.amplifier), input_names=INPUT_NAMES,

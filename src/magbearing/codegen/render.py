@@ -1,0 +1,65 @@
+"""What every code generator shares: the generated-code record, the one-line error, C
+literals, the checks of a request, and the Jinja2 environment over a kit's templates."""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass
+from importlib import resources
+
+import numpy as np
+
+PRECISIONS = {"double": ("double", 8), "float": ("float", 4)}
+NAME_RE = re.compile(r"^[a-z][a-z0-9_]{0,30}$")
+
+
+class CodegenError(ValueError):
+    """Bad code generation request (one-line message naming the option)."""
+
+
+@dataclass(frozen=True)
+class GeneratedCode:
+    """Generated controller code: the firmware files, the software-in-the-loop adapter (the
+    engine's step signature around the generated step; not for firmware), and facts."""
+
+    name: str
+    precision: str
+    files: dict[str, str]          # file name -> text
+    sil_source: str                # the test-harness adapter (not for firmware)
+    info: dict                     # sizes, operation counts, "context" of the templates
+
+
+def check_request(name: str, precision: str) -> None:
+    """One-line errors for a bad symbol prefix or precision."""
+    if not NAME_RE.match(name):
+        raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
+                           "1 to 31 characters, starting with a letter")
+    if precision not in PRECISIONS:
+        raise CodegenError(f"--precision: {precision!r}; allowed: float, double")
+
+
+def c_literal(v: float, precision: str) -> str:
+    """A C literal that reads back as exactly ``v`` (``F`` suffix in float)."""
+    if not np.isfinite(v):
+        raise CodegenError(f"controller constant {v!r} is not finite")
+    return repr(float(v)) + ("F" if precision == "float" else "")
+
+
+def template_environment(package: str):
+    """Jinja2 environment over the ``templates/`` folder of ``package`` (a kit), strict about
+    undefined names."""
+    import jinja2
+
+    loader = jinja2.FunctionLoader(
+        lambda n: resources.files(package).joinpath("templates", n).read_text())
+    return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, trim_blocks=False)
+
+
+def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: str = "") -> str:
+    """NAME.md of generated code from its kit's template (``info["template_package"]``,
+    ``info["md_template"]``), with the measured accuracy and the target sizes filled in."""
+    ctx = dict(code.info["context"])
+    ctx["accuracy"], ctx["target_sizes"] = accuracy, target_sizes
+    env = template_environment(code.info["template_package"])
+    return env.get_template(code.info["md_template"]).render(ctx)
