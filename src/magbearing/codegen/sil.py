@@ -1,9 +1,19 @@
 """Compile generated controller code and run it in the simulation loop (software in the loop).
 
-The generated files and the SIL adapter are compiled with the system C compiler into a
-shared library (cached by a hash of the text); the adapter's step has the engine's
-controller signature, so the compiled engine calls the generated controller exactly where
-it calls the built-in one.
+The generated files and their SIL adapter are compiled with the system C compiler into a
+shared library, cached by a hash of the text. Every adapter has the same five functions,
+whatever the machine (``NAME`` is the symbol prefix):
+
+    unsigned long NAME_sil_state_size(void);
+    unsigned long NAME_sil_config_size(void);
+    void NAME_sil_init(void *state, void *config, const double *values);
+    int  NAME_sil_step(void *state, const void *config, double t, const double *y, double *u);
+    void NAME_sil_counters(const void *state, long *out);
+
+``values`` are the form's run-time values (``ControllerForm.sil_config()``); the step has
+the compiled engine's controller signature, so the engine calls the generated code exactly
+where it would call any compiled step; ``out`` receives ``ControllerForm.counter_names``
+in order.
 """
 
 from __future__ import annotations
@@ -13,10 +23,12 @@ import os
 import tempfile
 from pathlib import Path
 
+import numpy as np
 from cffi import FFI
 
 from magbearing._core.build import cache_dir, compile_shared
 from magbearing.codegen.render import GeneratedCode
+from magbearing.kit import ControllerBinding
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 SIL_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
@@ -51,51 +63,98 @@ def build_sil_library(code: GeneratedCode, *, flags=SIL_FLAGS) -> Path:
     return lib
 
 
-class SILController:
-    """The generated controller as an engine controller (compiled engine only)."""
+class SILLibrary:
+    """The compiled adapter of one piece of generated code, loaded with its own ffi."""
 
-    def __init__(self, code: GeneratedCode, *, profile_code: int, profile_values, regulator_off_time):
+    def __init__(self, code: GeneratedCode):
         self.code = code
-        self.profile_code = profile_code
-        self.profile_values = list(profile_values) + [0.0] * (4 - len(profile_values))
-        self.regulator_off_time = float(regulator_off_time)
         n = code.name
         self.ffi = FFI()
         self.ffi.cdef(f"""
             unsigned long {n}_sil_state_size(void);
             unsigned long {n}_sil_config_size(void);
-            void {n}_sil_init(void *s, void *c, int profile, const double *prof, double t_off);
+            void {n}_sil_init(void *s, void *c, const double *values);
             int {n}_sil_step(void *s, const void *c, double t, const double *y, double *u);
+            void {n}_sil_counters(const void *s, long *out);
         """)
         self.lib = self.ffi.dlopen(str(build_sil_library(code)))
-        self._state = None
+        self._fn = {k: getattr(self.lib, f"{n}_sil_{k}")
+                    for k in ("state_size", "config_size", "init", "step", "counters")}
 
-    def reset(self) -> None:
-        pass
+    def new_instance(self, values) -> tuple[object, object]:
+        """(state, config) buffers initialized with the run-time ``values``."""
+        state = self.ffi.new("char[]", int(self._fn["state_size"]()))
+        config = self.ffi.new("char[]", int(self._fn["config_size"]()))
+        vals = self.ffi.new("double[]", [float(v) for v in values] or [0.0])
+        self._fn["init"](state, config, vals)
+        return state, config
 
-    def step(self, t, y):
-        raise RuntimeError("controller c: the generated controller runs in the compiled engine "
-                           "only (simulation.engine = \"compiled\")")
+    def step(self, state, config, t: float, y, nu: int) -> tuple[np.ndarray, int]:
+        """One step from Python (for the conformance tests): (u, flags)."""
+        yb = self.ffi.new("double[]", [float(v) for v in y])
+        ub = self.ffi.new("double[]", nu)
+        flags = int(self._fn["step"](state, config, float(t), yb, ub))
+        return np.array([ub[j] for j in range(nu)]), flags
 
-    def c_binding(self, ffi, lib):
-        n, sl, sf = self.code.name, self.lib, self.ffi
-        state = ffi.new("char[]", int(getattr(sl, f"{n}_sil_state_size")()))
-        config = ffi.new("char[]", int(getattr(sl, f"{n}_sil_config_size")()))
-        getattr(sl, f"{n}_sil_init")(sf.cast("void *", ffi.cast("uintptr_t", state)),
-                                     sf.cast("void *", ffi.cast("uintptr_t", config)),
-                                     self.profile_code, self.profile_values,
-                                     self.regulator_off_time)
-        step_addr = int(sf.cast("uintptr_t", getattr(sl, f"{n}_sil_step")))
+    def counters(self, state, names: tuple[str, ...]) -> dict[str, int]:
+        out = self.ffi.new("long[]", max(1, len(names)))
+        self._fn["counters"](state, out)
+        return {name: int(out[j]) for j, name in enumerate(names)}
+
+    def step_address(self) -> int:
+        return int(self.ffi.cast("uintptr_t", self._fn["step"]))
+
+    def address(self, buf) -> int:
+        return int(self.ffi.cast("uintptr_t", buf))
+
+
+class GeneratedController:
+    """A controller form as an engine controller: its Python twin for the Python engine,
+    and generated C for the compiled engine.
+
+    Without ``code`` the compiled step is the form's own C rendered with named constants
+    in double (``fold=False``), which rounds as the twin does: the built-in compiled
+    controller. With ``code`` (what ``magbearing codegen`` wrote, folded, float or double)
+    it is that code in the loop, and the Python engine is refused, since the twin is not
+    what would run.
+    """
+
+    def __init__(self, form, code: GeneratedCode | None = None):
+        self.form = form
+        self.ts = form.ts
+        self.code = code
+        self.implementation = "built-in" if code is None else "generated C"
+        self._twin = form.twin()
+        self._library: SILLibrary | None = None
+
+    # -- Python engine: the readable twin
+    def init(self):
+        if self.code is not None:
+            raise ValueError("controller c: the generated controller runs in the compiled "
+                             "engine only (simulation.engine = \"compiled\")")
+        return self._twin.init()
+
+    def step(self, t, y, state):
+        return self._twin.step(t, y, state)
+
+    def counters(self, state) -> dict:
+        return self._twin.counters(state)
+
+    # -- compiled engine: the generated step
+    def library(self) -> SILLibrary:
+        if self._library is None:
+            code = self.code or self.form.c_source(name="mb_builtin", precision="double",
+                                                   fold=False)
+            self._library = SILLibrary(code)
+        return self._library
+
+    def c_binding(self, ffi, lib) -> ControllerBinding:
+        sil = self.library()
+        state, config = sil.new_instance(self.form.sil_config())
         ctrl = ffi.new("mb_controller *")
-        ctrl.step = ffi.cast("mb_step_fn", step_addr)
-        ctrl.state = state
-        ctrl.config = config
-        self._state = state
-        return ctrl, (state, config, self.lib)
-
-    def c_counters(self) -> dict:
-        return {"controller": "generated C", "precision": self.code.precision}
-
-    def counters(self, engine=None) -> dict:
-        """Counters of the generated controller live in its own state; not read back."""
-        return self.c_counters()
+        ctrl.step = ffi.cast("mb_step_fn", sil.step_address())
+        ctrl.state = ffi.cast("void *", sil.address(state))
+        ctrl.config = ffi.cast("void *", sil.address(config))
+        names = tuple(self.form.counter_names)
+        return ControllerBinding(descriptor=ctrl, keepalive=(state, config, sil),
+                                 counters=lambda: sil.counters(state, names))

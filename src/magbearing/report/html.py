@@ -154,26 +154,6 @@ def write_comparison_table(rows: list[dict], columns: list[str]) -> str:
 
 
 # ----------------------------------------------------------------------------- data
-def result_from_npz(path: str | Path):
-    """A :class:`~magbearing.sim.result.SimResult` rebuilt from ``SimResult.save_npz``."""
-    from magbearing.sim.result import SimResult, Signals
-
-    with np.load(path) as d:
-        units = dict(zip((str(s) for s in d["signal_names"]), (str(s) for s in d["signal_units"])))
-        meta = json.loads(str(d["meta"])) if "meta" in d else {}
-        groups: dict[str, Any] = {}
-        for g in ("states", "measured", "commands", "applied"):
-            keys = [k for k in d.files if k.startswith(g + "/")]
-            data = (np.column_stack([d[k] for k in keys]) if keys
-                    else np.zeros((d["t"].size, 0)))
-            groups[g] = Signals(tuple(k.split("/", 1)[1] for k in keys),
-                                tuple(units.get(k, "") for k in keys), data)
-        t = np.array(d["t"])
-    return SimResult(t=t, status=meta.get("status", "completed"),
-                     t_end=float(meta.get("t_end", t[-1] if t.size else 0.0)),
-                     message=meta.get("message", ""), **groups)
-
-
 def _is_bsm(summary: dict) -> bool:
     return "sensitivity_iso14839_3" in summary or "windows" in summary
 
@@ -420,7 +400,9 @@ def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
         notes.append(f"scenario not loaded ({type(exc).__name__}: {exc})")
     result = None
     try:
-        result = result_from_npz(run_dir / "timeseries.npz")
+        from magbearing.sim.result import SimResult
+
+        result = SimResult.load_npz(run_dir / "timeseries.npz")
     except Exception as exc:  # noqa: BLE001
         notes.append(f"timeseries.npz not readable ({type(exc).__name__}: {exc})")
     name = summary.get("scenario") or getattr(sc, "name", run_dir.name)

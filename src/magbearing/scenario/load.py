@@ -1,7 +1,7 @@
 """Read, validate and write scenario TOML files.
 
 :func:`load_scenario` and :func:`load_scenario_text` raise
-:class:`~magbearing.scenario.schema.ScenarioError` with a one-line message for
+:class:`~magbearing.scenario.base.ScenarioError` with a one-line message for
 every bad input (missing file, TOML syntax, unknown key, wrong type, out of
 range). :func:`dump_scenario` writes TOML text that loads back to an equal
 scenario.
@@ -21,14 +21,14 @@ from pydantic import BaseModel, ValidationError
 from pydantic.fields import FieldInfo
 
 from magbearing.params.base import ParameterError, unknown_key_message
-from magbearing.scenario.schema import Scenario, ScenarioError, ScenarioProblem
+from magbearing.scenario.base import ScenarioError, ScenarioHeader, ScenarioProblem
 
 __all__ = ["dump_scenario", "load_scenario", "load_scenario_text", "scenario_from_dict",
            "validation_error_message"]
 
 
 # ----------------------------------------------------------------------------- loading
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path) -> ScenarioHeader:
     """Read and validate a scenario TOML file."""
     path = Path(path)
     try:
@@ -42,7 +42,7 @@ def load_scenario(path: str | Path) -> Scenario:
     return load_scenario_text(text, source=str(path))
 
 
-def load_scenario_text(text: str, source: str = "<string>") -> Scenario:
+def load_scenario_text(text: str, source: str = "<string>") -> ScenarioHeader:
     """Parse and validate scenario TOML text; ``source`` names it in syntax errors."""
     try:
         data = tomllib.loads(text)
@@ -54,21 +54,29 @@ def load_scenario_text(text: str, source: str = "<string>") -> Scenario:
     return scenario_from_dict(data)
 
 
-def scenario_from_dict(data: dict[str, Any]) -> Scenario:
-    """Validate a plain mapping (as parsed from TOML) into a :class:`Scenario`."""
+def scenario_from_dict(data: dict[str, Any]) -> ScenarioHeader:
+    """Validate a plain mapping (as parsed from TOML) with the schema of the plant kit that
+    its ``plant.model`` names (``magbearing.kit.DEFAULT_MODEL`` when it names none)."""
+    from magbearing.kit import DEFAULT_MODEL, KitError, kit_for
+
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")
-    plant = data.get("plant")
-    if isinstance(plant, dict) and plant.get("model") == "ems_wheel":   # EMS wheel scenario
-        from magbearing.plants.ems_wheel.scenario import EMSScenario
-        try:
-            return EMSScenario.model_validate(data)
-        except ValidationError as exc:
-            raise ScenarioError(validation_error_message(exc, EMSScenario)) from None
+    plant = data.get("plant", {})
+    if not isinstance(plant, dict):
+        raise ScenarioError(f"plant: {_show(plant)} is not a table; allowed: a table with "
+                            "model = the name of an installed plant kit")
+    model = plant.get("model", DEFAULT_MODEL)
     try:
-        return Scenario.model_validate(data)
+        schema = kit_for(model).scenario_type if isinstance(model, str) else None
+    except KitError as exc:
+        raise ScenarioError(str(exc)) from None
+    if schema is None:
+        raise ScenarioError(f"plant.model: {_show(model)} is not a string; allowed: the name "
+                            "of an installed plant kit")
+    try:
+        return schema.model_validate(data)
     except ValidationError as exc:
-        raise ScenarioError(validation_error_message(exc, Scenario)) from None
+        raise ScenarioError(validation_error_message(exc, schema)) from None
 
 
 # ----------------------------------------------------------------------------- errors
@@ -338,7 +346,7 @@ def _emit(model: BaseModel, header: str, lines: list[str]) -> None:
                 _emit(item, full, lines)
 
 
-def dump_scenario(sc: Scenario) -> str:
+def dump_scenario(sc: ScenarioHeader) -> str:
     """Write a scenario as TOML text; ``load_scenario_text(dump_scenario(sc)) == sc``."""
     lines: list[str] = []
     _emit(sc, "", lines)

@@ -16,12 +16,16 @@ Timing contract (each clause has a test in tests/unit/test_engine_contract.py):
    Ts / substeps (``integrator="rk4"``), or by scipy's DOP853 at tight tolerances
    (``integrator="solve_ivp"``, the oracle; Python engine only).
 6. After each RK4 step the event function g(t, x) is evaluated; at g <= 0 the run stops
-   with status "touchdown" and the event time interpolated linearly in the step. A
-   non-finite state stops the run with status "diverged".
+   with the plant's ``event_status`` (for a rotor on backup bearings "touchdown") and the
+   event time interpolated linearly in the step. A non-finite state stops the run with
+   status "diverged".
 7. The controller switched off (``controller_on=False``) leaves the input at u_init.
 
-The engine knows no plant or controller: it uses ``PlantModel`` and any controller with
-``reset()``, ``step(t, y) -> u`` and, for the compiled engine, ``c_binding(ffi, lib)``.
+The engine knows no plant or controller: it uses a ``magbearing.kit.Plant`` and a
+``magbearing.kit.DiscreteController`` (explicit state: ``init()``, ``step(t, y, state)``;
+for the compiled engine ``c_binding(ffi, lib)``). The controller's counters at the end of
+the run are in ``result.info["controller_counters"]``, the number of samples whose step
+raised a fault flag in ``result.info["controller_faults"]``.
 """
 
 from __future__ import annotations
@@ -33,11 +37,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from magbearing.sim.plant import PlantModel
+from magbearing.kit import Plant
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel, quantize
+from magbearing.sim.integrators import rk4
 from magbearing.sim.result import SimResult, Signals
-
-STATUS = {0: "completed", 1: "touchdown", 2: "diverged"}
 
 
 @dataclass(frozen=True)
@@ -84,18 +87,19 @@ class LoopSetup:
         return np.random.default_rng(self.seed).standard_normal((n, std.size)) * std
 
 
-def _result(plant: PlantModel, t, X, Y, U, UA, status: int, t_end: float, info) -> SimResult:
+def _result(plant: Plant, t, X, Y, U, UA, status: int, t_end: float, info) -> SimResult:
     msg = {0: "", 1: f"{plant.event_name} at t = {t_end:.6g} s",
            2: f"state became non-finite at t = {t_end:.6g} s"}[status]
+    word = {0: "completed", 1: plant.event_status, 2: "diverged"}[status]
     return SimResult(
         t=t, states=Signals(plant.state_names, plant.state_units, X),
         measured=Signals(plant.output_names, plant.output_units, Y),
         commands=Signals(plant.input_names, plant.input_units, U),
         applied=Signals(plant.input_names, plant.input_units, UA),
-        status=STATUS[status], t_end=t_end, message=msg, info=info)
+        status=word, t_end=t_end, message=msg, info=info)
 
 
-def simulate(plant: PlantModel, controller, timing: Timing, setup: LoopSetup, x0: Sequence[float],
+def simulate(plant: Plant, controller, timing: Timing, setup: LoopSetup, x0: Sequence[float],
              *, engine: str = "compiled", progress: Callable[[float], None] | None = None
              ) -> SimResult:
     """Run the closed loop; ``engine`` is "compiled" (C core) or "python" (readable twin)."""
@@ -112,14 +116,6 @@ def simulate(plant: PlantModel, controller, timing: Timing, setup: LoopSetup, x0
     return _simulate_python(plant, controller, timing, setup, x0, progress)
 
 
-def _rk4(f, t, x, h):
-    k1 = f(t, x)
-    k2 = f(t + 0.5 * h, x + 0.5 * h * k1)
-    k3 = f(t + 0.5 * h, x + 0.5 * h * k2)
-    k4 = f(t + h, x + h * k3)
-    return x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-
-
 def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResult:
     n, ts, p = timing.n_samples, timing.ts, plant.params
     h = ts / timing.substeps
@@ -129,8 +125,9 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
     u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
     u_held, u_next = u_init.copy(), u_init.copy()
     x = x0.copy()
-    if controller is not None and setup.controller_on:
-        controller.reset()
+    running = controller is not None and setup.controller_on
+    state = controller.init() if running else None
+    faults = 0
     status, t_stop = 0, n * ts
     last_report = time.monotonic()
     for k in range(n):
@@ -140,7 +137,9 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
             y = y + noise[k]
         y = np.array([quantize(v, s.adc_bits, s.lo, s.hi) for v, s in zip(y, setup.sensors)])
         if setup.controller_on:
-            u = np.array(controller.step(tk, y), float)
+            u, state, flags = controller.step(tk, y, state)
+            faults += int(flags != 0)
+            u = np.array(u, float)
             u = np.where(np.isnan(u), 0.0, u)
             if setup.injection is not None:
                 u = u + setup.injection[k]
@@ -160,8 +159,9 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
         if progress is not None and time.monotonic() - last_report > 0.5:
             progress((k + 1) / timing.n_samples)
             last_report = time.monotonic()
-    return _result(plant, np.arange(n) * ts, X[:n], Y[:n], U[:n], UA[:n], status, t_stop,
-                   {"engine": "python", "integrator": timing.integrator, **setup.info})
+    info = {"engine": "python", "integrator": timing.integrator, "controller_faults": faults,
+            "controller_counters": controller.counters(state) if running else {}, **setup.info}
+    return _result(plant, np.arange(n) * ts, X[:n], Y[:n], U[:n], UA[:n], status, t_stop, info)
 
 
 def _advance(plant, x, u, tk, ts, h, timing):
@@ -188,7 +188,7 @@ def _advance(plant, x, u, tk, ts, h, timing):
     g_prev = plant.event(tk, x, p) if plant.event is not None else 1.0
     for s in range(timing.substeps):
         ta = tk + s * h
-        x = _rk4(f, ta, x, h)
+        x = rk4.step(f, ta, x, h)
         if not np.all(np.isfinite(x)):
             return x, 2, ta + h
         if plant.event is not None:
@@ -206,10 +206,11 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
     ffi, lib = load_core()
     n = timing.n_samples
     c_plant, keep_p = plant.c_binding(ffi, lib, plant.params)
-    if setup.controller_on:
-        c_ctrl, keep_c = controller.c_binding(ffi, lib)
-    else:
-        c_ctrl, keep_c = ffi.new("mb_controller *"), None
+    binding = controller.c_binding(ffi, lib) if setup.controller_on else None
+    if setup.controller_on and binding is None:
+        raise ValueError("simulation.engine: the controller has no compiled step; "
+                         "allowed: python")
+    c_ctrl = binding.descriptor if binding is not None else ffi.new("mb_controller *")
     noise = setup.noise(n)
     arr = {
         "adc_bits": np.array([s.adc_bits for s in setup.sensors], np.intc),
@@ -257,9 +258,10 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
         status = lib.mb_run(c_plant, c_ctrl, cfg, rs, log, min(n, rs.k + chunk), wptr)
         if progress is not None and time.monotonic() - t0 > 0.5:
             progress(rs.k / n)
-    del keep_p, keep_c
+    counters = binding.counters() if binding is not None else {}
+    del keep_p, binding
     m = int(rs.k)
     t_stop = rs.t_event if status else n * timing.ts
     info = {"engine": "compiled", "integrator": "rk4", "controller_faults": int(rs.faults),
-            **setup.info}
+            "controller_counters": counters, **setup.info}
     return _result(plant, T[:m], X[:m], Y[:m], U[:m], UA[:m], status, float(t_stop), info)

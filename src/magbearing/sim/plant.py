@@ -1,4 +1,5 @@
-"""The plant protocol the simulation engine knows: pure functions of (t, x, u, p)."""
+"""A plant as the simulation engine knows it: pure functions of (t, x, u, p) with named
+signals (implements ``magbearing.kit.Plant``)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,8 @@ class PlantModel:
     """A continuous plant: named signals, pure functions, frozen parameters.
 
     ``rhs(t, x, u, p)`` -> dx/dt, ``output(t, x, u, p)`` -> measured signals,
-    ``event(t, x, p)`` -> g, the run stops when g <= 0 (None: no event).
+    ``event(t, x, p)`` -> g, the run stops when g <= 0 (None: no event) with status
+    ``event_status`` and the message "``event_name`` at t = ...".
     ``c_binding(ffi, lib, p)`` -> (mb_plant cdata, keepalive) for the compiled engine.
     """
 
@@ -28,6 +30,7 @@ class PlantModel:
     params: Any
     c_binding: Callable | None = None
     event_name: str = "event"
+    event_status: str = "touchdown"
 
     @property
     def nx(self) -> int:

@@ -3,13 +3,16 @@
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-STATUSES = ("completed", "touchdown", "diverged")
+# the engine's own words; a plant's event adds its own (``Plant.event_status``)
+ENGINE_STATUSES = ("completed", "diverged")
+STATUS_WORD = re.compile(r"^[a-z][a-z_]{0,31}$")
 
 
 @dataclass(frozen=True)
@@ -20,11 +23,17 @@ class Signals:
     units: tuple[str, ...]
     data: np.ndarray
 
+    def _index(self, name: str) -> int:
+        try:
+            return self.names.index(name)
+        except ValueError:
+            raise KeyError(f"signal {name!r}; available: {', '.join(self.names)}") from None
+
     def __getitem__(self, name: str) -> np.ndarray:
-        return self.data[:, self.names.index(name)]
+        return self.data[:, self._index(name)]
 
     def unit(self, name: str) -> str:
-        return self.units[self.names.index(name)]
+        return self.units[self._index(name)]
 
 
 @dataclass(frozen=True)
@@ -49,8 +58,9 @@ class SimResult:
     info: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        if self.status not in STATUSES:
-            raise ValueError(f"status: {self.status!r} not one of {STATUSES}")
+        if not STATUS_WORD.match(str(self.status)):
+            raise ValueError(f"status: {self.status!r}; allowed: a lower-case word such as "
+                             f"{', '.join(ENGINE_STATUSES)} or a plant's event status")
 
     @property
     def completed(self) -> bool:
@@ -74,3 +84,21 @@ class SimResult:
                                               "message": self.message}))
         np.savez_compressed(path, **arrays)
         return path
+
+    @classmethod
+    def load_npz(cls, path: str | Path) -> "SimResult":
+        """The result written by :meth:`save_npz` (signals, names, units, status)."""
+        with np.load(path) as d:
+            units = dict(zip((str(v) for v in d["signal_names"]), (str(v) for v in d["signal_units"])))
+            meta = json.loads(str(d["meta"])) if "meta" in d else {}
+            groups: dict[str, Signals] = {}
+            for g in ("states", "measured", "commands", "applied"):
+                keys = [k for k in d.files if k.startswith(g + "/")]
+                data = (np.column_stack([d[k] for k in keys]) if keys
+                        else np.zeros((d["t"].size, 0)))
+                groups[g] = Signals(tuple(k.split("/", 1)[1] for k in keys),
+                                    tuple(units.get(k, "") for k in keys), data)
+            t = np.array(d["t"])
+        return cls(t=t, status=meta.get("status", "completed"),
+                   t_end=float(meta.get("t_end", t[-1] if t.size else 0.0)),
+                   message=meta.get("message", ""), **groups)

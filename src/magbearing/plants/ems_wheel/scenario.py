@@ -1,6 +1,6 @@
 """Pydantic models of an EMS-wheel scenario (``plant.model = "ems_wheel"``).
 
-Same rules as :mod:`magbearing.scenario.schema`: frozen, unknown keys forbidden, strict
+Same rules as :mod:`magbearing.scenario.base`: frozen, unknown keys forbidden, strict
 numbers, SI units (each description ends with its unit), one-line :class:`ScenarioError`
 naming the key path. The rotor starts resting on the base (or at the levitation point).
 """
@@ -14,7 +14,7 @@ from pydantic import AfterValidator, AllowInfNan, Field, PrivateAttr, Strict, mo
 
 from magbearing.params.base import load_parameter_set
 from magbearing.plants.ems_wheel.params import DEFAULT_SET, EMSWheelParams
-from magbearing.scenario.schema import (Bits, FrozenMap, ScenarioError, ScenarioHeader,
+from magbearing.scenario.base import (Bits, FrozenMap, ScenarioError, ScenarioHeader,
                                         ScenarioProblem, Section,
                                         _bits, _num)
 

@@ -1,10 +1,7 @@
-"""Pydantic v2 models of a simulation scenario (one TOML file).
+"""Pydantic v2 models of a slice-motor scenario (``plant.model = "bsm"``, the default).
 
-Every model is frozen and forbids unknown keys. Numbers are strict: a string or
-a boolean is never accepted for a number; an integer is accepted for a float.
-All physical quantities are SI; each field's description ends with its unit.
-Bad input raises :class:`ScenarioError` whose message is one line naming the
-dotted key path, the offending value and the allowed range or choices.
+Same rules as every scenario (``magbearing.scenario.base``): frozen, unknown keys
+forbidden, strict numbers, SI units in each field's description, one-line errors.
 """
 
 from __future__ import annotations
@@ -13,100 +10,16 @@ import math
 from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
-from pydantic import (AfterValidator, AllowInfNan, BaseModel, ConfigDict, Discriminator, Field,
-                      PrivateAttr, Strict, Tag, ValidationError, field_validator, model_validator)
+from pydantic import (AfterValidator, AllowInfNan, Discriminator, Field, PrivateAttr, Strict, Tag,
+                      field_validator, model_validator)
 
 from magbearing.params.base import load_parameter_set
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
+from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, FrozenMap, ScenarioHeader, ScenarioProblem,
+                                      Section, _bits, _like, _num, _scalar_or_array)
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
-"""Conversion factor from rpm to rad/s."""
 MAX_RPM = 200_000.0
 """Largest rotor speed a scenario may ask for [rpm]."""
-
-
-class ScenarioError(ValueError):
-    """A scenario is invalid. The message is one line: key path, value, allowed range."""
-
-
-class ScenarioProblem(ValueError):
-    """Raised by validators: ``field`` is relative to the model that raised it."""
-
-    def __init__(self, field: str, value: Any, reason: str, allowed: str) -> None:
-        self.field, self.value, self.reason, self.allowed = field, value, reason, allowed
-        super().__init__(f"{field}: {value!r} {reason}; allowed: {allowed}")
-
-
-def _num(default: Any, description: str, unit: str, *, allow_inf: bool = False,
-         allowed: str | None = None, **bounds: float) -> Any:
-    """A strict numeric field whose description ends with its SI unit."""
-    extra: dict[str, Any] = {"unit": unit}
-    if allowed:
-        extra["allowed"] = allowed
-    return Field(default, description=f"{description} [{unit}]", strict=True,
-                 allow_inf_nan=allow_inf, json_schema_extra=extra, **bounds)
-
-
-def _bits(default: int, description: str) -> Any:
-    """An ADC/DAC word length: 0 means ideal, otherwise 2..24 bits."""
-    return Field(default, description=f"{description}; 0 = ideal, else 2..24 [bit]", strict=True,
-                 ge=0, le=24, json_schema_extra={"unit": "bit",
-                                                 "allowed": "0 (ideal) or an integer 2..24 [bit]"})
-
-
-def _check_bits(value: int) -> int:
-    if value == 1:
-        raise ScenarioProblem("", value, "is out of range", "0 (ideal) or an integer 2..24 [bit]")
-    return value
-
-
-Bits = Annotated[int, AfterValidator(_check_bits)]
-"""An ADC/DAC word length in bits: 0 (ideal) or 2..24."""
-
-
-def _scalar_or_array(value: Any) -> Any:
-    """Return a python float for a 0-d result, the numpy array otherwise."""
-    arr = np.asarray(value, dtype=float)
-    return float(arr) if arr.ndim == 0 else arr
-
-
-def _like(t: Any, value: float) -> Any:
-    """``value`` broadcast to the shape of ``t`` (float for a scalar ``t``)."""
-    return float(value) if np.ndim(t) == 0 else np.full(np.shape(t), float(value))
-
-
-class FrozenMap(dict):
-    """An immutable, hashable ``dict`` (for tables of name -> number)."""
-
-    def __hash__(self) -> int:  # type: ignore[override]
-        return hash(tuple(sorted(self.items())))
-
-    def _readonly(self, *args: Any, **kwargs: Any) -> None:
-        raise TypeError("FrozenMap is immutable")
-
-    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _readonly
-    __ior__ = _readonly  # type: ignore[assignment]
-
-
-class Section(BaseModel):
-    """Base of every scenario model: frozen, unknown keys forbidden.
-
-    Direct construction (``ControllerSpec(sample_time=0)``) raises
-    :class:`ScenarioError` with the key path under ``toml_path``.
-    """
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-    toml_path: ClassVar[str] = ""
-
-    def __init__(self, /, **data: Any) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            from magbearing.scenario.load import validation_error_message
-            raise ScenarioError(validation_error_message(exc, type(self), self.toml_path)) from None
-
-    # Nested sections are validated by pydantic-core directly, not through this __init__.
-    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
 
 
 # ----------------------------------------------------------------------------- plant
@@ -513,18 +426,7 @@ class SimulationSpec(Section):
 
 
 # ----------------------------------------------------------------------------- scenario
-class ScenarioHeader(Section):
-    """The keys every scenario file starts with, whatever its plant."""
-
-    toml_path: ClassVar[str] = ""
-    name: str = Field(..., strict=True, min_length=1, description="scenario name")
-    description: str = Field("", strict=True, description="free text")
-    t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
-    seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
-                      json_schema_extra={"unit": "1"})
-
-
-class Scenario(ScenarioHeader):
+class BSMScenario(ScenarioHeader):
     """A complete simulation scenario (the root of a scenario TOML file)."""
 
     plant: PlantSpec = Field(default_factory=BSMPlant, description="plant model and parameters")
@@ -538,7 +440,7 @@ class Scenario(ScenarioHeader):
     window: tuple[Window, ...] = Field((), description="time windows analysed on their own")
 
     @model_validator(mode="after")
-    def _check_consistency(self) -> Scenario:
+    def _check_consistency(self) -> BSMScenario:
         w_min = self.speed.omega_range()[0]
         if not w_min > 0.0:
             raise ScenarioProblem("speed", self.speed.profile, f"reaches {w_min!r} rad/s",
