@@ -85,13 +85,14 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
                                                              precision=precision))
     out.mkdir(parents=True, exist_ok=True)
     progress = _Progress()
-    result = run_case(case, engine=engine, progress=progress)
+    run = run_case(case, engine=engine, progress=progress)
+    result = run.result
     progress.done()
-    summary = summarize(case, result)
+    summary = summarize(case, run)
     write_json(out / "summary.json", summary)
     result.save_npz(out / "timeseries.npz")
     (out / "scenario.toml").write_text(dump_scenario(sc))
-    figs = figures(case, result)
+    figs = figures(case, run)
     for name, fig in figs.items():
         fig.savefig(out / name, dpi=110)
     status = summary.get("status", result.status)
@@ -133,9 +134,9 @@ def cmd_codegen(args) -> int:
     case = build_case(sc)
     code = generate_code(case, name=args.name, precision=args.precision)
     strict_compile(code)
-    ref = run_case(case, engine="compiled")
+    ref = run_case(case, engine="compiled").result
     dev = closed_loop_deviation(ref, run_case(with_generated_controller(case, code),
-                                              engine="compiled"))
+                                              engine="compiled").result)
     accuracy = (f"## Checked against the simulation\n\nIn the loop of scenario `{sc.name}` "
                 f"(compiled engine, {ref.t.size} samples), this code reproduces the built-in "
                 f"controller's closed loop to a maximum relative deviation of {dev:.2e} over "
@@ -143,8 +144,8 @@ def cmd_codegen(args) -> int:
     if args.precision == "float":
         ideal = ideal_converters(case)
         dev_ideal = closed_loop_deviation(
-            run_case(ideal, engine="compiled"),
-            run_case(with_generated_controller(ideal, code), engine="compiled"))
+            run_case(ideal, engine="compiled").result,
+            run_case(with_generated_controller(ideal, code), engine="compiled").result)
         accuracy += (" With noise-free sensors and ideal converters (the arithmetic alone; with "
                      "converters a rounding difference can flip an ADC code and the runs part by "
                      f"about the noise level) the deviation is {dev_ideal:.2e}; the documented "
@@ -265,9 +266,11 @@ def main(argv: list[str] | None = None) -> int:
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError
 
+    from magbearing.kit import KitError
+
     try:
         return args.func(args)
-    except (ScenarioError, ParameterError, DesignError, CodegenError) as exc:
+    except (ScenarioError, ParameterError, DesignError, CodegenError, KitError) as exc:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
               file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -155,12 +155,15 @@ class Run:
 @dataclass(frozen=True)
 class ReportInput:
     """What a kit's report sections may use: the run folder's summary, the scenario (None
-    when it could not be loaded), the time series (None when missing), and a list the
-    sections append notes to."""
+    when it could not be loaded), the time series (None when missing), the folder, and two
+    lists the sections append to: ``warnings`` (what the reader must know about the run)
+    and ``notes`` (what the report could not show)."""
 
     summary: dict[str, Any]
     scenario: Any
     result: Any
+    folder: Any
+    warnings: list[str]
     notes: list[str]
 
 

@@ -1,50 +1,53 @@
-"""From a scenario to a run, whatever the plant: dispatch to the case module of its model.
+"""From a scenario to a run, whatever the plant: the kit named by ``plant.model`` (found
+through ``magbearing.kit``) builds the case, runs it and summarizes it.
 
-Each case module (``magbearing.cases.<model>``) provides ``build_case(scenario)``,
-``run_case(case, engine=, progress=)``, ``summarize(case, result)``,
-``figures(case, result)`` (file name -> Figure), ``design_summary(case)``, and for code
-generation ``generate_code(case, name=, precision=)`` and
-``with_generated_controller(case, code)``.
+``build_case(scenario)``, ``run_case(case, engine=, progress=) -> Run``,
+``summarize(case, run)``, ``figures(case, run)`` (file name -> Figure),
+``design_summary(case)``; for code generation ``generate_code(case, name=, precision=)``
+(the kit's controller form rendered with constants folded) and
+``with_generated_controller(case, code)`` (that code in the loop).
 """
 
 from __future__ import annotations
 
-import importlib
-from types import ModuleType
+from dataclasses import replace
 
-CASE_MODULES = {"bsm": "magbearing.plants.bsm.case", "ems_wheel": "magbearing.plants.ems_wheel.case"}
-
-
-def case_module(scenario) -> ModuleType:
-    model = scenario.plant.model
-    if model not in CASE_MODULES:
-        raise ValueError(f"plant.model: {model!r}; allowed: {', '.join(CASE_MODULES)}")
-    return importlib.import_module(CASE_MODULES[model])
+from magbearing.kit import Run, kit_of
 
 
 def build_case(scenario):
-    return case_module(scenario).build_case(scenario)
+    return kit_of(scenario).build_case(scenario)
 
 
-def run_case(case, *, engine=None, progress=None):
-    return case_module(case.scenario).run_case(case, engine=engine, progress=progress)
+def run_case(case, *, engine=None, progress=None) -> Run:
+    return kit_of(case.scenario).run_case(case, engine=engine, progress=progress)
 
 
-def summarize(case, result) -> dict:
-    return case_module(case.scenario).summarize(case, result)
+def summarize(case, run: Run) -> dict:
+    return kit_of(case.scenario).summarize(case, run)
 
 
-def figures(case, result) -> dict:
-    return case_module(case.scenario).figures(case, result)
+def figures(case, run: Run) -> dict:
+    return kit_of(case.scenario).figures(case, run)
 
 
 def design_summary(case) -> dict:
-    return case_module(case.scenario).design_summary(case)
+    return kit_of(case.scenario).design_summary(case)
 
 
 def generate_code(case, *, name: str, precision: str):
-    return case_module(case.scenario).generate_code(case, name=name, precision=precision)
+    from magbearing.codegen.render import CodegenError
+
+    form = kit_of(case.scenario).controller_form(case)
+    if form is None:
+        raise CodegenError(f"controller: scenario {case.scenario.name!r} has no controller to "
+                           "generate")
+    return form.c_source(name=name, precision=precision, fold=True)
 
 
 def with_generated_controller(case, code):
-    return case_module(case.scenario).with_generated_controller(case, code)
+    """The same case with generated C code in the loop (software in the loop)."""
+    from magbearing.codegen.sil import GeneratedController
+
+    form = kit_of(case.scenario).controller_form(case)
+    return replace(case, controller=GeneratedController(form, code))

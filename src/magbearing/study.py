@@ -51,6 +51,8 @@ class Study(_Strict):
     name: str = Field(..., min_length=1)
     description: str = ""
     analysis: StudyWindow
+    reference: str | None = Field(None, min_length=1, description="label of the run the "
+                                  "attenuation is taken against (default: the first run)")
     run: tuple[StudyRun, ...] = Field(..., min_length=1)
 
 
@@ -77,6 +79,10 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
         raise ScenarioError(f"study {loc}: {err['msg']}") from None
     if not study.analysis.t_end > study.analysis.t_start:
         raise ScenarioError("study analysis.t_end: must exceed analysis.t_start")
+    labels = [r.label for r in study.run]
+    if study.reference is not None and study.reference not in labels:
+        raise ScenarioError(f"study reference: {study.reference!r} is not a run label; allowed: "
+                            + ", ".join(repr(v) for v in labels))
     return study, path.parent
 
 
@@ -92,59 +98,10 @@ def _scenario(run: StudyRun, base: Path, j: int):
         raise ScenarioError(f"run[{j}] ({run.label}): {exc}") from None
 
 
-def _bsm_row(case, result, summary, t0, t1) -> dict:
-    from magbearing.analysis.power import bsm_coil_power
-    from magbearing.analysis.spectrum import angle_locked_amplitudes
-
-    sc = case.scenario
-    t = result.t
-    sel = (t >= t0) & (t < t1)
-    x, y = result.states["x"], result.states["y"]
-    r = np.hypot(x, y)
-    ks = sorted({d.harmonic for d in sc.disturbance}) or [1]
-    amps = angle_locked_amplitudes(x[sel], result.states["phi"][sel], ks)
-    power = bsm_coil_power(result, sc.params(), t0, t1)
-    limit = 2.0 * float(np.max(r[sel])) if sel.any() else math.nan
-    outside = np.nonzero(r > limit)[0]
-    conv = float(t[outside[-1] + 1]) if outside.size and outside[-1] + 1 < t.size else 0.0
-    sens = summary.get("sensitivity_iso14839_3") or {}
-    return {
-        "plant": "bsm", "status": summary["status"],
-        "controller": sc.controller.type,
-        **{f"x_h{k}_m": a for k, a in amps.items()},
-        "x_rms_m": float(np.sqrt(np.mean(x[sel] ** 2))), "x_peak_m": float(np.max(np.abs(x[sel]))),
-        "radial_peak_m": float(np.max(r[sel])),
-        "copper_loss_W": power["total_copper_loss_W"],
-        "bearing_copper_loss_W": sum(power["coils"][c]["copper_loss_W"] for c in ("i_x", "i_y")),
-        "peak_voltage_V": max(power["peak_voltage_V"][u] for u in ("u_x", "u_y")),
-        "convergence_time_s": conv,
-        "sensitivity_peak": sens.get("worst_peak"), "sensitivity_zone": sens.get("worst_zone"),
-    }
-
-
-def _ems_row(case, result, summary) -> dict:
-    from magbearing.analysis.sensitivity import ems_loop_sensitivity
-
-    peaks = {}
-    for name, loop in case.loops.items():
-        peaks[name] = ems_loop_sensitivity(loop, case.gains[name])
-    worst = max(peaks.values(), key=lambda s: s.peak)
-    z = result.states["z"]
-    after = result.t >= 1.0
-    return {
-        "plant": "ems_wheel", "status": summary["status"],
-        "controller": f"PID ({summary.get('loops_verdict')})",
-        "z_rms_m": float(np.std(z[after])) if after.any() else math.nan,
-        "peak_coil_current_A": max(summary["peak_coil_current_A"].values()),
-        "contacts": (summary.get("contacts") or {}).get("total_entries"),
-        "sensitivity_peak": worst.peak if worst.stable else math.inf,
-        "sensitivity_zone": worst.zone if worst.stable else "unstable loop",
-    }
-
-
 def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dict]:
     """Run every case of the study; write per-run results (summary, time series, figures,
     scenario) and the comparison table."""
+    from magbearing.kit import kit_of
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 
@@ -153,35 +110,35 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
     rows = []
     for run, sc in zip(study.run, scenarios):
         case = build_case(sc)
-        result = run_case(case)
-        summary = summarize(case, result)
+        run_out = run_case(case)
+        result = run_out.result
+        summary = summarize(case, run_out)
         folder = out / "".join(c if c.isalnum() else "_" for c in run.label)
         folder.mkdir(exist_ok=True)
         (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
         result.save_npz(folder / "timeseries.npz")
         (folder / "scenario.toml").write_text(dump_scenario(sc))
-        for fname, fig in figures(case, result).items():
+        for fname, fig in figures(case, run_out).items():
             fig.savefig(folder / fname, dpi=90)
-        row = (_bsm_row(case, result, summary, study.analysis.t_start, study.analysis.t_end)
-               if sc.plant.model == "bsm" else _ems_row(case, result, summary))
-        rows.append({"label": run.label, "folder": folder.name, **row})
+        kit = kit_of(sc)
+        row = kit.study_row(case, run_out, summary, (study.analysis.t_start, study.analysis.t_end))
+        rows.append({"label": run.label, "folder": folder.name, "plant": kit.model, **row})
         if progress is not None:
             progress(run.label)
-    add_attenuation(rows)
+    add_attenuation(rows, study.reference or study.run[0].label)
     (out / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json))
     (out / "comparison.md").write_text(markdown_table(rows))
     return rows
 
 
-def add_attenuation(rows: list[dict]) -> None:
-    """Per harmonic, the attenuation of x in dB against the study's baseline run (the first
-    slice-motor run with the baseline controller), side by side with the sensitivity peak."""
-    ref = next((r for r in rows if r.get("plant") == "bsm" and r.get("controller") == "baseline"),
-               None)
+def add_attenuation(rows: list[dict], reference: str) -> None:
+    """Per harmonic, the attenuation in dB of each residual ``x_h<k>_m`` against the run
+    labelled ``reference``, for the runs of the same plant as the reference."""
+    ref = next((r for r in rows if r["label"] == reference), None)
     if ref is None:
         return
     for r in rows:
-        if r.get("plant") != "bsm":
+        if r.get("plant") != ref.get("plant"):
             continue
         for key in [k for k in r if k.startswith("x_h") and k.endswith("_m")]:
             a, b = ref.get(key), r[key]

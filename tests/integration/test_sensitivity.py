@@ -6,7 +6,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from magbearing.analysis.sensitivity import bsm_axis_sensitivity, iso_zone, measured_sensitivity
+from magbearing.analysis.sensitivity import iso_zone, measured_sensitivity
+from magbearing.plants.bsm.sensitivity import bsm_axis_sensitivity
 from magbearing.run import build_case, run_case
 from magbearing.scenario import load_scenario_text
 

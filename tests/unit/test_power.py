@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from magbearing.analysis.power import bsm_coil_power, coil_power
+from magbearing.plants.bsm.power import bsm_coil_power, coil_power
 from magbearing.plants.bsm.params import default_bsm_params
 from magbearing.sim.result import SimResult, Signals
 

@@ -61,15 +61,3 @@ def coil_power(result: SimResult, resistances: dict[str, float | None],
             "total_copper_loss_W": total if n else math.nan,
             "peak_applied": peak_applied,
             "peak_voltage_V": {k: v["peak"] for k, v in peak_applied.items() if v["unit"] == "V"}}
-
-
-def bsm_resistances(params) -> dict[str, float]:
-    """Coil resistances of the slice motor by current state: bearing R, drive R_A [ohm]."""
-    return {"i_x": float(params.R), "i_y": float(params.R), "i_m": float(params.R_A)}
-
-
-def bsm_coil_power(result: SimResult, params, t0: float | None = None,
-                   t1: float | None = None) -> dict[str, Any]:
-    """:func:`coil_power` of a slice-motor run with the resistances of ``BSMParams``
-    (``R`` for the bearing coils i_x, i_y, ``R_A`` for the drive current i_m)."""
-    return coil_power(result, bsm_resistances(params), t0, t1)

@@ -1,4 +1,8 @@
-"""Commanded rotor speed profiles (rad/s): constant, ramp and heartbeat."""
+"""Commanded rotor speed profiles (rad/s): constant, ramp and heartbeat.
+
+The one implementation in Python (:class:`SpeedProfile`) and the one C emitter
+(:func:`c_speed_reference`, the same arithmetic in the same order), used by every
+generated controller that follows a speed command."""
 
 from __future__ import annotations
 
@@ -58,3 +62,32 @@ class SpeedProfile:
         if self.kind == "ramp":
             return min(v[0], v[1]), max(v[0], v[1])
         return v[0] - abs(v[1]), v[0] + abs(v[1])
+
+    def c_values(self) -> list[float]:
+        """[code, v0, v1, v2, v3]: the run-time values the C function reads."""
+        return [float(self.code), *self.values, *([0.0] * (4 - len(self.values)))]
+
+
+def c_speed_reference(name: str, real: str = "double") -> str:
+    """C99 text of ``static real NAME(int profile, const double *v, double t, real *w_dot)``,
+    the speed command and its rate as :meth:`SpeedProfile.omega_and_rate` computes them
+    (``profile`` is ``SpeedProfile.code``, ``v`` its four values)."""
+    return f"""static {real} {name}(int profile, const double *v, double t, {real} *w_dot)
+{{
+    *w_dot = 0;
+    if (profile == 1) {{
+        double slope;
+        if (t <= v[2]) return ({real})v[0];
+        if (t >= v[3]) return ({real})v[1];
+        slope = (v[1] - v[0]) / (v[3] - v[2]);
+        *w_dot = ({real})slope;
+        return ({real})(v[0] + slope * (t - v[2]));
+    }}
+    if (profile == 2) {{
+        double arg = 2.0 * 3.141592653589793 * v[2] * t;
+        *w_dot = ({real})(v[1] * 2.0 * 3.141592653589793 * v[2] * cos(arg));
+        return ({real})(v[0] + v[1] * sin(arg));
+    }}
+    return ({real})v[0];
+}}
+"""

@@ -32,6 +32,29 @@ POSITION, ACCELERATION, VELOCITY = 0, 1, 2
 
 
 @dataclass(frozen=True)
+class PhysicalAxis:
+    """One bearing axis at c_s = 0 in x = [i (A), position (m), velocity (m/s)], voltage
+    input u (V): x' = A x + B u; ``T`` maps x to the design coordinates [p, a, v] with
+    a = (k_i i + k_s p) / m; u = R i + alpha_v v^ + beta nu is the linearizing feedback."""
+
+    A: np.ndarray
+    B: np.ndarray
+    T: np.ndarray
+    beta: float          # V s^3/m
+    alpha_v: float       # V s/m
+    R: float             # ohm
+
+
+def physical_axis(p: BSMParams) -> PhysicalAxis:
+    return PhysicalAxis(
+        A=np.array([[-p.R / p.L, 0.0, -p.k_i / p.L], [0.0, 0.0, 1.0],
+                    [p.k_i / p.mass, p.k_s / p.mass, 0.0]]),
+        B=np.array([[1.0 / p.L], [0.0], [0.0]]),
+        T=np.array([[0.0, 1.0, 0.0], [p.k_i / p.mass, p.k_s / p.mass, 0.0], [0.0, 0.0, 1.0]]),
+        beta=p.mass * p.L / p.k_i, alpha_v=p.k_i - p.L * p.k_s / p.k_i, R=p.R)
+
+
+@dataclass(frozen=True)
 class AxisModel:
     """z+ = Phi z + Gam nu~ + Pd w, w+ = Sd w; nu = nu~ - nu_offset @ z^."""
 
@@ -58,18 +81,11 @@ def axis_model(ts: float, S: np.ndarray | None = None, params: BSMParams | None 
         fb = np.zeros((1, 3))
         beta, alpha_v = 1.0, 0.0
     else:
-        p = params
-        # physical axis in x = [i, position, velocity]
-        A = np.array([[-p.R / p.L, 0.0, -p.k_i / p.L],
-                      [0.0, 0.0, 1.0],
-                      [p.k_i / p.mass, p.k_s / p.mass, 0.0]])
-        B = np.array([[1.0 / p.L], [0.0], [0.0]])
+        ax = physical_axis(params)
+        A, B, T, beta, alpha_v = ax.A, ax.B, ax.T, ax.beta, ax.alpha_v
         P = np.zeros((3, s))
         P[2, :] = 1.0
-        T = np.array([[0.0, 1.0, 0.0], [p.k_i / p.mass, p.k_s / p.mass, 0.0], [0.0, 0.0, 1.0]])
-        beta = p.mass * p.L / p.k_i
-        alpha_v = p.k_i - p.L * p.k_s / p.k_i
-        fb = np.array([[p.R, 0.0, 0.0]])          # the held part of alpha that uses i
+        fb = np.array([[ax.R, 0.0, 0.0]])          # the held part of alpha that uses i
     n = 3 + s + 1
     M = np.zeros((n, n))
     M[:3, :3], M[:3, 3:3 + s], M[3:3 + s, 3:3 + s], M[:3, -1:] = A, P, S, B

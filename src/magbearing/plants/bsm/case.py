@@ -4,21 +4,22 @@ and figures of a run."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import numpy as np
 
-from magbearing.plants.bsm.controller import BSMController
+from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.kit import Run
 from magbearing.plants.bsm.baseline_design import BSMBaselineDesign, design_bsm_baseline
-from magbearing.plants.bsm.internal_model_design import BSMInternalModelDesign, design_bsm_internal_model
+from magbearing.plants.bsm.internal_model_design import (BSMInternalModelDesign,
+                                                         design_bsm_internal_model)
 from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
-from magbearing.sim.plant import PlantModel
-from magbearing.scenario import Scenario
+from magbearing.plants.bsm.scenario import BSMScenario
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
-from magbearing.sim.result import SimResult
+from magbearing.sim.plant import PlantModel
 
 RPM = 2.0 * math.pi / 60.0
 
@@ -27,9 +28,9 @@ RPM = 2.0 * math.pi / 60.0
 class Case:
     """Everything one run needs, built once from a scenario."""
 
-    scenario: Scenario
+    scenario: BSMScenario
     plant: PlantModel
-    controller: BSMController | None
+    controller: GeneratedController | None
     design: BSMBaselineDesign | BSMInternalModelDesign | None
     timing: Timing
     setup: LoopSetup
@@ -37,23 +38,14 @@ class Case:
     speed_profile: SpeedProfile
 
 
-def speed_profile_of(sc: Scenario) -> SpeedProfile:
-    s = sc.speed
-    if s.profile == "constant":
-        return SpeedProfile("constant", (s.rpm * RPM,))
-    if s.profile == "ramp":
-        return SpeedProfile("ramp", (s.start_rpm * RPM, s.end_rpm * RPM, s.ramp_start, s.ramp_end))
-    return SpeedProfile("heartbeat", (s.mean_rpm * RPM, 2 * math.pi * s.swing_hz, s.rate_hz))
-
-
-def _disturbances(sc: Scenario) -> tuple[AngleLockedDisturbance, ...]:
+def _disturbances(sc: BSMScenario) -> tuple[AngleLockedDisturbance, ...]:
     return tuple(AngleLockedDisturbance(
         location=d.location, harmonic=d.harmonic, amplitude=d.amplitude, phase=d.phase_rad,
         speed_squared=d.scaling == "speed_squared", omega_ref=d.reference_rpm * RPM,
         t_on=d.t_on, t_off=d.t_off) for d in sc.disturbance)
 
 
-def _sensors(sc: Scenario) -> tuple[SensorChannel, ...]:
+def _sensors(sc: BSMScenario) -> tuple[SensorChannel, ...]:
     s = sc.sensors
 
     def sym(spec):
@@ -64,10 +56,18 @@ def _sensors(sc: Scenario) -> tuple[SensorChannel, ...]:
     return (cur, cur, cur, pos, pos, angle, sym(s.speed))
 
 
-def build_case(sc: Scenario) -> Case:
+def _description(sc: BSMScenario) -> str:
+    kind = sc.controller.type
+    if kind in ("internal_model", "notch"):
+        kind += f" (harmonics {list(sc.controller.harmonics)}"
+        kind += ", constant mode)" if sc.controller.constant_mode else ")"
+    return kind
+
+
+def build_case(sc: BSMScenario) -> Case:
     """Design the controller and assemble the loop (raises DesignError on a bad design)."""
     p = sc.params()
-    profile = speed_profile_of(sc)
+    profile = sc.speed.command()
     plant = bsm_plant_model(BSMPlantInputs(p, _disturbances(sc)))
     ctl = sc.controller
     design = controller = None
@@ -76,7 +76,6 @@ def build_case(sc: Scenario) -> Case:
                                      observer_poles=ctl.observer_poles_complex(),
                                      drive_poles=ctl.drive_poles_complex(),
                                      delay=ctl.compute_delay, speed_profile=profile)
-        controller = BSMController(design.form)
     elif ctl.type in ("internal_model", "notch"):
         design = design_bsm_internal_model(
             p, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
@@ -86,7 +85,11 @@ def build_case(sc: Scenario) -> Case:
             points=ctl.schedule_points, zeta=ctl.observer_zeta,
             regulator_off_time=ctl.regulator_off_time,
             mode="notch" if ctl.type == "notch" else "regulator")
-        controller = BSMController(design.form)
+    if design is not None:
+        design = replace(design, form=replace(
+            design.form, voltage_limit=sc.actuators.voltage_limit, delay=ctl.compute_delay,
+            description=_description(sc), source=sc.name))
+        controller = GeneratedController(design.form)
     v = sc.actuators.voltage_limit
     act = tuple(ActuatorChannel(-v, v, sc.actuators.dac_bits) for _ in range(3))
     w0, w0_dot = profile.omega_and_rate(0.0)
@@ -103,35 +106,34 @@ def build_case(sc: Scenario) -> Case:
 
 
 def reference_case(case: Case) -> Case:
-    """The same case with the internal-model part off from t = 0 (for attenuation)."""
-    from dataclasses import replace
-
+    """The same case with the internal-model part off from t = 0 (for attenuation); with
+    generated code in the loop, the same code with its regulator switched off."""
     form = replace(case.design.form, im_off_time=0.0)
-    return replace(case, controller=BSMController(form))
+    return replace(case, design=replace(case.design, form=form),
+                   controller=GeneratedController(form, case.controller.code))
 
 
 def run_case(case: Case, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> SimResult:
+             progress: Callable[[float], None] | None = None) -> Run:
     """Simulate; an internal-model case with windows also runs its reference (regulator
-    off), returned in ``result.info["reference_result"]``."""
+    off), the companion ``"reference"`` of the returned run."""
     eng = engine or case.scenario.simulation.engine
     result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
                       engine=eng, progress=progress)
+    companions = {}
     if case.scenario.controller.type in ("internal_model", "notch") and case.scenario.window:
         ref = reference_case(case)
-        result.info["reference_result"] = simulate(ref.plant, ref.controller, ref.timing,
-                                                   ref.setup, ref.x0, engine=eng)
-        result.info["reference_counters"] = ref.controller.c_counters()
-    return result
+        companions["reference"] = simulate(ref.plant, ref.controller, ref.timing, ref.setup,
+                                           ref.x0, engine=eng)
+    return Run(result=result, companions=companions)
 
 
-def summarize(case: Case, result: SimResult) -> dict[str, Any]:
+def summarize(case: Case, run: Run) -> dict[str, Any]:
     from magbearing.plants.bsm.metrics import bsm_metrics
 
-    counters = case.controller.c_counters() if case.controller is not None else {}
-    ran = "generated C" if "controller" in counters else "built-in"
-    if result.info.get("engine") == "python" and case.controller is not None:
-        counters = {"speed_clamped_samples": case.controller.twin.clamped}
+    result = run.result
+    counters = dict(result.info.get("controller_counters", {}))
+    ran = case.controller.implementation if case.controller is not None else "built-in"
     return {
         "scenario": case.scenario.name,
         "status": result.status,
@@ -145,34 +147,40 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
         "counters": counters,
         "design": case.design.summary() if case.design is not None else None,
         "warnings": list(getattr(case.design, "warnings", ())),
-        "windows": window_summaries(case, result),
+        "windows": window_summaries(case, run),
         "sensitivity_iso14839_3": sensitivity_summary(case),
     }
 
 
-def sensitivity_summary(case: Case) -> dict | None:
-    """Peak of the axis sensitivity function and ISO 14839-3 zone at the profile's lowest,
-    mean and highest speed (the model of ``analysis.sensitivity``, c_s = 0 axis)."""
-    from magbearing.analysis.sensitivity import bsm_axis_sensitivity
+def sensitivity_curves(case: Case) -> dict:
+    """|S| of one axis at the profile's lowest, mean and highest speed [rad/s] (the model of
+    ``plants.bsm.sensitivity``, c_s = 0 axis); empty without a design."""
+    from magbearing.plants.bsm.sensitivity import bsm_axis_sensitivity
 
     if case.design is None:
-        return None
+        return {}
     lo, hi = case.speed_profile.range()
-    out = {}
-    for w in sorted({lo, 0.5 * (lo + hi), hi}):
-        out[f"{w:.6g}"] = bsm_axis_sensitivity(case.design.form, w,
-                                               delay=case.scenario.controller.compute_delay,
-                                               points=600).summary()
+    return {w: bsm_axis_sensitivity(case.design.form, w, delay=case.scenario.controller.compute_delay,
+                                    points=600) for w in sorted({lo, 0.5 * (lo + hi), hi})}
+
+
+def sensitivity_summary(case: Case) -> dict | None:
+    """Peak of the axis sensitivity function and ISO 14839-3 zone per speed of
+    :func:`sensitivity_curves`, and the worst of them."""
+    curves = sensitivity_curves(case)
+    if not curves:
+        return None
+    out = {f"{w:.6g}": r.summary() for w, r in curves.items()}
     worst = max(v["peak"] for v in out.values())
     return {"per_speed_rad_s": out, "worst_peak": worst,
             "worst_zone": next(v["zone"] for v in out.values() if v["peak"] == worst)}
 
 
-def window_summaries(case: Case, result: SimResult) -> list[dict]:
+def window_summaries(case: Case, run: Run) -> list[dict]:
     from magbearing.plants.bsm.windows import bsm_window_summary
 
     sc = case.scenario
-    ref = result.info.get("reference_result")
+    result, ref = run.result, run.companions.get("reference")
     design_k = (set(sc.controller.harmonics) if sc.controller.type in ("internal_model", "notch")
                 else set())
     harmonics = sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
@@ -184,8 +192,9 @@ def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:
     return np.array([case.speed_profile.omega(float(v)) for v in t])
 
 
-def figures(case: Case, result: SimResult) -> dict:
+def figures(case: Case, run: Run) -> dict:
     """The run's figures by file name (no side effects)."""
+    result = run.result
     from magbearing.plants.bsm.figures import currents_figure, positions_figure, speed_figure
 
     title = f"{case.scenario.name}: {result.status}"
@@ -193,42 +202,17 @@ def figures(case: Case, result: SimResult) -> dict:
                                              settle_time=case.scenario.simulation.settle_time),
            "currents.png": currents_figure(result, title),
            "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
+    if case.design is not None:
+        from magbearing.plants.bsm.figures import sensitivity_figure
+
+        out["sensitivity.png"] = sensitivity_figure(sensitivity_curves(case))
     if case.scenario.disturbance:
         from magbearing.plants.bsm.regulation_figures import regulation_figure
 
-        out["regulation.png"] = regulation_figure(result, result.info.get("reference_result"),
+        out["regulation.png"] = regulation_figure(result, run.companions.get("reference"),
                                                   case.plant.params.disturbances, title)
     return out
 
 
 def design_summary(case: Case) -> dict:
     return case.design.summary() if case.design is not None else {"controller": "off"}
-
-
-def generate_code(case: Case, *, name: str, precision: str):
-    """The scenario's controller as C99 (``magbearing.plants.bsm.codegen``)."""
-    from magbearing.codegen.render import CodegenError
-    from magbearing.plants.bsm.codegen import generate_bsm
-
-    if case.design is None:
-        raise CodegenError("controller.type: 'off' has no controller to generate")
-    sc = case.scenario
-    kind = sc.controller.type
-    if kind in ("internal_model", "notch"):
-        kind += f" (harmonics {list(sc.controller.harmonics)}"
-        kind += ", constant mode)" if sc.controller.constant_mode else ")"
-    return generate_bsm(case.design.form, name=name, precision=precision,
-                        voltage_limit=sc.actuators.voltage_limit, scenario=sc.name, kind=kind,
-                        delay=sc.controller.compute_delay)
-
-
-def with_generated_controller(case: Case, code) -> Case:
-    """The same case with the generated C controller in the loop (software in the loop)."""
-    from dataclasses import replace
-
-    from magbearing.codegen.sil import SILController
-
-    sil = SILController(code, profile_code=case.speed_profile.code,
-                        profile_values=case.speed_profile.values,
-                        regulator_off_time=case.design.form.im_off_time)
-    return replace(case, controller=sil)

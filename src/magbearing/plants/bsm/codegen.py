@@ -8,10 +8,11 @@ are emitted by sympy with the constants folded) and the drive gains.
 from __future__ import annotations
 
 import ctypes
+import math
 
 import numpy as np
 
-from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
+from magbearing.codegen.render import (PRECISIONS, CodegenError, GeneratedCode, c_literal, check_request,
                                       template_environment)
 from magbearing.plants.bsm.controller import BSMControllerForm
 
@@ -62,23 +63,38 @@ def _sparse_program(form: BSMControllerForm, precision: str):
     return ",\n".join(blocks), rows, len(entries), int(pattern.size)
 
 
-def _sympy_block(assignments, params, precision: str) -> tuple[str, dict]:
-    """C statements for the assignments with the parameters folded in; op counts."""
+def _sympy_block(assignments, params, precision: str, fold: bool) -> tuple[str, dict]:
+    """C statements for the assignments and their operation counts.
+
+    fold: the parameters are folded into the expressions as literals (firmware). Otherwise
+    they are read from the model-constant struct ``c`` and cos/sin(2 phi) from ``c2``,
+    ``s2``, computed once per step: the same expressions, printed the same way, as the
+    twin's arithmetic, so that the double build rounds as the built-in step always did."""
     import sympy as sp
     from sympy.codegen.ast import float32, float64, real
 
     from magbearing.plants.bsm.linearize import PARAM_NAMES, derive_bsm_linearization
 
     d = derive_bsm_linearization()
-    subs = {s: sp.Float(getattr(params, n), 17) for s, n in zip(d["symbols"]["params"], PARAM_NAMES)}
-    exprs = [sp.sympify(d[key]).subs(subs) for _, key in assignments]
-    temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_"))
-    alias = {real: float32 if precision == "float" else float64}
     ctype = PRECISIONS[precision][0]
+    pars = d["symbols"]["params"]
+    if fold:
+        subs = {s: sp.Float(getattr(params, n), 17) for s, n in zip(pars, PARAM_NAMES)}
+        exprs = [sp.sympify(d[key]).subs(subs) for _, key in assignments]
+        alias = {real: float32 if precision == "float" else float64}
+
+        def ccode(e):
+            return sp.ccode(e, type_aliases=alias)
+    else:
+        phi = d["symbols"]["state"][4]
+        trig = {sp.cos(2 * phi): sp.Symbol("c2"), sp.sin(2 * phi): sp.Symbol("s2")}
+        named = {s: sp.Symbol(f"c->{s.name}") for s in pars}
+        exprs = [sp.sympify(d[key]).subs(trig).subs(named) for _, key in assignments]
+        ccode = sp.ccode
+    temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_"))
     lines = ["    {"]
-    lines += [f"        const {ctype} {t} = {sp.ccode(e, type_aliases=alias)};" for t, e in temps]
-    lines += [f"        {target} = {sp.ccode(e, type_aliases=alias)};"
-              for (target, _), e in zip(assignments, reduced)]
+    lines += [f"        const {ctype} {t} = {ccode(e)};" for t, e in temps]
+    lines += [f"        {target} = {ccode(e)};" for (target, _), e in zip(assignments, reduced)]
     lines.append("    }")
     ops = {"mul": 0, "add": 0, "div": 0, "trig": 0}
     for e in [e for _, e in temps] + list(reduced):
@@ -113,15 +129,24 @@ def _state_bytes(nxi: int, precision: str) -> int:
 
 
 def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double",
-                 voltage_limit: float, scenario: str = "", kind: str = "",
-                 delay: bool = False) -> GeneratedCode:
-    """Render NAME.h, NAME.c, NAME.md (and the SIL adapter) for the slice-motor controller."""
+                 fold: bool = True) -> GeneratedCode:
+    """Render NAME.h, NAME.c, NAME.md (and the SIL adapter) for the slice-motor controller.
+
+    ``fold=False`` keeps the model constants as a named struct (the built-in compiled step
+    of the simulation); ``fold=True`` folds them into the expressions (firmware)."""
+    from magbearing.controllers.speed_profile import c_speed_reference
+
     check_request(name, precision)
+    if not math.isfinite(form.voltage_limit):
+        raise CodegenError("actuators.voltage_limit: the generated step needs a finite "
+                           f"voltage limit, not {form.voltage_limit!r}")
     p = form.params
     real, size = PRECISIONS[precision]
-    accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision)
+    accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision, fold)
     alpha, ops_b = _sympy_block([("alpha[0]", "alpha_x"), ("alpha[1]", "alpha_y"),
-                                 ("beta", "beta")], p, precision)
+                                 ("beta", "beta")], p, precision, fold)
+    voltage_limit, scenario, kind, delay = (form.voltage_limit, form.source, form.description,
+                                            form.delay)
     table_body, rows, nnz, dense = _sparse_program(form, precision)
     nxi, n_omega = form.nxi, form.omega_grid.size
     evals = 2 if n_omega > 1 else 1
@@ -151,7 +176,9 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         if n_omega > 1 else "0",
         "table_entries": table_entries, "table_bytes": table_entries * size,
         "state_bytes": _state_bytes(nxi, precision),
-        "accuracy": "", "target_sizes": "",
+        "accuracy": "", "target_sizes": "", "fold": fold,
+        "model": {n: repr(float(getattr(p, n))) for n in ("mass", "k_s", "c_s", "k_i", "R", "L")},
+        "speed_reference": c_speed_reference(f"{name}_sil_reference"),
     }
     env = _env()
     files = {f"{name}.h": env.get_template("bsm.h.j2").render(ctx),

@@ -1,7 +1,9 @@
 """The slice-motor controller in its one canonical discrete form.
 
-The same data (``BSMControllerForm``) drives the compiled step (``bsm_controller.c``),
-the readable Python twin below, and code generation. Per sample t_k, from the measured
+The same data (``BSMControllerForm``) drives the readable Python twin below and the C
+step rendered from ``templates/bsm.c.j2`` (``c_source``): with ``fold=False`` it is the
+compiled engine's built-in controller, with ``fold=True`` what ``magbearing codegen``
+writes for the target. Per sample t_k, from the measured
 y = [i_x, i_y, i_m, x, y, phi, omega]:
 
 1. acceleration of each axis from currents and positions, a = a(i, r, phi) (derived);
@@ -16,10 +18,10 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
-from magbearing.controllers.base import TwinBackedController, c_double_array
 from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.plants.bsm.params import BSMParams
 
@@ -42,6 +44,12 @@ class BSMControllerForm:
     Bc_off: np.ndarray | None = None  # (None: the same as the "on" tables)
     Cc_off: np.ndarray | None = None
     Dc_off: np.ndarray | None = None
+    voltage_limit: float = math.inf  # V, the generated step limits its outputs to +-this
+    delay: bool = False             # the design assumed a one-sample computation delay
+    description: str = ""           # what the controller is (for generated documentation)
+    source: str = ""                # the scenario it was designed for
+
+    counter_names: ClassVar[tuple[str, ...]] = ("speed_clamped_samples",)
 
     def __post_init__(self) -> None:
         n, nxi = self.Ac.shape[0], self.Ac.shape[1]
@@ -90,6 +98,31 @@ class BSMControllerForm:
         mats = [(1 - f) * M[j] + f * M[j + 1] for M in tabs]
         return (*mats, clamped)
 
+    def twin(self) -> "BSMControllerTwin":
+        """The readable Python implementation of the step."""
+        return BSMControllerTwin(self)
+
+    def c_source(self, *, name: str, precision: str = "double", fold: bool = True):
+        """NAME.h, NAME.c, NAME.md context and the SIL adapter (``plants.bsm.codegen``)."""
+        from magbearing.plants.bsm.codegen import generate_bsm
+
+        return generate_bsm(self, name=name, precision=precision, fold=fold)
+
+    def sil_config(self) -> list[float]:
+        """Run-time values of the SIL adapter: the speed command and the time the internal
+        model is switched off [s]."""
+        return [*self.speed_profile.c_values(), float(self.im_off_time)]
+
+
+@dataclass(frozen=True)
+class BSMControllerState:
+    """The controller's state: per-axis linear state (2, nxi), the integral of the speed
+    error [rad], and the number of samples whose speed was clamped to the schedule."""
+
+    xi: np.ndarray
+    sigma: float = 0.0
+    clamped: int = 0
+
 
 class BSMControllerTwin:
     """Readable Python implementation of the canonical step (slow; for tests)."""
@@ -98,25 +131,29 @@ class BSMControllerTwin:
         from magbearing.plants.bsm.linearize import python_linearization
 
         self.form = form
+        self.ts = form.ts
         self._accel, self._alpha = python_linearization()
-        self.reset()
 
-    def reset(self) -> None:
-        self.xi = np.zeros((2, self.form.nxi))
-        self.sigma = 0.0
-        self.clamped = 0
+    def init(self) -> BSMControllerState:
+        return BSMControllerState(xi=np.zeros((2, self.form.nxi)))
 
-    def step(self, t: float, y) -> np.ndarray:
+    def counters(self, state: BSMControllerState) -> dict:
+        return {"speed_clamped_samples": state.clamped}
+
+    def c_binding(self, ffi, lib):
+        return None
+
+    def step(self, t: float, y, state: BSMControllerState):
         f, p = self.form, self.form.params
         i_x, i_y, i_m, px, py, phi, w = (float(v) for v in y)
         a = self._accel(p, i_x, i_y, px, py, phi)
         Ac, Bc, Cc, Dc, clamped = f.matrices_at(w, regulator_off=t >= f.im_off_time)
-        self.clamped += int(clamped)
+        xi = state.xi.copy()
         out = []
         for ax, pos in enumerate((px, py)):
             ym = np.array([pos, a[ax]])
-            out.append(Cc @ self.xi[ax] + Dc @ ym)
-            self.xi[ax] = Ac @ self.xi[ax] + Bc @ ym
+            out.append(Cc @ xi[ax] + Dc @ ym)
+            xi[ax] = Ac @ xi[ax] + Bc @ ym
         (nu_x, vh_x), (nu_y, vh_y) = out
         al_x, al_y, beta = self._alpha(p, i_x, i_y, px, py, phi, vh_x, vh_y, f.clamp_speed(w))
         w_ref, w_dot = f.speed_profile.omega_and_rate(t)
@@ -124,44 +161,7 @@ class BSMControllerTwin:
         u_ff = p.R_A * i_ff + p.k_emf * w_ref
         e = w - w_ref
         k1, k2, k3 = f.k_drive
-        u_m = u_ff - k1 * (i_m - i_ff) - k2 * e - k3 * self.sigma
-        self.sigma += f.ts * e
-        return np.array([al_x + beta * nu_x, al_y + beta * nu_y, u_m])
-
-
-class BSMController(TwinBackedController):
-    """The slice-motor controller for the engine: compiled step plus its Python twin."""
-
-    def __init__(self, form: BSMControllerForm):
-        super().__init__(form, BSMControllerTwin(form))
-
-    def c_binding(self, ffi, lib):
-        f, p = self.form, self.form.params
-        cfg = ffi.new("bsm_ctrl_config *")
-        for name in ("mass", "k_s", "c_s", "k_i", "R", "L"):
-            setattr(cfg, name, float(getattr(p, name)))
-        cfg.ts = f.ts
-        cfg.nxi = f.nxi
-        cfg.n_omega = f.omega_grid.size
-        arrays = {}
-        off_tables = dict(zip(("Ac_off", "Bc_off", "Cc_off", "Dc_off"), f.tables(True)))
-        for name in ("omega_grid", "Ac", "Bc", "Cc", "Dc", *off_tables):
-            src = off_tables[name] if name in off_tables else getattr(f, name)
-            arrays[name] = c_double_array(ffi, src)
-            setattr(cfg, name, arrays[name])
-        cfg.im_off_time = f.im_off_time
-        cfg.k_drive = [float(v) for v in f.k_drive]
-        cfg.drive_R_A, cfg.drive_k_emf, cfg.drive_k_torque = p.R_A, p.k_emf, p.k_torque
-        cfg.drive_k_load, cfg.drive_inertia = p.k_load, p.inertia
-        cfg.profile = f.speed_profile.code
-        vals = list(f.speed_profile.values) + [0.0] * (4 - len(f.speed_profile.values))
-        cfg.prof = vals
-        state = ffi.new("bsm_ctrl_state *")
-        lib.bsm_ctrl_reset(state)
-        return self._descriptor(ffi, lib.bsm_ctrl_step, state, cfg), (cfg, state, arrays)
-
-    def c_counters(self) -> dict:
-        """Counters of the last compiled run."""
-        if self._c_state is None:
-            return {"speed_clamped_samples": self.twin.clamped}
-        return {"speed_clamped_samples": int(self._c_state.clamped)}
+        u_m = u_ff - k1 * (i_m - i_ff) - k2 * e - k3 * state.sigma
+        new = BSMControllerState(xi=xi, sigma=state.sigma + f.ts * e,
+                                 clamped=state.clamped + int(clamped))
+        return np.array([al_x + beta * nu_x, al_y + beta * nu_y, u_m]), new, int(clamped)

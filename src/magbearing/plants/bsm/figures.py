@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from matplotlib.figure import Figure
 
@@ -60,4 +62,30 @@ def speed_figure(result: SimResult, reference=None, title: str = "") -> Figure:
     ax.set_xlabel("t [s]")
     ax.legend(loc="lower right")
     ax.grid(True, alpha=0.3)
+    return fig
+
+
+ZONES = ((0.0, 3.0, "A", "#d8f0d8"), (3.0, 4.0, "B", "#fbf3c4"), (4.0, 5.0, "C", "#fde0c2"),
+         (5.0, math.inf, "D", "#f8cccc"))
+
+
+def sensitivity_figure(curves, title: str = "") -> Figure:
+    """|S| of one bearing axis per speed (``curves``: speed [rad/s] -> SensitivityResult)
+    over the ISO 14839-3 zone bands."""
+    fig = Figure(figsize=(8, 3.4), layout="constrained")
+    ax = fig.add_subplot(1, 1, 1)
+    top = 6.0
+    for w, r in curves.items():
+        ax.semilogx(r.freq_hz, r.magnitude, lw=1.2, label=f"{w * 30 / math.pi:.0f} rpm")
+        top = max(top, 1.15 * r.peak)
+    for lo, hi, zone, colour in ZONES:
+        ax.axhspan(lo, min(hi, top), color=colour, zorder=0)
+        ax.text(1.02, (lo + min(hi, top)) / 2, zone, transform=ax.get_yaxis_transform(),
+                va="center", fontweight="bold")
+    ax.set_ylim(0, top)
+    ax.set_xlabel("f [Hz]")
+    ax.set_ylabel("|S|")
+    ax.set_title(title or "Axis sensitivity |S| with the ISO 14839-3 zones")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="upper left", fontsize=8)
     return fig

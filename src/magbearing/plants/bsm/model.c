@@ -3,7 +3,7 @@
  * rad/s); input u = [u_x, u_y, u_m] (V); measured y = [i_x, i_y, i_m, x, y, phi mod 2pi,
  * omega]. */
 #include <math.h>
-#include "magbearing.h"
+#include "model.h"
 
 /* sum of the active disturbances per location; only >= 0 restricts to one location */
 static void bsm_disturbance(const bsm_plant_params *p, double t, double phi, double omega,

@@ -15,7 +15,7 @@ k, ``(A cos(k phi + psi), A sin(k phi + psi))``, entering as a force (N), as a c
 the force-producing winding (A, not seen by the current sensor) or added to the position
 measurement (m). The amplitude is constant or grows with (omega / omega_ref)^2.
 
-This module is the slow, readable twin of ``plants/bsm_plant.c``.
+This module is the slow, readable twin of ``model.c`` (declared in ``model.h``).
 """
 
 from __future__ import annotations
@@ -138,9 +138,13 @@ def open_loop_stiffness_eigenvalues(p: BSMParams) -> np.ndarray:
 
 
 def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
-    """Fill the C parameter struct and the mb_plant descriptor for the compiled engine."""
+    """Fill the C parameter struct (in this kit's library) and the core's mb_plant
+    descriptor for the compiled engine."""
+    from magbearing._core.build import load_kit_library, plant_descriptor
+
+    kffi, klib = load_kit_library("magbearing.plants.bsm", ("model.h",), ("model.c",))
     p = inputs.params
-    cp = ffi.new("bsm_plant_params *")
+    cp = kffi.new("bsm_plant_params *")
     for name in ("mass", "k_s", "c_s", "k_i", "R", "L", "R_A", "L_A", "inertia", "k_load",
                  "clearance"):
         setattr(cp, name, float(getattr(p, name)))
@@ -155,11 +159,9 @@ def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
         cp.dist_omega_ref[j] = d.omega_ref
         cp.dist_t_on[j] = d.t_on
         cp.dist_t_off[j] = d.t_off
-    plant = ffi.new("mb_plant *")
-    plant.nx, plant.nu, plant.ny = len(STATE_NAMES), len(INPUT_NAMES), len(OUTPUT_NAMES)
-    plant.rhs, plant.output, plant.event = lib.bsm_rhs, lib.bsm_output, lib.bsm_event
-    plant.params = cp
-    return plant, (cp,)
+    plant = plant_descriptor(ffi, kffi, klib, prefix="bsm", params=cp, nx=len(STATE_NAMES),
+                             nu=len(INPUT_NAMES), ny=len(OUTPUT_NAMES))
+    return plant, (cp, klib)
 
 
 def bsm_plant_model(inputs: BSMPlantInputs):
@@ -170,4 +172,5 @@ def bsm_plant_model(inputs: BSMPlantInputs):
                       input_names=INPUT_NAMES, input_units=INPUT_UNITS,
                       output_names=OUTPUT_NAMES, output_units=OUTPUT_UNITS, rhs=rhs,
                       output=output, event=touchdown_margin, params=inputs,
-                      c_binding=c_plant_binding, event_name="touchdown")
+                      c_binding=c_plant_binding, event_name="touchdown",
+                      event_status="touchdown")

@@ -9,7 +9,8 @@ w_{k+1} = R(-omega Ts) J(phi = 0) w_k, where J is the one-sample map (plant inte
 over [0, Ts] with phi = omega t, controller step at t = 0). Its eigenvalues are the
 closed-loop poles of the sampled-data loop (their moduli are frame-independent). The
 map is linear about the equilibrium, so J is obtained exactly (up to rounding) by
-unit perturbations of the nonlinear one-sample map (RK4, 64 steps per sample).
+unit perturbations of the nonlinear one-sample map (RK4, 64 steps per sample), with the
+generic tools of ``design.sampled_loop`` and the controller's readable twin.
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import math
 
 import numpy as np
 
-from magbearing.plants.bsm.controller import BSMControllerForm, BSMControllerTwin
+from magbearing.design.sampled_loop import central_jacobian, held_input_step
+from magbearing.plants.bsm.controller import BSMControllerForm, BSMControllerState
 from magbearing.plants.bsm.model import BSMPlantInputs, rhs
 
 # plant states of the bearing (indices into the 9-state vector), as (x, y) pairs
@@ -34,26 +36,15 @@ def _sample_map(form: BSMControllerForm, omega: float, delay: bool, z: np.ndarra
     x[[0, 1, 3, 4, 6, 7]] = z[:6]
     x[8] = omega
     x[2] = p.k_load * omega * abs(omega) / p.k_torque
-    ctrl = BSMControllerTwin(form)
-    ctrl.xi[0] = z[6:6 + nxi]
-    ctrl.xi[1] = z[6 + nxi:6 + 2 * nxi]
+    state = BSMControllerState(xi=np.stack([z[6:6 + nxi], z[6 + nxi:6 + 2 * nxi]]))
     y = np.array([x[0], x[1], x[2], x[3], x[4], 0.0, omega])
-    u = ctrl.step(0.0, y)
+    u, state, _ = form.twin().step(0.0, y, state)
     u_now = u.copy()
     if delay:
         u_now[:2] = z[6 + 2 * nxi:8 + 2 * nxi]
     u_now[2] = 0.0
-    inputs = BSMPlantInputs(p)
-    h = form.ts / _SUBSTEPS
-    for s in range(_SUBSTEPS):
-        t = s * h
-        f = lambda tt, xx: rhs(tt, xx, u_now, inputs)  # noqa: E731
-        k1 = f(t, x)
-        k2 = f(t + h / 2, x + h / 2 * k1)
-        k3 = f(t + h / 2, x + h / 2 * k2)
-        k4 = f(t + h, x + h * k3)
-        x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-    out = [x[[0, 1, 3, 4, 6, 7]], ctrl.xi[0], ctrl.xi[1]]
+    x = held_input_step(rhs, BSMPlantInputs(p), x, u_now, t0=0.0, ts=form.ts, substeps=_SUBSTEPS)
+    out = [x[[0, 1, 3, 4, 6, 7]], state.xi[0], state.xi[1]]
     if delay:
         out.append(u[:2])
     return np.concatenate(out)
@@ -81,11 +72,7 @@ def sampled_loop_matrix(form: BSMControllerForm, omega: float, *, delay: bool = 
     """
     nxi = form.nxi
     n = 6 + 2 * nxi + (2 if delay else 0)
-    J = np.zeros((n, n))
-    for j in range(n):
-        e = np.zeros(n)
-        e[j] = scale
-        J[:, j] = (_sample_map(form, omega, delay, e) - _sample_map(form, omega, delay, -e)) / (2 * scale)
+    J = central_jacobian(lambda z: _sample_map(form, omega, delay, z), n, scale=scale)
     return _rotation(-omega * form.ts, nxi, delay) @ J
 
 

@@ -13,6 +13,7 @@ import numpy as np
 from pydantic import (AfterValidator, AllowInfNan, Discriminator, Field, PrivateAttr, Strict, Tag,
                       field_validator, model_validator)
 
+from magbearing.controllers.speed_profile import SpeedProfile as SpeedCommand
 from magbearing.params.base import load_parameter_set
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
 from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, FrozenMap, ScenarioHeader, ScenarioProblem,
@@ -64,18 +65,13 @@ class ConstantSpeed(Section):
     profile: Literal["constant"] = Field(description="speed profile")
     rpm: float = _num(..., "rotor speed", "rpm", gt=0.0, le=MAX_RPM)
 
-    def omega(self, t: Any) -> Any:
-        """Rotor angular speed at time ``t`` [rad/s]."""
-        return _like(t, self.rpm * RPM_TO_RAD_S)
-
-    def omega_dot(self, t: Any) -> Any:
-        """Rotor angular acceleration at time ``t`` [rad/s^2]."""
-        return _like(t, 0.0)
+    def command(self) -> SpeedCommand:
+        """The speed command in rad/s (``controllers.speed_profile``)."""
+        return SpeedCommand("constant", (self.rpm * RPM_TO_RAD_S,))
 
     def omega_range(self) -> tuple[float, float]:
         """Smallest and largest angular speed over all t [rad/s]."""
-        w = self.rpm * RPM_TO_RAD_S
-        return (w, w)
+        return self.command().range()
 
 
 class RampSpeed(Section):
@@ -95,27 +91,14 @@ class RampSpeed(Section):
                                   f"a number > ramp_start = {self.ramp_start!r} [s]")
         return self
 
-    @property
-    def slope(self) -> float:
-        """Angular acceleration during the ramp [rad/s^2]."""
-        return (self.end_rpm - self.start_rpm) * RPM_TO_RAD_S / (self.ramp_end - self.ramp_start)
-
-    def omega(self, t: Any) -> Any:
-        """Rotor angular speed at time ``t`` [rad/s]."""
-        w = np.interp(t, [self.ramp_start, self.ramp_end],
-                      [self.start_rpm * RPM_TO_RAD_S, self.end_rpm * RPM_TO_RAD_S])
-        return _scalar_or_array(w)
-
-    def omega_dot(self, t: Any) -> Any:
-        """Rotor angular acceleration at time ``t`` [rad/s^2] (ramp on [ramp_start, ramp_end))."""
-        t_arr = np.asarray(t, dtype=float)
-        inside = (t_arr >= self.ramp_start) & (t_arr < self.ramp_end)
-        return _scalar_or_array(np.where(inside, self.slope, 0.0))
+    def command(self) -> SpeedCommand:
+        """The speed command in rad/s (``controllers.speed_profile``)."""
+        return SpeedCommand("ramp", (self.start_rpm * RPM_TO_RAD_S, self.end_rpm * RPM_TO_RAD_S,
+                                     self.ramp_start, self.ramp_end))
 
     def omega_range(self) -> tuple[float, float]:
         """Smallest and largest angular speed over all t [rad/s]."""
-        lo, hi = sorted((self.start_rpm, self.end_rpm))
-        return (lo * RPM_TO_RAD_S, hi * RPM_TO_RAD_S)
+        return self.command().range()
 
 
 class HeartbeatSpeed(Section):
@@ -135,20 +118,14 @@ class HeartbeatSpeed(Section):
                                   f"a number >= 0 and < mean_rpm/60 = {limit!r} [Hz]")
         return self
 
-    def omega(self, t: Any) -> Any:
-        """Rotor angular speed at time ``t`` [rad/s]."""
-        w = 2 * np.pi * (self.mean_rpm / 60 + self.swing_hz * np.sin(2 * np.pi * self.rate_hz * t))
-        return _scalar_or_array(w)
-
-    def omega_dot(self, t: Any) -> Any:
-        """Rotor angular acceleration at time ``t`` [rad/s^2]."""
-        w_rate = 2 * np.pi * self.rate_hz
-        return _scalar_or_array(2 * np.pi * self.swing_hz * w_rate * np.cos(w_rate * t))
+    def command(self) -> SpeedCommand:
+        """The speed command in rad/s (``controllers.speed_profile``)."""
+        return SpeedCommand("heartbeat", (self.mean_rpm * RPM_TO_RAD_S, 2 * math.pi * self.swing_hz,
+                                          self.rate_hz))
 
     def omega_range(self) -> tuple[float, float]:
         """Smallest and largest angular speed over all t [rad/s]."""
-        f0 = self.mean_rpm / 60.0
-        return (2 * math.pi * (f0 - self.swing_hz), 2 * math.pi * (f0 + self.swing_hz))
+        return self.command().range()
 
 
 SpeedProfile = Annotated[Union[Annotated[ConstantSpeed, Tag("constant")],
@@ -488,4 +465,4 @@ class BSMScenario(ScenarioHeader):
 
     def initial_omega(self) -> float:
         """Rotor angular speed at t = 0, from the speed profile [rad/s]."""
-        return float(self.speed.omega(0.0))
+        return float(self.speed.command().omega(0.0))

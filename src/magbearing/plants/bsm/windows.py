@@ -39,7 +39,7 @@ def bsm_window_summary(result: SimResult, reference: SimResult | None, t0: float
     out = {"t_start": t0, "t_end": t1, "label": label, "disturbance_locations": active,
            **_stats(result, t0, t1, harmonics)}
     if params is not None:
-        from magbearing.analysis.power import bsm_coil_power
+        from magbearing.plants.bsm.power import bsm_coil_power
 
         pw = bsm_coil_power(result, params, t0, t1)
         out["coil_power"] = {"rms_current_A": {c: v["rms_A"] for c, v in pw["coils"].items()},

@@ -16,7 +16,7 @@ Magnets only pull. :func:`allocate` returns, in this order of preference:
    min |S (A f - b)|, S = diag(1, 1/W, 1/W) (torque errors weighed as forces at radius W),
    found exactly by enumerating the supports (the problem has 4 unknowns).
 
-The compiled twin is ``ems_allocate`` in ``controllers/ems_pid.c``.
+The C twin is ``NAME_allocate`` in ``templates/ems_alloc.c.inc.j2``, part of every generated EMS step.
 """
 
 from __future__ import annotations

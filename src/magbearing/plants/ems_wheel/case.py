@@ -1,10 +1,9 @@
 """The EMS-wheel case: from a scenario to the plant, the PID (explicit or tuned), the loop
 analysis and the sampled-data loop; summary and figures of a run.
 
-``summarize`` keeps the engine's ``status`` ("completed", "touchdown", "diverged"),
-except that the engine's event, which for this plant is only a divergence bound (the
-stops are modelled as contacts, not as events), is reported as ``"diverged"`` with the
-engine's own word in ``engine_status``. What the run *shows* is in ``verdict``: one line
+``summarize`` keeps the engine's ``status`` ("completed", or "diverged": this plant's event
+is only a divergence bound, the stops are modelled as contacts, not as events), in
+``engine_status`` too. What the run *shows* is in ``verdict``: one line
 that combines the loop analysis (``loops``: margins, poles and a verdict per loop) with
 what happened (``levitation``: lift-off, contacts, levitating at the end).
 """
@@ -15,17 +14,18 @@ import math
 from dataclasses import dataclass
 from typing import Any, Callable
 
-from magbearing.plants.ems_wheel.controller import EMSController, EMSControllerForm
+from magbearing.codegen.sil import GeneratedController
+from magbearing.kit import Run
+from magbearing.plants.ems_wheel.controller import EMSControllerForm
 from magbearing.plants.ems_wheel.loops import LOOPS, LoopModel, analyze, loop_models, tune_loops
 from magbearing.design.pid import PIDGains
 from magbearing.design.place import DesignError
 from magbearing.plants.ems_wheel.model import (EMSPlantInputs, LevitationPoint, Push, ems_plant_model,
                                          levitated_state, levitation_point, rest_state)
-from magbearing.sim.plant import PlantModel
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
-from magbearing.sim.result import SimResult
+from magbearing.sim.plant import PlantModel
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,7 @@ class Case:
     scenario: EMSScenario
     plant: PlantModel
     inputs: EMSPlantInputs
-    controller: EMSController | None
+    controller: GeneratedController | None
     form: EMSControllerForm | None
     levitation: LevitationPoint
     loops: dict[str, LoopModel]
@@ -102,8 +102,8 @@ def build_case(sc: EMSScenario) -> Case:
             ki=tuple(gains[n].ki for n in LOOPS), kd=tuple(gains[n].kd for n in LOOPS),
             tf=tuple(gains[n].tf for n in LOOPS),
             derivative_on_measurement=c.derivative == "measurement",
-            anti_windup=c.anti_windup, tracking_time=c.tracking_time)
-        controller = EMSController(form)
+            anti_windup=c.anti_windup, tracking_time=c.tracking_time, source=sc.name)
+        controller = GeneratedController(form)
     g = sc.sensors.gap
     sensors = tuple(SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range) for _ in range(4))
     act = tuple(ActuatorChannel(0.0, p.current_limit, sc.actuators.dac_bits) for _ in range(4))
@@ -120,9 +120,10 @@ def build_case(sc: EMSScenario) -> Case:
 
 
 def run_case(case: Case, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> SimResult:
-    return simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
-                    engine=engine or case.scenario.simulation.engine, progress=progress)
+             progress: Callable[[float], None] | None = None) -> Run:
+    return Run(result=simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
+                               engine=engine or case.scenario.simulation.engine,
+                               progress=progress))
 
 
 def _overall_loop_verdict(analysis: dict[str, dict]) -> str:
@@ -154,14 +155,15 @@ def _verdict(analysis, lev: dict, status: str) -> str:
     return f"{head}; {what}"
 
 
-def summarize(case: Case, result: SimResult) -> dict[str, Any]:
+def summarize(case: Case, run: Run) -> dict[str, Any]:
     from magbearing.plants.ems_wheel.metrics import ems_metrics
 
     sc = case.scenario
     p = sc.params()
-    status = "diverged" if result.status == "touchdown" else result.status
+    result = run.result
+    status = result.status
     engine = result.info.get("engine")
-    counters = case.controller.counters(engine) if case.controller is not None else {}
+    counters = result.info.get("controller_counters", {})
     m = ems_metrics(result, z_ref=sc.controller.z_ref, magnet_radius=p.magnet_radius,
                     current_limit=p.current_limit, push_times=[q.t_start for q in sc.push])
     alloc = {"infeasible_samples": counters.get("shifted", 0) + counters.get("nnls", 0),
@@ -188,8 +190,8 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
         "engine": engine,
         "samples": int(result.t.size),
         "controller": sc.controller.type,
-        "controller_implementation": ("generated C" if counters.get("controller") == "generated C"
-                                      else "built-in"),
+        "controller_implementation": (case.controller.implementation
+                                      if case.controller is not None else "built-in"),
         "gains": sc.controller.gains,
         "levitation": {k: m[k] for k in ("lifted_off", "lift_off_time_s", "levitating_at_end")},
         "z_ref_m": sc.controller.z_ref,
@@ -207,8 +209,9 @@ def summarize(case: Case, result: SimResult) -> dict[str, Any]:
     }
 
 
-def figures(case: Case, result: SimResult) -> dict:
+def figures(case: Case, run: Run) -> dict:
     """The run's figures by file name (no side effects)."""
+    result = run.result
     from magbearing.plants.ems_wheel.figures import (currents_figure, loops_figure, push_figure,
                                              response_figure)
 
@@ -242,23 +245,3 @@ def design_summary(case: Case) -> dict:
         "loops_verdict": _overall_loop_verdict(case.loop_analysis),
         "loops": case.loop_analysis,
     }
-
-
-def generate_code(case: Case, *, name: str, precision: str):
-    """The scenario's controller as C99 (``magbearing.plants.ems_wheel.codegen``)."""
-    from magbearing.codegen.render import CodegenError
-    from magbearing.plants.ems_wheel.codegen import generate_ems
-
-    if case.form is None:
-        raise CodegenError("controller: this scenario has no controller to generate")
-    return generate_ems(case.form, name=name, precision=precision, scenario=case.scenario.name)
-
-
-def with_generated_controller(case: Case, code) -> Case:
-    """The same case with the generated C controller in the loop (software in the loop)."""
-    from dataclasses import replace
-
-    from magbearing.codegen.sil import SILController
-
-    return replace(case, controller=SILController(code, profile_code=0, profile_values=[0.0],
-                                                  regulator_off_time=0.0))

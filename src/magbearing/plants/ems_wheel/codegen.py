@@ -19,7 +19,7 @@ def _state_bytes(precision: str) -> int:
 
     class State(ctypes.Structure):
         _fields_ = [("v", real * 15), ("sat", ctypes.c_int * 3), ("started", ctypes.c_int),
-                    ("k", ctypes.c_ulong), ("counts", ctypes.c_ulong * 4), ("last", Out)]
+                    ("k", ctypes.c_ulong), ("counts", ctypes.c_ulong * 5), ("last", Out)]
 
     return ctypes.sizeof(State)
 
@@ -32,8 +32,7 @@ def _count_ops(source: str, start: str) -> dict:
             + body.count("+= "), "div": body.count(" / ")}
 
 
-def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double",
-                 scenario: str = "") -> GeneratedCode:
+def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double") -> GeneratedCode:
     check_request(name, precision)
     real, size = PRECISIONS[precision]
 
@@ -44,7 +43,7 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
         return ", ".join(lit(x) for x in v)
 
     ctx = {
-        "name": name, "NAME": name.upper(), "scenario": scenario, "precision": precision,
+        "name": name, "NAME": name.upper(), "scenario": form.source, "precision": precision,
         "real": real, "ts": f"{form.ts:g}", "ts_lit": lit(form.ts),
         "fabs": "fabsf" if precision == "float" else "fabs",
         "sqrt": "sqrtf" if precision == "float" else "sqrt",

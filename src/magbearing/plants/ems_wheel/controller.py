@@ -1,7 +1,8 @@
 """The EMS-wheel controller: gap sensors -> pose -> PID -> allocation -> coil currents.
 
-One canonical discrete form (``EMSControllerForm``) drives the compiled step
-(``ems_pid.c``) and the readable Python twin below. Per sample t_k, from the four measured
+One canonical discrete form (``EMSControllerForm``) drives the readable Python twin below
+and the C step rendered from ``templates/ems.c.j2`` (``c_source``; the compiled engine
+runs that rendering, so there is one C source of the step and of the allocation). Per sample t_k, from the four measured
 sensor gaps y = [l_s1 .. l_s4] (m):
 
 1. pose (z, phi, theta) by eqs. (4)-(6) with L_si = sensor_gap_rest;
@@ -24,18 +25,17 @@ produce at the measured gaps, u_ach, against the demand u_dem. "clamp": no integ
 an axis that saturated while e pushes further into the limit; "back_calculation":
 s += Ts (u_ach - u_dem) / (K_I T_t) on a saturated axis.
 
-The step returns a fault (counted by the compiled engine) when the wanted wrench could not
-be produced: no nonnegative exact allocation, or a current limited.
+The step returns a fault (counted by the engine) when the wanted wrench could not be
+produced: no nonnegative exact allocation, or a current limited.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field, replace
+from typing import ClassVar
 
 import numpy as np
-
-from magbearing.controllers.base import TwinBackedController
 
 from magbearing.plants.ems_wheel.allocation import NNLS, SHIFTED, allocate
 from magbearing.plants.ems_wheel.model import GAP_FLOOR
@@ -68,10 +68,45 @@ class EMSControllerForm:
     anti_windup: str = "clamp"
     tracking_time: float = 0.01        # s
     gap_floor: float = GAP_FLOOR       # m
+    source: str = ""                   # the scenario it was made for (generated comments)
+
+    counter_names: ClassVar[tuple[str, ...]] = ("samples", "shifted", "nnls", "clipped",
+                                                "gap_floor")
 
     def __post_init__(self) -> None:
         if self.anti_windup not in ANTI_WINDUP:
             raise ValueError(f"controller.anti_windup: {self.anti_windup!r}; allowed {ANTI_WINDUP}")
+
+    def twin(self) -> "EMSControllerTwin":
+        return EMSControllerTwin(self)
+
+    def c_source(self, *, name: str, precision: str = "double", fold: bool = True):
+        """NAME.h, NAME.c and the SIL adapter (``plants.ems_wheel.codegen``). The step has
+        no derived expressions to fold: its constants are exact literals either way, so
+        ``fold`` does not change the code."""
+        from magbearing.plants.ems_wheel.codegen import generate_ems
+
+        return generate_ems(self, name=name, precision=precision)
+
+    def sil_config(self) -> list[float]:
+        return []
+
+
+@dataclass(frozen=True)
+class EMSControllerState:
+    """Per axis (z, phi, theta): integral, filtered derivative, last derivative input,
+    demanded and achieved wrench, saturation flag; the last forces and the counters."""
+
+    integ: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    dfilt: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    xprev: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    u_dem: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    u_ach: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    sat: tuple[bool, bool, bool] = (False, False, False)
+    force: tuple[float, ...] = (0.0, 0.0, 0.0, 0.0)
+    started: bool = False
+    last_case: int = 0
+    counts: dict = field(default_factory=lambda: {n: 0 for n in EMSControllerForm.counter_names})
 
 
 class EMSControllerTwin:
@@ -79,19 +114,16 @@ class EMSControllerTwin:
 
     def __init__(self, form: EMSControllerForm):
         self.form = form
-        self.reset()
+        self.ts = form.ts
 
-    def reset(self) -> None:
-        self.integ = [0.0] * 3
-        self.dfilt = [0.0] * 3
-        self.xprev = [0.0] * 3
-        self.u_dem = [0.0] * 3
-        self.u_ach = [0.0] * 3
-        self.sat = [False] * 3
-        self.force = [0.0] * 4
-        self.started = False
-        self.last_case = 0
-        self.counters = {"samples": 0, "shifted": 0, "nnls": 0, "clipped": 0, "gap_floor": 0}
+    def init(self) -> EMSControllerState:
+        return EMSControllerState()
+
+    def counters(self, state: EMSControllerState) -> dict:
+        return dict(state.counts)
+
+    def c_binding(self, ffi, lib):
+        return None
 
     def pose(self, y) -> tuple[float, float, float]:
         f = self.form
@@ -101,36 +133,32 @@ class EMSControllerTwin:
         theta = (l1 + l4 - l2 - l3) / (4.0 * f.sensor_offset)
         return z, phi, theta
 
-    def step(self, t: float, y) -> np.ndarray:
+    def step(self, t: float, y, state: EMSControllerState):
         f = self.form
         meas = self.pose(y)
         ramp = 1.0 if f.ramp_time <= 0.0 else min(1.0, t / f.ramp_time)
         aw = ANTI_WINDUP.index(f.anti_windup)
+        integ, dfilt = list(state.integ), list(state.dfilt)
+        xprev, u_dem = list(state.xprev), list(state.u_dem)
         for j in range(3):
             e = f.ref[j] * ramp - meas[j]
             xd = -meas[j] if f.derivative_on_measurement else e
-            if not self.started:
-                self.xprev[j] = xd
-            excess = self.u_dem[j] - self.u_ach[j]
-            if aw == 1 and self.sat[j] and e * excess > 0.0:
+            if not state.started:
+                xprev[j] = xd
+            excess = state.u_dem[j] - state.u_ach[j]
+            if aw == 1 and state.sat[j] and e * excess > 0.0:
                 pass
-            elif aw == 2 and self.sat[j] and f.ki[j] > 0.0:
-                self.integ[j] += f.ts * (e - excess / (f.ki[j] * f.tracking_time))
+            elif aw == 2 and state.sat[j] and f.ki[j] > 0.0:
+                integ[j] += f.ts * (e - excess / (f.ki[j] * f.tracking_time))
             else:
-                self.integ[j] += f.ts * e
+                integ[j] += f.ts * e
             a = f.tf[j] / (f.tf[j] + f.ts)
-            self.dfilt[j] = a * self.dfilt[j] + (xd - self.xprev[j]) / (f.tf[j] + f.ts)
-            self.xprev[j] = xd
-            self.u_dem[j] = f.kp[j] * e + f.ki[j] * self.integ[j] + f.kd[j] * self.dfilt[j]
-        self.started = True
+            dfilt[j] = a * dfilt[j] + (xd - xprev[j]) / (f.tf[j] + f.ts)
+            xprev[j] = xd
+            u_dem[j] = f.kp[j] * e + f.ki[j] * integ[j] + f.kd[j] * dfilt[j]
         weight = f.mass * f.gravity
-        b = (self.u_dem[0] + weight, self.u_dem[1], self.u_dem[2])
+        b = (u_dem[0] + weight, u_dem[1], u_dem[2])
         force, case = allocate(b, f.magnet_radius)
-        c = self.counters
-        c["samples"] += 1
-        c["shifted"] += int(case == SHIFTED)
-        c["nnls"] += int(case == NNLS)
-        self.last_case = case
         z, phi, th = meas
         w = f.magnet_radius
         gaps = (f.gap_rest - z + w * th, f.gap_rest - z - w * phi, f.gap_rest - z - w * th,
@@ -149,48 +177,17 @@ class EMSControllerTwin:
                 clipped = True
             cur[j] = i
             f_ach[j] = f.k_mag * i * i / (gap * gap)
+        u_ach = (f_ach[0] + f_ach[1] + f_ach[2] + f_ach[3] - weight,
+                 w * (f_ach[1] - f_ach[3]), w * (f_ach[2] - f_ach[0]))
+        tol = SAT_TOL * (1.0 + abs(b[0]))
+        sat = tuple(abs(u_dem[j] - u_ach[j]) > (tol if j == 0 else tol * w) for j in range(3))
+        c = dict(state.counts)
+        c["samples"] += 1
+        c["shifted"] += int(case == SHIFTED)
+        c["nnls"] += int(case == NNLS)
         c["clipped"] += int(clipped)
         c["gap_floor"] += int(floored)
-        self.force = force
-        self.u_ach = [f_ach[0] + f_ach[1] + f_ach[2] + f_ach[3] - weight,
-                      w * (f_ach[1] - f_ach[3]), w * (f_ach[2] - f_ach[0])]
-        tol = SAT_TOL * (1.0 + abs(b[0]))
-        for j in range(3):
-            lim = tol if j == 0 else tol * w
-            self.sat[j] = abs(self.u_dem[j] - self.u_ach[j]) > lim
-        self.fault = case == NNLS or clipped
-        return np.array(cur)
-
-
-class EMSController(TwinBackedController):
-    """The EMS controller for the engine: compiled step plus its Python twin."""
-
-    def __init__(self, form: EMSControllerForm):
-        super().__init__(form, EMSControllerTwin(form))
-
-    def c_binding(self, ffi, lib):
-        f = self.form
-        cfg = ffi.new("ems_ctrl_config *")
-        for name in ("ts", "mass", "gravity", "k_mag", "gap_rest", "sensor_gap_rest",
-                     "current_limit", "gap_floor", "ramp_time", "tracking_time"):
-            setattr(cfg, name, float(getattr(f, name)))
-        cfg.w_e, cfg.w_s = f.magnet_radius, f.sensor_offset
-        for name in ("ref", "kp", "ki", "kd", "tf"):
-            setattr(cfg, name, [float(v) for v in getattr(f, name)])
-        cfg.deriv_on_measurement = int(f.derivative_on_measurement)
-        cfg.anti_windup = ANTI_WINDUP.index(f.anti_windup)
-        state = ffi.new("ems_ctrl_state *")
-        lib.ems_ctrl_reset(state)
-        return self._descriptor(ffi, lib.ems_ctrl_step, state, cfg), (cfg, state)
-
-    def c_counters(self) -> dict:
-        """Counters of the last compiled run."""
-        s = self._c_state
-        if s is None:
-            return dict(self.twin.counters)
-        return {"samples": int(s.samples), "shifted": int(s.shifted), "nnls": int(s.nnls),
-                "clipped": int(s.clipped), "gap_floor": int(s.gap_floor)}
-
-    def counters(self, engine: str) -> dict:
-        """Counters of the last run on ``engine`` ("compiled" or "python")."""
-        return self.c_counters() if engine == "compiled" else dict(self.twin.counters)
+        new = replace(state, integ=tuple(integ), dfilt=tuple(dfilt), xprev=tuple(xprev),
+                      u_dem=tuple(u_dem), u_ach=u_ach, sat=sat, force=tuple(force),
+                      started=True, last_case=case, counts=c)
+        return np.array(cur), new, int(case == NNLS or clipped)

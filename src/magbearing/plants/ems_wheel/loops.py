@@ -340,3 +340,19 @@ def tune_loops(loops: dict[str, LoopModel], *, phase_margin_deg: float, gain_mar
             done[key] = replace(t, margins=margins_dense(loop, t.gains))
         out[name] = done[key]
     return out
+
+
+def ems_loop_sensitivity(loop, gains, *, points: int = 2000) -> SensitivityResult:
+    """|S| = |1 / (1 + L)| of one EMS-wheel loop (``design.ems_loops``: the discrete PID
+    times the sampled plant with the force law refreshed at samples), up to half the
+    sample rate; ``stable`` from the closed-loop poles."""
+    from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
+
+    w = np.geomspace(2 * math.pi * 0.1, math.pi / loop.ts * (1 - 1e-9), points)
+    L = pid_response(gains, loop.ts, w) * loop.response(w)
+    mag = np.abs(1.0 / (1.0 + L))
+    j = int(np.argmax(mag))
+    stable = bool(np.all(np.abs(closed_loop_poles(loop, gains)) < 1.0))
+    return SensitivityResult(freq_hz=w / (2 * math.pi), magnitude=mag, peak=float(mag[j]),
+                             peak_freq_hz=float(w[j] / (2 * math.pi)),
+                             zone=iso_zone(float(mag[j])) if stable else "unstable", stable=stable)

@@ -285,9 +285,13 @@ def levitated_state(inputs: EMSPlantInputs, z_ref: float) -> np.ndarray:
 
 
 def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
-    """Fill the C parameter struct and the mb_plant descriptor for the compiled engine."""
+    """Fill the C parameter struct (in this kit's library) and the core's mb_plant
+    descriptor for the compiled engine."""
+    from magbearing._core.build import load_kit_library, plant_descriptor
+
+    kffi, klib = load_kit_library("magbearing.plants.ems_wheel", ("model.h",), ("model.c",))
     p = inputs.params
-    cp = ffi.new("ems_plant_params *")
+    cp = kffi.new("ems_plant_params *")
     cp.mass, cp.inertia, cp.gravity, cp.k_mag = p.mass, p.inertia, p.gravity, p.k_mag
     cp.gap_rest, cp.sensor_gap_rest, cp.cover_clearance = (p.gap_rest, p.sensor_gap_rest,
                                                            p.cover_clearance)
@@ -302,12 +306,9 @@ def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
     for j, q in enumerate(inputs.pushes):
         cp.push_t0[j], cp.push_T[j], cp.push_peak[j] = q.t_start, q.duration, q.peak
         cp.push_x[j], cp.push_y[j] = q.x, q.y
-    plant = ffi.new("mb_plant *")
-    plant.nx = len(state_names(inputs.amplifier))
-    plant.nu, plant.ny = 4, 4
-    plant.rhs, plant.output, plant.event = lib.ems_rhs, lib.ems_output, lib.ems_event
-    plant.params = cp
-    return plant, (cp,)
+    plant = plant_descriptor(ffi, kffi, klib, prefix="ems", params=cp,
+                             nx=len(state_names(inputs.amplifier)), nu=4, ny=4)
+    return plant, (cp, klib)
 
 
 def ems_plant_model(inputs: EMSPlantInputs):
@@ -319,4 +320,5 @@ def ems_plant_model(inputs: EMSPlantInputs):
                       input_units=INPUT_UNITS, output_names=OUTPUT_NAMES,
                       output_units=OUTPUT_UNITS, rhs=rhs, output=output,
                       event=divergence_margin, params=inputs, c_binding=c_plant_binding,
-                      event_name="divergence bound (rotor far beyond the stops)")
+                      event_name="divergence bound (rotor far beyond the stops)",
+                      event_status="diverged")

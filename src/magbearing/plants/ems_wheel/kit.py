@@ -1,0 +1,72 @@
+"""The electromagnetic suspension of a magnetic-bearing wheel as a plant kit
+(``plant.model = "ems_wheel"``): Park et al. Registered as the entry point ``ems_wheel``
+of the group ``magbearing.plants``."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from importlib import resources
+
+import numpy as np
+
+from magbearing.kit import ReportInput, Run
+from magbearing.plants.ems_wheel import case as ems_case
+from magbearing.plants.ems_wheel.scenario import EMSScenario
+
+
+class WheelSuspensionKit:
+    model = "ems_wheel"
+    title = "Electromagnetic suspension of a magnetic-bearing wheel (Park et al.)"
+    scenario_type = EMSScenario
+
+    build_case = staticmethod(ems_case.build_case)
+    run_case = staticmethod(ems_case.run_case)
+    summarize = staticmethod(ems_case.summarize)
+    figures = staticmethod(ems_case.figures)
+    design_summary = staticmethod(ems_case.design_summary)
+
+    @staticmethod
+    def controller_form(case):
+        return case.form
+
+    @staticmethod
+    def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dict:
+        """z RMS after 1 s, peak coil current, contacts, and the worst loop sensitivity (the
+        slice motor's window does not apply to this machine's lift-off scenario)."""
+        from magbearing.plants.ems_wheel.loops import ems_loop_sensitivity
+
+        peaks = {name: ems_loop_sensitivity(loop, case.gains[name])
+                 for name, loop in case.loops.items()}
+        worst = max(peaks.values(), key=lambda s: s.peak)
+        z = run.result.states["z"]
+        after = run.result.t >= 1.0
+        return {
+            "status": summary["status"],
+            "controller": f"PID ({summary.get('loops_verdict')})",
+            "z_rms_m": float(np.std(z[after])) if after.any() else math.nan,
+            "peak_coil_current_A": max(summary["peak_coil_current_A"].values()),
+            "contacts": (summary.get("contacts") or {}).get("total_entries"),
+            "sensitivity_peak": worst.peak if worst.stable else math.inf,
+            "sensitivity_zone": worst.zone if worst.stable else "unstable loop",
+        }
+
+    @staticmethod
+    def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
+        from magbearing.plants.ems_wheel.report import report_sections
+
+        return report_sections(data)
+
+    @staticmethod
+    def example_scenarios() -> dict[str, str]:
+        """The levitation scenario (tuned gains), lift-off and first 0.3 s."""
+        from magbearing.scenario import dump_scenario, scenario_from_dict
+
+        text = resources.files("magbearing").joinpath("scenarios", "ems_levitation.toml").read_text()
+        data = tomllib.loads(text)
+        data["t_end"] = 0.3
+        data.pop("push", None)
+        return {"levitation": dump_scenario(scenario_from_dict(data))}
+
+
+KIT = WheelSuspensionKit()
