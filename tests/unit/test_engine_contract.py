@@ -117,35 +117,44 @@ def ideal_actuators(n: int) -> tuple[ActuatorChannel, ...]:
 class ScriptedController:
     """Outputs row k of ``commands`` at its k-th call and records (t, y) of every call.
 
-    Python protocol ``reset``/``step``; ``c_binding`` gives the compiled engine a C
-    step that calls ``step`` (the compiled engine does not call ``reset``).
+    Explicit-state protocol (``kit.DiscreteController``): the state is the call count;
+    ``c_binding`` gives the compiled engine a C step that calls ``step``.
     """
+
+    ts = 0.0
 
     def __init__(self, commands, ny: int):
         self.commands = np.atleast_2d(np.asarray(commands, float))
         self.ny = ny
         self.calls: list[tuple[float, np.ndarray]] = []
 
-    def reset(self) -> None:
+    def init(self) -> int:
         self.calls = []
+        return 0
 
-    def step(self, t, y):
-        k = len(self.calls)
+    def step(self, t, y, state):
         self.calls.append((float(t), np.array(y, float)))
-        return self.commands[k]
+        return self.commands[state], state + 1, 0
+
+    def counters(self, state) -> dict:
+        return {"steps": state}
 
     def c_binding(self, ffi, lib):
-        self.reset()
+        from magbearing.kit import ControllerBinding
+
+        box = [self.init()]
 
         def c_step(state, config, t, y, u):
-            for i, v in enumerate(self.step(t, ffi.unpack(y, self.ny))):
+            out, box[0], flags = self.step(t, ffi.unpack(y, self.ny), box[0])
+            for i, v in enumerate(out):
                 u[i] = v
-            return 0
+            return flags
 
         cb = ffi.callback("mb_step_fn", c_step, onerror=_on_callback_error)
         ctrl = ffi.new("mb_controller *")
         ctrl.step = cb
-        return ctrl, cb
+        return ControllerBinding(descriptor=ctrl, keepalive=cb,
+                                 counters=lambda: self.counters(box[0]))
 
 
 def run(plant: PlantModel, controller, engine: str, *, ts: float, t_end: float, x0,
@@ -555,12 +564,18 @@ class SpyController:
     def __init__(self):
         self.used: list[str] = []
 
-    def reset(self):
-        self.used.append("reset")
+    ts = 0.01
 
-    def step(self, t, y):
+    def init(self):
+        self.used.append("init")
+
+    def step(self, t, y, state):
         self.used.append("step")
-        return [99.0, 99.0]
+        return [99.0, 99.0], state, 0
+
+    def counters(self, state):
+        self.used.append("counters")
+        return {}
 
     def c_binding(self, ffi, lib):
         self.used.append("c_binding")

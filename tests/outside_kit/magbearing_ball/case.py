@@ -250,9 +250,3 @@ def study_row(case: BallCase, run: Run, summary: dict[str, Any],
                     "peak_coil_current_A": _f(np.max(cur))})
     return row
 
-
-def with_generated_controller(case: BallCase, code) -> BallCase:
-    """The case with generated C (``form.c_source``) in the loop."""
-    from dataclasses import replace
-
-    return replace(case, controller=GeneratedController(case.form, code))

@@ -99,8 +99,8 @@ def tune(p: BallParams, *, frequency: float, damping: float, integral_time: floa
 
 def closed_loop_matrix(p: BallParams, gains: PIDGains, ts: float, *, delay: bool = False,
                        gap: float | None = None) -> np.ndarray:
-    """The sampled closed loop x_k+1 = M x_k: plant (ZOH), PID state (s, d, x_prev), and
-    with ``delay`` the held command."""
+    """The sampled closed loop x_k+1 = M x_k: plant (ZOH), with ``delay`` the held command,
+    and the PID state (s, d, x_prev), s left out when ki = 0."""
     a, b, c = linearize(p, gap)
     ad, bd, cd, _, _ = cont2discrete((a, b, c, np.zeros((1, 1))), ts, method="zoh")
     den = gains.tf + ts
@@ -111,10 +111,14 @@ def closed_loop_matrix(p: BallParams, gains: PIDGains, ts: float, *, delay: bool
     cc = np.array([[gains.ki, gains.kd * fa, -gains.kd / den]])
     dc = -(gains.kp + gains.ki * ts + gains.kd / den)
     if not delay:
-        return np.block([[ad + dc * bd @ cd, bd @ cc], [bc @ cd, ac]])
-    z31 = np.zeros((3, 1))
-    return np.block([[ad, bd, np.zeros((3, 3))], [dc * cd, np.zeros((1, 1)), cc],
-                     [bc @ cd, z31, ac]])
+        m = np.block([[ad + dc * bd @ cd, bd @ cc], [bc @ cd, ac]])
+    else:
+        m = np.block([[ad, bd, np.zeros((3, 3))], [dc * cd, np.zeros((1, 1)), cc],
+                      [bc @ cd, np.zeros((3, 1)), ac]])
+    if gains.ki == 0.0:              # the integral is then outside the loop (a mode at z = 1)
+        j = 4 if delay else 3
+        m = np.delete(np.delete(m, j, axis=0), j, axis=1)
+    return m
 
 
 def closed_loop(p: BallParams, gains: PIDGains, ts: float, *, delay: bool = False,

@@ -11,7 +11,8 @@ y = [i_x, i_y, i_m, x, y, phi, omega]:
    linear interpolation, the speed clamped to the table range and the clamp counted):
    [nu, v^] = Cc xi + Dc [pos, a];  xi <- Ac xi + Bc [pos, a];
 3. voltage u = alpha(i, r, phi, v^, omega) + beta nu (linearizing feedback, derived);
-4. drive: u_m from the speed state feedback with integral action and feedforward.
+4. drive: u_m from the speed state feedback with integral action and feedforward;
+5. every voltage limited to +-voltage_limit.
 """
 
 from __future__ import annotations
@@ -164,4 +165,6 @@ class BSMControllerTwin:
         u_m = u_ff - k1 * (i_m - i_ff) - k2 * e - k3 * state.sigma
         new = BSMControllerState(xi=xi, sigma=state.sigma + f.ts * e,
                                  clamped=state.clamped + int(clamped))
-        return np.array([al_x + beta * nu_x, al_y + beta * nu_y, u_m]), new, int(clamped)
+        u = np.clip([al_x + beta * nu_x, al_y + beta * nu_y, u_m], -f.voltage_limit,
+                    f.voltage_limit)
+        return u, new, int(clamped)

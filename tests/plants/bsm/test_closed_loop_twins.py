@@ -24,8 +24,8 @@ def case():
 
 
 def test_compiled_equals_python_twin(case):
-    rc = run_case(case, engine="compiled")
-    rp = run_case(case, engine="python")
+    rc = run_case(case, engine="compiled").result
+    rp = run_case(case, engine="python").result
     assert rc.status == rp.status == "completed"
     scale = np.abs(rp.states.data).max(axis=0) + 1e-30
     assert np.max(np.abs(rc.states.data - rp.states.data) / scale) < TWIN_RTOL
@@ -37,9 +37,9 @@ def test_engine_agrees_with_solve_ivp_oracle():
 
     sc = _scenario(t_end=0.012)
     case = build_case(sc)
-    rc = run_case(case, engine="compiled")
+    rc = run_case(case, engine="compiled").result
     oracle_case = replace(case, timing=replace(case.timing, integrator="solve_ivp"))
-    ro = run_case(oracle_case, engine="python")
+    ro = run_case(oracle_case, engine="python").result
     dev = np.max(np.abs(rc.states.data[:, 3:5] - ro.states.data[:, 3:5]))
     assert dev < ORACLE_ATOL_M
     # and the oracle is really a different integration (not the same numbers)

@@ -10,14 +10,16 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from magbearing.plants.ems_wheel.controller import EMSControllerForm, EMSControllerTwin
-from magbearing.plants.ems_wheel.loops import (closed_loop_poles, loop_models, loop_transfer_function,
-                                         margins_control, margins_dense, tune_loops, verdict)
 from magbearing.design.pid import PIDGains, pid_tf_coeffs
 from magbearing.design.place import DesignError
+from magbearing.plants.ems_wheel.controller import (EMSControllerForm, EMSControllerState,
+                                                   EMSControllerTwin)
+from magbearing.plants.ems_wheel.loops import (closed_loop_poles, loop_models,
+                                              loop_transfer_function, margins_control,
+                                              margins_dense, tune_loops, verdict)
+from magbearing.plants.ems_wheel.model import (EMSPlantInputs, levitated_state,
+                                              levitation_point, output, rhs)
 from magbearing.plants.ems_wheel.params import default_ems_params
-from magbearing.plants.ems_wheel.model import (EMSPlantInputs, levitated_state, levitation_point, output,
-                                         rhs)
 
 P = default_ems_params()
 TS, Z_REF = 1e-3, 3e-4
@@ -100,27 +102,28 @@ def test_pid_transfer_function_is_what_the_controller_runs():
     g = PIDGains(23.0, 410.0, 0.31, 4e-4)
     form = _form({n: g for n in ("z", "phi", "theta")}, derivative="error")
     twin = EMSControllerTwin(form)
+    state = twin.init()
     rng = np.random.default_rng(5)
     phi = rng.normal(size=300) * 1e-4
     e = []
     for k, v in enumerate(phi):
         y = output(0.0, [Z_REF, v, 0.0], None, EMSPlantInputs(P))
-        twin.step(k * TS, y)
+        _, state, _ = twin.step(k * TS, y, state)
         e.append(-v)
         if k == 0:
-            u0 = twin.u_dem[1]
+            u0 = state.u_dem[1]
     num, den = pid_tf_coeffs(g, TS)
     want = lfilter(num / den[0], den / den[0], e)
     # the twin starts with e_prev = e_0 (no derivative kick); lfilter with e_-1 = 0
     kick = g.kd * e[0] / (g.tf + TS)
     assert u0 == pytest.approx(want[0] - kick, rel=1e-12)
-    twin2 = EMSControllerTwin(form)
     y0 = output(0.0, [Z_REF, 0.0, 0.0], None, EMSPlantInputs(P))
-    twin2.step(0.0, y0)                                   # start from e = 0
+    _, state, _ = twin.step(0.0, y0, twin.init())         # start from e = 0
     got = []
     for k, v in enumerate(phi):
-        twin2.step((k + 1) * TS, output(0.0, [Z_REF, v, 0.0], None, EMSPlantInputs(P)))
-        got.append(twin2.u_dem[1])
+        _, state, _ = twin.step((k + 1) * TS,
+                                output(0.0, [Z_REF, v, 0.0], None, EMSPlantInputs(P)), state)
+        got.append(state.u_dem[1])
     assert_allclose(got, want, rtol=1e-9, atol=1e-15)
 
 
@@ -143,11 +146,11 @@ def _sample_map(form, inputs, delay, v, substeps):
     x = levitated_state(inputs, Z_REF)
     x[:nxp] += v[:nxp]
     ctrl = EMSControllerTwin(form)
-    ctrl.started = True
-    ctrl.integ = list(v[nxp:nxp + 3])
-    ctrl.dfilt = list(v[nxp + 3:nxp + 6])
-    ctrl.xprev = list(-np.array([Z_REF, 0, 0]) + v[nxp + 6:nxp + 9])
-    u = ctrl.step(1.0, output(0.0, x, None, inputs))
+    state = EMSControllerState(
+        started=True, integ=tuple(float(a) for a in v[nxp:nxp + 3]),
+        dfilt=tuple(float(a) for a in v[nxp + 3:nxp + 6]),
+        xprev=tuple(float(a) for a in -np.array([Z_REF, 0, 0]) + v[nxp + 6:nxp + 9]))
+    u, state, _ = ctrl.step(1.0, output(0.0, x, None, inputs), state)
     u_app = u
     if delay:
         u_app = lev.current + v[nxp + 9:nxp + 13]
@@ -160,8 +163,8 @@ def _sample_map(form, inputs, delay, v, substeps):
         k4 = f(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     x0 = levitated_state(inputs, Z_REF)
-    out = [x[:nxp] - x0[:nxp], ctrl.integ, ctrl.dfilt,
-           np.array(ctrl.xprev) + np.array([Z_REF, 0, 0])]
+    out = [x[:nxp] - x0[:nxp], state.integ, state.dfilt,
+           np.array(state.xprev) + np.array([Z_REF, 0, 0])]
     if delay:
         out.append(u - lev.current)
     return np.concatenate(out)

@@ -85,23 +85,24 @@ def test_bad_regulator_input_exit_2(tmp_path, capsys, old, new, needle):
 
 
 def test_measured_speed_outside_the_table_is_clamped_and_counted():
-    from magbearing._core.build import load_core
+    """Speeds below, inside, above the table and absurdly high: the compiled (generated)
+    step and the twin give the same command, clamp the same three, and count them."""
+    from magbearing.codegen.sil import SILLibrary
 
     case = build_case(load_scenario_text(FIG6))
     form = case.design.form
-    ffi, lib = load_core()
-    ctrl, keep = case.controller.c_binding(ffi, lib)
-    twin = case.controller.twin
-    twin.reset()
-    u = ffi.new("double[3]")
+    sil = SILLibrary(form.c_source(name="clamp", precision="double", fold=False))
+    c_state, c_config = sil.new_instance(form.sil_config())
+    twin = form.twin()
+    state = twin.init()
     for w in (form.omega_grid[0] * 0.5, 300.0, form.omega_grid[-1] * 2.0, 1e6):
         y = [0.1, -0.1, 1.0, 1e-5, -1e-5, 0.3, w]
-        lib.bsm_ctrl_step(ctrl.state, ctrl.config, 0.01, y, u)
-        u_py = twin.step(0.01, y)
-        assert np.all(np.isfinite(list(u)))
-        np.testing.assert_allclose(list(u), u_py, rtol=1e-9, atol=1e-9)
-    assert case.controller.c_counters()["speed_clamped_samples"] == 3
-    assert twin.clamped == 3
+        u_c, _ = sil.step(c_state, c_config, 0.01, y, 3)
+        u_py, state, _ = twin.step(0.01, y, state)
+        assert np.all(np.isfinite(u_c))
+        np.testing.assert_allclose(u_c, u_py, rtol=1e-9, atol=1e-9)
+    assert sil.counters(c_state, form.counter_names)["speed_clamped_samples"] == 3
+    assert twin.counters(state)["speed_clamped_samples"] == 3
 
 
 def test_notch_leaves_the_harmonics_in_the_position_and_takes_them_out_of_the_current():
@@ -116,7 +117,7 @@ def test_notch_leaves_the_harmonics_in_the_position_and_takes_them_out_of_the_cu
         if typ == "notch":
             t = t.replace("constant_mode = true", "constant_mode = false")
         case = build_case(load_scenario_text(t))
-        r = run_case(case)
+        r = run_case(case).result
         sel = r.t >= 0.2
         out[typ] = (np.sqrt(np.mean(r.states["x"][sel] ** 2)),
                     np.sqrt(np.mean(r.states["i_x"][sel] ** 2)))

@@ -10,11 +10,11 @@ import pytest
 from numpy.testing import assert_allclose
 
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
-from magbearing.scenario import (ConstantSpeed, ControllerSpec, HeartbeatSpeed, RampSpeed,
-                                 Scenario, ScenarioError, dump_scenario, load_scenario,
-                                 load_scenario_text)
+from magbearing.plants.bsm.scenario import (BSMScenario as Scenario, ConstantSpeed,
+                                            ControllerSpec, HeartbeatSpeed, RampSpeed)
+from magbearing.scenario import ScenarioError, dump_scenario, load_scenario, load_scenario_text
 
-DEMO = Path(__file__).resolve().parents[2] / "scenarios" / "demo.toml"
+DEMO = Path(__file__).resolve().parents[3] / "scenarios" / "demo.toml"
 
 BASE = """\
 name = "t"
@@ -301,48 +301,39 @@ def test_scenario_error_is_value_error_and_direct_construction_converts():
 
 
 # ----------------------------------------------------------------------------- speed profiles
-def test_heartbeat_omega_matches_closed_form():
+# The profile itself (controllers.speed_profile, and its C emitter) is tested in
+# tests/unit/test_speed_profile.py; here: the scenario sections make the right one.
+def test_heartbeat_section_makes_the_closed_form_command():
     hb = HeartbeatSpeed(profile="heartbeat", mean_rpm=2500.0, swing_hz=7.0, rate_hz=1.3)
-    ts = np.array([0.0, 0.01, 0.1234, 0.5, 1.0, 2.7, 10.0])
-    expected = 2 * np.pi * (2500.0 / 60 + 7.0 * np.sin(2 * np.pi * 1.3 * ts))
-    assert_allclose(hb.omega(ts), expected, rtol=1e-15)
-    for t, w in zip(ts, expected):
-        assert_allclose(hb.omega(float(t)), w, rtol=1e-15)
-    assert isinstance(hb.omega(0.3), float)
-    wdot = 2 * np.pi * 7.0 * 2 * np.pi * 1.3 * np.cos(2 * np.pi * 1.3 * ts)
-    assert_allclose(hb.omega_dot(ts), wdot, rtol=1e-14)
+    cmd = hb.command()
+    for t in (0.0, 0.01, 0.1234, 0.5, 1.0, 2.7, 10.0):
+        w, wdot = cmd.omega_and_rate(t)
+        assert_allclose(w, 2 * np.pi * (2500.0 / 60 + 7.0 * np.sin(2 * np.pi * 1.3 * t)),
+                        rtol=1e-15)
+        assert_allclose(wdot, 2 * np.pi * 7.0 * 2 * np.pi * 1.3 * np.cos(2 * np.pi * 1.3 * t),
+                        rtol=1e-14, atol=1e-12)
     lo, hi = hb.omega_range()
-    assert_allclose([lo, hi], [2 * np.pi * (2500 / 60 - 7), 2 * np.pi * (2500 / 60 + 7)])
+    assert_allclose([lo, hi], [2 * np.pi * (2500 / 60 - 7), 2 * np.pi * (2500 / 60 + 7)],
+                    rtol=1e-15)
 
 
-def test_heartbeat_omega_dot_is_derivative_of_omega():
-    hb = HeartbeatSpeed(profile="heartbeat", mean_rpm=2500.0, swing_hz=7.0, rate_hz=1.3)
-    t, h = 0.37, 1e-6
-    numeric = (hb.omega(t + h) - hb.omega(t - h)) / (2 * h)
-    assert_allclose(hb.omega_dot(t), numeric, rtol=1e-6)
-
-
-def test_ramp_omega_start_middle_end():
+def test_ramp_section_makes_the_closed_form_command():
     ramp = RampSpeed(profile="ramp", start_rpm=1200.0, end_rpm=3600.0, ramp_start=0.2,
                      ramp_end=0.6)
     k = 2 * np.pi / 60
-    assert_allclose(ramp.omega(0.0), 1200 * k, rtol=1e-15)
-    assert_allclose(ramp.omega(0.2), 1200 * k, rtol=1e-15)
-    assert_allclose(ramp.omega(0.4), 2400 * k, rtol=1e-12)
-    assert_allclose(ramp.omega(0.6), 3600 * k, rtol=1e-15)
-    assert_allclose(ramp.omega(5.0), 3600 * k, rtol=1e-15)
-    assert_allclose(ramp.omega(np.array([0.0, 0.4, 1.0])), [1200 * k, 2400 * k, 3600 * k],
-                    rtol=1e-12)
+    cmd = ramp.command()
+    for t, w in ((0.0, 1200), (0.2, 1200), (0.4, 2400), (0.6, 3600), (5.0, 3600)):
+        assert_allclose(cmd.omega(t), w * k, rtol=1e-12)
     slope = 2400 * k / 0.4
-    assert_allclose(ramp.omega_dot(np.array([0.1, 0.3, 0.59, 0.7])), [0, slope, slope, 0])
-    assert ramp.omega_range() == pytest.approx((1200 * k, 3600 * k))
+    assert [cmd.omega_and_rate(t)[1] for t in (0.1, 0.3, 0.59, 0.7)] == pytest.approx(
+        [0, slope, slope, 0], rel=1e-12)
+    assert ramp.omega_range() == pytest.approx((1200 * k, 3600 * k), rel=1e-15)
 
 
-def test_constant_omega_scalar_and_array():
+def test_constant_section_makes_the_constant_command():
     c = ConstantSpeed(profile="constant", rpm=6000.0)
-    assert c.omega(1.0) == 6000.0 * 2 * math.pi / 60
-    assert c.omega(np.zeros(4)).shape == (4,)
-    assert c.omega_dot(0.5) == 0.0
+    assert c.command().omega_and_rate(1.0) == (6000.0 * 2 * math.pi / 60, 0.0)
+    assert c.omega_range() == (6000.0 * 2 * math.pi / 60,) * 2
 
 
 def test_speed_squared_amplitude_scales_with_omega():

@@ -10,8 +10,9 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 from scipy.optimize import linprog, nnls
 
-from magbearing.plants.ems_wheel.allocation import (NNLS, PLAIN, SHIFTED, allocate, allocation_matrix,
-                                          min_norm, nonnegative_exists, wrench)
+from magbearing.plants.ems_wheel.allocation import (NNLS, PLAIN, SHIFTED, allocate,
+                                                   allocation_matrix, min_norm,
+                                                   nonnegative_exists, wrench)
 
 W = 0.05
 EXACT_RTOL = 1e-12          # A f = b when an exact nonnegative solution exists (relative)
@@ -102,19 +103,45 @@ def test_each_case_is_reached():
 
 
 @pytest.fixture(scope="module")
-def core():
-    from magbearing._core.build import load_core
+def c_allocate(tmp_path_factory):
+    """The C allocation of the generated EMS step (``NAME_allocate``, static in NAME.c),
+    exposed by a test shim that includes the generated file, built with the flags of the
+    software-in-the-loop library (no fused multiply-add, so it rounds as Python does)."""
+    from cffi import FFI
 
-    return load_core()
+    from magbearing._core.build import compile_shared
+    from magbearing.codegen.sil import SIL_FLAGS, write_sources
+    from magbearing.plants.ems_wheel.controller import EMSControllerForm
+    from magbearing.plants.ems_wheel.params import default_ems_params
+
+    p = default_ems_params()
+    form = EMSControllerForm(ts=1e-3, mass=p.mass, gravity=p.gravity, k_mag=p.k_mag,
+                             magnet_radius=p.magnet_radius, sensor_offset=p.sensor_offset,
+                             gap_rest=p.gap_rest, sensor_gap_rest=p.sensor_gap_rest,
+                             current_limit=p.current_limit, ref=(3e-4, 0.0, 0.0),
+                             ramp_time=0.0, kp=(1.0, 1.0, 1.0), ki=(0.0, 0.0, 0.0),
+                             kd=(0.0, 0.0, 0.0), tf=(0.0, 0.0, 0.0))
+    code = form.c_source(name="alc", precision="double", fold=False)
+    folder = tmp_path_factory.mktemp("alloc")
+    write_sources(code, folder)
+    (folder / "shim.c").write_text(
+        '#include "alc.c"\n'
+        "int alc_test_allocate(const double *b, double w_e, double *f)\n"
+        "{ return alc_allocate(b, w_e, f); }\n")
+    lib_path = folder / "libshim.so"
+    compile_shared([folder / "shim.c"], lib_path, [folder], SIL_FLAGS)
+    ffi = FFI()
+    ffi.cdef("int alc_test_allocate(const double *b, double w_e, double *f);")
+    return ffi, ffi.dlopen(str(lib_path))
 
 
 @settings(max_examples=300, deadline=None)
 @given(demand, w_e)
-def test_c_allocation_equals_python(core, b, w):
-    ffi, lib = core
+def test_c_allocation_equals_python(c_allocate, b, w):
+    ffi, lib = c_allocate
     bb = ffi.new("double[3]", list(b))
     f = ffi.new("double[4]")
-    case = lib.ems_allocate(bb, w, f)
+    case = lib.alc_test_allocate(bb, w, f)
     fp, cp = allocate(b, w)
     assert case == cp
     assert list(f) == fp

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import time
+from importlib import resources
 from pathlib import Path
 
 import pytest
@@ -12,7 +13,7 @@ from magbearing.cli import main
 from magbearing.run import build_case, design_summary, run_case, summarize
 from magbearing.scenario import load_scenario
 
-SCEN = Path(__file__).resolve().parents[2] / "src" / "magbearing" / "scenarios"
+SCEN = Path(str(resources.files("magbearing").joinpath("scenarios")))
 Z_REF = 3e-4
 RUN_SECONDS_MAX = 5.0       # a 30 s run (30,000 samples, 20 RK4 substeps) in the C engine
 
@@ -21,15 +22,15 @@ RUN_SECONDS_MAX = 5.0       # a 30 s run (30,000 samples, 20 RK4 substeps) in th
 def levitation():
     case = build_case(load_scenario(SCEN / "ems_levitation.toml"))
     t0 = time.perf_counter()
-    result = run_case(case)
-    return case, result, summarize(case, result), time.perf_counter() - t0
+    run = run_case(case)
+    return case, run.result, summarize(case, run), time.perf_counter() - t0
 
 
 @pytest.fixture(scope="module")
 def paper():
     case = build_case(load_scenario(SCEN / "ems_paper_gains.toml"))
-    result = run_case(case)
-    return case, result, summarize(case, result)
+    run = run_case(case)
+    return case, run.result, summarize(case, run)
 
 
 def test_tuned_rotor_lifts_off_settles_survives_the_push_and_recovers(levitation):

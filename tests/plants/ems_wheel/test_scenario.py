@@ -3,17 +3,18 @@ the field (ScenarioError / ParameterError / DesignError)."""
 
 from __future__ import annotations
 
+from importlib import resources
 from pathlib import Path
 
 import pytest
 
 from magbearing.design.place import DesignError
 from magbearing.params.base import ParameterError
+from magbearing.plants.ems_wheel.scenario import EMSScenario
 from magbearing.run import build_case
-from magbearing.scenario import (EMSScenario, ScenarioError, dump_scenario, load_scenario,
-                                 load_scenario_text)
+from magbearing.scenario import ScenarioError, dump_scenario, load_scenario, load_scenario_text
 
-SCEN = Path(__file__).resolve().parents[2] / "src" / "magbearing" / "scenarios"
+SCEN = Path(str(resources.files("magbearing").joinpath("scenarios")))
 LEV = (SCEN / "ems_levitation.toml").read_text()
 PAPER = (SCEN / "ems_paper_gains.toml").read_text()
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import replace
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from magbearing.run import build_case, run_case, summarize
 from magbearing.scenario import load_scenario_text
 
-SCEN = Path(__file__).resolve().parents[2] / "src" / "magbearing" / "scenarios"
+SCEN = Path(str(resources.files("magbearing").joinpath("scenarios")))
 TWIN_RTOL = 1e-9            # compiled vs Python engine (same arithmetic up to rounding)
 ORACLE_SMOOTH_ATOL_M = 1e-10   # RK4, 20 substeps at 1 kHz vs DOP853 (rtol 1e-13), levitated
 ORACLE_CONTACT_ATOL_M = 3e-8   # the same from rest: the lift-off contact is not smooth
@@ -33,14 +34,17 @@ def _short(name, t_end="0.15", push_at="0.05", extra=None):
 
 
 def _compare(case):
-    rc = run_case(case, engine="compiled")
-    cc = case.controller.c_counters()
-    rp = run_case(case, engine="python")
+    rc = run_case(case, engine="compiled").result
+    rp = run_case(case, engine="python").result
+    assert rc.info["engine"] == "compiled" and rp.info["engine"] == "python"
     assert rc.status == rp.status
     scale = np.abs(rp.states.data).max(axis=0) + 1e-30
     assert np.max(np.abs(rc.states.data - rp.states.data) / scale) < TWIN_RTOL
     np.testing.assert_allclose(rc.applied.data, rp.applied.data, rtol=0, atol=TWIN_RTOL * 3.0)
-    assert cc == case.controller.twin.counters
+    cc = rc.info["controller_counters"]
+    assert cc == rp.info["controller_counters"]
+    assert cc["samples"] == rc.t.size
+    assert rc.info["controller_faults"] == rp.info["controller_faults"]
     return rc, rp, cc
 
 
@@ -76,13 +80,33 @@ def test_engine_agrees_with_solve_ivp_oracle(start, atol_m):
         'start = "rest"': f'start = "{start}"', "noise_std = 5e-7": "noise_std = 0.0",
         "adc_bits = 12 ": "adc_bits = 0 ", "dac_bits = 12 ": "dac_bits = 0 "})
     case = build_case(sc)
-    rc = run_case(case, engine="compiled")
+    run = run_case(case, engine="compiled")
+    rc = run.result
     ro = run_case(replace(case, timing=replace(case.timing, integrator="solve_ivp")),
-                  engine="python")
+                  engine="python").result
     d = np.abs(rc.states.data - ro.states.data)
     assert d[:, 0].max() < atol_m
     assert 0.07 * d[:, 1:3].max() < atol_m                 # tilt at the rotor radius
     assert d[:, 6:10].max() < (ORACLE_CONTACT_ATOL_A if start == "rest" else 1e-7)
     assert d.max() > 0                                      # really a different integration
     if start == "rest":
-        assert summarize(case, rc)["levitation"]["lifted_off"]
+        assert summarize(case, run)["levitation"]["lifted_off"]
+
+
+def test_divergence_bound_ends_both_engines_with_status_diverged():
+    """The plant's event (|z|, or a tilt times the rotor radius, beyond DIVERGENCE_BOUND)
+    stops the run with the plant's own status, in both engines and in the summary."""
+    from magbearing.plants.ems_wheel.model import DIVERGENCE_BOUND
+
+    case = build_case(_short("ems_levitation", t_end="0.05", push_at="0.02"))
+    assert case.plant.event_status == "diverged"
+    x0 = list(case.x0)
+    x0[1] = 2.0 * DIVERGENCE_BOUND / case.scenario.params().rotor_radius    # phi [rad]
+    assert case.plant.event(0.0, x0, case.plant.params) == pytest.approx(-1.0, rel=1e-12)
+    for engine in ("compiled", "python"):
+        run = run_case(replace(case, x0=tuple(x0)), engine=engine)
+        r = run.result
+        assert r.status == "diverged" and r.t_end == 0.0, (engine, r.status, r.message)
+        assert r.message.startswith("divergence bound")
+        s = summarize(case, run)
+        assert s["status"] == s["engine_status"] == "diverged"

@@ -90,7 +90,7 @@ def test_unknown_resistance_and_empty_window():
     empty = coil_power(_result(), R, 5.0, 6.0)
     assert empty["samples"] == 0
     assert math.isnan(empty["coils"]["i_x"]["rms_A"]) and math.isnan(empty["total_copper_loss_W"])
-    with pytest.raises(ValueError):
+    with pytest.raises(KeyError, match="signal 'i_z'; available: i_x"):
         coil_power(_result(), {"i_z": 1.0})
 
 

@@ -35,18 +35,18 @@ def test_generated_code_compiles_strictly(cases, scenario, precision):
 @pytest.mark.parametrize("scenario", ["bsm_fig6", "bsm_fig7"])
 def test_double_code_in_the_loop_reproduces_the_builtin_controller(cases, scenario):
     case = cases[scenario]
-    ref = run_case(case, engine="compiled")
+    ref = run_case(case, engine="compiled").result
     sil = run_case(with_generated_controller(case, generate_code(case, name="ctl",
-                                                                 precision="double")))
+                                                                 precision="double"))).result
     assert sil.status == ref.status == "completed"
     assert closed_loop_deviation(ref, sil) < SIL_RTOL
 
 
 def test_float_code_in_the_loop_stays_within_its_documented_bound(cases):
     case = cases["bsm_fig7"]
-    ref = run_case(case, engine="compiled")
+    ref = run_case(case, engine="compiled").result
     sil = run_case(with_generated_controller(case, generate_code(case, name="ctlf",
-                                                                 precision="float")))
+                                                                 precision="float"))).result
     dev = closed_loop_deviation(ref, sil)
     assert 0 < dev < FLOAT_RELATIVE_BOUND
 

@@ -35,11 +35,11 @@ def test_compiled_rhs_output_event_equal_python(seed):
         u = rng.normal(size=3) * 10
         t = rng.uniform(0, 0.05)
         dx_c, y_c = ffi.new("double[9]"), ffi.new("double[7]")
-        lib.bsm_rhs(t, list(x), list(u), plant.params, dx_c)
-        lib.bsm_output(t, list(x), list(u), plant.params, y_c)
+        plant.rhs(t, list(x), list(u), plant.params, dx_c)
+        plant.output(t, list(x), list(u), plant.params, y_c)
         assert_allclose(list(dx_c), rhs(t, x, u, inputs), rtol=TWIN_RTOL, atol=1e-12)
         assert_allclose(list(y_c), output(t, x, u, inputs), rtol=TWIN_RTOL, atol=1e-15)
-        assert lib.bsm_event(t, list(x), plant.params) == pytest.approx(
+        assert plant.event(t, list(x), plant.params) == pytest.approx(
             touchdown_margin(t, x, inputs), rel=TWIN_RTOL)
 
 

@@ -7,7 +7,6 @@ import pytest
 import sympy as sp
 from numpy.testing import assert_allclose
 
-from magbearing._core.build import load_core
 from magbearing.plants.bsm.linearize import derive_bsm_linearization, python_linearization
 from magbearing.plants.bsm.params import default_bsm_params
 
@@ -51,23 +50,42 @@ def test_closed_loop_in_z_coordinates_is_the_chain():
         assert sp.simplify(jerk - nu) == 0
 
 
+def _feedthrough_form(p, gain_v: float):
+    """A controller form whose linear part is nu = 0 and v^ = gain_v * position, so the
+    step's bearing voltages are alpha(i, r, phi, v = gain_v r, omega) alone."""
+    from magbearing.controllers.speed_profile import SpeedProfile
+    from magbearing.plants.bsm.controller import BSMControllerForm
+
+    Dc = np.zeros((1, 2, 2))
+    Dc[0, 1, 0] = gain_v
+    return BSMControllerForm(params=p, ts=1e-4, omega_grid=np.array([300.0]),
+                             Ac=np.zeros((1, 1, 1)), Bc=np.zeros((1, 1, 2)),
+                             Cc=np.zeros((1, 2, 1)), Dc=Dc, k_drive=np.zeros(3),
+                             speed_profile=SpeedProfile("constant", (300.0,)),
+                             voltage_limit=1e12)
+
+
+@pytest.mark.parametrize("fold", [False, True], ids=["named_constants", "folded"])
 @pytest.mark.parametrize("seed", range(3))
-def test_compiled_and_python_linearization_agree(seed):
+def test_compiled_and_python_linearization_agree(seed, fold):
+    """The linearizing feedback as the generated C step computes it (named constants: the
+    compiled engine's step; folded: firmware) equals the lambdified sympy twin."""
+    from magbearing.codegen.sil import SILLibrary
+
     rng = np.random.default_rng(seed)
     p = default_bsm_params(c_s=0.45)
     accel, alpha = python_linearization()
-    ffi, lib = load_core()
-    cfg = ffi.new("bsm_ctrl_config *")
-    for n in ("mass", "k_s", "c_s", "k_i", "R", "L"):
-        setattr(cfg, n, getattr(p, n))
-    a_c, al_c, beta_c = ffi.new("double[2]"), ffi.new("double[2]"), ffi.new("double *")
+    gain_v = 300.0                      # 1/s: v^ = gain_v * position
+    form = _feedthrough_form(p, gain_v)
+    sil = SILLibrary(form.c_source(name="lin", precision="double", fold=fold))
+    state, config = sil.new_instance(form.sil_config())
     for _ in range(100):
-        s = rng.normal(size=8) * [2, 2, 1e-4, 1e-4, 5, 0.1, 0.1, 400]
-        c2, s2 = math.cos(2 * s[4]), math.sin(2 * s[4])
-        lib.bsm_accel(cfg, *s[:4], c2, s2, a_c)
-        lib.bsm_alpha(cfg, *s[:4], c2, s2, *s[5:], al_c, beta_c)
-        assert_allclose(list(a_c), accel(p, *s[:5]), rtol=TWIN_RTOL, atol=1e-9)
-        assert_allclose(list(al_c) + [beta_c[0]], alpha(p, *s), rtol=TWIN_RTOL, atol=1e-12)
-    assert beta_c[0] == pytest.approx(p.mass * p.L / p.k_i, rel=1e-15)
+        i_x, i_y, x, y, phi = rng.normal(size=5) * [2, 2, 1e-4, 1e-4, 5]
+        omega = 300.0
+        u_c, _ = sil.step(state, config, 0.0, [i_x, i_y, 0.0, x, y, phi, omega], 3)
+        al_x, al_y, beta = alpha(p, i_x, i_y, x, y, phi, gain_v * x, gain_v * y, omega)
+        assert_allclose(u_c[:2], [al_x, al_y], rtol=TWIN_RTOL, atol=1e-12 * max(1.0, abs(al_x)))
+    beta = alpha(p, *([0.0] * 8))[2]
+    assert beta == pytest.approx(p.mass * p.L / p.k_i, rel=1e-15)
     assert accel(p, 1.0, 0.0, 0.0, 0.0, 0.0)[0] == pytest.approx(p.k_i / p.mass)
     assert math.isfinite(alpha(p, *([0.0] * 8))[0])

@@ -29,18 +29,19 @@ def test_generated_ems_code_compiles_strictly(case, precision):
 
 
 def test_double_code_in_the_loop_reproduces_ems_levitation(case):
-    ref = run_case(case, engine="compiled")
+    ref = run_case(case, engine="compiled").result
     sil = run_case(with_generated_controller(case, generate_code(case, name="ems",
-                                                                 precision="double")))
+                                                                 precision="double"))).result
     assert ref.status == sil.status == "completed"
+    assert sil.info["engine"] == "compiled"
     assert closed_loop_deviation(ref, sil) < SIL_RTOL
 
 
 def test_float_code_within_its_bound_with_ideal_converters(case):
     ideal = ideal_converters(case)
     code = generate_code(case, name="emsf", precision="float")
-    dev = closed_loop_deviation(run_case(ideal, engine="compiled"),
-                                run_case(with_generated_controller(ideal, code)))
+    dev = closed_loop_deviation(run_case(ideal, engine="compiled").result,
+                                run_case(with_generated_controller(ideal, code)).result)
     assert 0 < dev < FLOAT_RELATIVE_BOUND
 
 
@@ -48,7 +49,7 @@ def test_float_code_within_its_bound_with_ideal_converters(case):
 def test_ems_random_inputs_under_sanitizers(case, tmp_path, precision):
     code = generate_code(case, name="fe", precision=precision)
     write_sources(code, tmp_path)
-    driver = (Path(__file__).with_name("fuzz_driver_ems.c.in").read_text()
+    driver = (Path(__file__).with_name("fuzz_driver.c.in").read_text()
               .replace("@NAME@", "fe").replace("@UNAME@", "FE").replace("@N@", str(FUZZ_VECTORS)))
     (tmp_path / "driver.c").write_text(driver)
     exe = tmp_path / "fuzz"
@@ -59,8 +60,9 @@ def test_ems_random_inputs_under_sanitizers(case, tmp_path, precision):
     proc = subprocess.run([str(exe)], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "runtime error" not in proc.stderr
-    steps, bad, unflagged, flagged = (int(v) for v in proc.stdout.split()[1::2])
+    steps, bad, unflagged, flagged, miscounted = (int(v) for v in proc.stdout.split()[1::2])
     assert steps == FUZZ_VECTORS and bad == 0 and unflagged == 0 and flagged > 0
+    assert miscounted == 0          # the state's counters agree with the steps' fault words
 
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,

@@ -57,7 +57,7 @@ def test_measured_sensitivity_matches_the_model_within_1_db(c_s, controller):
     d = sum(0.03 * np.cos(2 * np.pi * b * k / PERIOD + rng.uniform(0, 2 * np.pi)) for b in bins)
     inj = np.zeros((n, 3))
     inj[:, 0] = d
-    res = run_case(replace(case, setup=replace(case.setup, injection=inj)))
+    res = run_case(replace(case, setup=replace(case.setup, injection=inj))).result
     assert res.status == "completed"
     last = slice(n - PERIOD, n)
     f_meas, s_meas = measured_sensitivity(d[last], res.applied["u_x"][last], TS, bins)

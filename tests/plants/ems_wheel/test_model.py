@@ -12,11 +12,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
+from magbearing.plants.ems_wheel.model import (EMSPlantInputs, Push, contact_force,
+                                              current_for_force, ems_plant_model,
+                                              levitated_state, levitation_point, magnet_force,
+                                              magnet_gaps, magnet_xy, output,
+                                              pose_from_sensor_gaps, rest_state, rhs,
+                                              sensor_gaps)
 from magbearing.plants.ems_wheel.params import MU0, default_ems_params
-from magbearing.plants.ems_wheel.model import (EMSPlantInputs, Push, contact_force, current_for_force,
-                                         levitated_state, levitation_point, magnet_force,
-                                         magnet_gaps, magnet_xy, pose_from_sensor_gaps, rest_state,
-                                         rhs, sensor_gaps, output, ems_plant_model)
 
 P = default_ems_params()
 pose = st.tuples(st.floats(-1e-3, 1e-3), st.floats(-0.01, 0.01), st.floats(-0.01, 0.01))
@@ -149,7 +151,7 @@ def test_c_plant_equals_python(core, amplifier):
     pushes = (Push(0.1, 0.2, -4.0, 0.03, 0.02), Push(0.15, 0.1, 2.0, -0.01, 0.0))
     inputs = EMSPlantInputs(P, amplifier, pushes)
     model = ems_plant_model(inputs)
-    cplant, keep = model.c_binding(ffi, lib, inputs)
+    cplant, keep = model.c_binding(ffi, lib, model.params)
     rng = np.random.default_rng(3)
     for k in range(200):
         x = np.zeros(model.nx)
