@@ -13,8 +13,8 @@
  * The initial state is read from the command line, not compiled in: with a known x0 the
  * compiler proves that the drive stays at its exact equilibrium (i_m, omega constant)
  * and folds half of the trigonometry away, which no general simulator could do.
- * The expression order follows plants/bsm_plant.c, controllers/bsm_controller.c and the
- * generated linearization so that the trajectory agrees with the engine to rounding.
+ * The expression order follows the slice-motor kit's model.c and its generated controller
+ * step (templates/bsm.c.j2 with named constants) so that the trajectory agrees with the engine to rounding.
  *
  * Usage: c_floor repetitions x0_0 .. x0_8   prints the median wall time of one run of
  * N_SAMPLES samples, the final state x(t_N) and max |x| of the last run.

@@ -52,12 +52,13 @@ PC_METHOD = "RK45"
 
 def build_loop() -> SimpleNamespace:
     """The benchmark loop, built with the library exactly as a user would."""
-    from magbearing.plants.bsm.controller import BSMController, BSMControllerForm
+    from magbearing.codegen.sil import GeneratedController
     from magbearing.controllers.speed_profile import SpeedProfile
     from magbearing.plants.bsm.baseline import design_axis
+    from magbearing.plants.bsm.controller import BSMControllerForm
     from magbearing.plants.bsm.drive import design_drive
-    from magbearing.params import default_bsm_params
     from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
+    from magbearing.plants.bsm.params import default_bsm_params
     from magbearing.sim.blocks import ActuatorChannel, SensorChannel
     from magbearing.sim.engine import LoopSetup
 
@@ -67,14 +68,14 @@ def build_loop() -> SimpleNamespace:
     c = ax.controller
     form = BSMControllerForm(params=p, ts=TS, omega_grid=np.array([w0]), Ac=c.Ac[None],
                              Bc=c.Bc[None], Cc=c.Cc[None], Dc=c.Dc[None], k_drive=dr.gains,
-                             speed_profile=SpeedProfile("constant", (w0,)))
+                             speed_profile=SpeedProfile("constant", (w0,)), voltage_limit=U_MAX)
     dist = AngleLockedDisturbance("force", 1, 0.05, speed_squared=True, omega_ref=w0)
     inputs = BSMPlantInputs(p, (dist,))
     setup = LoopSetup(sensors=tuple(SensorChannel() for _ in range(7)),
                       actuators=tuple(ActuatorChannel(-U_MAX, U_MAX) for _ in range(3)))
     x0 = [0, 0, p.k_load * w0 ** 2 / p.k_torque, 1e-4, 0, 0, 0, 0, w0]
     return SimpleNamespace(p=p, w0=w0, form=form, dist=dist, inputs=inputs, setup=setup,
-                           x0=x0, plant=bsm_plant_model(inputs), ctrl=BSMController(form))
+                           x0=x0, plant=bsm_plant_model(inputs), ctrl=GeneratedController(form))
 
 
 def engine_run(loop, t_end=T_END, substeps=SUBSTEPS, integrator="rk4"):
@@ -97,16 +98,16 @@ def median_time(fn, repeats: int) -> tuple[float, list[float], object]:
 
 def sampled_loop(loop, t_end: float, advance) -> np.ndarray:
     """States x(t_k) of a run whose plant is advanced over each sample by ``advance``."""
-    from magbearing.plants.bsm.controller import BSMControllerTwin
-
     plant, inputs, acts = loop.plant, loop.inputs, loop.setup.actuators
-    twin = BSMControllerTwin(loop.form)
+    twin = loop.form.twin()
+    state = twin.init()
     n = int(round(t_end / TS))
     x, u, X = np.array(loop.x0, float), np.zeros(3), np.empty((n, 9))
     for k in range(n):
         tk = k * TS
         y = plant.output(tk, x, u, inputs)
-        u = np.array([a.apply(float(v)) for v, a in zip(twin.step(tk, y), acts)])
+        cmd, state, _ = twin.step(tk, y, state)
+        u = np.array([a.apply(float(v)) for v, a in zip(cmd, acts)])
         X[k] = x
         x = advance(tk, x, u)
     return X

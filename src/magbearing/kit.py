@@ -186,6 +186,12 @@ class PlantKit(Protocol):
     ``report_sections`` the kit's (anchor, title, HTML) sections of a run's report;
     ``example_scenarios`` label -> scenario TOML text, short runs that exercise the kit
     (the conformance suite runs each of them).
+
+    ``run_case`` must simulate with the case's own ``timing``, ``setup`` and
+    ``controller``: code generation, the converter-free comparison and the conformance
+    suite replace them (``dataclasses.replace``) to run variants of a case. The report's
+    parameter table uses ``scenario.params()`` (the parameter dataclass, whose module has a
+    ``sets/`` folder), ``scenario.plant.parameter_set`` and ``scenario.plant.overrides``.
     """
 
     model: str
@@ -214,35 +220,56 @@ class PlantKit(Protocol):
 
 
 # ----------------------------------------------------------------------------- registry
+_PROTOCOL_NAMES = ("model", "title", "scenario_type", "build_case", "run_case", "summarize",
+                   "figures", "design_summary", "controller_form", "study_row",
+                   "report_sections", "example_scenarios")
+
+
 @functools.lru_cache(maxsize=1)
-def kits() -> dict[str, PlantKit]:
-    """Every installed kit by its ``model`` name (entry-point group ``magbearing.plants``)."""
+def _registry() -> tuple[dict[str, PlantKit], dict[str, str]]:
+    """(kits by model, why each broken entry point could not be used)."""
     from importlib.metadata import entry_points
 
     found: dict[str, PlantKit] = {}
+    broken: dict[str, str] = {}
     for ep in entry_points(group=ENTRY_POINT_GROUP):
-        if ep.name in found:
+        if ep.name in found or ep.name in broken:
             continue                       # the first installed distribution wins
         try:
             kit = ep.load()
         except Exception as exc:  # noqa: BLE001 - a broken kit must not hide the others
-            raise KitError(f"plant kit {ep.name!r} ({ep.value}) failed to load: "
-                           f"{type(exc).__name__}: {exc}") from exc
-        if not isinstance(kit, PlantKit):
-            missing = [n for n in PlantKit.__protocol_attrs__ if not hasattr(kit, n)] \
-                if hasattr(PlantKit, "__protocol_attrs__") else []
-            raise KitError(f"plant kit {ep.name!r} ({ep.value}) is not a PlantKit"
-                           + (f"; missing: {', '.join(sorted(missing))}" if missing else ""))
-        if kit.model != ep.name:
-            raise KitError(f"plant kit {ep.name!r}: its model is {kit.model!r}; the entry "
-                           "point's name must equal the kit's model")
-        found[ep.name] = kit
-    return found
+            broken[ep.name] = (f"plant kit {ep.name!r} ({ep.value}) failed to load: "
+                               f"{type(exc).__name__}: {' '.join(str(exc).split())[:300]}")
+            continue
+        missing = [n for n in _PROTOCOL_NAMES if not hasattr(kit, n)]
+        if missing:
+            broken[ep.name] = (f"plant kit {ep.name!r} ({ep.value}) is not a PlantKit; "
+                               f"missing: {', '.join(missing)}")
+        elif kit.model != ep.name:
+            broken[ep.name] = (f"plant kit {ep.name!r}: its model is {kit.model!r}; the "
+                               "entry point's name must equal the kit's model")
+        else:
+            found[ep.name] = kit
+    return found, broken
+
+
+def kits() -> dict[str, PlantKit]:
+    """Every installed, working kit by its ``model`` name (entry-point group
+    ``magbearing.plants``). A kit that fails to load is left out here; naming it in a
+    scenario gives its error (:func:`kit_for`), and :func:`broken_kits` lists them."""
+    return dict(_registry()[0])
+
+
+def broken_kits() -> dict[str, str]:
+    """model -> the one-line reason an installed kit could not be used."""
+    return dict(_registry()[1])
 
 
 def kit_for(model: str) -> PlantKit:
     """The kit of ``plant.model = model`` (KitError naming the installed ones)."""
-    available = kits()
+    available, broken = _registry()
+    if model in broken:
+        raise KitError(broken[model])
     if model not in available:
         allowed = ", ".join(repr(m) for m in sorted(available)) or "none installed"
         raise KitError(f"plant.model: {str(model)[:80]!r} is not an installed plant model; "

@@ -112,6 +112,14 @@ def _full_scale(case, j: int, u: np.ndarray) -> float:
     return float(np.max(np.abs(u))) or 1.0
 
 
+def _snapshot(state) -> bytes | str:
+    """What a controller state holds, to see that a step leaves it unchanged."""
+    try:
+        return pickle.dumps(state)
+    except Exception:  # noqa: BLE001 - a state that does not pickle is compared by repr
+        return repr(state)
+
+
 def _bad_json(obj, path="summary"):
     """Paths of values that are not plain JSON (wrong type) or not finite."""
     if isinstance(obj, dict):
@@ -207,10 +215,10 @@ def test_controller_twin_equals_generated_c(name, label, fold):
     state = twin.init()
     u_t, u_c = [], []
     for k, (t, y) in enumerate(zip(res.t, res.measured.data)):
-        before = pickle.dumps(state) if k < 5 else None
+        before = _snapshot(state) if k < 5 else None
         u1, new, f1 = twin.step(float(t), np.array(y), state)
         if before is not None:
-            assert pickle.dumps(state) == before, "the twin's step changed the given state"
+            assert _snapshot(state) == before, "the twin's step changed the given state"
         state = new
         u2, f2 = sil.step(st, cfg, float(t), y, len(u1))
         assert int(f1) == f2, f"fault word at sample {k}: twin {f1}, C {f2}"

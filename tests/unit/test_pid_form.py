@@ -141,6 +141,15 @@ def test_nonfinite_reading_holds_the_last_output_and_keeps_the_state():
     assert f3 == FAULT_NONFINITE_STEP and u3[0] == 0.0
 
 
+def test_form_and_twin_implement_the_kit_protocols():
+    from magbearing.kit import ControllerForm, DiscreteController
+
+    form = _linear_form()
+    assert isinstance(form, ControllerForm) and isinstance(form.twin(), DiscreteController)
+    assert form.twin().c_binding(None, None) is None and form.twin().ts == TS
+    assert form.counter_names == ("samples", "saturated", "rejected")
+
+
 def test_form_refuses_bad_channels():
     ch = PIDChannel(0, 0, setpoint=0.0, kp=1.0, ki=0.0, kd=0.0)
     with pytest.raises(ValueError, match="same command"):

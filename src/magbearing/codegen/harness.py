@@ -31,10 +31,9 @@ def strict_compile(code, *, extra=()) -> None:
 
 
 def closed_loop_deviation(reference, other) -> float:
-    """Max over positions and currents of |a - b| / max|a| between two runs."""
-    names = [n for n in reference.states.names if n in ("x", "y", "i_x", "i_y", "i_m", "z",
-                                                         "phi", "theta")]
-    names += [n for n in reference.states.names if n.startswith("i_") and n not in names]
+    """Max over every plant state of |a - b| / max|a| between two runs (each state relative
+    to its own peak over the reference run)."""
+    names = reference.states.names
     worst = 0.0
     m = min(reference.t.size, other.t.size)
     for n in names:

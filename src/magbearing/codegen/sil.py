@@ -32,6 +32,10 @@ from magbearing.kit import ControllerBinding
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 SIL_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
+# the built-in compiled controller: optimized for this machine like the core (no fused
+# multiply-add and no fast-math, so the rounding is the same as with SIL_FLAGS)
+BUILTIN_FLAGS = ("-O3", "-march=native", "-fPIC", "-shared", "-ffp-contract=off", "-std=c99",
+                 "-Wall", "-Wextra")
 
 
 def write_sources(code: GeneratedCode, folder: Path) -> list[Path]:
@@ -66,7 +70,7 @@ def build_sil_library(code: GeneratedCode, *, flags=SIL_FLAGS) -> Path:
 class SILLibrary:
     """The compiled adapter of one piece of generated code, loaded with its own ffi."""
 
-    def __init__(self, code: GeneratedCode):
+    def __init__(self, code: GeneratedCode, *, flags: tuple[str, ...] = SIL_FLAGS):
         self.code = code
         n = code.name
         self.ffi = FFI()
@@ -77,7 +81,7 @@ class SILLibrary:
             int {n}_sil_step(void *s, const void *c, double t, const double *y, double *u);
             void {n}_sil_counters(const void *s, long *out);
         """)
-        self.lib = self.ffi.dlopen(str(build_sil_library(code)))
+        self.lib = self.ffi.dlopen(str(build_sil_library(code, flags=flags)))
         self._fn = {k: getattr(self.lib, f"{n}_sil_{k}")
                     for k in ("state_size", "config_size", "init", "step", "counters")}
 
@@ -143,9 +147,11 @@ class GeneratedController:
     # -- compiled engine: the generated step
     def library(self) -> SILLibrary:
         if self._library is None:
-            code = self.code or self.form.c_source(name="mb_builtin", precision="double",
-                                                   fold=False)
-            self._library = SILLibrary(code)
+            if self.code is None:
+                code = self.form.c_source(name="mb_builtin", precision="double", fold=False)
+                self._library = SILLibrary(code, flags=BUILTIN_FLAGS)
+            else:
+                self._library = SILLibrary(self.code)
         return self._library
 
     def c_binding(self, ffi, lib) -> ControllerBinding:

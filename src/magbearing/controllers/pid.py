@@ -294,7 +294,8 @@ class PIDForm:
         for ch in self.channels:
             init_u[ch.u_index] = ch.limited_bias()
         ctx = {
-            "name": name, "NAME": name.upper(), "scenario": scenario, "title": self.title,
+            "name": name, "NAME": name.upper(), "scenario": scenario.replace("*/", "* /"),
+            "title": self.title.replace("*/", "* /"),
             "precision": precision, "real": real, "fold": bool(fold),
             "ts": f"{self.ts:g}", "ts_lit": lit(self.ts), "nch": len(self.channels),
             "nu": self.nu, "ny": self.ny, "channels": chans,

@@ -1,7 +1,8 @@
 """Frozen, unit-annotated parameter dataclasses and named parameter sets.
 
 Every parameter field carries metadata: its SI unit, its allowed range and a
-one-line description. Named parameter sets are TOML files in ``params/sets``;
+one-line description. Named parameter sets are TOML files in the ``sets/`` folder beside a kit's
+parameter module;
 each value there has a ``source`` (where it comes from) or ``assumed = true``.
 """
 

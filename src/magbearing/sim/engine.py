@@ -106,6 +106,8 @@ def simulate(plant: Plant, controller, timing: Timing, setup: LoopSetup, x0: Seq
     if len(setup.sensors) != plant.ny or len(setup.actuators) != plant.nu:
         raise ValueError(f"loop setup: {len(setup.sensors)} sensors / {len(setup.actuators)} "
                          f"actuators for a plant with {plant.ny} outputs / {plant.nu} inputs")
+    if setup.controller_on and controller is None:
+        raise ValueError("controller: None while the loop setup has controller_on = True")
     x0 = np.array(x0, dtype=float)
     if x0.shape != (plant.nx,) or not np.all(np.isfinite(x0)):
         raise ValueError(f"initial state: needs {plant.nx} finite values")
@@ -125,7 +127,7 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
     u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
     u_held, u_next = u_init.copy(), u_init.copy()
     x = x0.copy()
-    running = controller is not None and setup.controller_on
+    running = setup.controller_on
     state = controller.init() if running else None
     faults = 0
     status, t_stop = 0, n * ts

@@ -26,6 +26,7 @@ SCENARIO = Path(__file__).resolve().parents[1] / "magbearing_ball" / "scenarios"
     "ball_levitation.toml"
 P = default_ball_params()
 STATIC_RTOL = 1e-9        # the discrete loop's fixed point after > 40 time constants
+INTEGRAL_RTOL = 1e-6      # with integral action: the slowest pole (27 1/s) decays to e^-16
 ENGINE_RTOL = 1e-12       # compiled vs Python engine, same arithmetic, relative to each peak
 
 
@@ -44,8 +45,8 @@ def test_levitated_ball_settles_at_g0_with_the_force_balance_current():
     run = KIT.run_case(KIT.build_case(sc))
     res = run.result
     assert res.status == "completed"
-    assert res.states["g"][-1] == pytest.approx(P.g0, rel=STATIC_RTOL * 1e3)
-    assert res.states["i_coil"][-1] == pytest.approx(P.bias_current, rel=STATIC_RTOL * 1e3)
+    assert res.states["g"][-1] == pytest.approx(P.g0, rel=INTEGRAL_RTOL)
+    assert res.states["i_coil"][-1] == pytest.approx(P.bias_current, rel=INTEGRAL_RTOL)
     s = KIT.summarize(KIT.build_case(sc), run)
     assert s["metrics"]["levitating_at_end"] is True
     assert 0.0 < s["metrics"]["lift_off_time_s"] < 0.2
