@@ -58,10 +58,14 @@ def _load(path: str):
 
 def cmd_check(args) -> int:
     sc = _load(args.scenario)
+    from magbearing.kit import kit_of
     from magbearing.run import build_case
 
-    build_case(sc)
-    print(f"{args.scenario}: ok ({sc.name})")
+    warnings = kit_of(sc).check(build_case(sc))
+    print(f"{args.scenario}: ok ({sc.name})"
+          + (f", {len(warnings)} warning{'s' if len(warnings) > 1 else ''}:" if warnings else ""))
+    for w in warnings:
+        print(f"warning: {w}")
     return EXIT_OK
 
 

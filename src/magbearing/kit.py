@@ -185,7 +185,10 @@ class PlantKit(Protocol):
     ``study_row`` one row of a comparison table over the study's analysis window [s];
     ``report_sections`` the kit's (anchor, title, HTML) sections of a run's report;
     ``example_scenarios`` label -> scenario TOML text, short runs that exercise the kit
-    (the conformance suite runs each of them).
+    (the conformance suite runs each of them);
+    ``check`` the thorough design check of ``magbearing check`` (beyond what
+    ``build_case`` checks on every run): the warnings, one line each; a ``DesignError``
+    when the design fails it.
 
     ``run_case`` must simulate with the case's own ``timing``, ``setup`` and
     ``controller``: code generation, the converter-free comparison and the conformance
@@ -218,11 +221,13 @@ class PlantKit(Protocol):
 
     def example_scenarios(self) -> dict[str, str]: ...
 
+    def check(self, case: Any) -> list[str]: ...
+
 
 # ----------------------------------------------------------------------------- registry
 _PROTOCOL_NAMES = ("model", "title", "scenario_type", "build_case", "run_case", "summarize",
                    "figures", "design_summary", "controller_form", "study_row",
-                   "report_sections", "example_scenarios")
+                   "report_sections", "example_scenarios", "check")
 
 
 @functools.lru_cache(maxsize=1)

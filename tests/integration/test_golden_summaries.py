@@ -34,7 +34,15 @@ HEARTBEAT_SCHEDULE = {
               "the residual is at the converter's resolution); the exempt keys are "
               "rounding-level diagnostics (pole errors near 1e-12, poles at 0)",
 }
-CHANGED: dict[str, dict] = {name: HEARTBEAT_SCHEDULE for name in (
+OBSERVER_GAIN_ROUNDING = {
+    "tolerance": RELATIVE_TOLERANCE,
+    "exempt": HEARTBEAT_SCHEDULE["exempt"],
+    "reason": "the observer gain is no longer divided and multiplied by the scaling factor "
+              "tau (a no-op that rounded); only rounding-level diagnostics change (pole errors "
+              "near 1e-12, poles at 0), every other number stays within 1e-12",
+}
+CHANGED: dict[str, dict] = {"bsm_fig7": OBSERVER_GAIN_ROUNDING}
+CHANGED |= {name: HEARTBEAT_SCHEDULE for name in (
     "bsm_fig6", "bsm_lvad", "study_bsm_lvad__internal_model_n_1",
     "study_bsm_lvad__internal_model_n_2", "study_bsm_lvad__internal_model_n_4",
     "study_bsm_lvad__notch_1_4", "study_bsm_lvad__comparison")}

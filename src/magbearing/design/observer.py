@@ -51,7 +51,7 @@ def observer_gain(Phi, measured, memory, unmeasured, poles_z, *, innovation=None
     M = list(measured) + list(memory)
     rows = list(innovation) if innovation is not None else list(measured)
     Phi_uu = Phi[np.ix_(unmeasured, unmeasured)]
-    pl = place(Phi_uu.T, Phi[np.ix_(rows, unmeasured)].T, poles_z, what=what)
+    pl = place(Phi_uu.T, Phi[np.ix_(rows, unmeasured)].T, poles_z, what=what, z_plane=True)
     G = np.zeros((len(unmeasured), len(M)))
     G[:, [M.index(r) for r in rows]] = pl.K.T
     return G, np.linalg.eigvals(Phi_uu - G @ Phi[np.ix_(M, unmeasured)])

@@ -12,6 +12,12 @@ class DesignError(ValueError):
     """A design request cannot be met (one-line message naming the quantity)."""
 
 
+PLACEMENT_TOLERANCE = 1e-3
+"""Largest relative distance between a wanted and an achieved pole that ``place`` accepts
+(a triple pole is only placed to about eps^(1/3) = 6e-6 in double precision, a quadruple
+one to 1e-4: below this a miss is rounding, above it the controller has other poles)."""
+
+
 @dataclass(frozen=True)
 class Placement:
     """Gain ``K`` with ``eig(A - B K)`` at ``wanted``; ``achieved`` as computed."""
@@ -44,11 +50,16 @@ def _ackermann(A: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.ndarray:
     return e_last @ np.linalg.solve(ctrb, phi)
 
 
-def place(A, B, poles, *, what: str = "poles") -> Placement:
+def place(A, B, poles, *, what: str = "poles", tolerance: float | None = PLACEMENT_TOLERANCE,
+          z_plane: bool = False) -> Placement:
     """Return K with eig(A - B K) = poles (complex poles in conjugate pairs).
 
     Uses scipy's robust placement; a single-input system with repeated poles falls back to
-    Ackermann's formula. Raises DesignError when the poles are not achieved.
+    Ackermann's formula. Raises DesignError when an achieved pole is farther than
+    ``tolerance`` (relative) from the wanted one; ``tolerance=None`` returns the placement
+    as achieved, for callers that judge it themselves (``max_relative_error``).
+    ``z_plane``: the poles are those of a discrete system; the error is taken relative to
+    max(|z|, 0.1), so poles at the origin compare absolutely.
     """
     A = np.atleast_2d(np.asarray(A, float))
     B = np.asarray(B, float).reshape(A.shape[0], -1)
@@ -65,7 +76,14 @@ def place(A, B, poles, *, what: str = "poles") -> Placement:
         b = U[:, :1] * S[0]
         K = Vt[:1, :].T @ _ackermann(A, b, poles)
     else:
-        K = place_poles(A, B, poles, method="YT", maxiter=100).gain_matrix
+        try:
+            K = place_poles(A, B, poles, method="YT", maxiter=100).gain_matrix
+        except ValueError as exc:
+            raise DesignError(f"{what}: cannot be placed ({' '.join(str(exc).split())})") from None
     achieved = np.linalg.eigvals(A - B @ K)
-    err = _match_error(poles, achieved)
+    err = _match_error(poles, achieved, z_plane=z_plane)
+    if tolerance is not None and not err <= tolerance:
+        raise DesignError(f"{what}: the achieved poles miss the wanted ones by {err:.3g} "
+                          f"(relative); allowed <= {tolerance:g}: the placement is "
+                          "ill-conditioned for these poles (move them, or spread repeated ones)")
     return Placement(K=np.asarray(K), wanted=poles, achieved=achieved, max_relative_error=err)

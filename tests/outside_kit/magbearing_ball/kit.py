@@ -57,6 +57,8 @@ dac_bits = 0
 
 
 class BallKit:
+    """The levitated ball as a plant kit."""
+
     model = "ball"
     title = "Levitated steel ball (1 DOF, one electromagnet, PID)"
     scenario_type = BallScenario
@@ -99,6 +101,11 @@ class BallKit:
 
     def example_scenarios(self) -> dict[str, str]:
         return dict(EXAMPLES)
+
+    def check(self, case: _case.BallCase) -> list[str]:
+        """build_case already checks the sampled closed loop of the one operating point: no
+        further check, no warnings."""
+        return []
 
 
 KIT = BallKit()

@@ -77,7 +77,7 @@ def design_axis(ts: float, state_poles, observer_poles, *, delay: bool = False,
         Phi, Gamma = model.Phi, model.Gam
         sp_z_all = sp_z
         memory = []
-    fb = place(Phi, Gamma, sp_z_all, what="controller.state_poles")
+    fb = place(Phi, Gamma, sp_z_all, what="controller.state_poles", z_plane=True)
     K = -fb.K
     measured, unmeasured = [POSITION, ACCELERATION], [VELOCITY]
     # innovation from the position only (the acceleration reading enters through the model)

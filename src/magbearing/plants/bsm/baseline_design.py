@@ -29,6 +29,12 @@ class BSMBaselineDesign:
     sampled_poles_z: dict[float, np.ndarray]    # omega (rad/s) -> poles of the sampled loop
     max_sampled_pole_modulus: float
 
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """The baseline has no check that passes with reservations: a missed pole or an
+        unstable sampled loop is a DesignError."""
+        return ()
+
     def summary(self) -> dict:
         ts = self.axis.ts
 

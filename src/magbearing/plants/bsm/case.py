@@ -214,5 +214,37 @@ def figures(case: Case, run: Run) -> dict:
     return out
 
 
+def check(case: Case) -> list[str]:
+    """The thorough check of ``magbearing check``: the design's warnings, and the sampled-data
+    loop with the true plant (c_s included) at every speed of the schedule and every
+    midpoint between two of them, where the controller runs on interpolated tables (a run
+    checks only the ends of the speed profile). DesignError when it is unstable anywhere."""
+    from magbearing.design.place import DesignError
+    from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
+
+    if case.design is None:
+        return []
+    form = case.design.form
+    grid = form.omega_grid
+    if grid.size > 1:
+        speeds = sorted(set(grid.tolist()) | {0.5 * (a + b) for a, b in zip(grid[:-1], grid[1:])})
+    else:                   # one design for every speed: check the profile's range
+        lo, hi = case.speed_profile.range()
+        speeds = sorted(set(np.linspace(lo, hi, 5).tolist()))
+        grid = np.array([lo, hi])
+    worst, at = 0.0, speeds[0]
+    for w in speeds:
+        m = float(np.abs(sampled_loop_poles(form, w, delay=case.scenario.controller.compute_delay)).max())
+        if m > worst:
+            worst, at = m, w
+    if not worst < 1.0:
+        raise DesignError(
+            f"controller: the sampled-data loop with the true plant is unstable at omega = "
+            f"{at:.1f} rad/s (largest |z| = {worst:.4f}), inside the range [{grid[0]:.1f}, "
+            f"{grid[-1]:.1f}] rad/s checked at {len(speeds)} speeds (of a schedule: its table "
+            "points and the midpoints between them)")
+    return list(case.design.warnings)
+
+
 def design_summary(case: Case) -> dict:
     return case.design.summary() if case.design is not None else {"controller": "off"}

@@ -40,6 +40,6 @@ def design_drive(p: BSMParams, ts: float, poles_s, omega_nominal: float) -> Driv
     Phi[2, 1] = ts
     Phi[2, 2] = 1.0
     Gam = np.vstack([Gam2, [[0.0]]])
-    pl = place(Phi, Gam, np.exp(poles_s * ts), what="controller.drive_poles")
+    pl = place(Phi, Gam, np.exp(poles_s * ts), what="controller.drive_poles", z_plane=True)
     return DriveDesign(gains=pl.K.ravel(), poles_s=poles_s, achieved_z=pl.achieved,
                        omega_nominal=omega_nominal)

@@ -107,7 +107,8 @@ def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
         pass
     if Bk.shape[1] == 1 or not candidates:
         try:
-            candidates.append(place(At, Bk, tau * deltas, what="controller.observer_poles").K)
+            candidates.append(place(At, Bk, tau * deltas, what="controller.observer_poles",
+                                    tolerance=None).K)
         except (ValueError, np.linalg.LinAlgError):
             pass
     if not candidates:
@@ -116,7 +117,7 @@ def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
     for Kk in candidates:
         K = np.zeros((Bt.shape[1], Bt.shape[0]))
         K[keep] = Kk
-        G = K.T / tau * tau          # gain of the scaled problem equals the delta-domain gain
+        G = K.T                       # the scaled problem's gain is the delta-domain gain
         achieved = np.linalg.eigvals(Phi[np.ix_(unmeasured, unmeasured)]
                                      - G @ Phi[np.ix_(M, unmeasured)])
         err = _match_error(np.asarray(poles_z, complex), achieved)
@@ -159,7 +160,7 @@ def design_im_axis(ts: float, omega: float, harmonics, *, constant: bool, state_
     else:
         Phi_p, Gam_p, Pd_p, C_p = model.Phi, model.Gam, model.Pd, CHAIN_C
     npl = Phi_p.shape[0]
-    K = -place(Phi_p, Gam_p, sp_z, what="controller.state_poles").K
+    K = -place(Phi_p, Gam_p, sp_z, what="controller.state_poles", z_plane=True).K
     if mode == "notch":
         Pd_p = np.zeros_like(Pd_p)
         reg = RegulatorSolution(Pi=np.zeros((npl, s)), Gamma=np.zeros((1, s)),

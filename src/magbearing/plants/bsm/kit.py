@@ -62,6 +62,8 @@ class SliceMotorKit:
             "sensitivity_peak": sens.get("worst_peak"), "sensitivity_zone": sens.get("worst_zone"),
         }
 
+    check = staticmethod(bsm_case.check)
+
     @staticmethod
     def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
         from magbearing.plants.bsm.report import report_sections

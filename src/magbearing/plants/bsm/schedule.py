@@ -19,6 +19,23 @@ from magbearing.design.observer import ObserverControllerMatrices
 from magbearing.design.place import DesignError, _match_error
 
 WARN_POLE_ERROR = 0.01
+"""Relative pole error above which the design warns (observer placement, interpolation)."""
+MAX_POLE_ERROR = 0.1
+"""Relative pole error above which the design is refused: the controller would not have the
+poles it was designed for."""
+
+
+def _conditioning(designs) -> str:
+    """The size of the observer gains and the condition number of the observer's
+    eigenvectors over the grid (what makes a placement and its interpolation fragile)."""
+    gain = max(float(np.abs(d.on.G).max()) for d in designs)
+    cond = 0.0
+    for d in designs:
+        unmeasured = [2] + list(range(3, 3 + 2 * len(d.harmonics) + (1 if d.constant else 0)))
+        m = list(MEASURED) + ([d.Phi.shape[0] - 1] if d.delay else [])
+        obs = d.Phi[np.ix_(unmeasured, unmeasured)] - d.on.G @ d.Phi[np.ix_(m, unmeasured)]
+        cond = max(cond, float(np.linalg.cond(np.linalg.eig(obs)[1])))
+    return f"observer gains up to |G| = {gain:.2g}, eigenvector condition number up to {cond:.2g}"
 
 
 @dataclass(frozen=True)
@@ -90,6 +107,21 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
         pole_err = max(pole_err, _match_error(exact.closed_loop_poles_z, np.linalg.eigvals(cl),
                                               z_plane=True))
     worst = max(d.observer_relative_error for d in designs)
+    remedy = ("use complex observer poles near the harmonic frequencies (leave "
+              "controller.observer_poles unset for the default pattern) or fewer harmonics")
+    if worst > MAX_POLE_ERROR:
+        at = next(d.omega for d in designs if d.observer_relative_error == worst)
+        raise DesignError(
+            f"controller.observer_poles: achieved observer poles miss the designed ones by "
+            f"{100 * worst:.3g} % at omega = {at:.1f} rad/s (allowed <= {100 * MAX_POLE_ERROR:g} "
+            f"%): the placement is ill-conditioned ({_conditioning(designs)}); {remedy}")
+    if pole_err > MAX_POLE_ERROR:
+        raise DesignError(
+            f"controller.schedule_points: interpolating the tables between the {points} "
+            f"schedule points moves the closed-loop poles by {100 * pole_err:.3g} % (allowed <= "
+            f"{100 * MAX_POLE_ERROR:g} %); the sample time is not the cause: the tables hold "
+            f"ill-conditioned gains ({_conditioning(designs)}) that do not interpolate; use "
+            f"more schedule_points, or {remedy}")
     warnings = []
     if worst > WARN_POLE_ERROR:
         bad = [f"{d.omega:.1f}" for d in designs if d.observer_relative_error > WARN_POLE_ERROR]

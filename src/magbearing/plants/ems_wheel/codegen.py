@@ -5,13 +5,23 @@ operation, with the constants folded in."""
 from __future__ import annotations
 
 import ctypes
+import math
+import re
 
 from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
                                       template_environment)
 from magbearing.plants.ems_wheel.controller import ANTI_WINDUP, EMSControllerForm
 
+_C_TYPES = {"double": ctypes.c_double, "float": ctypes.c_float, "int": ctypes.c_int,
+            "unsigned int": ctypes.c_uint, "long": ctypes.c_long,
+            "unsigned long": ctypes.c_ulong}
+_DECL = re.compile(r"static\s+const\s+((?:unsigned\s+)?\w+)\s+")
+_DECLARATOR = re.compile(r"\s*(\w+)((?:\s*\[\s*\d+\s*\])*)\s*(?:=|$)")
+
 
 def _state_bytes(precision: str) -> int:
+    """sizeof(NAME_state) of ems.h.j2, mirrored field by field (tested against the compiled
+    struct)."""
     real = ctypes.c_double if precision == "double" else ctypes.c_float
 
     class Out(ctypes.Structure):
@@ -19,9 +29,42 @@ def _state_bytes(precision: str) -> int:
 
     class State(ctypes.Structure):
         _fields_ = [("v", real * 15), ("sat", ctypes.c_int * 3), ("started", ctypes.c_int),
-                    ("k", ctypes.c_ulong), ("counts", ctypes.c_ulong * 5), ("last", Out)]
+                    ("k", ctypes.c_ulong), ("counts", ctypes.c_ulong * 6), ("last", Out)]
 
     return ctypes.sizeof(State)
+
+
+def declared_tables(source: str, name: str, real: str) -> dict[str, int]:
+    """Bytes of every ``static const`` object the C source declares (file scope and inside
+    functions), by declarator: element count (the product of the declared dimensions)
+    times the size of the element type (``NAME_real`` is ``real``)."""
+    types = dict(_C_TYPES)
+    types[f"{name}_real"] = _C_TYPES[real]
+    out: dict[str, int] = {}
+    for m in _DECL.finditer(source):
+        ctype = " ".join(m.group(1).split())
+        if ctype not in types:
+            raise ValueError(f"declared_tables: unknown C type {ctype!r}")
+        depth, i, start, parts = 0, m.end(), m.end(), []
+        while True:
+            ch = source[i]
+            if ch in "{(":
+                depth += 1
+            elif ch in "})":
+                depth -= 1
+            elif depth == 0 and ch in ",;":
+                parts.append(source[start:i])
+                start = i + 1
+                if ch == ";":
+                    break
+            i += 1
+        for part in parts:
+            d = _DECLARATOR.match(part)
+            if d is None:
+                raise ValueError(f"declared_tables: cannot read the declarator {part.strip()!r}")
+            dims = [int(v) for v in re.findall(r"\d+", d.group(2))]
+            out[d.group(1)] = math.prod(dims) * ctypes.sizeof(types[ctype])
+    return out
 
 
 def _count_ops(source: str, start: str) -> dict:
@@ -34,7 +77,7 @@ def _count_ops(source: str, start: str) -> dict:
 
 def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double") -> GeneratedCode:
     check_request(name, precision)
-    real, size = PRECISIONS[precision]
+    real, _size = PRECISIONS[precision]
 
     def lit(v):
         return c_literal(v, precision)
@@ -59,7 +102,11 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
         "tracking_time": lit(form.tracking_time),
         "anti_windup": ANTI_WINDUP.index(form.anti_windup),
         "deriv_on_measurement": form.derivative_on_measurement,
-        "state_bytes": _state_bytes(precision), "table_bytes": (12 * 3 + 14 + 42) * 4 + 15 * size,
+        "derivative_zero": form.derivative_start == "zero",
+        "derivative_start": form.derivative_start,
+        "nominal_law": form.force_law == "nominal_gap", "force_law": form.force_law,
+        "nominal_gap": lit(form.nominal_gap), "nominal_gap_text": f"{form.nominal_gap:g}",
+        "state_bytes": _state_bytes(precision), "table_bytes": 0,
         "ops": {"mul": 0, "add": 0, "div": 0},
         "accuracy": "", "target_sizes": "",
         # the built-in step's tolerance in double; in float the forces round at ~1e-7
@@ -69,7 +116,10 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
     files = {f"{name}.h": env.get_template("ems.h.j2").render(ctx),
              f"{name}.c": env.get_template("ems.c.j2").render(ctx)}
     ctx["ops"] = _count_ops(files[f"{name}.c"], f"void {name}_step(")
+    tables = declared_tables(files[f"{name}.c"], name, real)
+    ctx["table_bytes"] = sum(tables.values())
     info = {"precision": precision, "state_bytes": ctx["state_bytes"], "context": ctx,
+            "tables": tables, "table_bytes": ctx["table_bytes"],
             "md_template": "ems.md.j2", "template_package": "magbearing.plants.ems_wheel"}
     return GeneratedCode(name=name, precision=precision, files=files,
                          sil_source=env.get_template("ems_sil.c.j2").render(ctx), info=info)

@@ -11,22 +11,26 @@ sensor gaps y = [l_s1 .. l_s4] (m):
 
        s_k = s_k-1 + Ts e_k                      (backward Euler; anti-windup see below)
        d_k = a d_k-1 + (x_k - x_k-1)/(T_f + Ts), a = T_f/(T_f + Ts),
-             x = e (derivative on error) or -y (on measurement); x_-1 = x_0
+             x = e (derivative on error) or -y (on measurement);
+             x_-1 = x_0 ("first_reading": no kick) or 0 ("zero": the kick of eq. (24))
        u_k = K_P e_k + K_I s_k + K_D d_k          -> (f_z, T_x, T_y)
 
    discrete transfer function K_P + K_I Ts z/(z-1) + K_D (z-1)/((T_f+Ts) z - T_f);
 3. allocation of b = (f_z + m g, T_x, T_y) to four forces >= 0
    (``magbearing.plants.ems_wheel.allocation``: eq. (13), null-space shift, or NNLS), counted;
-4. force-to-current law (23) at each magnet's measured gap (eq. (7) from the measured pose,
-   floored at GAP_FLOOR): i = l sqrt(f / k_mag), limited to current_limit (counted).
+4. force-to-current law (23) i = l sqrt(f / k_mag), limited to current_limit (counted), with
+   l each magnet's measured gap (eq. (7) from the measured pose, floored at GAP_FLOOR;
+   ``force_law = "measured_gap"``) or one fixed ``nominal_gap`` for all four magnets
+   (``"nominal_gap"``: the negative stiffness is then left uncompensated).
 
 Anti-windup uses the previous sample's saturation: the wrench the limited currents
-produce at the measured gaps, u_ach, against the demand u_dem. "clamp": no integration on
+produce at the gaps the law used (measured or nominal), u_ach, against the demand u_dem. "clamp": no integration on
 an axis that saturated while e pushes further into the limit; "back_calculation":
 s += Ts (u_ach - u_dem) / (K_I T_t) on a saturated axis.
 
-The step returns a fault (counted by the engine) when the wanted wrench could not be
-produced: no nonnegative exact allocation, or a current limited.
+The step returns a fault (counted by the engine, and here as ``infeasible``) when the
+wanted wrench could not be produced: no nonnegative exact allocation (NNLS), or a current
+limited. A null-space shift is exact and feasible: counted as ``shifted``, not a fault.
 """
 
 from __future__ import annotations
@@ -41,6 +45,8 @@ from magbearing.plants.ems_wheel.allocation import NNLS, SHIFTED, allocate
 from magbearing.plants.ems_wheel.model import GAP_FLOOR
 
 ANTI_WINDUP = ("none", "clamp", "back_calculation")
+FORCE_LAWS = ("measured_gap", "nominal_gap")
+DERIVATIVE_STARTS = ("first_reading", "zero")
 AXES = ("z", "phi", "theta")
 SAT_TOL = 1e-9
 
@@ -68,14 +74,26 @@ class EMSControllerForm:
     anti_windup: str = "clamp"
     tracking_time: float = 0.01        # s
     gap_floor: float = GAP_FLOOR       # m
+    force_law: str = "measured_gap"    # gap of eq. (23): FORCE_LAWS
+    nominal_gap: float = 0.0           # m, the fixed gap of force_law = "nominal_gap"
+    derivative_start: str = "first_reading"   # x_-1: DERIVATIVE_STARTS
     source: str = ""                   # the scenario it was made for (generated comments)
 
     counter_names: ClassVar[tuple[str, ...]] = ("samples", "shifted", "nnls", "clipped",
-                                                "gap_floor")
+                                                "gap_floor", "infeasible")
 
     def __post_init__(self) -> None:
         if self.anti_windup not in ANTI_WINDUP:
             raise ValueError(f"controller.anti_windup: {self.anti_windup!r}; allowed {ANTI_WINDUP}")
+        if self.force_law not in FORCE_LAWS:
+            raise ValueError(f"controller.force_law: {self.force_law!r}; allowed {FORCE_LAWS}")
+        if self.derivative_start not in DERIVATIVE_STARTS:
+            raise ValueError(f"controller.derivative_start: {self.derivative_start!r}; allowed "
+                             f"{DERIVATIVE_STARTS}")
+        if self.force_law == "nominal_gap" and not (
+                math.isfinite(self.nominal_gap) and self.nominal_gap > self.gap_floor):
+            raise ValueError(f"controller.nominal_gap: {self.nominal_gap!r} is out of range; "
+                             f"allowed: a finite number > gap_floor = {self.gap_floor!r} [m]")
 
     def twin(self) -> "EMSControllerTwin":
         return EMSControllerTwin(self)
@@ -144,7 +162,7 @@ class EMSControllerTwin:
             e = f.ref[j] * ramp - meas[j]
             xd = -meas[j] if f.derivative_on_measurement else e
             if not state.started:
-                xprev[j] = xd
+                xprev[j] = 0.0 if f.derivative_start == "zero" else xd
             excess = state.u_dem[j] - state.u_ach[j]
             if aw == 1 and state.sat[j] and e * excess > 0.0:
                 pass
@@ -161,8 +179,11 @@ class EMSControllerTwin:
         force, case = allocate(b, f.magnet_radius)
         z, phi, th = meas
         w = f.magnet_radius
-        gaps = (f.gap_rest - z + w * th, f.gap_rest - z - w * phi, f.gap_rest - z - w * th,
-                f.gap_rest - z + w * phi)
+        if f.force_law == "nominal_gap":
+            gaps = (f.nominal_gap,) * 4
+        else:
+            gaps = (f.gap_rest - z + w * th, f.gap_rest - z - w * phi, f.gap_rest - z - w * th,
+                    f.gap_rest - z + w * phi)
         cur = [0.0] * 4
         f_ach = [0.0] * 4
         clipped = floored = False
@@ -187,6 +208,7 @@ class EMSControllerTwin:
         c["nnls"] += int(case == NNLS)
         c["clipped"] += int(clipped)
         c["gap_floor"] += int(floored)
+        c["infeasible"] += int(case == NNLS or clipped)
         new = replace(state, integ=tuple(integ), dfilt=tuple(dfilt), xprev=tuple(xprev),
                       u_dem=tuple(u_dem), u_ach=u_ach, sat=sat, force=tuple(force),
                       started=True, last_case=case, counts=c)

@@ -52,6 +52,18 @@ class WheelSuspensionKit:
         }
 
     @staticmethod
+    def check(case) -> list[str]:
+        """The loop analysis's verdicts that are not "stable", one line each (a design with
+        an unstable loop is refused already unless ``require_stable = false``)."""
+        def num(v) -> str:
+            return "n/a" if v is None else f"{v:.4g}"
+
+        return [f"the {name} loop is {lp['verdict']} (phase margin "
+                f"{num(lp.get('phase_margin_deg'))} deg, largest closed-loop |z| = "
+                f"{num(lp.get('max_pole_modulus'))})"
+                for name, lp in case.loop_analysis.items() if lp.get("verdict") != "stable"]
+
+    @staticmethod
     def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
         from magbearing.plants.ems_wheel.report import report_sections
 

@@ -1,5 +1,6 @@
 /* EMS magnetic-bearing wheel plant, compiled twin of magbearing.plants.ems_wheel.model
- * (same formulas, same order of operations).
+ * (same formulas, same order of operations). The stops act on the rim: n_rim nodes on the
+ * rim circle, placed from the lowest rim point (direction (theta, -phi)/rho of the tilt).
  * State x = [z, phi, theta, v_z, w_phi, w_theta, (i_1..i_4 if amp_lag), p_base, p_cover];
  * input u = coil current commands (A); output y = the four sensor gaps (m). */
 #include <math.h>
@@ -20,7 +21,8 @@ void ems_rhs(double t, const double *x, const double *u, const void *pv, double 
     const double z = x[0], phi = x[1], th = x[2], vz = x[3], wp = x[4], wt = x[5];
     const double *cur = p->amp_lag ? x + 6 : u;
     const int ip = p->amp_lag ? 10 : 6;
-    double fz = 0.0, tx = 0.0, ty = 0.0, pb = 0.0, pc = 0.0;
+    const double rho = sqrt(phi * phi + th * th);
+    double fz = 0.0, tx = 0.0, ty = 0.0, pb = 0.0, pc = 0.0, ex = 1.0, ey = 0.0;
     int j;
     for (j = 0; j < 4; j++) {
         double gap = p->gap_rest - (z + p->my[j] * phi - p->mx[j] * th);
@@ -30,15 +32,21 @@ void ems_rhs(double t, const double *x, const double *u, const void *pv, double 
         tx += p->my[j] * f;
         ty -= p->mx[j] * f;
     }
-    for (j = 0; j < 4; j++) {
-        double zp = z + p->cy[j] * phi - p->cx[j] * th;
-        double zpd = vz + p->cy[j] * wp - p->cx[j] * wt;
+    if (rho > 0.0) {
+        ex = th / rho;
+        ey = -phi / rho;
+    }
+    for (j = 0; j < p->n_rim; j++) {
+        const double cx = p->contact_radius * (p->rim_cos[j] * ex - p->rim_sin[j] * ey);
+        const double cy = p->contact_radius * (p->rim_cos[j] * ey + p->rim_sin[j] * ex);
+        double zp = z + cy * phi - cx * th;
+        double zpd = vz + cy * wp - cx * wt;
         double fb = ems_contact_force(-zp, -zpd, p);
         double fc = ems_contact_force(zp - p->cover_clearance, zpd, p);
         double fn = fb - fc;
         fz += fn;
-        tx += p->cy[j] * fn;
-        ty -= p->cx[j] * fn;
+        tx += cy * fn;
+        ty -= cx * fn;
         pb += fb;
         pc += fc;
     }

@@ -8,10 +8,14 @@ are checked there):
 * four electromagnets E1..E4 on the axes at radius W_e, each pulling up with
   ``f = k_mag i^2 / l^2`` (k_mag = mu0 G n^2 / 8) at its own gap
   ``l = gap_rest - rise(magnet)``; the gap is floored at ``GAP_FLOOR`` to keep the law finite;
-* gravity; mechanical stops: four contact points (on the magnet axes, radius
-  ``contact_radius``) touch the base at rise 0 and the cover stop at rise
-  ``cover_clearance``; each contact is a spring-damper ``k d + c d' min(1, d/d0)``, never
-  pulling; the damping fades in over d0 so the force is continuous;
+* gravity; mechanical stops at the rim: the rim circle (radius ``contact_radius``) touches
+  the base at rise 0 and the cover stop at rise ``cover_clearance``. For a tilt
+  (phi, theta) the lowest rim point drops by ``R rho``, rho = sqrt(phi^2 + theta^2), and
+  lies in the direction of the tilt; the rim is a line contact discretized by ``RIM_NODES``
+  nodes placed from that lowest point (node 0 lowest, node RIM_NODES/2 highest), so the
+  first touch is exact in any direction; each node is a spring-damper
+  ``(k d + c d' min(1, d/d0)) / RIM_NODES``, never pulling; the damping fades in over d0 so
+  the force is continuous;
 * current amplifiers: ideal current source (coil current = command) or a first-order lag
   ``i' = 2 pi f_a (u - i)``; the command is limited to [0, current_limit] by the actuator
   channel;
@@ -23,7 +27,7 @@ State  x = [z, phi, theta, v_z, w_phi, w_theta, (i_1..i_4 with the lag), p_base,
 Input  u = [i_cmd_1 .. i_cmd_4] (A)
 Output y = [l_s1 .. l_s4], the four sensor gaps (m)
 
-This module is the slow, readable twin of ``plants/ems_wheel.c``.
+This module is the slow, readable twin of ``model.c`` (same formulas, same order).
 """
 
 from __future__ import annotations
@@ -42,6 +46,9 @@ DIVERGENCE_BOUND = 0.01
 """The run stops (event) when |z| or a tilt times the rotor radius exceeds this [m]: the
 rotor can only get there if the contact model broke down numerically."""
 MAX_PUSHES = 8
+RIM_NODES = 24
+"""Nodes of the rim line contact (even, a multiple of 4: node 0 at the lowest rim point,
+node RIM_NODES/2 at the highest; level, they include the magnet axes)."""
 AMPLIFIERS = ("ideal", "lag")
 INPUT_NAMES = ("i_cmd_1", "i_cmd_2", "i_cmd_3", "i_cmd_4")
 INPUT_UNITS = ("A",) * 4
@@ -63,9 +70,57 @@ def sensor_xy(p: EMSWheelParams) -> tuple[tuple[float, float], ...]:
     return ((s, s), (-s, s), (-s, -s), (s, -s))
 
 
-def contact_xy(p: EMSWheelParams) -> tuple[tuple[float, float], ...]:
+def _rim_table(n: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+    """cos and sin of 2 pi j / n, j = 0..n-1, exactly symmetric (0, +-1 exact; the other
+    quadrants mirrored from the first), so that the nodes of a level rim cancel in pairs."""
+    q = n // 4
+    cq = [math.cos(2.0 * math.pi * j / n) for j in range(q + 1)]
+    cq[0], cq[q] = 1.0, 0.0
+    sq = [cq[q - j] for j in range(q + 1)]
+    c, s = [0.0] * n, [0.0] * n
+    for j in range(n):
+        k = j % (2 * q)
+        a, b = (cq[k], sq[k]) if k <= q else (-cq[2 * q - k], sq[2 * q - k])
+        c[j], s[j] = (a, b) if j < 2 * q else (-a, -b)
+    return tuple(c), tuple(s)
+
+
+RIM_COS, RIM_SIN = _rim_table(RIM_NODES)
+
+
+def rim_direction(phi: float, theta: float) -> tuple[float, float]:
+    """Unit vector (x, y) from the centre to the lowest rim point of a rotor tilted by
+    (phi, theta): rise(x, y) = z + y phi - x theta is smallest along (theta, -phi)/rho;
+    (1, 0) for a level rotor (every rim point is then equally low)."""
+    rho = math.sqrt(phi * phi + theta * theta)
+    if not rho > 0.0:
+        return 1.0, 0.0
+    return theta / rho, -phi / rho
+
+
+def rim_nodes(p: EMSWheelParams, phi: float, theta: float) -> list[tuple[float, float]]:
+    """(x, y) of the rim contact nodes [m]: node j at the angle 2 pi j / RIM_NODES from the
+    lowest rim point (node 0 lowest, drop R rho; node RIM_NODES/2 highest, rise R rho)."""
+    ex, ey = rim_direction(phi, theta)
     r = p.contact_radius
-    return ((r, 0.0), (0.0, r), (-r, 0.0), (0.0, -r))
+    return [(r * (c * ex - s * ey), r * (c * ey + s * ex)) for c, s in zip(RIM_COS, RIM_SIN)]
+
+
+def tilt_range(p: EMSWheelParams, z: float) -> float:
+    """Largest tilt [rad] about the rotor at height z (m, level) before the rim touches a
+    stop: min(z, cover_clearance - z) / contact_radius (a tilt lowers one rim edge and
+    raises the opposite one by the same contact_radius * tilt)."""
+    return min(z, p.cover_clearance - z) / p.contact_radius
+
+
+def contact_modes(p: EMSWheelParams) -> dict[str, float]:
+    """Undamped contact modes [rad/s]: rotor resting level on the whole rim (bounce
+    sqrt(k/m) and rocking sqrt(k R^2 / (2 I))), and the rotor touching at one rim node
+    (stiffness k / RIM_NODES, effective mass 1/(1/m + R^2/I))."""
+    k, r = p.contact_stiffness, p.contact_radius
+    return {"level_bounce": math.sqrt(k / p.mass),
+            "level_rocking": math.sqrt(k * r * r / (2.0 * p.inertia)),
+            "one_node": math.sqrt(k / RIM_NODES * (1.0 / p.mass + r * r / p.inertia))}
 
 
 def rise(x: float, y: float, z, phi, theta):
@@ -190,21 +245,31 @@ def state_units(amplifier: str) -> tuple[str, ...]:
     return ("m", "rad", "rad", "m/s", "rad/s", "rad/s", *coils, "N s", "N s")
 
 
+def node_stiffness(p: EMSWheelParams) -> float:
+    """Stiffness of one rim node: contact_stiffness / RIM_NODES [N/m]."""
+    return p.contact_stiffness / RIM_NODES
+
+
+def node_damping(p: EMSWheelParams) -> float:
+    """Damping of one rim node: contact_damping / RIM_NODES [N s/m]."""
+    return p.contact_damping / RIM_NODES
+
+
 def contact_force(depth: float, rate: float, p: EMSWheelParams) -> float:
-    """Normal force of one contact point at penetration ``depth`` (m) growing at ``rate``
-    (m/s): k d + c d' min(1, d/d0), zero when not in contact and never pulling [N]."""
+    """Normal force of one rim node at penetration ``depth`` (m) growing at ``rate``
+    (m/s): k_n d + c_n d' min(1, d/d0), zero when not in contact and never pulling [N]."""
     if depth <= 0.0:
         return 0.0
     fade = depth / p.contact_damping_depth if depth < p.contact_damping_depth else 1.0
-    f = p.contact_stiffness * depth + p.contact_damping * rate * fade
+    f = node_stiffness(p) * depth + node_damping(p) * rate * fade
     return f if f > 0.0 else 0.0
 
 
 def contact_forces(p: EMSWheelParams, x) -> tuple[list[float], list[float]]:
-    """Base (up) and cover (down) force of each contact point for state x [N]."""
+    """Base (up) and cover (down) force of each rim node for state x [N]."""
     z, phi, th, vz, wp, wt = (float(v) for v in x[:6])
     base, cover = [], []
-    for cx, cy in contact_xy(p):
+    for cx, cy in rim_nodes(p, phi, th):
         zp = z + cy * phi - cx * th
         zpd = vz + cy * wp - cx * wt
         base.append(contact_force(-zp, -zpd, p))
@@ -229,7 +294,7 @@ def rhs(t: float, x, u, inputs: EMSPlantInputs) -> np.ndarray:
         tx += my * f
         ty -= mx * f
     pb = pc = 0.0
-    for cx, cy in contact_xy(p):
+    for cx, cy in rim_nodes(p, phi, th):
         zp = z + cy * phi - cx * th
         zpd = vz + cy * wp - cx * wt
         fb = contact_force(-zp, -zpd, p)
@@ -271,7 +336,7 @@ def rest_state(inputs: EMSPlantInputs) -> np.ndarray:
     """Rotor resting level on the base, static contact compression, coils off."""
     p = inputs.params
     x = np.zeros(len(state_names(inputs.amplifier)))
-    x[0] = -p.weight / (4.0 * p.contact_stiffness)
+    x[0] = -p.weight / p.contact_stiffness
     return x
 
 
@@ -295,13 +360,15 @@ def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
     cp.mass, cp.inertia, cp.gravity, cp.k_mag = p.mass, p.inertia, p.gravity, p.k_mag
     cp.gap_rest, cp.sensor_gap_rest, cp.cover_clearance = (p.gap_rest, p.sensor_gap_rest,
                                                            p.cover_clearance)
-    cp.contact_k, cp.contact_c, cp.contact_depth = (p.contact_stiffness, p.contact_damping,
+    cp.contact_k, cp.contact_c, cp.contact_depth = (node_stiffness(p), node_damping(p),
                                                     p.contact_damping_depth)
     cp.amp_omega, cp.amp_lag = p.amp_omega, int(inputs.lag)
     cp.gap_floor, cp.bound, cp.rotor_radius = GAP_FLOOR, DIVERGENCE_BOUND, p.rotor_radius
-    for name, pts in (("m", magnet_xy(p)), ("s", sensor_xy(p)), ("c", contact_xy(p))):
+    for name, pts in (("m", magnet_xy(p)), ("s", sensor_xy(p))):
         setattr(cp, f"{name}x", [v[0] for v in pts])
         setattr(cp, f"{name}y", [v[1] for v in pts])
+    cp.contact_radius, cp.n_rim = p.contact_radius, RIM_NODES
+    cp.rim_cos[0:RIM_NODES], cp.rim_sin[0:RIM_NODES] = list(RIM_COS), list(RIM_SIN)
     cp.n_push = len(inputs.pushes)
     for j, q in enumerate(inputs.pushes):
         cp.push_t0[j], cp.push_T[j], cp.push_peak[j] = q.t_start, q.duration, q.peak

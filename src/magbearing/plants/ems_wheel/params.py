@@ -39,12 +39,15 @@ class EMSWheelParams:
                             le=0.05)
     sensor_gap_rest: float = param("m", "sensor-to-rotor gap with the rotor resting on the base",
                                    gt=0.0, le=0.05)
-    cover_clearance: float = param("m", "rise of a contact point from rest until it touches the "
+    cover_clearance: float = param("m", "rise of a rim point from rest until it touches the "
                                    "cover stop (< gap_rest)", gt=0.0, le=0.05)
-    contact_radius: float = param("m", "radius of the four contact points (on the magnet axes)",
-                                  gt=0.0, le=1.0)
-    contact_stiffness: float = param("N/m", "stiffness of one contact point", gt=0.0, le=1e12)
-    contact_damping: float = param("N s/m", "damping of one contact point", ge=0.0, le=1e9)
+    contact_radius: float = param("m", "radius of the rim circle that touches the base and the "
+                                  "cover stop (<= rotor_radius)", gt=0.0, le=1.0)
+    contact_stiffness: float = param("N/m", "stiffness of the whole rim line contact, rotor "
+                                     "level (each of the rim nodes carries an equal share)",
+                                     gt=0.0, le=1e12)
+    contact_damping: float = param("N s/m", "damping of the whole rim line contact, rotor level "
+                                   "(each rim node an equal share)", ge=0.0, le=1e9)
     contact_damping_depth: float = param("m", "penetration over which the contact damping fades "
                                          "in (keeps the contact force continuous)", gt=0.0,
                                          le=1e-3)
@@ -60,6 +63,10 @@ class EMSWheelParams:
             raise ParameterError(f"plant.overrides.cover_clearance: {self.cover_clearance!r} is "
                                  f"out of range; allowed: a finite number > 0 and < gap_rest = "
                                  f"{self.gap_rest!r} [m]")
+        if not self.contact_radius <= self.rotor_radius:
+            raise ParameterError(f"plant.overrides.contact_radius: {self.contact_radius!r} is "
+                                 f"out of range; allowed: a finite number > 0 and <= "
+                                 f"rotor_radius = {self.rotor_radius!r} [m]")
 
     @property
     def k_mag(self) -> float:

@@ -13,6 +13,7 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import AfterValidator, AllowInfNan, Field, PrivateAttr, Strict, model_validator
 
 from magbearing.params.base import load_parameter_set
+from magbearing.plants.ems_wheel.model import contact_modes, tilt_range
 from magbearing.plants.ems_wheel.params import DEFAULT_SET, EMSWheelParams
 from magbearing.scenario.base import (Bits, FrozenMap, ScenarioError, ScenarioHeader,
                                         ScenarioProblem, Section,
@@ -131,6 +132,22 @@ class EMSControllerSpec(Section):
                                                 "bring their own)", "s", ge=0.0, le=1.0)
     derivative: Literal["error", "measurement"] = Field(
         "measurement", description="derivative of the error or of the (negated) measurement")
+    derivative_start: Literal["first_reading", "zero"] = Field(
+        "first_reading", description="previous derivative input at the first sample: the "
+        "first reading (no derivative kick at t = 0) or zero (rotor at rest and reference 0 "
+        "before t = 0: the kick of eq. (24) with a reference step)")
+    force_law: Literal["measured_gap", "nominal_gap"] = Field(
+        "measured_gap", description="gap at which eq. (23) turns forces into currents: each "
+        "magnet's measured gap (7), or one fixed nominal gap (leaves the negative stiffness "
+        "uncompensated)")
+    nominal_gap: float | None = _num(None, "the fixed gap of force_law = 'nominal_gap' "
+                                     "(omitted: the gap at the reference, gap_rest - z_ref)",
+                                     "m", gt=0.0, le=0.05)
+    loop_model: Literal["sampled", "plain_zoh"] = Field(
+        "sampled", description="linear loop model of the analysis, the verdict and the tuner: "
+        "the sampled plant with the force law's linearization refreshed only at the samples "
+        "(exact), or the plain ZOH of the linearized plant (the measured-gap law taken as "
+        "continuous; misses the negative damping K Ts/2)")
     anti_windup: Literal["none", "clamp", "back_calculation"] = Field(
         "clamp", description="integrator anti-windup")
     tracking_time: float = _num(0.01, "back-calculation tracking time T_t", "s", gt=0.0, le=100.0)
@@ -155,6 +172,10 @@ class EMSControllerSpec(Section):
                 raise ScenarioProblem("derivative_filter_time", self.derivative_filter_time,
                                       "is given with gains = 'tuned'",
                                       "omit it (the tuner sets the filter), or explicit gains")
+        if self.nominal_gap is not None and self.force_law != "nominal_gap":
+            raise ScenarioProblem("nominal_gap", self.nominal_gap,
+                                  f"is given with force_law = {self.force_law!r}",
+                                  "omit it, or set force_law = 'nominal_gap'")
         if self.gains == "explicit" and self.tuning is not None:
             raise ScenarioProblem("tuning", "table", "is given with gains = 'explicit'",
                                   "omit [controller.tuning], or set gains = 'tuned'")
@@ -165,6 +186,10 @@ class EMSControllerSpec(Section):
 
     def tuning_or_default(self) -> EMSTuning:
         return self.tuning if self.tuning is not None else EMSTuning()
+
+    def nominal_gap_or_default(self, gap_rest: float) -> float:
+        """The fixed gap of the nominal-gap law [m] (default: the gap at the reference)."""
+        return self.nominal_gap if self.nominal_gap is not None else gap_rest - self.z_ref
 
     def filter_time(self) -> float:
         """T_f of explicit gains [s]."""
@@ -222,6 +247,17 @@ class EMSScenario(ScenarioHeader):
             raise ScenarioProblem("controller.z_ref", c.z_ref, "is out of range",
                                   f"a number > 0 and < plant cover_clearance = "
                                   f"{p.cover_clearance!r} [m]")
+        if c.nominal_gap is not None and not c.nominal_gap <= p.gap_rest:
+            raise ScenarioProblem("controller.nominal_gap", c.nominal_gap, "is out of range",
+                                  f"a number > 0 and <= plant gap_rest = {p.gap_rest!r} [m]")
+        reach = tilt_range(p, c.z_ref)
+        if not math.hypot(c.phi_ref, c.theta_ref) < reach:
+            key = "controller.phi_ref" if c.phi_ref != 0.0 else "controller.theta_ref"
+            raise ScenarioProblem(key, c.phi_ref if c.phi_ref != 0.0 else c.theta_ref,
+                                  "puts the rim on a stop",
+                                  f"a tilt with sqrt(phi_ref^2 + theta_ref^2) < "
+                                  f"min(z_ref, cover_clearance - z_ref) / contact_radius = "
+                                  f"{reach:.6g} [rad]")
         if not c.sample_time <= self.t_end:
             raise ScenarioProblem("controller.sample_time", c.sample_time, "is out of range",
                                   f"a number > 0 and <= t_end = {self.t_end!r} [s]")
@@ -236,8 +272,7 @@ class EMSScenario(ScenarioHeader):
                                       f"a point with x^2 + y^2 <= rotor_radius^2 = "
                                       f"({p.rotor_radius!r} m)^2 [m]")
         h = c.sample_time / self.simulation.substeps
-        w_contact = max(math.sqrt(4.0 * p.contact_stiffness / p.mass),
-                        math.sqrt(2.0 * p.contact_stiffness * p.contact_radius ** 2 / p.inertia))
+        w_contact = max(contact_modes(p).values())
         w_fast = max(w_contact, p.amp_omega if self.plant.amplifier == "lag" else 0.0)
         if not w_fast * h <= RK4_LIMIT:
             need = math.ceil(w_fast * c.sample_time / RK4_LIMIT)
