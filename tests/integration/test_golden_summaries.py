@@ -41,11 +41,16 @@ OBSERVER_GAIN_ROUNDING = {
               "tau (a no-op that rounded); only rounding-level diagnostics change (pole errors "
               "near 1e-12, poles at 0), every other number stays within 1e-12",
 }
-CHANGED: dict[str, dict] = {"bsm_fig7": OBSERVER_GAIN_ROUNDING}
+WINDOWS = ("windows",)   # every window's numbers are now steady-state ones after the onset
+# transient (with the transient, the whole window, the floor that limits them, and harmonic
+# amplitudes with a speed-dependent envelope): deliberately new, compared by their own tests
+CHANGED: dict[str, dict] = {"bsm_fig7": {**OBSERVER_GAIN_ROUNDING,
+                                         "exempt": OBSERVER_GAIN_ROUNDING["exempt"] + WINDOWS}}
 CHANGED |= {name: HEARTBEAT_SCHEDULE for name in (
     "bsm_fig6", "bsm_lvad", "study_bsm_lvad__internal_model_n_1",
     "study_bsm_lvad__internal_model_n_2", "study_bsm_lvad__internal_model_n_4",
     "study_bsm_lvad__notch_1_4", "study_bsm_lvad__comparison")}
+CHANGED["bsm_fig6"] = {**HEARTBEAT_SCHEDULE, "exempt": HEARTBEAT_SCHEDULE["exempt"] + WINDOWS}
 
 
 def _load_regenerate():

@@ -4,6 +4,19 @@ Over a window, the signal is fitted by least squares with a constant plus cos(k 
 sin(k phi) for each asked harmonic k, phi the unwrapped rotor angle. The fit resolves the
 harmonics exactly even while the speed varies (the harmonics are locked to the angle, not
 to time), as resampling against the angle would.
+
+Under a varying speed the amplitude of a harmonic varies too (the loop's response at k
+omega changes with omega, an unbalance grows with omega^2). A constant-amplitude fit then
+leaves the modulation unexplained and it leaks into the neighbouring harmonics, which
+swamps a harmonic that the controller has cancelled. With ``envelope`` (the speed over the
+window) every coefficient is a polynomial in the scaled speed (Legendre), the *envelope* of
+the harmonic. Its degree is the largest that the window supports: at most
+``ENVELOPE_DEGREE``, one degree per ``REVOLUTIONS_PER_DEGREE`` revolutions the window holds
+(the envelope's bandwidth stays far below the one-order spacing of the harmonics), and no
+higher than keeps the regression's condition number below ``MAX_CONDITION`` (a short window
+near a speed extremum sees too little speed variation to carry one). The amplitude of
+harmonic k is the RMS over the window of |c_k(omega(t))|, which equals A for a constant
+amplitude A. Harmonic 0 is the constant component (its envelope too).
 """
 
 from __future__ import annotations
@@ -11,19 +24,59 @@ from __future__ import annotations
 import numpy as np
 
 
-def angle_locked_amplitudes(signal: np.ndarray, phi: np.ndarray, harmonics) -> dict[int, float]:
-    """{k: amplitude} of ``signal`` at the harmonics k of the angle ``phi`` (rad)."""
+ENVELOPE_DEGREE = 3
+"""Highest degree of the speed polynomial of each harmonic's envelope."""
+REVOLUTIONS_PER_DEGREE = 4
+"""Revolutions of the window per degree of the envelope."""
+MAX_CONDITION = 1e3
+"""Largest condition number of the regression an envelope degree may bring."""
+
+
+def _design(phi: np.ndarray, osc: list[int], basis: np.ndarray) -> np.ndarray:
+    return np.hstack([basis] + [basis * f(k * phi)[:, None] for k in osc for f in (np.cos, np.sin)])
+
+
+def _basis(envelope: np.ndarray | None, n: int, degree: int) -> np.ndarray:
+    if envelope is None or degree == 0:
+        return np.ones((n, 1))
+    e = np.asarray(envelope, float)
+    lo, hi = float(e.min()), float(e.max())
+    if not hi > lo:
+        return np.ones((n, 1))
+    return np.polynomial.legendre.legvander((2.0 * e - (lo + hi)) / (hi - lo), degree)
+
+
+def angle_locked_amplitudes(signal: np.ndarray, phi: np.ndarray, harmonics, *,
+                            envelope: np.ndarray | None = None,
+                            degree: int | None = None) -> dict[int, float]:
+    """{k: amplitude} of ``signal`` at the harmonics k of the angle ``phi`` (rad); k = 0 is
+    the constant component. ``envelope``: the speed over the window, to let the amplitudes
+    vary with it; ``degree`` of the envelope polynomial (None: the largest the window
+    supports, see the module docstring; 0: constant amplitudes)."""
     ks = list(harmonics)
     signal = np.asarray(signal, float)
-    if signal.size < 2 * len(ks) + 2:
-        return {k: float("nan") for k in ks}
+    n = signal.size
+    osc = [k for k in ks if k != 0]
     phi = np.unwrap(np.asarray(phi, float))
-    cols = [np.ones_like(phi)]
-    for k in ks:
-        cols += [np.cos(k * phi), np.sin(k * phi)]
-    X = np.column_stack(cols)
-    coef, *_ = np.linalg.lstsq(X, signal, rcond=None)
-    return {k: float(np.hypot(coef[1 + 2 * j], coef[2 + 2 * j])) for j, k in enumerate(ks)}
+    if degree is None:
+        revs = abs(float(phi[-1] - phi[0])) / (2 * np.pi) if n else 0.0
+        degree = int(min(ENVELOPE_DEGREE, revs // REVOLUTIONS_PER_DEGREE)) if envelope is not None else 0
+        while degree > 0 and (n < (degree + 1) * (2 * len(osc) + 1) + 1 or np.linalg.cond(
+                _design(phi, osc, _basis(envelope, n, degree))) > MAX_CONDITION):
+            degree -= 1
+    B = _basis(envelope, n, degree)
+    m = B.shape[1]
+    if n < m * (2 * len(osc) + 1) + 1:
+        return {k: float("nan") for k in ks}
+    coef, *_ = np.linalg.lstsq(_design(phi, osc, B), signal, rcond=None)
+    c = coef.reshape(-1, m)
+    out = {}
+    if 0 in ks:
+        out[0] = float(np.sqrt(np.mean((B @ c[0]) ** 2)))
+    for j, k in enumerate(osc):
+        a, b = B @ c[1 + 2 * j], B @ c[2 + 2 * j]
+        out[k] = float(np.sqrt(np.mean(a * a + b * b)))
+    return {k: out[k] for k in ks}
 
 
 def order_spectrum(signal: np.ndarray, phi: np.ndarray, *, samples_per_rev: int = 64,

@@ -203,7 +203,8 @@ def test_eq_16_detectability_fails_with_the_constant_mode():
     bad = _pbh_unobservable(Aaug, Caug)
     assert len(bad) == 1 and abs(bad[0]) < 1e-9
     v = np.array([0.0, 1.0, 0.0, 0.0, 0.0, -1.0])
-    assert_allclose(Aaug @ v, 0.0, atol=0) and Caug @ v == 0.0
+    assert_allclose(Aaug @ v, 0.0, atol=0)
+    assert_allclose(Caug @ v, 0.0, atol=0)
     rng = np.random.default_rng(16)
     for _ in range(5):
         G = rng.normal(size=(6, 1)) * 1e3
@@ -269,9 +270,10 @@ def test_eq_18_output_law_on_the_invariant_manifold():
     assert_allclose(nu, loop["Gam"], rtol=1e-9, atol=1e-9)
 
 
-def test_eq_19_20_regulator_equations():
-    """(19) Pi S = A Pi + B Gamma + P, (20) 0 = C Pi + Q: the sympy solution for the
-    paper's data equals the tool's solver, and both satisfy the equations exactly."""
+@pytest.mark.parametrize("eq", [19, 20], ids=["eq_19", "eq_20"])
+def test_eq_19_20_regulator_equations(eq):
+    """(19) Pi S = A Pi + B Gamma + P, (20) 0 = C Pi + Q: sympy solves both for the paper's
+    data (unique solution); the tool's solver returns it and satisfies the equation."""
     wsym = sp.symbols("omega", positive=True)
     A, B, C = (sp.Matrix(M.astype(int)) for M in (CHAIN_A, CHAIN_B, CHAIN_C))
     S = sp.Matrix([[0, -wsym, 0], [wsym, 0, 0], [0, 0, 0]])
@@ -282,10 +284,17 @@ def test_eq_19_20_regulator_equations():
     sol = sp.solve(eqs, list(Pi) + list(Ga), dict=True)
     assert len(sol) == 1
     Pi_s, Ga_s = Pi.subs(sol[0]), Ga.subs(sol[0])
-    tool = solve_regulator_equations(CHAIN_A, CHAIN_B, CHAIN_C, P_paper(3), np.zeros((1, 3)),
-                                     harmonic_exosystem(OMEGA, [1]))
+    Sn = harmonic_exosystem(OMEGA, [1])
+    tool = solve_regulator_equations(CHAIN_A, CHAIN_B, CHAIN_C, P_paper(3), np.zeros((1, 3)), Sn)
     assert_allclose(tool.Pi, np.array(Pi_s.subs(wsym, OMEGA), float), atol=1e-12)
     assert_allclose(tool.Gamma, np.array(Ga_s.subs(wsym, OMEGA), float), rtol=1e-12)
+    if eq == 19:
+        res = tool.Pi @ Sn - CHAIN_A @ tool.Pi - CHAIN_B @ tool.Gamma - P_paper(3)
+        assert np.max(np.abs(res)) < NUM_RTOL * OMEGA
+        wrong = tool.Pi @ Sn - CHAIN_A @ tool.Pi - CHAIN_B @ tool.Gamma + P_paper(3)
+        assert np.max(np.abs(wrong)) > 1.0                 # the sign of P matters
+    else:
+        assert np.max(np.abs(CHAIN_C @ tool.Pi)) < NUM_RTOL
     assert tool.relative_residual < NUM_RTOL
 
 

@@ -185,7 +185,8 @@ def window_summaries(case: Case, run: Run) -> list[dict]:
                 else set())
     harmonics = sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
     return [bsm_window_summary(result, ref, w.t_start, w.t_end, w.label, harmonics,
-                               sc.disturbance, sc.params()) for w in sc.window]
+                               sc.disturbance, sc.params(), settle_time=w.settle_time,
+                               position_sensor=sc.sensors.position) for w in sc.window]
 
 
 def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:

@@ -22,16 +22,22 @@ def _windows(s: dict) -> str:
         ref = w.get("reference_internal_model_off") or {}
         att = w.get("attenuation_db_per_harmonic_x") or {}
         amp = w.get("x_harmonic_amplitude_m") or {}
+        tr = w.get("transient") or {}
         rows.append([w.get("label"), f"[{fmt(w.get('t_start'))}, {fmt(w.get('t_end'))})",
-                     ", ".join(w.get("disturbance_locations", [])) or "none", w.get("samples"),
+                     ", ".join(w.get("disturbance_locations", [])) or "none",
+                     tr.get("settle_time_s"), w.get("samples"),
                      *(um(w, k) for k in ("x_peak_m", "y_peak_m", "x_rms_m", "y_rms_m")),
                      um(ref, "x_rms_m"), w.get("attenuation_db"),
+                     (w.get("whole_window") or {}).get("attenuation_db"),
                      "; ".join(f"{k}: {fmt(a * 1e6, 3)}" for k, a in amp.items()),
-                     "; ".join(f"{k}: {fmt(a, 3)}" for k, a in att.items())])
-    head = ["window", "t [s]", "disturbances", "samples", "x peak [µm]", "y peak [µm]",
-            "x rms [µm]", "y rms [µm]", "x rms, IM off [µm]", "attenuation [dB]",
-            "x harmonic amplitude [µm]", "attenuation per harmonic x [dB]"]
-    return table(head, rows)
+                     "; ".join(f"{k}: {fmt(a, 3)}" for k, a in att.items()),
+                     w.get("limited_by") or ""])
+    head = ["window", "t [s]", "disturbances", "transient [s]", "steady samples",
+            "x peak [µm]", "y peak [µm]", "x rms [µm]", "y rms [µm]", "x rms, IM off [µm]",
+            "steady attenuation [dB]", "whole-window attenuation [dB]",
+            "x harmonic amplitude [µm]", "attenuation per harmonic x [dB]", "limited by"]
+    return table(head, rows) + ('<p class="muted">Steady numbers: after the transient '
+                                "(the onset of a disturbance); see docs/bsm_model.md.</p>")
 
 
 def _sensitivity(s: dict, folder) -> str:

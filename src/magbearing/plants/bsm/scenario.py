@@ -162,8 +162,9 @@ class Disturbance(Section):
         "force", description="where the disturbance enters: force on the rotor (amplitude in "
         "N), current in the force winding, not seen by the current sensor (A), or added to the "
         "position measurement (m)")
-    harmonic: int = Field(..., strict=True, ge=1, le=32, json_schema_extra={"unit": "1"},
-                          description="multiple k of the rotor angle [1]")
+    harmonic: int = Field(..., strict=True, ge=0, le=32, json_schema_extra={"unit": "1"},
+                          description="multiple k of the rotor angle; 0: a constant "
+                          "disturbance, in the direction phase_deg from the x axis [1]")
     amplitude: float = _num(..., "amplitude A: N (force), A (current) or m (measurement)",
                             "N | A | m", ge=0.0)
     phase_deg: float = _num(0.0, "phase psi", "deg")
@@ -325,12 +326,20 @@ class Window(Section):
     t_start: float = _num(..., "window start", "s", ge=0.0)
     t_end: float = _num(..., "window end, > t_start", "s", gt=0.0)
     label: str = Field("", strict=True, description="what the window shows")
+    settle_time: float | None = _num(None, "time after t_start left out of the steady-state "
+                                     "metrics (default: measured, the time the residual "
+                                     "takes to come within 6 dB of its level over the last "
+                                     "quarter of the window)", "s", ge=0.0)
 
     @model_validator(mode="after")
     def _check_times(self) -> Window:
         if not self.t_end > self.t_start:
             raise ScenarioProblem("t_end", self.t_end, "is out of range",
                                   f"a number > t_start = {self.t_start!r} [s]")
+        if self.settle_time is not None and not self.settle_time < self.t_end - self.t_start:
+            raise ScenarioProblem("settle_time", self.settle_time, "is out of range",
+                                  f"a number >= 0 and < t_end - t_start = "
+                                  f"{self.t_end - self.t_start!r} [s]")
         return self
 
 
