@@ -52,6 +52,29 @@ CHANGED |= {name: HEARTBEAT_SCHEDULE for name in (
     "study_bsm_lvad__notch_1_4", "study_bsm_lvad__comparison")}
 CHANGED["bsm_fig6"] = {**HEARTBEAT_SCHEDULE, "exempt": HEARTBEAT_SCHEDULE["exempt"] + WINDOWS}
 
+# EMS wheel fidelity corrections (docs/ems_wheel.md): the rotor's rim contacts the base and
+# cover (it used to touch at four points on the magnet axes) and the cover clearance gives the
+# paper's +-0.12 deg gimbal range, so contacts, the push response and everything after
+# lift-off change; margins of an unstable loop are null with a note; the loop analysis gains
+# the alternative models; the paper-gains scenario starts the derivative at zero (the kick of
+# eq. (24)); the study row's z RMS is the deviation from z_ref
+EMS_FIDELITY = {
+    "tolerance": RELATIVE_TOLERANCE,
+    "exempt": ("contacts", "push", "verdict", "peak_abs_phi_rad", "peak_abs_theta_rad",
+               "z_step", "levitated_before_push", "loops", "stops", "loop_model",
+               "peak_coil_current_A", "allocation", "lift_off_time_s"),
+    "reason": "EMS rim contact and gimbal range, null margins of unstable loops, loop-model "
+              "alternatives, derivative start, allocation counters split",
+}
+for _name in ("ems_levitation", "ems_paper_gains", "study_bsm_lvad__EMS_wheel__paper_gains",
+              "study_bsm_lvad__EMS_wheel__tuned_gains"):
+    CHANGED[_name] = EMS_FIDELITY
+CHANGED["study_bsm_lvad__comparison"] = {
+    **HEARTBEAT_SCHEDULE,
+    "exempt": HEARTBEAT_SCHEDULE["exempt"] + ("contacts", "z_rms_m", "peak_coil_current_A",
+                                              "sensitivity_peak"),
+    "reason": HEARTBEAT_SCHEDULE["reason"] + "; EMS rows: " + EMS_FIDELITY["reason"]}
+
 
 def _load_regenerate():
     spec = importlib.util.spec_from_file_location("regenerate", GOLDEN / "regenerate.py")

@@ -1,4 +1,5 @@
-"""Generated EMS-wheel controller code: strict C99, sanitizers, in the loop."""
+"""Generated EMS-wheel controller code: strict C99, sanitizers, in the loop; the sizes
+its README states against the compiled object."""
 
 import shutil
 import subprocess
@@ -63,6 +64,61 @@ def test_ems_random_inputs_under_sanitizers(case, tmp_path, precision):
     steps, bad, unflagged, flagged, miscounted = (int(v) for v in proc.stdout.split()[1::2])
     assert steps == FUZZ_VECTORS and bad == 0 and unflagged == 0 and flagged > 0
     assert miscounted == 0          # the state's counters agree with the steps' fault words
+
+
+def _object_symbols(code, tmp_path) -> dict[str, tuple[str, int]]:
+    """name -> (nm type, size in bytes) of the generated step compiled to an object (-O0,
+    so that every declared table is kept)."""
+    write_sources(code, tmp_path)
+    obj = tmp_path / f"{code.name}.o"
+    subprocess.run(["gcc", "-std=c99", "-O0", "-c", str(tmp_path / f"{code.name}.c"), "-o",
+                    str(obj)], check=True, capture_output=True, text=True)
+    out = subprocess.run(["nm", "-S", "--defined-only", str(obj)], check=True,
+                         capture_output=True, text=True).stdout
+    syms = {}
+    for line in out.splitlines():
+        parts = line.split()
+        if len(parts) == 4:
+            syms[parts[3]] = (parts[2], int(parts[1], 16))
+    return syms
+
+
+@pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm is not installed")
+@pytest.mark.parametrize("precision,want", [("double", 440), ("float", 332)])
+def test_table_bytes_are_what_the_compiled_object_holds(case, tmp_path, precision, want):
+    """The constant tables the README states are the read-only data objects of the compiled
+    step (nm -S): the 4x3 column table in the real type, the support tables in int, and the
+    per-axis gains and references (3 x 5 reals)."""
+    from magbearing.codegen.render import render_markdown
+
+    code = generate_code(case, name="tb", precision=precision)
+    syms = _object_symbols(code, tmp_path)
+    data = {n.split(".")[0]: size for n, (kind, size) in syms.items() if kind in "rR"}
+    assert sum(data.values()) == want
+    assert code.info["context"]["table_bytes"] == want          # what the README states
+    assert f"| {want} bytes |" in render_markdown(code)
+    assert data == code.info["tables"]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_nominal_gap_and_zero_start_variants_compile_strictly(case, precision):
+    from dataclasses import replace
+
+    form = replace(case.form, force_law="nominal_gap", nominal_gap=5e-4,
+                   derivative_start="zero")
+    code = form.c_source(name="nz", precision=precision)
+    strict_compile(code)
+    text = code.files["nz.c"]
+    assert "gaps[j] = 0.0005" in text and "s->xprev[j] : 0.0;" in text
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_state_bytes_are_the_size_of_the_compiled_state(case, precision):
+    from magbearing.codegen.sil import SILLibrary
+
+    code = generate_code(case, name="sb", precision=precision)
+    lib = SILLibrary(code)
+    assert int(lib.lib.sb_sil_state_size()) == code.info["state_bytes"]
 
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,

@@ -1,6 +1,7 @@
 """The EMS controller step: the generated C step (double) and the Python twin agree for
-every option; the twin's explicit state; the force-to-current law; counters; anti-windup;
-derivative options; setpoint ramp."""
+every option; the twin's explicit state; the force-to-current law (measured and nominal
+gap); counters (shifted, NNLS, infeasible); anti-windup; derivative options and start;
+setpoint ramp."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ import pytest
 from numpy.testing import assert_allclose
 
 from magbearing.codegen.sil import SILLibrary
-from magbearing.plants.ems_wheel.allocation import wrench
+from magbearing.plants.ems_wheel.allocation import NNLS, SHIFTED, wrench
 from magbearing.plants.ems_wheel.controller import (EMSControllerForm, EMSControllerState,
                                                    EMSControllerTwin)
 from magbearing.plants.ems_wheel.model import EMSPlantInputs, output
@@ -44,29 +45,34 @@ def _gaps(rng, n, big=False):
 
 
 OPTIONS = list(itertools.product(("none", "clamp", "back_calculation"), (True, False),
-                                 (0.0, 0.05), (False, True)))
+                                 (0.0, 0.05), (False, True), ("measured_gap", "nominal_gap"),
+                                 ("first_reading", "zero")))
+L0 = P.gap_rest - 3e-4      # m, the gap at the reference
 
 
-@pytest.mark.parametrize("aw,on_meas,ramp,big", OPTIONS)
-def test_generated_c_step_equals_python_twin(aw, on_meas, ramp, big):
+@pytest.mark.parametrize("aw,on_meas,ramp,big,law,start", OPTIONS)
+def test_generated_c_step_equals_python_twin(aw, on_meas, ramp, big, law, start):
     form = _form(anti_windup=aw, derivative_on_measurement=on_meas, ramp_time=ramp,
-                 tf=(0.0, 3e-4, 0.0) if big else (3e-4, 3e-4, 3e-4))
+                 tf=(0.0, 3e-4, 0.0) if big else (3e-4, 3e-4, 3e-4), force_law=law,
+                 nominal_gap=L0 if law == "nominal_gap" else 0.0, derivative_start=start)
     # the code the compiled engine runs for this form (GeneratedController without code)
     lib = SILLibrary(form.c_source(name="mb_builtin", precision="double", fold=False))
     c_state, config = lib.new_instance(form.sil_config())
     twin = EMSControllerTwin(form)
     state = twin.init()
     rng = np.random.default_rng(11)
-    faults = 0
+    faults = exact_shifts = 0
     for k, y in enumerate(_gaps(rng, 300, big)):
         u, flags = lib.step(c_state, config, k * TS, y, 4)
         up, state, fault = twin.step(k * TS, y, state)
         assert list(u) == pytest.approx(list(up), rel=C_RTOL, abs=C_ATOL)
         assert bool(flags) == bool(fault)
         faults += int(bool(flags))
+        exact_shifts += int(state.last_case == SHIFTED and not fault)
     counts = twin.counters(state)
     assert lib.counters(c_state, form.counter_names) == counts
     assert counts["samples"] == 300
+    assert counts["infeasible"] == faults              # the steps whose wrench was not made
     if big:
         assert counts["shifted"] + counts["nnls"] > 0 and faults > 0
 
@@ -137,3 +143,79 @@ def test_derivative_on_measurement_has_no_setpoint_kick_and_ramp_reaches_the_ref
     twin = EMSControllerTwin(_form(ramp_time=0.01, ref=(3e-4, 0.0, 0.0), ki=(0.0, 0.0, 0.0)))
     _, state, _ = twin.step(0.02, y, twin.init())
     assert state.u_dem[0] == pytest.approx(0.0, abs=1e-9)   # at the reference after the ramp
+
+
+def test_infeasible_counts_nnls_or_limited_steps_not_exact_shifts():
+    """A null-space shift is exact and feasible (not counted infeasible); NNLS (no exact
+    nonnegative allocation) and a limited current are, a step with both once. The rotor is
+    level at 0.3 mm and the tilt references are 1e-4 and -2e-4 rad, so the P-only PID asks
+    T_x = 1e-4 kp_phi, T_y = -2e-4 kp_theta on b_1 = m g + kp_z e_z. (13) has a negative
+    force iff max(|T_x|, |T_y|) > b_1 W / 2; an exact nonnegative allocation exists iff
+    |T_x| + |T_y| <= b_1 W (b_1 W = 0.490 N m at b_1 = m g)."""
+    W, y = P.magnet_radius, output(0.0, [3e-4, 0.0, 0.0], None, INPUTS)
+    cases = {"plain": ((0.0, 1.0, 1.0), 3e-4), "shifted": ((0.0, 0.0, 1500.0), 3e-4),
+             "nnls": ((0.0, 3000.0, 1500.0), 3e-4), "limited": ((1e6, 0.0, 0.0), 7e-4),
+             "nnls_and_limited": ((1e6, 1e5, 1e5), 7e-4)}
+    got = {}
+    for label, (kp, z_ref) in cases.items():
+        twin = EMSControllerTwin(_form(kp=kp, ki=(0.0, 0.0, 0.0), kd=(0.0, 0.0, 0.0),
+                                       ref=(z_ref, 1e-4, -2e-4)))
+        _, state, fault = twin.step(0.0, y, twin.init())
+        b = (state.u_dem[0] + P.weight, state.u_dem[1], state.u_dem[2])
+        negative = max(abs(b[1]), abs(b[2])) > b[0] * W / 2          # (13) pushes somewhere
+        exact = abs(b[1]) + abs(b[2]) <= b[0] * W                     # nonnegative exists
+        got[label] = (negative, exact, state.last_case, fault, dict(state.counts))
+    assert got["plain"][:4] == (False, True, 0, 0)
+    assert got["shifted"][:4] == (True, True, SHIFTED, 0)
+    assert got["nnls"][:4] == (True, False, NNLS, 1)
+    assert got["limited"][:4] == (False, True, 0, 1)
+    assert got["nnls_and_limited"][1:4] == (False, NNLS, 1)
+    expect = {"plain": (0, 0, 0, 0), "shifted": (1, 0, 0, 0), "nnls": (0, 1, 0, 1),
+              "limited": (0, 0, 1, 1), "nnls_and_limited": (0, 1, 1, 1)}
+    for label, want in expect.items():
+        c = got[label][4]
+        assert (c["shifted"], c["nnls"], c["clipped"], c["infeasible"]) == want, label
+
+
+def test_nominal_gap_law_ignores_the_measured_gaps():
+    """force_law = "nominal_gap": i = l_n sqrt(f / k_mag) with one fixed l_n for all four
+    magnets, whatever the measured pose (the negative stiffness stays uncompensated)."""
+    ln = 6.5e-4
+    y = output(0.0, [2.9e-4, 3e-4, -4e-4], None, INPUTS)
+    for law in ("measured_gap", "nominal_gap"):
+        twin = EMSControllerTwin(_form(force_law=law, nominal_gap=ln if law == "nominal_gap"
+                                       else 0.0))
+        i, state, _ = twin.step(0.0, y, twin.init())
+        z, phi, th = twin.pose(y)
+        W, L = P.magnet_radius, P.gap_rest
+        gaps = ([ln] * 4 if law == "nominal_gap" else
+                [L - z + W * th, L - z - W * phi, L - z - W * th, L - z + W * phi])
+        assert_allclose(i, [g * np.sqrt(f / P.k_mag) for g, f in zip(gaps, state.force)],
+                        rtol=1e-14)
+    with pytest.raises(ValueError, match="controller.nominal_gap: 0.0 is out of range"):
+        _form(force_law="nominal_gap", nominal_gap=0.0)
+
+
+@pytest.mark.parametrize("on_meas", [False, True])
+def test_derivative_start_zero_gives_the_kick_of_eq_24(on_meas):
+    """x_-1 = 0: the first derivative is x_0 / (T_f + Ts), u_0 gets K_D x_0 / (T_f + Ts);
+    "first_reading": no kick (d_0 = 0)."""
+    y = output(0.0, [0.0, 2e-4, -1e-4], None, INPUTS)         # rotor at rest, tilted
+    ref = (3e-4, 0.0, 0.0)
+    out = {}
+    for start in ("first_reading", "zero"):
+        twin = EMSControllerTwin(_form(derivative_start=start, ref=ref,
+                                       derivative_on_measurement=on_meas))
+        _, state, _ = twin.step(0.0, y, twin.init())
+        out[start] = state
+    meas = EMSControllerTwin(_form()).pose(y)
+    for j in range(3):
+        x0 = -meas[j] if on_meas else ref[j] - meas[j]
+        c = 3e-4 + TS
+        assert out["first_reading"].dfilt[j] == 0.0
+        assert out["zero"].dfilt[j] == pytest.approx(x0 / c, rel=1e-14)
+        kick = out["zero"].u_dem[j] - out["first_reading"].u_dem[j]
+        assert kick == pytest.approx(_form().kd[j] * x0 / c, rel=1e-9)
+    if not on_meas:      # the z reference step: K_D z_ref / (T_f + Ts) = 320 * 3e-4 / 1.3e-3 N
+        assert out["zero"].u_dem[0] - out["first_reading"].u_dem[0] == pytest.approx(
+            320.0 * 3e-4 / 1.3e-3, rel=1e-6)

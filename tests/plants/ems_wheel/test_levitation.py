@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from importlib import resources
 from pathlib import Path
@@ -10,12 +11,15 @@ from pathlib import Path
 import pytest
 
 from magbearing.cli import main
+from magbearing.plants.ems_wheel.kit import KIT
 from magbearing.run import build_case, design_summary, run_case, summarize
 from magbearing.scenario import load_scenario
 
 SCEN = Path(str(resources.files("magbearing").joinpath("scenarios")))
 Z_REF = 3e-4
 RUN_SECONDS_MAX = 5.0       # a 30 s run (30,000 samples, 20 RK4 substeps) in the C engine
+GIMBAL_RAD = math.radians(0.12)     # paper, Table 1
+KICK_RTOL = 0.01            # first current vs the closed form (noise 0.5 um, 12-bit DAC)
 
 
 @pytest.fixture(scope="module")
@@ -30,7 +34,7 @@ def levitation():
 def paper():
     case = build_case(load_scenario(SCEN / "ems_paper_gains.toml"))
     run = run_case(case)
-    return case, run.result, summarize(case, run)
+    return case, run.result, summarize(case, run), run
 
 
 def test_tuned_rotor_lifts_off_settles_survives_the_push_and_recovers(levitation):
@@ -43,31 +47,63 @@ def test_tuned_rotor_lifts_off_settles_survives_the_push_and_recovers(levitation
     assert abs(st["steady_state_error_m"]) < 0.01 * Z_REF
     assert s["levitated_before_push"]["z_rms_deviation_m"] < 0.01 * Z_REF
     push = s["push"][0]
-    assert 0.1 * Z_REF < push["peak_z_deviation_m"] < Z_REF        # visible, but no touch
+    assert 0.1 * Z_REF < push["peak_z_deviation_m"] < Z_REF
     assert push["recovery_time_s"] is not None and push["recovery_time_s"] < 1.0
-    assert s["contacts"]["total_entries"] == 0
+    # the push tilts the rotor beyond the paper's gimbal range: the rim touches the cover,
+    # only during the push (none before it), and the rotor recovers
+    assert s["stops"]["tilt_range_at_z_ref_rad"] == pytest.approx(GIMBAL_RAD, rel=1e-5)
+    assert push["peak_tilt_rad"] > GIMBAL_RAD
+    c = s["contacts"]
+    assert c["cover_entries"] > 0 and c["base_entries"] == 0
+    t, pc = result.t, result.states["p_cover"]
+    assert pc[t < 20.0].max() == 0.0 and pc[-1] > 0.0
+    assert s["verdict"] == (f"loops stable; the rotor levitates at the end but touched the "
+                            f"stops {c['total_entries']} times (0 base, "
+                            f"{c['cover_entries']} cover)")
     assert s["coil_currents_within_limit"]
     assert max(s["peak_coil_current_A"].values()) <= case.scenario.params().current_limit
-    assert s["allocation"]["nnls_samples"] == 0
+    assert s["allocation"]["nnls_samples"] == 0 and s["allocation"]["infeasible_samples"] == 0
     for loop in s["loops"].values():
         assert loop["verdict"] == "stable" and loop["phase_margin_deg"] >= 30.0
+        # the same gains with the force law at the nominal gap: unstable
+        assert loop["alternatives"]["nominal_gap"]["verdict"] == "unstable"
+    json.dumps(s, allow_nan=False)
 
 
 def test_paper_gains_are_shown_and_stated(paper):
-    case, result, s = paper
+    case, result, s, _run = paper
     assert s["status"] == "unstable"                   # said in the status ...
     assert s["engine_status"] == "completed"           # ... though the run itself went through
     assert s["loops"]["z"]["verdict"] == "stable"
     for n in ("phi", "theta"):
         loop = s["loops"][n]
-        assert loop["verdict"] == "unstable" and loop["phase_margin_deg"] < 0
-        assert loop["max_pole_modulus"] > 1.0
+        assert loop["verdict"] == "unstable" and loop["max_pole_modulus"] > 1.0
+        assert loop["phase_margin_deg"] is None and loop["gain_margin_db"] is None
+        assert loop["gain_margin_lower_db"] is None
+        assert loop["margins_note"].startswith("not applicable: the closed loop is unstable")
         budget = loop["damping_budget"]
         assert budget["kd"] < budget["kd_min_estimate_K_plus_kp_times_delay"]
+    json.loads(json.dumps(s, allow_nan=False))          # strict JSON: no Infinity, no NaN
     assert s["loops_verdict"] == "unstable"
     assert s["verdict"].startswith("unstable loop(s): phi, theta")
     assert s["levitation"]["lifted_off"] and not s["levitation"]["levitating_at_end"]
-    assert s["contacts"]["total_entries"] > 100        # it bangs between base and cover
+    # the tilt grows until the rim is wedged between base and cover (most of the time in
+    # contact): tilt ~ cover_clearance / (2 R), the largest the stops allow
+    c = s["contacts"]
+    assert c["fraction_of_time_in_contact"] > 0.5 and c["base_entries"] > 0
+    assert c["cover_entries"] > 0 and "% of the time" in s["verdict"]
+    p = case.scenario.params()
+    assert s["peak_abs_phi_rad"] == pytest.approx(p.cover_clearance / (2 * p.contact_radius),
+                                                  rel=0.05)
+    # eq. (24) with e = 0 before the reference step: the derivative kicks the first sample,
+    # f_z = (K_P + K_D / Ts + K_I Ts) e_0, e_0 = z_ref - z_rest, at the rest gap
+    assert case.form.derivative_start == "zero"
+    e0 = Z_REF + p.weight / p.contact_stiffness
+    f = (p.weight + (1000.0 + 100.0 / 1e-3 + 5000.0 * 1e-3) * e0) / 4
+    i0 = (p.gap_rest + p.weight / p.contact_stiffness) * math.sqrt(f / p.k_mag)
+    assert max(s["peak_coil_current_A"].values()) == pytest.approx(i0, rel=KICK_RTOL)
+    row = KIT.study_row(case, _run, s, (0.3, 0.5))       # strict JSON in a study too
+    assert row["sensitivity_peak"] is None and row["sensitivity_zone"] == "unstable loop"
     d = design_summary(case)
     assert d["loops_verdict"] == "unstable" and d["loops"]["phi"]["verdict"] == "unstable"
 

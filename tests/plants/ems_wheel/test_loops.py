@@ -1,6 +1,7 @@
-"""Discrete loop analysis of the EMS wheel: the plant seen by the PID, margins
-(python-control against an independent computation), closed-loop poles against the
-simulated nonlinear loop, the paper's gains, the tuner."""
+"""Discrete loop analysis of the EMS wheel: the plant seen by the PID (sampled refresh,
+plain ZOH, nominal-gap law), margins (python-control against an independent computation;
+not applicable for unstable loops), closed-loop poles against the simulated nonlinear loop,
+the paper's gains, the tuner."""
 
 from __future__ import annotations
 
@@ -14,9 +15,10 @@ from magbearing.design.pid import PIDGains, pid_tf_coeffs
 from magbearing.design.place import DesignError
 from magbearing.plants.ems_wheel.controller import (EMSControllerForm, EMSControllerState,
                                                    EMSControllerTwin)
-from magbearing.plants.ems_wheel.loops import (closed_loop_poles, loop_models,
-                                              loop_transfer_function, margins_control,
-                                              margins_dense, tune_loops, verdict)
+from magbearing.plants.ems_wheel.loops import (analyze, closed_loop_poles, loop_models,
+                                              loop_report, loop_transfer_function,
+                                              margins_control, margins_dense, tune_loops,
+                                              verdict)
 from magbearing.plants.ems_wheel.model import (EMSPlantInputs, levitated_state,
                                               levitation_point, output, rhs)
 from magbearing.plants.ems_wheel.params import default_ems_params
@@ -30,8 +32,8 @@ GM_TOL_DB = 1e-3
 POLE_TOL = 2e-6             # analysis poles vs eigenvalues of the simulated one-sample map
 
 
-def _loops(delay=False, amplifier="lag"):
-    return loop_models(P, Z_REF, ts=TS, delay=delay, amplifier=amplifier)
+def _loops(delay=False, amplifier="lag", **kw):
+    return loop_models(P, Z_REF, ts=TS, delay=delay, amplifier=amplifier, **kw)
 
 
 def test_plant_seen_by_the_pid_has_the_closed_form():
@@ -44,11 +46,14 @@ def test_plant_seen_by_the_pid_has_the_closed_form():
         assert_allclose(loop.response(w), want, rtol=1e-9)
 
 
+@pytest.mark.parametrize("model", ["sampled", "plain_zoh", "nominal_gap"])
 @pytest.mark.parametrize("delay", [False, True])
 @pytest.mark.parametrize("amplifier", ["ideal", "lag"])
-def test_control_margins_agree_with_the_dense_grid(delay, amplifier):
-    loops = _loops(delay, amplifier)
-    tuned = {n: t.gains for n, t in tune_loops(loops, phase_margin_deg=20.0,
+def test_control_margins_agree_with_the_dense_grid(delay, amplifier, model):
+    kw = ({"force_law": "nominal_gap", "nominal_gap": 8e-4} if model == "nominal_gap"
+          else {"model": model})
+    loops = _loops(delay, amplifier, **kw)
+    tuned = {n: t.gains for n, t in tune_loops(_loops(delay, amplifier), phase_margin_deg=20.0,
                                                  gain_margin_db=3.0).items()}
     for gains in (PAPER, tuned):
         for name in ("z", "phi"):
@@ -127,7 +132,7 @@ def test_pid_transfer_function_is_what_the_controller_runs():
     assert_allclose(got, want, rtol=1e-9, atol=1e-15)
 
 
-def _form(gains, *, derivative="measurement"):
+def _form(gains, *, derivative="measurement", force_law="measured_gap", nominal_gap=0.0):
     n = ("z", "phi", "theta")
     return EMSControllerForm(
         ts=TS, mass=P.mass, gravity=P.gravity, k_mag=P.k_mag, magnet_radius=P.magnet_radius,
@@ -135,10 +140,14 @@ def _form(gains, *, derivative="measurement"):
         current_limit=P.current_limit, ref=(Z_REF, 0.0, 0.0), ramp_time=0.0,
         kp=tuple(gains[k].kp for k in n), ki=tuple(gains[k].ki for k in n),
         kd=tuple(gains[k].kd for k in n), tf=tuple(gains[k].tf for k in n),
-        derivative_on_measurement=derivative == "measurement", anti_windup="none")
+        derivative_on_measurement=derivative == "measurement", anti_windup="none",
+        force_law=force_law, nominal_gap=nominal_gap)
 
 
 def _sample_map(form, inputs, delay, v, substeps):
+    """One sample of the simulated loop from the reduced state v (deviations); with the
+    nominal-gap law the z integral holds, at the equilibrium, the force m g (l0^2/l_n^2 - 1)
+    that corrects the law's wrong gap."""
     """One sample of the simulated loop from the reduced state v (deviations)."""
     lag = inputs.lag
     nxp = 10 if lag else 6
@@ -146,8 +155,11 @@ def _sample_map(form, inputs, delay, v, substeps):
     x = levitated_state(inputs, Z_REF)
     x[:nxp] += v[:nxp]
     ctrl = EMSControllerTwin(form)
+    i0 = np.zeros(3)
+    if form.force_law == "nominal_gap":
+        i0[0] = P.weight * (lev.gap ** 2 / form.nominal_gap ** 2 - 1.0) / form.ki[0]
     state = EMSControllerState(
-        started=True, integ=tuple(float(a) for a in v[nxp:nxp + 3]),
+        started=True, integ=tuple(float(a) for a in v[nxp:nxp + 3] + i0),
         dfilt=tuple(float(a) for a in v[nxp + 3:nxp + 6]),
         xprev=tuple(float(a) for a in -np.array([Z_REF, 0, 0]) + v[nxp + 6:nxp + 9]))
     u, state, _ = ctrl.step(1.0, output(0.0, x, None, inputs), state)
@@ -163,23 +175,29 @@ def _sample_map(form, inputs, delay, v, substeps):
         k4 = f(x + h * k3)
         x = x + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     x0 = levitated_state(inputs, Z_REF)
-    out = [x[:nxp] - x0[:nxp], state.integ, state.dfilt,
+    out = [x[:nxp] - x0[:nxp], np.array(state.integ) - i0, state.dfilt,
            np.array(state.xprev) + np.array([Z_REF, 0, 0])]
     if delay:
         out.append(u - lev.current)
     return np.concatenate(out)
 
 
-@pytest.mark.parametrize("delay,amplifier", [(False, "ideal"), (False, "lag"), (True, "lag")])
-def test_analysis_poles_are_the_poles_of_the_simulated_loop(delay, amplifier):
+@pytest.mark.parametrize("delay,amplifier,law,nominal_gap", [
+    (False, "ideal", "measured_gap", None), (False, "lag", "measured_gap", None),
+    (True, "lag", "measured_gap", None), (False, "lag", "nominal_gap", 5e-4),
+    (True, "ideal", "nominal_gap", 8e-4)])
+def test_analysis_poles_are_the_poles_of_the_simulated_loop(delay, amplifier, law, nominal_gap):
     """Eigenvalues of the one-sample map of the nonlinear plant under the controller twin
     (finite differences at the levitation point) = the union of the three loops' poles,
-    plus the modes of the current combination [1, -1, 1, -1], which makes no wrench."""
-    loops = _loops(delay, amplifier)
-    gains = {n: t.gains for n, t in tune_loops(loops, phase_margin_deg=30.0,
+    plus the modes of the current combination [1, -1, 1, -1], which makes no wrench. The
+    nominal-gap law (at the levitation gap 0.5 mm and at the rest gap 0.8 mm, loop gain
+    (l_n / l0)^2 = 2.56) is modelled as exactly as the measured-gap law."""
+    tuned_on = _loops(delay, amplifier)
+    gains = {n: t.gains for n, t in tune_loops(tuned_on, phase_margin_deg=30.0,
                                                  gain_margin_db=6.0).items()}
     gains["z"] = PAPER["z"]
-    form = _form(gains)
+    loops = _loops(delay, amplifier, force_law=law, nominal_gap=nominal_gap)
+    form = _form(gains, force_law=law, nominal_gap=nominal_gap or 0.0)
     inputs = EMSPlantInputs(P, amplifier)
     nxp = 10 if inputs.lag else 6
     n = nxp + 9 + (4 if delay else 0)
@@ -228,3 +246,111 @@ def test_tuned_loops_reach_the_margins_and_bad_targets_are_refused():
         tune_loops(loops, phase_margin_deg=80.0, gain_margin_db=6.0)
     with pytest.raises(DesignError, match="controller.tuning.crossover_hz"):
         tune_loops(loops, phase_margin_deg=30.0, gain_margin_db=6.0, crossover_hz=600.0)
+
+
+# ----------------------------------------------------------------------------- other models
+MODEL_RTOL = 1e-9           # state-space response vs the closed forms
+
+
+def test_plain_zoh_and_nominal_gap_plants_have_their_closed_forms():
+    """Ideal amplifier. Plain ZOH (law continuous, stiffness cancelled between samples):
+    the ZOH of 1/(M s^2), Ts^2 (z + 1) / (2 M (z - 1)^2). Nominal-gap law (stiffness not
+    cancelled, gain g): the ZOH of g / (M s^2 - K), g (c - 1)(z + 1) / (K (z^2 - 2 c z + 1)),
+    c = cosh(w0 Ts) (partial fractions of 1/(M s (s^2 - w0^2)))."""
+    w = np.geomspace(0.1, 3000.0, 50)
+    z = np.exp(1j * w * TS)
+    for loop in _loops(amplifier="ideal", model="plain_zoh").values():
+        want = TS ** 2 * (z + 1) / (2 * loop.inertia * (z - 1) ** 2)
+        assert_allclose(loop.response(w), want, rtol=MODEL_RTOL)
+    for ln in (5e-4, 8e-4):
+        for loop in _loops(amplifier="ideal", force_law="nominal_gap", nominal_gap=ln).values():
+            g = (ln / 5e-4) ** 2
+            c = math.cosh(loop.omega0 * TS)
+            want = g * (c - 1) * (z + 1) / (loop.stiffness * (z * z - 2 * c * z + 1))
+            assert loop.force_gain == pytest.approx(g, rel=1e-15)
+            assert_allclose(loop.response(w), want, rtol=MODEL_RTOL)
+            # the plain ZOH of the nominal-gap law is the same model
+            plain = _loops(amplifier="ideal", force_law="nominal_gap", nominal_gap=ln,
+                           model="plain_zoh")[loop.name]
+            assert_allclose(plain.response(w), want, rtol=MODEL_RTOL)
+
+
+def test_plain_zoh_gives_the_paper_tilt_loop_0_9_deg_the_sampled_model_none():
+    """Paper tilt gains, ideal amplifier: the plain ZOH model (double integrator) has a
+    phase margin of 0.87 deg (bisection on the closed forms of C(z) and of the ZOH of
+    1/(I s^2)); the sampled model, where the force law is refreshed only at the samples,
+    is unstable (max |z| > 1), so the plain ZOH overstates the loop."""
+    g = PAPER["phi"]
+    plain = _loops(amplifier="ideal", model="plain_zoh")["phi"]
+
+    def L(w):
+        z = complex(math.cos(w * TS), math.sin(w * TS))
+        C = g.kp + g.ki * TS * z / (z - 1) + g.kd * (z - 1) / (TS * z)
+        return C * TS ** 2 * (z + 1) / (2 * P.inertia * (z - 1) ** 2)
+
+    lo, hi = 50.0, 300.0            # |L(lo)| > 1 > |L(hi)|
+    assert abs(L(lo)) > 1 > abs(L(hi))
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if abs(L(mid)) > 1 else (lo, mid)
+    pm = math.degrees(math.atan2(L(lo).imag, L(lo).real)) + 180.0
+    m = margins_control(plain, g)
+    assert m.phase_margin_deg == pytest.approx(pm, abs=1e-6)
+    assert margins_dense(plain, g).phase_margin_deg == pytest.approx(pm, abs=PM_TOL_DEG)
+    assert pm == pytest.approx(0.866, abs=0.001) and m.stable
+    assert not margins_control(_loops(amplifier="ideal")["phi"], g).stable
+    # with the 1 kHz amplifier even the plain ZOH model is unstable
+    assert not margins_control(_loops(model="plain_zoh")["phi"], g).stable
+
+
+def test_nominal_gap_law_makes_the_tuned_loops_unstable():
+    """The force law at the nominal (levitation) gap leaves K uncompensated: with the gains
+    tuned for the measured-gap law, g K_P < K (Routh on M s^3 + g K_D s^2 + (g K_P - K) s +
+    g K_I, filter and amplifier aside) and the continuous loop (PID with its filter, 1 kHz
+    amplifier) has a growing pole; the discrete analysis agrees (|z| > 1, growth within
+    GROWTH_RTOL of the continuous one)."""
+    GROWTH_RTOL = 0.1
+    tuned = {n: t.gains for n, t in tune_loops(_loops(), phase_margin_deg=45.0,
+                                                 gain_margin_db=6.0).items()}
+    wa = P.amp_omega
+    for name, loop in _loops(force_law="nominal_gap").items():
+        g = tuned[name]
+        M, K = loop.inertia, loop.stiffness
+        assert loop.force_gain == 1.0 and g.kp - K < 0
+        den = np.polymul(np.polymul([M, 0.0, -K], [1.0, 0.0]), np.polymul([g.tf, 1.0],
+                                                                          [1.0 / wa, 1.0]))
+        num = np.polyadd(np.polyadd(np.polymul([g.kp, 0.0], [g.tf, 1.0]),
+                                    np.polymul([g.ki], [g.tf, 1.0])), [g.kd, 0.0, 0.0])
+        growth = max(np.roots(np.polyadd(den, num)).real)
+        m = margins_dense(loop, g)
+        assert verdict(m) == "unstable" and growth > 0
+        assert math.log(m.max_pole_modulus) / TS == pytest.approx(growth, rel=GROWTH_RTOL)
+        rep = loop_report(loop, g, m)
+        assert rep["damping_budget"]["kp_min_K_over_force_gain"] == pytest.approx(K)
+        assert rep["phase_margin_deg"] is None
+    # the measured-gap law with the same gains is stable
+    assert all(margins_dense(lp, tuned[n]).stable for n, lp in _loops().items())
+
+
+def test_unstable_loop_margins_are_not_applicable_and_json_is_strict():
+    """An unstable loop has no margins: null, and margins_note gives the reason and the
+    largest |z|; nothing in the report is infinite (strict JSON)."""
+    import json
+
+    loops = _loops()
+    rep = analyze(loops, PAPER | {"theta": PAPER["phi"]})
+    phi = rep["phi"]
+    assert phi["verdict"] == "unstable"
+    for key in ("phase_margin_deg", "gain_margin_db", "gain_margin_hz", "gain_margin_lower_db",
+                "gain_margin_lower_hz", "phase_margin_deg_dense_grid"):
+        assert phi[key] is None, key
+    rho = np.abs(closed_loop_poles(loops["phi"], PAPER["phi"])).max()
+    assert phi["margins_note"].startswith(
+        f"not applicable: the closed loop is unstable (largest |z| = {rho:.6g})")
+    assert rho == pytest.approx(1.01349, abs=1e-5)
+    z = rep["z"]
+    assert z["verdict"] == "stable" and z["margins_note"] is None
+    assert z["phase_margin_deg"] == pytest.approx(62.74, abs=0.01)
+    json.loads(json.dumps(rep, allow_nan=False),
+               parse_constant=lambda c: pytest.fail(f"non-strict JSON constant {c}"))
+    assert "inf" not in json.dumps(rep).replace("infinite", "")

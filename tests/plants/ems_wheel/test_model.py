@@ -1,5 +1,5 @@
 """EMS-wheel plant: kinematics (eqs. 2-7), the force law and its linearization (eq. 23),
-contacts, and the C twin of the plant functions."""
+the rim contacts and the gimbal range of Table 1, and the C twin of the plant functions."""
 
 from __future__ import annotations
 
@@ -12,15 +12,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
-from magbearing.plants.ems_wheel.model import (EMSPlantInputs, Push, contact_force,
-                                              current_for_force, ems_plant_model,
-                                              levitated_state, levitation_point, magnet_force,
-                                              magnet_gaps, magnet_xy, output,
-                                              pose_from_sensor_gaps, rest_state, rhs,
-                                              sensor_gaps)
+from magbearing.plants.ems_wheel.model import (RIM_NODES, EMSPlantInputs, Push, contact_force,
+                                              contact_modes, current_for_force,
+                                              ems_plant_model, levitated_state,
+                                              levitation_point, magnet_force, magnet_gaps,
+                                              magnet_xy, output, pose_from_sensor_gaps,
+                                              rest_state, rhs, rim_nodes, sensor_gaps,
+                                              tilt_range)
 from magbearing.plants.ems_wheel.params import MU0, default_ems_params
 
 P = default_ems_params()
+Z_REF = 3e-4                # m, the paper's levitation height
 pose = st.tuples(st.floats(-1e-3, 1e-3), st.floats(-0.01, 0.01), st.floats(-0.01, 0.01))
 
 
@@ -137,6 +139,78 @@ def test_rest_state_is_static_and_contact_force_is_continuous():
     assert contact_force(1e-6, -10.0, P) == 0.0             # never pulls
 
 
+RIM_TOL = 1e-15             # m, rounding of the rim node positions
+GIMBAL_DEG = 0.12           # paper, Table 1: gimbaling angle +- 0.12 deg
+
+
+@settings(max_examples=200, deadline=None)
+@given(pose)
+def test_rim_node_0_is_the_lowest_and_node_half_the_highest_rim_point(q):
+    """Brute force over 7200 rim points: the lowest rim point drops by R rho (rho =
+    sqrt(phi^2 + theta^2)) in the direction of the tilt, and node 0 sits there."""
+    z, phi, th = q
+    R = P.contact_radius
+    a = np.linspace(0.0, 2 * np.pi, 7200, endpoint=False)
+    rises = z + R * np.sin(a) * phi - R * np.cos(a) * th
+    nodes = rim_nodes(P, phi, th)
+    node_rise = [z + y * phi - x * th for x, y in nodes]
+    rho = math.hypot(phi, th)
+    assert min(node_rise) == pytest.approx(z - R * rho, abs=RIM_TOL)
+    assert node_rise[0] == pytest.approx(z - R * rho, abs=RIM_TOL)
+    assert node_rise[RIM_NODES // 2] == pytest.approx(z + R * rho, abs=RIM_TOL)
+    assert rises.min() >= node_rise[0] - RIM_TOL
+    assert rises.min() <= node_rise[0] + R * rho * (1 - math.cos(np.pi / 7200)) + RIM_TOL
+    assert all(math.hypot(x, y) == pytest.approx(R, rel=1e-15) for x, y in nodes)
+
+
+def test_cover_clearance_gives_the_papers_gimbal_range_at_the_rim():
+    """Levitated at 0.3 mm, a tilt alpha raises one rim edge by R alpha: the cover is
+    reached at (c - z_ref) / R = 0.12 deg (Table 1), the base only at z_ref / R."""
+    R, c = P.contact_radius, P.cover_clearance
+    assert R == P.rotor_radius == 0.070
+    assert tilt_range(P, Z_REF) == pytest.approx(math.radians(GIMBAL_DEG), rel=1e-5)
+    assert c == pytest.approx(Z_REF + R * math.radians(GIMBAL_DEG), rel=1e-5)
+    assert Z_REF / R > (c - Z_REF) / R                   # the cover limits the range
+
+
+@pytest.mark.parametrize("direction_deg", [0.0, 30.0, 45.0, 117.0, 250.0])
+def test_rim_touches_the_cover_at_the_gimbal_range_in_any_direction(direction_deg):
+    """A static tilt of 0.999 x the gimbal range about the levitation point touches
+    nothing; 1.001 x touches the cover at the highest rim point only, with the force of one
+    rim node (k / RIM_NODES) d and a torque -F R (phi, theta)/rho that opposes the tilt."""
+    inputs = EMSPlantInputs(P, "ideal")
+    alpha = tilt_range(P, Z_REF)
+    u = np.zeros(4)
+    d = np.radians(direction_deg)
+    for f, touching in ((0.999, False), (1.001, True)):
+        rho = f * alpha
+        phi, th = rho * math.cos(d), rho * math.sin(d)
+        x = np.zeros(8)
+        x[:3] = (Z_REF, phi, th)
+        dx = rhs(0.0, x, u, inputs)
+        assert (dx[-1] > 0.0) == touching and dx[-2] == 0.0     # cover impulse grows
+        if touching:
+            depth = Z_REF + P.contact_radius * rho - P.cover_clearance
+            F = P.contact_stiffness / RIM_NODES * depth
+            assert dx[-1] == pytest.approx(F, rel=1e-9)
+            assert dx[3] == pytest.approx(-F / P.mass - P.gravity, rel=1e-9)
+            t = P.inertia * np.array([dx[4], dx[5]])
+            assert_allclose(t, -F * P.contact_radius * np.array([phi, th]) / rho, rtol=1e-9)
+
+
+def test_level_rotor_rests_on_the_whole_rim_without_torque():
+    """Resting level: every rim node is compressed alike, the torques cancel exactly (the
+    nodes are summed in opposite pairs) and the rim carries m g."""
+    inputs = EMSPlantInputs(P, "lag")
+    x = rest_state(inputs)
+    assert x[0] == pytest.approx(-P.weight / P.contact_stiffness, rel=1e-15)
+    d = rhs(0.0, x, np.zeros(4), inputs)
+    assert d[4] == 0.0 and d[5] == 0.0
+    assert d[-2] == pytest.approx(P.weight, rel=1e-12)
+    modes = contact_modes(P)
+    assert modes["level_bounce"] == pytest.approx(math.sqrt(P.contact_stiffness / P.mass))
+
+
 # ----------------------------------------------------------------------------- C twin
 @pytest.fixture(scope="module")
 def core():
@@ -157,6 +231,8 @@ def test_c_plant_equals_python(core, amplifier):
         x = np.zeros(model.nx)
         x[0] = rng.uniform(-2e-5, 7e-4)          # from base contact to cover contact
         x[1:3] = rng.uniform(-8e-3, 8e-3, 2)
+        if k % 10 == 0:                          # level (every rim node alike) and near it
+            x[1:3] = 0.0 if k % 20 == 0 else rng.normal(size=2) * 1e-12
         x[3:6] = rng.normal(size=3) * [0.01, 0.3, 0.3]
         if amplifier == "lag":
             x[6:10] = rng.uniform(0, 3, 4)

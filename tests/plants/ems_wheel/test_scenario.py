@@ -70,6 +70,25 @@ BAD = [
      "did you mean 'derivative'"),
     (_sub(LEV, "[controller.tuning]", "[controller.tunning]"), ScenarioError,
      "controller.tunning: unknown key; did you mean 'tuning'"),
+    (_sub(LEV, 'anti_windup = "clamp"', 'anti_windup = "clamp"\nnominal_gap = 5e-4'),
+     ScenarioError, "controller.nominal_gap: 0.0005 is given with force_law = 'measured_gap'"),
+    (_sub(LEV, 'anti_windup = "clamp"',
+          'anti_windup = "clamp"\nforce_law = "nominal_gap"\nnominal_gap = 1e-3'),
+     ScenarioError, "controller.nominal_gap: 0.001 is out of range; allowed: a number > 0 and "
+     "<= plant gap_rest = 0.0008 [m]"),
+    (_sub(LEV, 'anti_windup = "clamp"', 'anti_windup = "clamp"\nforce_law = "fixed"'),
+     ScenarioError, "controller.force_law"),
+    (_sub(LEV, 'anti_windup = "clamp"', 'anti_windup = "clamp"\nderivative_start = "none"'),
+     ScenarioError, "controller.derivative_start"),
+    (_sub(LEV, 'anti_windup = "clamp"', 'anti_windup = "clamp"\nloop_model = "zoh"'),
+     ScenarioError, "controller.loop_model"),
+    (_sub(LEV, 'anti_windup = "clamp"', 'anti_windup = "clamp"\nphi_ref = 0.0025'),
+     ScenarioError, "controller.phi_ref: 0.0025 puts the rim on a stop; allowed: a tilt with "
+     "sqrt(phi_ref^2 + theta_ref^2) < min(z_ref, cover_clearance - z_ref) / contact_radius = "
+     "0.0020944 [rad]"),
+    (LEV + "\n[plant.overrides]\ncontact_radius = 0.08\n", ScenarioError,
+     "plant.overrides.contact_radius: 0.08 is out of range; allowed: a finite number > 0 and "
+     "<= rotor_radius = 0.07 [m]"),
 ]
 
 
@@ -94,6 +113,24 @@ def test_unstable_gains_are_refused_when_required_stable():
         build_case(sc)
     msg = str(info.value)
     assert msg.startswith("controller.gains: the phi loop is unstable") and "\n" not in msg
+
+
+def test_nominal_gap_law_with_the_tuned_gains_is_refused_when_required_stable():
+    """The tuned gains of ems_levitation under the nominal-gap law: the z loop is unstable
+    (the negative stiffness is not compensated), so the design is refused."""
+    from magbearing.plants.ems_wheel.loops import LOOPS
+
+    case = build_case(load_scenario_text(LEV))
+    text = _sub(LEV, 'gains = "tuned"', 'gains = "explicit"\nforce_law = "nominal_gap"\n' +
+                "\n".join(f"{k} = [{', '.join(repr(float(getattr(case.gains[n], k))) for n in LOOPS)}]"
+                          for k in ("kp", "ki", "kd")) +
+                f"\nderivative_filter_time = {case.gains['z'].tf!r}")
+    text = text[:text.index("[controller.tuning]")] + text[text.index("# A hand pressing"):]
+    with pytest.raises(DesignError) as info:
+        build_case(load_scenario_text(text))
+    msg = str(info.value)
+    assert msg.startswith("controller.gains: the z loop is unstable") and "nominal_gap law" in msg
+    assert "\n" not in msg
 
 
 def test_unreachable_tuning_target_is_a_design_error():

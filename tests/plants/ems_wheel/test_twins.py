@@ -67,9 +67,33 @@ def test_compiled_equals_python_twin_through_saturation_and_every_option():
         "kd = [100.0, 0.013, 0.013]": "kd = [700.0, 0.9, 0.9]",
         "derivative_filter_time = 0.0 ": "derivative_filter_time = 3e-4 ",
         'amplifier = "ideal"': 'amplifier = "ideal"\n[plant.overrides]\ncurrent_limit = 1.2'})
-    rc, rp, cc = _compare(build_case(sc))
+    case = build_case(sc)
+    rc, rp, cc = _compare(case)
     assert cc["nnls"] > 0 and cc["shifted"] > 0 and cc["clipped"] > 0
     assert rc.info["controller_faults"] > 0
+    # infeasible = the steps the engine counted as faults (NNLS or limited), not the shifts
+    from magbearing.kit import Run
+
+    alloc = summarize(case, Run(result=rc))["allocation"]
+    assert alloc["infeasible_samples"] == rc.info["controller_faults"] == cc["infeasible"]
+    assert alloc["null_space_shift_samples"] == cc["shifted"]
+    assert alloc["infeasible_samples"] < cc["shifted"] + cc["nnls"] + cc["clipped"]
+
+
+def test_compiled_equals_python_twin_with_nominal_gap_law_and_zero_derivative_start():
+    """The force law at a fixed gap and the derivative kick at t = 0: same path in C and
+    Python (explicit gains stable under the nominal-gap law at 0.8 mm, gain 2.56)."""
+    sc = _short("ems_paper_gains", t_end="0.12", push_at="0.04", extra={
+        'derivative_start = "zero"': 'derivative_start = "zero"\nforce_law = "nominal_gap"\n'
+                                     'nominal_gap = 8e-4',
+        "kp = [1000.0, 20.0, 20.0]": "kp = [24000.0, 29.0, 29.0]",
+        "ki = [5000.0, 8.33, 8.33]": "ki = [4.4e5, 540.0, 540.0]",
+        "kd = [100.0, 0.013, 0.013]": "kd = [320.0, 0.39, 0.39]",
+        "derivative_filter_time = 0.0 ": "derivative_filter_time = 3e-4 "})
+    case = build_case(sc)
+    assert case.form.force_law == "nominal_gap" and case.form.nominal_gap == 8e-4
+    assert case.loops["z"].force_gain == pytest.approx(2.56, rel=1e-12)
+    _compare(case)
 
 
 @pytest.mark.parametrize("start,atol_m", [("levitated", ORACLE_SMOOTH_ATOL_M),

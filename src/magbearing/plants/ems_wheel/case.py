@@ -17,11 +17,13 @@ from typing import Any, Callable
 from magbearing.codegen.sil import GeneratedController
 from magbearing.kit import Run
 from magbearing.plants.ems_wheel.controller import EMSControllerForm
-from magbearing.plants.ems_wheel.loops import LOOPS, LoopModel, analyze, loop_models, tune_loops
+from magbearing.plants.ems_wheel.loops import (LOOPS, LoopModel, alternative_models, analyze,
+                                              loop_models, tune_loops)
 from magbearing.design.pid import PIDGains
 from magbearing.design.place import DesignError
-from magbearing.plants.ems_wheel.model import (EMSPlantInputs, LevitationPoint, Push, ems_plant_model,
-                                         levitated_state, levitation_point, rest_state)
+from magbearing.plants.ems_wheel.model import (RIM_NODES, EMSPlantInputs, LevitationPoint, Push,
+                                              ems_plant_model, levitated_state,
+                                              levitation_point, rest_state, tilt_range)
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
@@ -75,15 +77,18 @@ def build_case(sc: EMSScenario) -> Case:
     inputs = EMSPlantInputs(p, sc.plant.amplifier, pushes)
     plant = ems_plant_model(inputs)
     lev = levitation_point(p, c.z_ref)
+    nominal_gap = c.nominal_gap_or_default(p.gap_rest)
     loops = loop_models(p, c.z_ref, ts=c.sample_time, delay=c.compute_delay,
-                        amplifier=sc.plant.amplifier)
+                        amplifier=sc.plant.amplifier, force_law=c.force_law,
+                        model=c.loop_model, nominal_gap=nominal_gap)
     controller = form = None
     gains: dict[str, PIDGains] = {}
     analysis: dict[str, dict] = {}
     tuning = None
     if c.type == "pid":
         gains, tuning = _gains(sc, loops)
-        analysis = analyze(loops, gains)
+        gain = (nominal_gap / lev.gap) ** 2
+        analysis = analyze(loops, gains, alternative_models(loops, gain))
         bad = [n for n in LOOPS if analysis[n]["verdict"] == "unstable"]
         if bad and c.require_stable:
             n = bad[0]
@@ -91,9 +96,9 @@ def build_case(sc: EMSScenario) -> Case:
             raise DesignError(
                 f"controller.gains: the {n} loop is unstable with kp = {g.kp:.6g}, "
                 f"ki = {g.ki:.6g}, kd = {g.kd:.6g} at sample_time = {c.sample_time:g} s "
-                f"(largest closed-loop |z| = {analysis[n]['max_pole_modulus']:.4f}, phase margin "
-                f"{analysis[n]['phase_margin_deg']:.1f} deg); allowed: gains giving stable "
-                f"loops, or require_stable = false to simulate anyway")
+                f"(largest closed-loop |z| = {analysis[n]['max_pole_modulus']:.4f}, "
+                f"{c.force_law} law, {c.loop_model} loop model); allowed: gains giving "
+                f"stable loops, or require_stable = false to simulate anyway")
         form = EMSControllerForm(
             ts=c.sample_time, mass=p.mass, gravity=p.gravity, k_mag=p.k_mag,
             magnet_radius=p.magnet_radius, sensor_offset=p.sensor_offset, gap_rest=p.gap_rest,
@@ -102,7 +107,10 @@ def build_case(sc: EMSScenario) -> Case:
             ki=tuple(gains[n].ki for n in LOOPS), kd=tuple(gains[n].kd for n in LOOPS),
             tf=tuple(gains[n].tf for n in LOOPS),
             derivative_on_measurement=c.derivative == "measurement",
-            anti_windup=c.anti_windup, tracking_time=c.tracking_time, source=sc.name)
+            anti_windup=c.anti_windup, tracking_time=c.tracking_time,
+            force_law=c.force_law,
+            nominal_gap=nominal_gap if c.force_law == "nominal_gap" else 0.0,
+            derivative_start=c.derivative_start, source=sc.name)
         controller = GeneratedController(form)
     g = sc.sensors.gap
     sensors = tuple(SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range) for _ in range(4))
@@ -145,10 +153,11 @@ def _verdict(analysis, lev: dict, status: str) -> str:
         what = "the rotor lifts off, levitates and never touches a stop"
     elif lev["levitating_at_end"]:
         what = (f"the rotor levitates at the end but touched the stops {c['total_entries']} "
-                f"times")
+                f"times ({c['base_entries']} base, {c['cover_entries']} cover)")
     else:
         what = (f"the rotor lifts off but does not levitate: {c['total_entries']} contacts with "
-                f"the stops ({c['base_entries']} base, {c['cover_entries']} cover)")
+                f"the stops ({c['base_entries']} base, {c['cover_entries']} cover), in contact "
+                f"{100.0 * c['fraction_of_time_in_contact']:.1f} % of the time")
     if loops == "no controller":
         return f"controller off: {what}"
     head = "loops stable" if loops == "stable" else f"{loops} loop(s): {', '.join(weak)}"
@@ -166,7 +175,9 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
     counters = result.info.get("controller_counters", {})
     m = ems_metrics(result, z_ref=sc.controller.z_ref, magnet_radius=p.magnet_radius,
                     current_limit=p.current_limit, push_times=[q.t_start for q in sc.push])
-    alloc = {"infeasible_samples": counters.get("shifted", 0) + counters.get("nnls", 0),
+    # shifted: exact and feasible; nnls: no exact nonnegative allocation exists;
+    # infeasible: the wrench was not produced (NNLS, or a current limited), docs/ems_wheel.md
+    alloc = {"infeasible_samples": counters.get("infeasible", 0),
              "null_space_shift_samples": counters.get("shifted", 0),
              "nnls_samples": counters.get("nnls", 0),
              "current_limited_samples": counters.get("clipped", 0),
@@ -205,8 +216,31 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
         "push": m["push"],
         "allocation": alloc,
         "contacts": m["contacts"],
+        "stops": stops_summary(case),
+        "loop_model": loop_model_summary(case),
         "loops": case.loop_analysis,
     }
+
+
+def stops_summary(case: Case) -> dict:
+    """Where the rim meets the stops, and the tilt range this leaves at the reference."""
+    p = case.scenario.params()
+    reach = tilt_range(p, case.scenario.controller.z_ref)
+    return {"contact": f"rim line contact, {RIM_NODES} nodes from the lowest rim point",
+            "contact_radius_m": p.contact_radius, "base_rise_m": 0.0,
+            "cover_clearance_m": p.cover_clearance, "tilt_range_at_z_ref_rad": reach,
+            "tilt_range_at_z_ref_deg": math.degrees(reach)}
+
+
+def loop_model_summary(case: Case) -> dict:
+    """The force law the controller runs and the linear model the loop analysis uses."""
+    c = case.scenario.controller
+    one = case.loops[LOOPS[0]]
+    return {"force_law": c.force_law, "loop_model": c.loop_model,
+            "nominal_gap_m": case.form.nominal_gap if case.form is not None
+            and c.force_law == "nominal_gap" else None,
+            "force_gain": one.force_gain, "compute_delay": c.compute_delay,
+            "amplifier": case.scenario.plant.amplifier}
 
 
 def figures(case: Case, run: Run) -> dict:
@@ -242,6 +276,7 @@ def design_summary(case: Case) -> dict:
         "controller": sc.controller.type,
         "gains": sc.controller.gains,
         "tuning": case.tuning,
+        "loop_model": loop_model_summary(case),
         "loops_verdict": _overall_loop_verdict(case.loop_analysis),
         "loops": case.loop_analysis,
     }

@@ -93,7 +93,8 @@ def loops_figure(loops: dict, gains: dict, analysis: dict, title: str = "") -> F
         L = pid_response(gains[name], loop.ts, w) * loop.response(w)
         a = analysis[name]
         pm = a["phase_margin_deg"]
-        lab = f"{name}: PM {pm:.1f} deg, {a['verdict']}" if pm is not None else name
+        lab = f"{name}: PM {pm:.1f} deg, {a['verdict']}" if pm is not None else (
+            f"{name}: {a['verdict']}")
         f = w / (2 * math.pi)
         ax1.loglog(f, np.abs(L), color=f"C{j}", lw=1.0, label=lab,
                    ls="-" if name != "theta" else "--")

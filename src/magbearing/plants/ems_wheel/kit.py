@@ -4,7 +4,6 @@ of the group ``magbearing.plants``."""
 
 from __future__ import annotations
 
-import math
 import tomllib
 from importlib import resources
 
@@ -32,22 +31,25 @@ class WheelSuspensionKit:
 
     @staticmethod
     def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dict:
-        """z RMS after 1 s, peak coil current, contacts, and the worst loop sensitivity (the
-        slice motor's window does not apply to this machine's lift-off scenario)."""
+        """RMS deviation of z from z_ref after 1 s [m], peak coil current [A], contact
+        entries, and the worst loop sensitivity (null for an unstable loop; the slice
+        motor's window does not apply to this machine's lift-off scenario)."""
         from magbearing.plants.ems_wheel.loops import ems_loop_sensitivity
 
         peaks = {name: ems_loop_sensitivity(loop, case.gains[name])
                  for name, loop in case.loops.items()}
         worst = max(peaks.values(), key=lambda s: s.peak)
-        z = run.result.states["z"]
+        # RMS deviation from the reference (not the standard deviation: a rotor wedged on
+        # the stops hardly moves but sits far from z_ref)
+        z = run.result.states["z"] - case.scenario.controller.z_ref
         after = run.result.t >= 1.0
         return {
             "status": summary["status"],
             "controller": f"PID ({summary.get('loops_verdict')})",
-            "z_rms_m": float(np.std(z[after])) if after.any() else math.nan,
+            "z_rms_m": float(np.sqrt(np.mean(z[after] ** 2))) if after.any() else None,
             "peak_coil_current_A": max(summary["peak_coil_current_A"].values()),
             "contacts": (summary.get("contacts") or {}).get("total_entries"),
-            "sensitivity_peak": worst.peak if worst.stable else math.inf,
+            "sensitivity_peak": worst.peak if worst.stable else None,   # strict JSON
             "sensitivity_zone": worst.zone if worst.stable else "unstable loop",
         }
 

@@ -17,10 +17,22 @@ P(z) = (cosh(w0 Ts) - 1)(z + 1) / (K (z - 1)(z - cosh(w0 Ts))), w0 = sqrt(K/M): 
 is moved from z = 1 to cosh(w0 Ts) > 1, a negative damping of about K Ts / 2 that the
 derivative gain must overcome (see docs/ems_wheel.md).
 
+Two options change the model (``LoopModel.force_law``, ``LoopModel.model``):
+
+* ``force_law = "nominal_gap"``: (23) at one fixed gap l_n: the law does not see q, so
+  ``w = g F`` (held) with g = (l_n / l0)^2, the stiffness K is left uncompensated and the
+  PID must overcome it (continuous time: M s^3 + g K_D s^2 + (g K_P - K) s + g K_I, so
+  g K_P > K is necessary);
+* ``model = "plain_zoh"``: the plain ZOH of the linearized plant, with the measured-gap law
+  taken as continuous (``w(t) = F - K q(t)`` ahead of the amplifier; for the ideal
+  amplifier the double integrator 1/(M s^2)): the usual textbook model, which misses the
+  refresh at the samples. For the nominal-gap law both models coincide.
+
 Margins come from ``control.stability_margins`` (polynomial method) on the loop transfer
 function; :func:`margins_dense` recomputes them independently from the state-space
 frequency response on a dense grid. Closed-loop poles are the eigenvalues of the
-closed-loop state matrix.
+closed-loop state matrix. Margins of an unstable closed loop are not reported (they are
+distances to instability): the report gives null and ``margins_note`` says why.
 """
 
 from __future__ import annotations
@@ -38,9 +50,13 @@ from magbearing.plants.ems_wheel.params import EMSWheelParams
 from magbearing.plants.ems_wheel.model import levitation_point
 
 LOOPS = ("z", "phi", "theta")
+FORCE_LAWS = ("measured_gap", "nominal_gap")
+LOOP_MODELS = ("sampled", "plain_zoh")
 PM_MIN_DEG = 30.0
 GM_MIN_DB = 6.0
 CONFIRM_TOL = 1e-6     # relative: |L| = 1 resp. Im L = 0 at a reported crossing
+REFINE_SPAN = 0.01     # relative: search span around a crossing a method placed inaccurately
+FRD_POINTS = 20000     # grid of python-control's frequency-response fallback
 UNITS = {"z": {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"},
          "phi": {"kp": "N m/rad", "ki": "N m/(rad s)", "kd": "N m s/rad"},
          "theta": {"kp": "N m/rad", "ki": "N m/(rad s)", "kd": "N m s/rad"}}
@@ -56,6 +72,30 @@ class LoopModel:
     ts: float                    # s
     delay: bool = False          # one-sample computation delay
     amp_omega: float | None = None   # rad/s; None: ideal current source
+    force_law: str = "measured_gap"  # FORCE_LAWS: the gap of eq. (23)
+    model: str = "sampled"           # LOOP_MODELS
+    force_gain: float = 1.0      # 1, (l_n / l0)^2 of the nominal-gap law (1 for measured)
+
+    def __post_init__(self) -> None:
+        if self.force_law not in FORCE_LAWS:
+            raise ValueError(f"controller.force_law: {self.force_law!r}; allowed {FORCE_LAWS}")
+        if self.model not in LOOP_MODELS:
+            raise ValueError(f"controller.loop_model: {self.model!r}; allowed {LOOP_MODELS}")
+
+    @property
+    def measured(self) -> bool:
+        return self.force_law == "measured_gap"
+
+    @property
+    def compensation(self) -> float:
+        """Stiffness the force law subtracts with the held sample q_k (K for the measured
+        gap in the sampled model; 0 when the law is continuous or blind to q) [N/m or
+        N m/rad]."""
+        return self.stiffness if self.measured and self.model == "sampled" else 0.0
+
+    @property
+    def label(self) -> str:
+        return f"{self.force_law}:{self.model}" if self.measured else "nominal_gap"
 
     @property
     def omega0(self) -> float:
@@ -77,16 +117,28 @@ class LoopModel:
     def kd_min_estimate(self, kp: float) -> float:
         """First-order estimate of the derivative gain below which the loop is unstable:
         the delay tau turns the stiffness compensation and K_P into a negative damping
-        (K + K_P) tau (K Ts/2 of it is the sampled refresh of the force law)."""
+        (K + K_P) tau (K Ts/2 of it is the sampled refresh of the force law). In the plain
+        ZOH model the compensation is continuous and only the amplifier delays it:
+        K_P tau + K / w_a. Not defined for the nominal-gap law (nan)."""
+        if not self.measured:
+            return math.nan
+        if self.model == "plain_zoh":
+            lag = 1.0 / self.amp_omega if self.amp_omega is not None else 0.0
+            return kp * self.equivalent_delay + self.stiffness * lag
         return (self.stiffness + kp) * self.equivalent_delay
 
     def continuous(self) -> tuple[np.ndarray, np.ndarray]:
-        M, K = self.inertia, self.stiffness
+        """(A, B) between samples, input the held PID output F; the plain ZOH model has the
+        measured-gap law inside (w = F - K q continuously)."""
+        M, K, g = self.inertia, self.stiffness, self.force_gain
+        inside = self.measured and self.model == "plain_zoh"
         if self.amp_omega is None:
-            return np.array([[0.0, 1.0], [K / M, 0.0]]), np.array([[0.0], [1.0 / M]])
+            return (np.array([[0.0, 1.0], [0.0 if inside else K / M, 0.0]]),
+                    np.array([[0.0], [g / M]]))
         wa = self.amp_omega
-        return (np.array([[0.0, 1.0, 0.0], [K / M, 0.0, 1.0 / M], [0.0, 0.0, -wa]]),
-                np.array([[0.0], [0.0], [wa]]))
+        return (np.array([[0.0, 1.0, 0.0], [K / M, 0.0, 1.0 / M],
+                          [-wa * K if inside else 0.0, 0.0, -wa]]),
+                np.array([[0.0], [0.0], [wa * g]]))
 
     def discrete(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(A, B, C) of the plant seen by the PID: input F_k, output q_k (own ZOH)."""
@@ -104,17 +156,19 @@ class LoopModel:
 
 @functools.lru_cache(maxsize=64)
 def _discrete(loop: LoopModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """ZOH of the loop plant, then the sampled stiffness compensation w = F - K q_k
-    (and the computation delay as one more state). Matrices are cached per model."""
+    """ZOH of the loop plant, then the sampled stiffness compensation w = F - K q_k (only
+    in the sampled model of the measured-gap law) and the computation delay as one more
+    state. Matrices are cached per model."""
     Ac, Bc = loop.continuous()
     Phi, Gam = zoh(Ac, Bc, loop.ts)
     n = Phi.shape[0]
     C = np.zeros((1, n))
     C[0, 0] = 1.0
+    kc = loop.compensation
     if not loop.delay:
-        out = (Phi - Gam @ (loop.stiffness * C), Gam, C)
+        out = (Phi - Gam @ (kc * C), Gam, C)
     else:
-        out = (np.block([[Phi, Gam], [-loop.stiffness * C, np.zeros((1, 1))]]),
+        out = (np.block([[Phi, Gam], [-kc * C, np.zeros((1, 1))]]),
                np.vstack([np.zeros((n, 1)), [[1.0]]]), np.hstack([C, [[0.0]]]))
     for m in out:
         m.setflags(write=False)
@@ -122,12 +176,40 @@ def _discrete(loop: LoopModel) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def loop_models(p: EMSWheelParams, z_ref: float, *, ts: float, delay: bool,
-                amplifier: str) -> dict[str, LoopModel]:
+                amplifier: str, force_law: str = "measured_gap", model: str = "sampled",
+                nominal_gap: float | None = None) -> dict[str, LoopModel]:
+    """The three loops at the levitation point z_ref (m). ``nominal_gap`` (m; default the
+    gap at z_ref) sets the gain (l_n / l0)^2 of the nominal-gap law."""
     lev = levitation_point(p, z_ref)
     wa = p.amp_omega if amplifier == "lag" else None
-    return {"z": LoopModel("z", p.mass, lev.stiffness_z, ts, delay, wa),
-            "phi": LoopModel("phi", p.inertia, lev.stiffness_tilt, ts, delay, wa),
-            "theta": LoopModel("theta", p.inertia, lev.stiffness_tilt, ts, delay, wa)}
+    gain = 1.0
+    if force_law == "nominal_gap":
+        gain = ((nominal_gap if nominal_gap is not None else lev.gap) / lev.gap) ** 2
+    kw = dict(ts=ts, delay=delay, amp_omega=wa, force_law=force_law, model=model,
+              force_gain=gain)
+    return {"z": LoopModel("z", p.mass, lev.stiffness_z, **kw),
+            "phi": LoopModel("phi", p.inertia, lev.stiffness_tilt, **kw),
+            "theta": LoopModel("theta", p.inertia, lev.stiffness_tilt, **kw)}
+
+
+def alternative_models(loops: dict[str, LoopModel], nominal_gain: float = 1.0
+                       ) -> dict[str, dict[str, LoopModel]]:
+    """The same loops under the other distinct models (label -> loops): the measured-gap
+    law sampled and plain ZOH, and the nominal-gap law (gain ``nominal_gain``), less the
+    one ``loops`` already is."""
+    from dataclasses import replace
+
+    one = next(iter(loops.values()))
+    out = {}
+    for law, model in (("measured_gap", "sampled"), ("measured_gap", "plain_zoh"),
+                       ("nominal_gap", "sampled")):
+        gain = nominal_gain if law == "nominal_gap" else 1.0
+        alt = {n: replace(lp, force_law=law, model=model, force_gain=gain)
+               for n, lp in loops.items()}
+        label = alt[next(iter(alt))].label
+        if label != one.label:
+            out[label] = alt
+    return out
 
 
 # ----------------------------------------------------------------------------- closed loop
@@ -209,29 +291,68 @@ def loop_transfer_function(loop: LoopModel, g: PIDGains):
     Pd = control.c2d(control.ss(Ac, Bc, Cc, 0), loop.ts, method="zoh")
     if loop.delay:
         Pd = Pd * control.tf([1.0], [1.0, 0.0], loop.ts)
-    P = control.feedback(Pd, loop.stiffness)
+    P = control.feedback(Pd, loop.compensation) if loop.compensation else Pd
     num, den = pid_tf_coeffs(g, loop.ts)
     return control.tf(num, den, loop.ts) * control.tf(control.ss(P))
 
 
 def margins_control(loop: LoopModel, g: PIDGains) -> LoopMargins:
-    """Margins by ``control.stability_margins`` (poly method) on the loop transfer function."""
+    """Margins by ``control.stability_margins`` on the loop transfer function: the
+    polynomial method, or, when it places a crossing that the transfer function does not
+    confirm, python-control's frequency-response method on a dense grid (its own fallback
+    when the polynomials are ill-conditioned: high order, poles near z = 1)."""
     import control
 
     L = loop_transfer_function(loop, g)
-    gm, pm, _sm, w180, wc, _ws = control.stability_margins(L, returnall=True, method="poly",
-                                                           epsw=1e-6)
-    # The polynomial method can return spurious roots when L has poles close together
-    # near z = 1 (the integrator and the plant's pole at 1): keep only the crossings that
-    # the transfer function itself confirms.
+
     def at(x):
         return complex(L(np.exp(1j * x * loop.ts)))
 
-    pms = [(float(x), float(v)) for x, v in zip(np.atleast_1d(wc), np.atleast_1d(pm))
-           if 0 < x < math.pi / loop.ts and abs(abs(at(x)) - 1.0) < CONFIRM_TOL]
-    gms = [(float(x), float(v)) for x, v in zip(np.atleast_1d(w180), np.atleast_1d(gm))
-           if 0 < x < math.pi / loop.ts and math.isfinite(v)
-           and abs(at(x).imag) < CONFIRM_TOL * abs(at(x))]
+    def gain_off(x):
+        return abs(at(x)) - 1.0
+
+    def phase_off(x):
+        return at(x).imag / abs(at(x))
+
+    w_nyq = math.pi / loop.ts
+
+    def confirmed(x, off):
+        """x if L confirms the crossing there, else the crossing Brent's method finds within
+        REFINE_SPAN of x, else None (a spurious root)."""
+        if not 0 < x < w_nyq:
+            return None
+        if abs(off(x)) < CONFIRM_TOL:
+            return float(x)
+        lo, hi = x * (1 - REFINE_SPAN), min(x * (1 + REFINE_SPAN), w_nyq * (1 - 1e-12))
+        if not off(lo) * off(hi) < 0:
+            return None
+        r = brentq(off, lo, hi, xtol=1e-12, rtol=1e-13)
+        return float(r) if abs(off(r)) < CONFIRM_TOL else None
+
+    def crossings(sys, method):
+        gm, pm, _sm, w180, wc, _ws = control.stability_margins(sys, returnall=True,
+                                                               method=method, epsw=1e-6)
+        pms, gms, missed = [], [], False
+        for x, v in zip(np.atleast_1d(wc), np.atleast_1d(pm)):
+            r = confirmed(float(x), gain_off)
+            if r is None:
+                missed = missed or abs(gain_off(float(x))) < 1.0   # near |L| = 1, misplaced
+                continue
+            pms.append((r, float(v)) if r == float(x) else
+                       (r, math.degrees(math.remainder(np.angle(at(r)) + math.pi, 2 * math.pi))))
+        for x, v in zip(np.atleast_1d(w180), np.atleast_1d(gm)):
+            r = confirmed(float(x), phase_off) if math.isfinite(v) else None
+            if r is not None and at(r).real < 0:
+                gms.append((r, float(v)) if r == float(x) else (r, 1.0 / abs(at(r))))
+        return pms, gms, missed
+
+    # The polynomial method can return spurious roots when L has poles close together
+    # near z = 1 (the integrator and the plant's pole at 1): keep only the crossings that
+    # the transfer function itself confirms.
+    pms, gms, missed = crossings(L, "poly")
+    if missed:
+        omega = np.geomspace(1e-2, w_nyq * (1 - 1e-9), FRD_POINTS)
+        pms, gms, _ = crossings(control.frd(L, omega), "frd")
     return _assemble(pms, gms, closed_loop_poles(loop, g))
 
 
@@ -248,7 +369,49 @@ def verdict(m: LoopMargins) -> str:
 
 
 def _f(v: float):
-    return float(v) if math.isfinite(v) else (None if math.isnan(v) else str(v))
+    """A finite number, else None (the JSON stays strict: no Infinity, no NaN)."""
+    return float(v) if math.isfinite(v) else None
+
+
+def margin_fields(m: LoopMargins) -> dict:
+    """Phase and gain margins for the report, and ``margins_note``: for an unstable closed
+    loop every margin is null (not applicable) and the note says why; for a stable loop a
+    margin that does not exist (no crossing) is null and the note says which."""
+    keys = ("phase_margin_deg", "gain_margin_db", "gain_margin_hz", "gain_margin_lower_db",
+            "gain_margin_lower_hz")
+    if not m.stable:
+        note = (f"not applicable: the closed loop is unstable (largest |z| = "
+                f"{m.max_pole_modulus:.6g}); margins are distances to instability")
+        if math.isfinite(m.phase_margin_deg):
+            note += (f"; |L| = 1 at {m.crossover_rad_s / (2 * math.pi):.4g} Hz, where the phase "
+                     f"of L is {m.phase_margin_deg - 180.0:.4g} deg")
+        return {**{k: None for k in keys}, "margins_note": note}
+    notes = []
+    if not math.isfinite(m.phase_margin_deg):
+        notes.append("no gain crossover: no phase margin")
+    if not math.isfinite(m.gain_margin_db):
+        notes.append("no upper gain margin: no gain increase destabilizes the loop")
+    if not math.isfinite(m.gain_margin_lower_db):
+        notes.append("no lower gain margin: no gain decrease destabilizes the loop")
+    return {"phase_margin_deg": _f(m.phase_margin_deg), "gain_margin_db": _f(m.gain_margin_db),
+            "gain_margin_hz": _f(m.gain_margin_rad_s / (2 * math.pi)),
+            "gain_margin_lower_db": _f(m.gain_margin_lower_db),
+            "gain_margin_lower_hz": _f(m.gain_margin_lower_rad_s / (2 * math.pi)),
+            "margins_note": "; ".join(notes) if notes else None}
+
+
+def damping_budget(loop: LoopModel, g: PIDGains) -> dict:
+    """The first-order stability conditions of the loop's model (docs/ems_wheel.md)."""
+    if not loop.measured:
+        return {"kp": g.kp, "kd": g.kd, "force_gain": loop.force_gain,
+                "uncompensated_stiffness": loop.stiffness,
+                "kp_min_K_over_force_gain": loop.stiffness / loop.force_gain}
+    if loop.model == "plain_zoh":
+        return {"kd": g.kd, "equivalent_delay_s": loop.equivalent_delay,
+                "kd_min_estimate_kp_times_delay_plus_K_over_w_a": loop.kd_min_estimate(g.kp)}
+    return {"kd": g.kd, "refresh_negative_damping_K_ts_over_2": loop.negative_damping,
+            "equivalent_delay_s": loop.equivalent_delay,
+            "kd_min_estimate_K_plus_kp_times_delay": loop.kd_min_estimate(g.kp)}
 
 
 def loop_report(loop: LoopModel, g: PIDGains, m: LoopMargins, *, check: LoopMargins | None = None
@@ -258,37 +421,47 @@ def loop_report(loop: LoopModel, g: PIDGains, m: LoopMargins, *, check: LoopMarg
     poles = poles[np.abs(poles) > 1e-12]
     s = np.log(poles.astype(complex)) / loop.ts
     dom = s[np.argmax(s.real)]
+    mf = margin_fields(m)
     out = {
         "verdict": verdict(m),
         "gains": {**{k: getattr(g, k) for k in ("kp", "ki", "kd")}, "tf_s": g.tf},
         "gain_units": UNITS[loop.name],
-        "phase_margin_deg": _f(m.phase_margin_deg),
+        "phase_margin_deg": mf["phase_margin_deg"],
         "crossover_hz": _f(m.crossover_rad_s / (2 * math.pi)),
-        "gain_margin_db": _f(m.gain_margin_db),
-        "gain_margin_hz": _f(m.gain_margin_rad_s / (2 * math.pi)),
-        "gain_margin_lower_db": _f(m.gain_margin_lower_db),
-        "gain_margin_lower_hz": _f(m.gain_margin_lower_rad_s / (2 * math.pi)),
+        **{k: mf[k] for k in ("gain_margin_db", "gain_margin_hz", "gain_margin_lower_db",
+                              "gain_margin_lower_hz", "margins_note")},
         "max_pole_modulus": m.max_pole_modulus,
         "closed_loop_poles_z": [[float(v.real), float(v.imag)] for v in np.sort_complex(poles)],
         "dominant_pole_rad_s": [float(dom.real), float(dom.imag)],
         "open_loop_pole_rad_s": loop.omega0,
-        "damping_budget": {
-            "kd": g.kd,
-            "refresh_negative_damping_K_ts_over_2": loop.negative_damping,
-            "equivalent_delay_s": loop.equivalent_delay,
-            "kd_min_estimate_K_plus_kp_times_delay": loop.kd_min_estimate(g.kp)},
+        "damping_budget": damping_budget(loop, g),
     }
     if check is not None:
-        out["phase_margin_deg_dense_grid"] = _f(check.phase_margin_deg)
+        out["phase_margin_deg_dense_grid"] = margin_fields(check)["phase_margin_deg"]
     return out
 
 
-def analyze(loops: dict[str, LoopModel], gains: dict[str, PIDGains]) -> dict[str, dict]:
-    """Margins (python-control, cross-checked on a dense grid), poles and verdict per loop."""
+def brief_report(loop: LoopModel, g: PIDGains) -> dict:
+    """Verdict, phase margin and largest closed-loop |z| of one loop under one model."""
+    m = margins_control(loop, g)
+    mf = margin_fields(m)
+    return {"force_law": loop.force_law, "loop_model": loop.model if loop.measured else
+            "sampled = plain_zoh", "verdict": verdict(m),
+            "phase_margin_deg": mf["phase_margin_deg"], "max_pole_modulus": m.max_pole_modulus,
+            "margins_note": mf["margins_note"]}
+
+
+def analyze(loops: dict[str, LoopModel], gains: dict[str, PIDGains],
+            alternatives: dict[str, dict[str, LoopModel]] | None = None) -> dict[str, dict]:
+    """Margins (python-control, cross-checked on a dense grid), poles and verdict per loop;
+    with ``alternatives`` (label -> loops) the same gains under the other models too."""
     out = {}
     for name, loop in loops.items():
         m = margins_control(loop, gains[name])
         out[name] = loop_report(loop, gains[name], m, check=margins_dense(loop, gains[name]))
+        if alternatives:
+            out[name]["alternatives"] = {label: brief_report(alt[name], gains[name])
+                                         for label, alt in alternatives.items()}
     return out
 
 

@@ -21,7 +21,7 @@ void ems_rhs(double t, const double *x, const double *u, const void *pv, double 
     const double z = x[0], phi = x[1], th = x[2], vz = x[3], wp = x[4], wt = x[5];
     const double *cur = p->amp_lag ? x + 6 : u;
     const int ip = p->amp_lag ? 10 : 6;
-    const double rho = sqrt(phi * phi + th * th);
+    const double m = (fabs(phi) > fabs(th)) ? fabs(phi) : fabs(th);
     double fz = 0.0, tx = 0.0, ty = 0.0, pb = 0.0, pc = 0.0, ex = 1.0, ey = 0.0;
     int j;
     for (j = 0; j < 4; j++) {
@@ -32,23 +32,29 @@ void ems_rhs(double t, const double *x, const double *u, const void *pv, double 
         tx += p->my[j] * f;
         ty -= p->mx[j] * f;
     }
-    if (rho > 0.0) {
-        ex = th / rho;
-        ey = -phi / rho;
+    if (m > 0.0) {   /* unit vector to the lowest rim point, scaled so tiny tilts do not underflow */
+        const double a = phi / m, b = th / m, r = sqrt(a * a + b * b);
+        ex = b / r;
+        ey = -a / r;
     }
-    for (j = 0; j < p->n_rim; j++) {
+    /* rim nodes in diametrically opposite pairs (node j + n_rim/2 at minus node j), so that a
+     * level rotor gets exactly no torque from the stops */
+    for (j = 0; j < p->n_rim / 2; j++) {
         const double cx = p->contact_radius * (p->rim_cos[j] * ex - p->rim_sin[j] * ey);
         const double cy = p->contact_radius * (p->rim_cos[j] * ey + p->rim_sin[j] * ex);
-        double zp = z + cy * phi - cx * th;
-        double zpd = vz + cy * wp - cx * wt;
-        double fb = ems_contact_force(-zp, -zpd, p);
-        double fc = ems_contact_force(zp - p->cover_clearance, zpd, p);
-        double fn = fb - fc;
-        fz += fn;
-        tx += cy * fn;
-        ty -= cx * fn;
-        pb += fb;
-        pc += fc;
+        const double za = z + cy * phi - cx * th;
+        const double zb = z - cy * phi + cx * th;
+        const double va = vz + cy * wp - cx * wt;
+        const double vb = vz - cy * wp + cx * wt;
+        const double fba = ems_contact_force(-za, -va, p), fbb = ems_contact_force(-zb, -vb, p);
+        const double fca = ems_contact_force(za - p->cover_clearance, va, p);
+        const double fcb = ems_contact_force(zb - p->cover_clearance, vb, p);
+        const double fna = fba - fca, fnb = fbb - fcb;
+        fz += fna + fnb;
+        tx += cy * (fna - fnb);
+        ty -= cx * (fna - fnb);
+        pb += fba + fbb;
+        pc += fca + fcb;
     }
     for (j = 0; j < p->n_push; j++) {
         double f;

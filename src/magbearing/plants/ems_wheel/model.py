@@ -91,11 +91,14 @@ RIM_COS, RIM_SIN = _rim_table(RIM_NODES)
 def rim_direction(phi: float, theta: float) -> tuple[float, float]:
     """Unit vector (x, y) from the centre to the lowest rim point of a rotor tilted by
     (phi, theta): rise(x, y) = z + y phi - x theta is smallest along (theta, -phi)/rho;
-    (1, 0) for a level rotor (every rim point is then equally low)."""
-    rho = math.sqrt(phi * phi + theta * theta)
-    if not rho > 0.0:
+    (1, 0) for a level rotor (every rim point is then equally low). Scaled by the larger
+    component first, so that tiny tilts do not underflow."""
+    m = abs(phi) if abs(phi) > abs(theta) else abs(theta)
+    if not m > 0.0:
         return 1.0, 0.0
-    return theta / rho, -phi / rho
+    a, b = phi / m, theta / m
+    r = math.sqrt(a * a + b * b)
+    return b / r, -a / r
 
 
 def rim_nodes(p: EMSWheelParams, phi: float, theta: float) -> list[tuple[float, float]]:
@@ -294,17 +297,22 @@ def rhs(t: float, x, u, inputs: EMSPlantInputs) -> np.ndarray:
         tx += my * f
         ty -= mx * f
     pb = pc = 0.0
-    for cx, cy in rim_nodes(p, phi, th):
-        zp = z + cy * phi - cx * th
-        zpd = vz + cy * wp - cx * wt
-        fb = contact_force(-zp, -zpd, p)
-        fc = contact_force(zp - p.cover_clearance, zpd, p)
-        fn = fb - fc
-        fz += fn
-        tx += cy * fn
-        ty -= cx * fn
-        pb += fb
-        pc += fc
+    # rim nodes in diametrically opposite pairs (node j + N/2 at minus node j, exactly), so
+    # that a level rotor gets exactly no torque from the stops
+    for cx, cy in rim_nodes(p, phi, th)[:RIM_NODES // 2]:
+        za = z + cy * phi - cx * th
+        zb = z - cy * phi + cx * th
+        va = vz + cy * wp - cx * wt
+        vb = vz - cy * wp + cx * wt
+        fba, fbb = contact_force(-za, -va, p), contact_force(-zb, -vb, p)
+        fca = contact_force(za - p.cover_clearance, va, p)
+        fcb = contact_force(zb - p.cover_clearance, vb, p)
+        fna, fnb = fba - fca, fbb - fcb
+        fz += fna + fnb
+        tx += cy * (fna - fnb)
+        ty -= cx * (fna - fnb)
+        pb += fba + fbb
+        pc += fca + fcb
     for q in inputs.pushes:
         f = q.force(t)
         fz += f

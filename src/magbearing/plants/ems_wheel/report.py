@@ -8,7 +8,7 @@ from magbearing.report.html import fmt, nested_html, power_table, table, try_sec
 
 RESULT_KEYS = ("levitation", "z_step", "peak_abs_phi_rad", "peak_abs_theta_rad",
                "peak_coil_current_A", "coil_currents_within_limit", "current_limit_A", "push",
-               "allocation", "contacts")
+               "allocation", "contacts", "stops", "loop_model")
 
 
 def _results(s: dict) -> str:
@@ -18,10 +18,11 @@ def _results(s: dict) -> str:
 def _loops(s: dict) -> str:
     rows = [[n, lp.get("verdict"), lp.get("phase_margin_deg"), lp.get("crossover_hz"),
              lp.get("gain_margin_db"), lp.get("gain_margin_lower_db"), lp.get("max_pole_modulus"),
-             *(lp.get("gains", {}).get(k) for k in ("kp", "ki", "kd"))]
+             *(lp.get("gains", {}).get(k) for k in ("kp", "ki", "kd")),
+             lp.get("margins_note") or ""]
             for n, lp in s.get("loops", {}).items()]
     head = ["loop", "verdict", "phase margin [deg]", "crossover [Hz]", "gain margin [dB]",
-            "lower gain margin [dB]", "max |z| closed loop", "kp", "ki", "kd"]
+            "lower gain margin [dB]", "max |z| closed loop", "kp", "ki", "kd", "note"]
     return table(head, rows) + "<h3>Loop details (design)</h3>" + nested_html(s.get("loops", {}))
 
 
@@ -37,16 +38,20 @@ def _power(data: ReportInput) -> str:
 def _warnings(s: dict) -> list[str]:
     w = []
     for name, lp in (s.get("loops") or {}).items():
-        if lp.get("verdict") in ("unstable", "marginal"):
-            w.append(f"Loop analysis: the {name} loop is {lp['verdict']} (phase margin "
+        if lp.get("verdict") == "unstable":
+            w.append(f"Loop analysis: the {name} loop is unstable (largest closed-loop |z| = "
+                     f"{fmt(lp.get('max_pole_modulus'))}; margins not applicable).")
+        elif lp.get("verdict") == "marginal":
+            w.append(f"Loop analysis: the {name} loop is marginal (phase margin "
                      f"{fmt(lp.get('phase_margin_deg'), 4)} deg, largest closed-loop |z| = "
                      f"{fmt(lp.get('max_pole_modulus'))}).")
     if s.get("loops_verdict") in ("unstable", "marginal"):
         w.append(f"Loops verdict: {s['loops_verdict']}. {s.get('verdict', '')}")
     a = s.get("allocation") or {}
     if a.get("infeasible_samples", 0) > 0:
-        w.append(f"Force allocation infeasible in {a['infeasible_samples']} samples (null-space "
-                 f"shift {a.get('null_space_shift_samples', 0)}, NNLS {a.get('nnls_samples', 0)}).")
+        w.append(f"Wanted wrench not produced in {a['infeasible_samples']} samples (no exact "
+                 f"nonnegative allocation, NNLS: {a.get('nnls_samples', 0)}; or a current "
+                 f"limited: {a.get('current_limited_samples', 0)}).")
     for key, what in (("current_limited_samples", "coil currents clipped at the limit"),
                       ("gap_floor_samples", "gap estimate at its floor"),
                       ("controller_faults", "controller faults")):

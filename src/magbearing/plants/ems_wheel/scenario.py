@@ -142,7 +142,8 @@ class EMSControllerSpec(Section):
         "uncompensated)")
     nominal_gap: float | None = _num(None, "the fixed gap of force_law = 'nominal_gap' "
                                      "(omitted: the gap at the reference, gap_rest - z_ref)",
-                                     "m", gt=0.0, le=0.05)
+                                     "m", gt=0.0, le=0.05,
+                                     allowed="a number > 0 and <= plant gap_rest [m]")
     loop_model: Literal["sampled", "plain_zoh"] = Field(
         "sampled", description="linear loop model of the analysis, the verdict and the tuner: "
         "the sampled plant with the force law's linearization refreshed only at the samples "
