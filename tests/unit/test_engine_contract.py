@@ -8,112 +8,26 @@ Plants and controllers made for the tests reach the compiled engine through cffi
 callbacks: ``c_binding`` fills ``mb_plant`` / ``mb_controller`` with C function pointers
 that call the same Python functions the Python engine calls. So the C loop (sampling,
 hold, delay, saturation, DAC/ADC, RK4, event, divergence) runs around a plant whose
-solution is known exactly. The bearingless slice motor (the one C plant of the core) is
-used where it has a closed form: rotor at rest (omega = 0, phi = 0, drive voltage 0),
-where the bearing axes are linear,
-
-    L i' = u - R i - k_i v,   m v' = k_i i + k_s (1 +- c_s) r.
+solution is known exactly. The same clauses on a compiled kit plant with a closed form (the
+slice motor at rest) are in tests/plants/bsm/test_engine_on_slice_motor.py; the shared
+pieces in tests/support/engine_loop.py.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Callable
 
 import numpy as np
 import pytest
-from scipy.linalg import expm
 
-from magbearing.plants.bsm.params import default_bsm_params
-from magbearing.plants.bsm.model import BSMPlantInputs, bsm_plant_model
-from magbearing.sim.plant import PlantModel
+from engine_loop import (ENGINES, LINEAR_EVENT_TOL, NOISE_SIGMAS, RK4_ORDER_RANGE, RK4_RTOL,
+                         ROUNDING_ATOL, SOLVE_IVP_RTOL, IntegrationCase, _on_callback_error,
+                         clock_plant, integrator_plant, make_plant, run, scaled_error,
+                         silent_plant)
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing, simulate
-
-ENGINES = ("compiled", "python")
-
-# ---- tolerances ------------------------------------------------------------------------
-ROUNDING_ATOL = 1e-13       # sums of a few dozen O(1) floating-point steps (values <= ~10)
-LINEAR_EVENT_TOL = 1e-12    # s, linear interpolation is exact for a linear crossing
-RK4_ORDER_RANGE = (3.8, 4.2)
-RK4_RTOL = 1e-9             # RK4 at the fine substep count vs the closed form (scaled)
-SOLVE_IVP_RTOL = 1e-10      # DOP853 at rtol 1e-13 vs the closed form (scaled)
-NOISE_SIGMAS = 5.0          # statistical checks at 5 standard errors (false alarm ~1e-6)
 
 
-# ---- test plants and controllers ---------------------------------------------------------
-CALLBACK_ERRORS: list[BaseException] = []
-
-
-def _on_callback_error(exc_type, exc_value, tb):
-    """cffi swallows exceptions in callbacks (returning 0); keep them for ``run``."""
-    CALLBACK_ERRORS.append(exc_value)
-
-
-def make_plant(name: str, nx: int, nu: int, ny: int, rhs: Callable, output: Callable,
-               event: Callable | None = None, event_name: str = "event") -> PlantModel:
-    """A PlantModel from Python functions, bound to the compiled engine by callbacks."""
-
-    def c_binding(ffi, lib, p):
-        def c_rhs(t, x, u, _p, dx):
-            for i, v in enumerate(rhs(t, ffi.unpack(x, nx), ffi.unpack(u, nu), p)):
-                dx[i] = v
-
-        def c_output(t, x, u, _p, y):
-            for i, v in enumerate(output(t, ffi.unpack(x, nx), ffi.unpack(u, nu), p)):
-                y[i] = v
-
-        def c_event(t, x, _p):
-            return event(t, ffi.unpack(x, nx), p)
-
-        keep = [ffi.callback("mb_rhs_fn", c_rhs, onerror=_on_callback_error),
-                ffi.callback("mb_output_fn", c_output, onerror=_on_callback_error)]
-        c_plant = ffi.new("mb_plant *")
-        c_plant.nx, c_plant.nu, c_plant.ny = nx, nu, ny
-        c_plant.rhs, c_plant.output = keep
-        if event is not None:
-            keep.append(ffi.callback("mb_event_fn", c_event, onerror=_on_callback_error))
-            c_plant.event = keep[-1]
-        return c_plant, keep
-
-    return PlantModel(
-        name=name,
-        state_names=tuple(f"x{i}" for i in range(nx)), state_units=("1",) * nx,
-        input_names=tuple(f"u{i}" for i in range(nu)), input_units=("1",) * nu,
-        output_names=tuple(f"y{i}" for i in range(ny)), output_units=("1",) * ny,
-        rhs=rhs, output=output, event=event, params=None, c_binding=c_binding,
-        event_name=event_name)
-
-
-def clock_plant(event_time: float | None = None) -> PlantModel:
-    """x' = 1 (x = t from x0 = 0); y = [x, u]; optional event g = T - x (crosses at T)."""
-    event = None if event_time is None else (lambda t, x, p: event_time - x[0])
-    return make_plant("clock", 1, 1, 2, rhs=lambda t, x, u, p: [1.0],
-                      output=lambda t, x, u, p: [x[0], u[0]], event=event,
-                      event_name="crossing")
-
-
-def integrator_plant(n: int) -> PlantModel:
-    """x' = u (n channels), y = x: x(t_k+1) - x(t_k) is the integral of the held input."""
-    return make_plant("integrator", n, n, n, rhs=lambda t, x, u, p: list(u),
-                      output=lambda t, x, u, p: list(x))
-
-
-def silent_plant(ny: int) -> PlantModel:
-    """x' = 0 and all outputs 0: what the sensors report is noise and ADC alone."""
-    return make_plant("silent", 1, 1, ny, rhs=lambda t, x, u, p: [0.0],
-                      output=lambda t, x, u, p: [0.0] * ny)
-
-
-def ideal_sensors(n: int) -> tuple[SensorChannel, ...]:
-    return (SensorChannel(),) * n
-
-
-def ideal_actuators(n: int) -> tuple[ActuatorChannel, ...]:
-    return (ActuatorChannel(),) * n
-
-
+# ---- test controllers --------------------------------------------------------------------
 class ScriptedController:
     """Outputs row k of ``commands`` at its k-th call and records (t, y) of every call.
 
@@ -155,63 +69,6 @@ class ScriptedController:
         ctrl.step = cb
         return ControllerBinding(descriptor=ctrl, keepalive=cb,
                                  counters=lambda: self.counters(box[0]))
-
-
-def run(plant: PlantModel, controller, engine: str, *, ts: float, t_end: float, x0,
-        substeps: int = 4, delay: bool = False, integrator: str = "rk4", sensors=None,
-        actuators=None, seed: int = 0, controller_on: bool = True, u_init=None):
-    """One simulate() call with ideal sensors/actuators unless given."""
-    timing = Timing(ts=ts, t_end=t_end, substeps=substeps, delay=delay, integrator=integrator)
-    setup = LoopSetup(sensors=sensors or ideal_sensors(plant.ny),
-                      actuators=actuators or ideal_actuators(plant.nu), seed=seed,
-                      controller_on=controller_on, u_init=u_init)
-    CALLBACK_ERRORS.clear()
-    result = simulate(plant, controller, timing, setup, x0, engine=engine)
-    assert not CALLBACK_ERRORS, f"exception in a cffi callback: {CALLBACK_ERRORS[0]!r}"
-    if integrator == "rk4":
-        assert result.info["engine"] == engine
-    return result
-
-
-# ---- the slice motor at rest ---------------------------------------------------------------
-def bsm_at_rest(**overrides) -> PlantModel:
-    return bsm_plant_model(BSMPlantInputs(default_bsm_params(**overrides)))
-
-
-def bsm_at_rest_matrices(p) -> tuple[np.ndarray, np.ndarray]:
-    """(A, B) of the slice motor linearized exactly at omega = 0, phi = 0, i_m = 0, u_m = 0.
-
-    State [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega]; with omega = 0 and i_m = u_m = 0
-    the drive states stay 0 (the load term omega|omega| vanishes identically), phi stays
-    0, and cos 2phi = 1, sin 2phi = 0 make the bearing part linear.
-    """
-    A = np.zeros((9, 9))
-    B = np.zeros((9, 3))
-    for ax, (i, r, v) in enumerate(((0, 3, 6), (1, 4, 7))):
-        stiff = p.k_s * (1 + p.c_s if ax == 0 else 1 - p.c_s)
-        A[i, i], A[i, v], B[i, ax] = -p.R / p.L, -p.k_i / p.L, 1 / p.L
-        A[r, v] = 1.0
-        A[v, i], A[v, r] = p.k_i / p.mass, stiff / p.mass
-    A[2, 2], A[2, 8], B[2, 2] = -p.R_A / p.L_A, -p.k_emf / p.L_A, 1 / p.L_A
-    A[5, 8] = 1.0
-    A[8, 2] = p.k_torque / p.inertia
-    return A, B
-
-
-def held_input_solution(A, B, u, x0, t: np.ndarray) -> np.ndarray:
-    """x(t) of x' = A x + B u with u constant: exp of the augmented matrix [[A, Bu], [0, 0]]."""
-    n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A, B @ np.asarray(u, float)
-    z0 = np.append(x0, 1.0)
-    return np.array([(expm(M * tk) @ z0)[:n] for tk in t])
-
-
-def scaled_error(X: np.ndarray, X_exact: np.ndarray) -> float:
-    """Max error, each state scaled by its largest exact magnitude (zero states: absolute)."""
-    scale = np.abs(X_exact).max(axis=0)
-    scale[scale == 0] = 1.0
-    return float(np.max(np.abs(X - X_exact) / scale))
 
 
 # ---- clause 1 ----------------------------------------------------------------------------
@@ -387,18 +244,6 @@ def test_clause4_zero_order_hold_and_delay(engine, delay):
 
 
 # ---- clause 5 ----------------------------------------------------------------------------
-@dataclass(frozen=True)
-class IntegrationCase:
-    """A plant under a held input (controller off) with its exact solution."""
-
-    plant: PlantModel
-    x0: tuple[float, ...]
-    u_init: tuple[float, ...]
-    ts: float
-    t_end: float
-    exact: Callable[[np.ndarray], np.ndarray]     # t_k -> x(t_k), shape (N, nx)
-
-
 def forced_decay_case() -> IntegrationCase:
     """x' = -x + cos t + u, u = 0.5 held: x = u + (cos t + sin t)/2 + (x0 - u - 1/2) e^-t.
 
@@ -415,20 +260,8 @@ def forced_decay_case() -> IntegrationCase:
     return IntegrationCase(plant, (x0,), (u,), ts=0.5, t_end=3.0, exact=exact)
 
 
-def bsm_at_rest_case() -> IntegrationCase:
-    """The slice motor at rest, coils driven by held voltages; exact solution by expm."""
-    plant = bsm_at_rest()
-    A, B = bsm_at_rest_matrices(plant.params.params)
-    x0 = (0.0, 0.0, 0.0, 1e-4, -5e-5, 0.0, 0.0, 0.0, 0.0)
-    u = (0.3, -0.2, 0.0)
-    # 4 ms: before touchdown (about 5.7 ms), radial position stays below the clearance
-    return IntegrationCase(plant, x0, u, ts=2e-4, t_end=4e-3,
-                           exact=lambda t: held_input_solution(A, B, u, np.array(x0), t))
-
-
 @pytest.mark.parametrize("engine", ENGINES)
-@pytest.mark.parametrize("case", [forced_decay_case, bsm_at_rest_case],
-                         ids=["forced_decay", "bsm_at_rest"])
+@pytest.mark.parametrize("case", [forced_decay_case], ids=["forced_decay"])
 def test_clause5_rk4_order_and_solve_ivp_oracle(engine, case):
     """``substeps`` RK4 steps of Ts/substeps: 4th order; solve_ivp: the tight oracle."""
     c = case()
@@ -461,41 +294,6 @@ def _linear_crossing_is_interpolated_exactly(engine):
     assert abs(res.t_end - T) < LINEAR_EVENT_TOL
     # the run stops in the interval [t_5, t_6): samples t_0 .. t_5 are logged
     np.testing.assert_array_equal(res.t, np.arange(math.floor(T / ts) + 1) * ts)
-
-
-def _bsm_touchdown_time_from_cosh(engine):
-    """Slice motor at rest, no current: x = x0 cosh(w t), w = sqrt(k_s/m); touchdown at
-    x = clearance, T = acosh(clearance/x0)/w.
-
-    With c_s = 0 the axes decouple, y stays 0. The coil current is driven only by the
-    back-EMF, |i| <= k_i max|v| / R, so its force k_i i <= k_i^2 * 0.16 m/s / 1.5 ohm
-    ~ 1e-13 N against k_s x >= 1 N: a relative 1e-13, negligible. RK4 with w h = 0.008
-    errs by ~(w h)^4 w T / 120 ~ 1e-10 in relative x, i.e. ~1e-13 s in time.
-    What remains is the linear interpolation of the concave g = c - x0 cosh(w t) over
-    the step [t_a, t_a + h] holding T: the chord lies below g, so the interpolated time
-    is early, by at most h^2 max|g''| / (8 min|g'|) = h^2 w cosh(w(T+h)) / (8 sinh(w(T-h)))
-    (2.6e-8 s here), and it is the root of the chord of the exact g over that step.
-    """
-    p = default_bsm_params(c_s=0.0, k_i=1e-6)
-    ts, substeps, x0 = 1e-4, 4, 1e-4
-    w, h = math.sqrt(p.k_s / p.mass), ts / substeps
-    T = math.acosh(p.clearance / x0) / w
-    interp_bound = h**2 * w * math.cosh(w * (T + h)) / (8 * math.sinh(w * (T - h)))
-    numeric_tol = 1e-11                                   # s, RK4 and back-EMF, with margin
-    res = run(bsm_at_rest(c_s=0.0, k_i=1e-6), None, engine, ts=ts, t_end=0.02,
-              x0=[0, 0, 0, x0, 0, 0, 0, 0, 0], substeps=substeps, controller_on=False,
-              u_init=[0.0, 0.0, 0.0])
-    assert res.status == "touchdown"
-    assert "touchdown" in res.message
-    assert T - interp_bound - numeric_tol <= res.t_end <= T + numeric_tol, (res.t_end, T)
-    t_a = math.floor(T / h) * h                           # T / h = 289.97: not at a boundary
-
-    def g(t):
-        return p.clearance - x0 * math.cosh(w * t)
-
-    t_chord = t_a + h * g(t_a) / (g(t_a) - g(t_a + h))
-    assert abs(res.t_end - t_chord) < numeric_tol, (res.t_end, t_chord)
-    assert res.t[-1] <= res.t_end < res.t[-1] + ts
 
 
 def _blow_up_is_diverged(engine):
@@ -546,7 +344,6 @@ def _blow_up_with_solve_ivp_is_diverged(engine):
 @pytest.mark.parametrize("engine, case", [
     *[pytest.param(engine, case, id=f"{name}-{engine}") for name, case in (
         ("linear_crossing", _linear_crossing_is_interpolated_exactly),
-        ("bsm_touchdown", _bsm_touchdown_time_from_cosh),
         ("blow_up", _blow_up_is_diverged),
         ("nan_rhs", _nan_rhs_is_diverged_at_the_end_of_its_step)) for engine in ENGINES],
     pytest.param("python", _blow_up_with_solve_ivp_is_diverged, id="blow_up_solve_ivp-python"),
