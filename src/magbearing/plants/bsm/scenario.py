@@ -329,7 +329,8 @@ class Window(Section):
     settle_time: float | None = _num(None, "time after t_start left out of the steady-state "
                                      "metrics (default: measured, the time the residual "
                                      "takes to come within 6 dB of its level over the last "
-                                     "quarter of the window)", "s", ge=0.0)
+                                     "quarter of the window)", "s", ge=0.0,
+                                     allowed="a number >= 0 and < t_end - t_start [s]")
 
     @model_validator(mode="after")
     def _check_times(self) -> Window:
