@@ -44,6 +44,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
+from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
 from magbearing.design.discretize import zoh
 from magbearing.design.pid import LoopMargins, PIDGains, pid_response, pid_tf_coeffs
 from magbearing.plants.ems_wheel.params import EMSWheelParams
@@ -516,10 +517,9 @@ def tune_loops(loops: dict[str, LoopModel], *, phase_margin_deg: float, gain_mar
 
 
 def ems_loop_sensitivity(loop, gains, *, points: int = 2000) -> SensitivityResult:
-    """|S| = |1 / (1 + L)| of one EMS-wheel loop (``design.ems_loops``: the discrete PID
+    """|S| = |1 / (1 + L)| of one EMS-wheel loop (this module's model: the discrete PID
     times the sampled plant with the force law refreshed at samples), up to half the
     sample rate; ``stable`` from the closed-loop poles."""
-    from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
 
     w = np.geomspace(2 * math.pi * 0.1, math.pi / loop.ts * (1 - 1e-9), points)
     L = pid_response(gains, loop.ts, w) * loop.response(w)
