@@ -1,4 +1,5 @@
-"""Command line: ``magbearing run | check | demo | design``.
+"""Command line: ``magbearing run | check | demo | design | codegen | report | compare``
+(also ``python -m magbearing``; ``magbearing --version``).
 
 Exit status: 0 the run completed, 1 it did not (touchdown, divergence, or a loop of the
 design unstable so that the rotor does not levitate; the summary is still written), 2 bad
@@ -8,7 +9,6 @@ input (one line on stderr), 3 the C compiler failed.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from importlib import resources
@@ -34,20 +34,11 @@ class _Progress:
             print(f"\rsimulated in {time.monotonic() - self.t0:.1f} s      ", file=sys.stderr)
 
 
-def _json_default(o):
-    import numpy as np
-
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, complex):
-        return [o.real, o.imag]
-    raise TypeError(f"not serializable: {type(o)}")
-
-
 def write_json(path: Path, data) -> None:
-    path.write_text(json.dumps(data, indent=2, default=_json_default, allow_nan=True) + "\n")
+    """Strict JSON, written atomically (:mod:`magbearing.jsonio`)."""
+    from magbearing import jsonio
+
+    jsonio.write_json(path, data)
 
 
 def _load(path: str):
@@ -182,14 +173,61 @@ def cmd_demo(args) -> int:
     return run_and_write(_load(str(demo_path())), Path(args.out))
 
 
+def design_lines(sc, info: dict) -> list[str]:
+    """A few lines on a design: plant, controller, sample time and the design's verdicts
+    (from the kit's design summary ``info``; kits name their verdicts ``*verdict``)."""
+    plant = getattr(sc, "plant", None)
+    model = getattr(plant, "model", "?")
+    pset = getattr(plant, "parameter_set", None)
+    ctl = getattr(sc, "controller", None)
+    ctype = info.get("controller") if isinstance(info.get("controller"), str) else None
+    ctype = ctype or getattr(ctl, "type", "?")
+    ts = info.get("sample_time_s", getattr(ctl, "sample_time", None))
+    lines = [f"{sc.name}: plant model {model}" + (f", parameter set {pset}" if pset else ""),
+             f"controller: {ctype}" + (f", gains {info['gains']}" if isinstance(
+                 info.get("gains"), str) else "")]
+    if isinstance(ts, (int, float)) and ts > 0:
+        lines.append(f"sample time: {ts:g} s ({1e-3 / ts:g} kHz)"
+                     + (", output delayed one sample" if info.get("compute_delay") else ""))
+    modulus = info.get("sampled_loop_max_pole_modulus")
+    if isinstance(modulus, (int, float)):
+        lines.append(f"sampled-data loop: largest pole modulus {modulus:.4f} "
+                     f"({'stable' if modulus < 1 else 'UNSTABLE'})")
+    for key, value in info.items():
+        if key.endswith("verdict"):
+            lines.append(f"{key.replace('_', ' ')}: {value}")
+    loops = info.get("loops")
+    if isinstance(loops, dict):
+        for name, loop in loops.items():
+            if isinstance(loop, dict) and "verdict" in loop:
+                margins = ", ".join(f"{label} {loop[k]:.4g}" for k, label in (
+                    ("phase_margin_deg", "phase margin [deg]"),
+                    ("gain_margin_db", "gain margin [dB]"))
+                    if isinstance(loop.get(k), (int, float)))
+                lines.append(f"  loop {name}: {loop['verdict']}" + (f", {margins}" if margins
+                                                                    else ""))
+    warnings = info.get("warnings")
+    if isinstance(warnings, list):
+        lines.append(f"warnings: {len(warnings)}" if warnings else "warnings: none")
+        lines.extend(f"warning: {w}" for w in warnings)
+    return lines
+
+
 def cmd_design(args) -> int:
     from magbearing.run import build_case, design_summary
 
-    info = design_summary(build_case(_load(args.scenario)))
-    text = json.dumps(info, indent=2, default=_json_default)
+    sc = _load(args.scenario)
+    info = design_summary(build_case(sc))
+    if args.json == "-":
+        from magbearing import jsonio
+
+        print(jsonio.dumps(info))
+        return EXIT_OK
     if args.json:
-        Path(args.json).write_text(text + "\n")
-    print(text)
+        write_json(Path(args.json), info)
+    print("\n".join(design_lines(sc, info)))
+    if args.json:
+        print(f"wrote {args.json}")
     return EXIT_OK
 
 
@@ -223,13 +261,34 @@ def cmd_compare(args) -> int:
     return EXIT_OK
 
 
+def version() -> str:
+    """The installed distribution's version (the package's ``__version__`` from a source
+    tree that is not installed)."""
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as _version
+
+    try:
+        return _version("magbearing")
+    except PackageNotFoundError:
+        from magbearing import __version__
+
+        return __version__
+
+
+SCENARIO_HELP = "scenario TOML file"
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="magbearing", description="Magnetic-bearing control toolkit")
-    sub = ap.add_subparsers(dest="command", required=True)
+    ap.add_argument("--version", action="version", version=f"magbearing {version()}",
+                    help="print the version and exit")
+    sub = ap.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                            help="what to do (magbearing COMMAND --help for its options)")
     p = sub.add_parser("run", help="simulate a scenario and write summary, time series, plots")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--engine", choices=["compiled", "python"], default=None)
+    p.add_argument("--engine", choices=["compiled", "python"], default=None,
+                   help="simulation engine (default: the scenario's simulation.engine)")
     p.add_argument("--controller", choices=["builtin", "c"], default="builtin",
                    help="c: the generated C controller, compiled, in the loop")
     p.add_argument("--precision", choices=["double", "float"], default="double",
@@ -237,28 +296,32 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--report", action="store_true", help="also write report.html")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="write report.html for the results in a folder")
-    p.add_argument("dir")
+    p.add_argument("dir", help="run folder holding summary.json (written by magbearing run)")
     p.set_defaults(func=cmd_report)
     p = sub.add_parser("codegen", help="write the scenario's controller as C99")
-    p.add_argument("scenario")
-    p.add_argument("--out", required=True)
-    p.add_argument("--precision", choices=["double", "float"], default="double")
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    p.add_argument("--out", required=True, help="output folder for NAME.h, NAME.c, NAME.md")
+    p.add_argument("--precision", choices=["double", "float"], default="double",
+                   help="floating-point type of the generated code")
     p.add_argument("--name", default="mbctl", help="prefix of every C symbol")
     p.set_defaults(func=cmd_codegen)
     p = sub.add_parser("check", help="validate a scenario file (and its design)")
-    p.add_argument("scenario")
+    p.add_argument("scenario", help=SCENARIO_HELP)
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("demo", help="run the default demo scenario")
-    p.add_argument("--out", default="demo_out")
+    p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("compare", help="run a comparison study and tabulate it")
-    p.add_argument("study")
-    p.add_argument("--out", required=True)
+    p.add_argument("study", help="study TOML file (base scenario and the runs to compare)")
+    p.add_argument("--out", required=True, help="output folder (one folder per run and the "
+                   "comparison table)")
     p.add_argument("--report", action="store_true", help="also write a report per run")
     p.set_defaults(func=cmd_compare)
-    p = sub.add_parser("design", help="print the controller design of a scenario")
-    p.add_argument("scenario")
-    p.add_argument("--json", default=None, help="also write the design as JSON to this file")
+    p = sub.add_parser("design", help="print a short summary of the controller design")
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    p.add_argument("--json", default=None, metavar="FILE",
+                   help="also write the whole design as JSON to FILE; '-': print only the "
+                   "JSON, to stdout")
     p.set_defaults(func=cmd_design)
     return ap
 

@@ -20,15 +20,14 @@ position, copper loss and peak voltage, convergence time, sensitivity peak and I
 from __future__ import annotations
 
 import copy
-import json
 import math
 import tomllib
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
+from magbearing.jsonio import write_json
 from magbearing.scenario import ScenarioError, scenario_from_dict
 
 
@@ -115,7 +114,7 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
         summary = summarize(case, run_out)
         folder = out / "".join(c if c.isalnum() else "_" for c in run.label)
         folder.mkdir(exist_ok=True)
-        (folder / "summary.json").write_text(json.dumps(summary, indent=2, default=_json))
+        write_json(folder / "summary.json", summary)
         result.save_npz(folder / "timeseries.npz")
         (folder / "scenario.toml").write_text(dump_scenario(sc))
         for fname, fig in figures(case, run_out).items():
@@ -126,7 +125,7 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
         if progress is not None:
             progress(run.label)
     add_attenuation(rows, study.reference or study.run[0].label)
-    (out / "comparison.json").write_text(json.dumps(rows, indent=2, default=_json))
+    write_json(out / "comparison.json", rows)
     (out / "comparison.md").write_text(markdown_table(rows))
     return rows
 
@@ -145,14 +144,6 @@ def add_attenuation(rows: list[dict], reference: str) -> None:
             k = key[3:-2]
             r[f"attenuation_h{k}_db"] = (20 * math.log10(a / b) if a and b and a > 0 and b > 0
                                          else None)
-
-
-def _json(o):
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    raise TypeError(type(o))
 
 
 def _cell(v) -> str:

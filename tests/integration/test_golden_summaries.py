@@ -107,6 +107,8 @@ def differences(name: str, want, got, path: str = "") -> list[str]:
             return [f"{path}: length {len(got)}, golden {len(want)}"]
         return [d for i, (a, b) in enumerate(zip(want, got))
                 for d in differences(name, a, b, f"{path}.{i}")]
+    if got is None and isinstance(want, float) and not math.isfinite(want):
+        return []          # strict JSON writes unbounded or undefined values as null (jsonio)
     if isinstance(want, bool) or isinstance(got, bool) or not (
             isinstance(want, (int, float)) and isinstance(got, (int, float))):
         return [] if want == got else [f"{path}: {got!r}, golden {want!r}"]

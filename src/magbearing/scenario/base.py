@@ -12,6 +12,7 @@ dotted key path, the offending value and the allowed range or choices.
 from __future__ import annotations
 
 import math
+import re
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
@@ -115,3 +116,109 @@ class ScenarioHeader(Section):
     t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
     seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
                       json_schema_extra={"unit": "1"})
+
+    def replace(self, key: str, value: Any, *more: Any) -> "ScenarioHeader":
+        """A new scenario with the values at dotted key paths changed; ``self`` is unchanged.
+
+        Parameters
+        ----------
+        key : str
+            Dotted key path as in the scenario file, e.g. ``"controller.sample_time"``;
+            ``"disturbance[0].amplitude"`` addresses an entry of an array of tables.
+            A missing intermediate table is created (and then refused by validation if
+            the schema has no such table).
+        value
+            The new value, in the units of the key (SI).
+        *more
+            Further alternating key paths and values:
+            ``sc.replace("controller.sample_time", 5e-5, "t_end", 0.05)``.
+
+        Returns
+        -------
+        ScenarioHeader
+            The changed scenario, validated by the schema of its plant kit exactly as a
+            file is (``magbearing.scenario.scenario_from_dict``).
+
+        Raises
+        ------
+        ScenarioError
+            One line naming the key path: an unknown key (with a did-you-mean suggestion),
+            a wrong type or a value out of range.
+        TypeError
+            An odd number of arguments or a key path that is not a string.
+
+        Examples
+        --------
+        >>> short = sc.replace("t_end", 0.05)                 # doctest: +SKIP
+        >>> sc.replace("t_end", -1)                           # doctest: +SKIP
+        ScenarioError: t_end: -1 is out of range; allowed: a finite number > 0 and <= 3600 [s]
+        """
+        import tomllib
+
+        from magbearing.scenario.load import dump_scenario, scenario_from_dict
+
+        pairs = (key, value, *more)
+        if len(pairs) % 2:
+            raise TypeError("replace: needs alternating key paths and values "
+                            f"(got {len(pairs)} arguments)")
+        data = tomllib.loads(dump_scenario(self))
+        for k, v in zip(pairs[::2], pairs[1::2]):
+            _set_dotted(data, k, v)
+        return scenario_from_dict(data)
+
+
+def _show(value: Any) -> str:
+    text = " ".join(repr(value).split())
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+_KEY_PART = re.compile(r"^([A-Za-z0-9_-]+)((?:\[\d+\])*)$")
+
+
+def _plain(value: Any) -> Any:
+    """numpy scalars and arrays as the Python values a TOML file gives."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
+    """Set ``data[a][b][i]...`` for the key path ``"a.b[i]..."``, creating missing tables."""
+    if not isinstance(key, str):
+        raise TypeError(f"replace: key path {key!r} is not a string")
+    steps: list[str | int] = []
+    for part in key.split("."):
+        match = _KEY_PART.match(part)
+        if match is None:
+            raise ScenarioError(f"{key}: not a key path; allowed: names joined by '.', "
+                                "with [i] for an entry of an array of tables")
+        steps.append(match.group(1))
+        steps.extend(int(i) for i in re.findall(r"\d+", match.group(2)))
+    node: Any = data
+    where = ""                                   # key path of ``node``
+    for i, step in enumerate(steps):
+        if isinstance(step, int):
+            if not isinstance(node, list):
+                raise ScenarioError(f"{where}: {_show(node)} is not an array of tables; "
+                                    "allowed: a key path with [i] only after an array")
+            if step >= len(node):
+                raise ScenarioError(f"{where}[{step}]: no such entry; allowed: an index "
+                                    f"below {len(node)}")
+        elif not isinstance(node, dict):
+            raise ScenarioError(f"{where}: {_show(node)} is not a table; allowed: a key path "
+                                "along tables")
+        if i == len(steps) - 1:
+            break
+        if isinstance(step, str) and step not in node:
+            node[step] = [] if isinstance(steps[i + 1], int) else {}
+        where = f"{where}[{step}]" if isinstance(step, int) else (f"{where}.{step}" if where
+                                                                 else step)
+        node = node[step]
+    last = steps[-1]
+    node[last] = _plain(value)  # type: ignore[index]

@@ -66,6 +66,22 @@ class SimResult:
     def completed(self) -> bool:
         return self.status == "completed"
 
+    def to_xarray(self):
+        """An ``xarray.Dataset``: coordinate ``t`` [s], one variable ``<group>__<name>`` per
+        signal with ``units`` and ``group`` attributes; status, t_end, message as dataset
+        attributes (:mod:`magbearing.sim.formats`)."""
+        from magbearing.sim.formats import to_xarray
+
+        return to_xarray(self)
+
+    def to_pandas(self):
+        """A ``pandas.DataFrame`` indexed by ``t`` [s], one column ``<group>__<name>`` per
+        signal; units, status, t_end, message in ``DataFrame.attrs``
+        (:mod:`magbearing.sim.formats`)."""
+        from magbearing.sim.formats import to_pandas
+
+        return to_pandas(self)
+
     def save_npz(self, path: str | Path) -> Path:
         """Write every signal with its name and unit to a compressed npz file."""
         path = Path(path)

@@ -1,0 +1,332 @@
+"""The Python interface for scripts and notebooks: the steps of the command line as
+functions that return objects instead of writing files.
+
+``load_scenario`` -> ``Scenario.replace`` (change keys) -> ``design`` / ``simulate`` ->
+``Result`` (the run's :class:`~magbearing.sim.result.SimResult` and its summary);
+``load_result`` reads a run folder written by ``magbearing run``; ``compare`` runs a
+comparison study; ``generate_code`` renders the controller as C99.
+
+Every heavy module (python-control, matplotlib, the kits) is imported inside the functions,
+so ``import magbearing`` stays fast. All quantities are SI.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+__all__ = ["Design", "Result", "compare", "design", "generate_code", "load_result",
+           "load_scenario", "simulate"]
+
+TIMESERIES_STEM = "timeseries"
+"""File name (without suffix) of a run folder's time series."""
+
+
+@dataclass(frozen=True)
+class Design:
+    """A scenario's controller design.
+
+    Attributes
+    ----------
+    case : object
+        The kit's case built from the scenario (scenario, parameters, plant, controller,
+        design); what :func:`magbearing.run.run_case` simulates.
+    summary : dict
+        The design summary, as ``magbearing design --json -`` prints it (gains, poles,
+        sample time in s, the kit's verdicts).
+    """
+
+    case: Any
+    summary: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class Result:
+    """A simulated run: the :class:`~magbearing.sim.result.SimResult` and its summary.
+
+    Attributes
+    ----------
+    result : SimResult
+        Time ``t`` [s] of the control samples and the signal blocks ``states``,
+        ``measured``, ``commands`` and ``applied`` (``result.states["x"]``), ``status``.
+    summary : dict
+        The run's summary, as written to ``summary.json`` (status, metrics, counters, design).
+    companions : Mapping[str, SimResult]
+        Further runs the analysis needed, by name (empty for most scenarios and for a
+        result read back with :func:`load_result`).
+    case : object or None
+        The case that was simulated; ``None`` for a result read back from a folder.
+
+    The properties ``status``, ``t``, ``states``, ``measured``, ``commands`` and
+    ``applied`` pass through to ``result``.
+    """
+
+    result: Any
+    summary: dict[str, Any]
+    companions: Mapping[str, Any] = field(default_factory=dict)
+    case: Any = None
+
+    @property
+    def status(self) -> str:
+        """``completed``, ``touchdown``, ``diverged`` (or a kit's word, e.g. ``unstable``)."""
+        return str(self.summary.get("status", self.result.status))
+
+    @property
+    def t(self):
+        return self.result.t
+
+    @property
+    def states(self):
+        return self.result.states
+
+    @property
+    def measured(self):
+        return self.result.measured
+
+    @property
+    def commands(self):
+        return self.result.commands
+
+    @property
+    def applied(self):
+        return self.result.applied
+
+
+def _scenario(scenario):
+    """A scenario object, loading it first when given a path."""
+    if isinstance(scenario, (str, Path)):
+        return load_scenario(scenario)
+    return scenario
+
+
+def load_scenario(path: str | Path):
+    """Read and validate a scenario TOML file.
+
+    Parameters
+    ----------
+    path : str or Path
+        The scenario file.
+
+    Returns
+    -------
+    ScenarioHeader
+        The scenario of the plant kit named by ``plant.model`` (frozen; change keys with
+        ``scenario.replace("controller.sample_time", 5e-5)``).
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the key path, the value and the allowed range; also for a missing
+        file or bad TOML.
+
+    Examples
+    --------
+    >>> import magbearing as mb
+    >>> sc = mb.load_scenario("scenarios/demo.toml")          # doctest: +SKIP
+    >>> sc.controller.sample_time                              # doctest: +SKIP
+    0.0001
+    """
+    from magbearing.scenario import load_scenario as _load
+
+    return _load(path)
+
+
+def design(scenario) -> Design:
+    """Design the scenario's controller.
+
+    Parameters
+    ----------
+    scenario : ScenarioHeader or str or Path
+        A scenario, or the path of a scenario file.
+
+    Returns
+    -------
+    Design
+        ``case`` (ready to simulate) and ``summary`` (the design summary dict).
+
+    Raises
+    ------
+    ScenarioError
+        A bad scenario file.
+    DesignError
+        The controller cannot be designed for this plant.
+
+    Examples
+    --------
+    >>> d = mb.design(sc)                                      # doctest: +SKIP
+    >>> d.summary["sample_time_s"]                             # doctest: +SKIP
+    0.0001
+    """
+    from magbearing.run import build_case, design_summary
+
+    case = build_case(_scenario(scenario))
+    return Design(case=case, summary=design_summary(case))
+
+
+def simulate(scenario, *, engine: str | None = None) -> Result:
+    """Simulate a scenario (no files are written).
+
+    Parameters
+    ----------
+    scenario : ScenarioHeader or str or Path
+        A scenario, or the path of a scenario file.
+    engine : {"compiled", "python"} or None
+        The simulation engine; ``None`` takes the scenario's ``simulation.engine``.
+
+    Returns
+    -------
+    Result
+        ``result`` (the SimResult), ``summary`` (as ``summary.json``), ``companions``,
+        ``case``. A run that ends early (touchdown, divergence) is returned, not raised:
+        check ``status``.
+
+    Raises
+    ------
+    ScenarioError
+        A bad scenario file.
+    DesignError
+        The controller cannot be designed.
+    BuildError
+        The C compiler failed (compiled engine).
+
+    Examples
+    --------
+    >>> res = mb.simulate(sc.replace("t_end", 0.06))           # doctest: +SKIP
+    >>> res.status, res.states["x"][-1]                        # doctest: +SKIP
+    ('completed', 1.2e-06)
+    """
+    from magbearing.run import build_case, run_case, summarize
+
+    case = build_case(_scenario(scenario))
+    run = run_case(case, engine=engine)
+    return Result(result=run.result, summary=summarize(case, run),
+                  companions=dict(run.companions), case=case)
+
+
+def _read_series(path: Path):
+    if path.suffix == ".npz":
+        from magbearing.sim.result import SimResult
+
+        return SimResult.load_npz(path)
+    from magbearing.sim import formats
+
+    return formats.load_result(path)
+
+
+def load_result(folder: str | Path) -> Result:
+    """Read a run folder written by ``magbearing run`` (or ``compare``, one per run).
+
+    Parameters
+    ----------
+    folder : str or Path
+        The run folder holding ``summary.json`` and the time series ``timeseries.npz``
+        (or ``timeseries.nc`` / ``timeseries.parquet``, read by
+        :func:`magbearing.sim.formats.load_result`); or the path of a time-series file
+        itself (then ``summary.json`` beside it is optional).
+
+    Returns
+    -------
+    Result
+        ``result`` (the SimResult as saved), ``summary`` (the dict of ``summary.json``, or
+        empty), no companions, ``case`` None.
+
+    Raises
+    ------
+    FileNotFoundError
+        No summary.json or no time series in the folder.
+    ValueError
+        A time-series file of an unknown suffix (allowed: .npz, .nc, .parquet).
+
+    Examples
+    --------
+    >>> res = mb.load_result("demo_out")                       # doctest: +SKIP
+    >>> res.summary["status"], res.t[-1]                       # doctest: +SKIP
+    ('completed', 0.1999)
+    """
+    path = Path(folder)
+    if path.is_dir():
+        summary_file = path / "summary.json"
+        if not summary_file.exists():
+            raise FileNotFoundError(f"{path}: no summary.json (write one with magbearing run)")
+        npz = path / f"{TIMESERIES_STEM}.npz"
+        series = [npz] if npz.exists() else sorted(path.glob(f"{TIMESERIES_STEM}.*"))
+        if not series:
+            raise FileNotFoundError(f"{path}: no {TIMESERIES_STEM}.npz (write one with "
+                                    "magbearing run)")
+        series_file = series[0]
+    else:
+        if not path.exists():
+            raise FileNotFoundError(f"{path}: no such run folder or file")
+        series_file, summary_file = path, path.parent / "summary.json"
+    summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+    return Result(result=_read_series(series_file), summary=summary)
+
+
+def compare(study_path: str | Path, out: str | Path) -> list[dict[str, Any]]:
+    """Run a comparison study, as ``magbearing compare STUDY --out OUT`` does.
+
+    Parameters
+    ----------
+    study_path : str or Path
+        The study TOML file (a base scenario and the variants to compare).
+    out : str or Path
+        Output folder: one run folder per variant, ``comparison.json`` and
+        ``comparison.md``.
+
+    Returns
+    -------
+    list of dict
+        One row per run (label, folder, status and the kit's study metrics, SI units).
+
+    Raises
+    ------
+    ScenarioError
+        A bad study file or scenario.
+
+    Examples
+    --------
+    >>> rows = mb.compare("studies/bsm_lvad.toml", "lvad_out")  # doctest: +SKIP
+    >>> [r["status"] for r in rows]                             # doctest: +SKIP
+    ['completed', 'completed', ...]
+    """
+    from magbearing.study import load_study, run_study
+
+    study, base = load_study(study_path)
+    return run_study(study, base, Path(out))
+
+
+def generate_code(scenario, *, name: str = "mbctl", precision: str = "double"):
+    """Render the scenario's controller as C99 for the target (constants folded).
+
+    Parameters
+    ----------
+    scenario : ScenarioHeader or str or Path
+        A scenario, or the path of a scenario file.
+    name : str
+        Prefix of every C symbol and the file names (``name.h``, ``name.c``).
+    precision : {"double", "float"}
+        Floating-point type of the generated code.
+
+    Returns
+    -------
+    GeneratedCode
+        ``files`` (file name -> text) and the data the documentation needs.
+
+    Raises
+    ------
+    CodegenError
+        The scenario has no controller to generate (``controller.type = "off"``) or a bad
+        name or precision.
+
+    Examples
+    --------
+    >>> code = mb.generate_code(sc, name="ctl", precision="float")  # doctest: +SKIP
+    >>> sorted(code.files)                                          # doctest: +SKIP
+    ['ctl.c', 'ctl.h']
+    """
+    from magbearing.run import build_case
+    from magbearing.run import generate_code as _generate
+
+    return _generate(build_case(_scenario(scenario)), name=name, precision=precision)

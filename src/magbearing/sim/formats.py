@@ -1,0 +1,185 @@
+"""A :class:`~magbearing.sim.result.SimResult` in the formats analysts use.
+
+Naming, shared by every format: a signal is ``<group>__<name>`` (two underscores), with
+``group`` one of ``states``, ``measured``, ``commands``, ``applied`` (for example
+``states__x``, ``applied__u_x``). A slash, as in the npz keys ``states/x``, is not a legal
+netCDF variable name, hence the double underscore. The time of the samples is ``t`` [s].
+
+* :func:`to_xarray`: an ``xarray.Dataset`` with the coordinate ``t`` and one variable per
+  signal, each with the attributes ``units``, ``group``, ``signal`` (its name in the group)
+  and ``description``; the dataset's attributes hold ``status``, ``t_end`` [s] and
+  ``message``.
+* :func:`to_pandas`: a ``pandas.DataFrame`` indexed by ``t`` with one column per signal,
+  named as above; ``DataFrame.attrs`` holds ``units`` (column -> unit), ``status``,
+  ``t_end`` and ``message``.
+* :func:`save_result` / :func:`load_result`: files ``.npz`` (``SimResult.save_npz``),
+  ``.nc`` (netCDF3 via xarray's scipy engine, the dataset of :func:`to_xarray`) and
+  ``.parquet`` (pyarrow: one float column per signal, the unit, group and signal name in
+  each field's metadata, the run's status, t_end and message in the schema metadata under
+  ``magbearing``). Every format keeps the samples bit for bit (IEEE double); the result's
+  ``info`` dictionary is not stored.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from magbearing.sim.result import SimResult, Signals
+
+if TYPE_CHECKING:                      # pragma: no cover
+    import pandas
+    import xarray
+
+GROUPS = ("states", "measured", "commands", "applied")
+GROUP_DESCRIPTIONS = {
+    "states": "plant state at the sample instant, before the sample's update",
+    "measured": "sensor value the controller read at the sample instant (after noise and ADC)",
+    "commands": "controller output computed at the sample instant (after DAC and saturation)",
+    "applied": "input held on the sample interval [t_k, t_k+1)",
+}
+SEP = "__"
+FORMATS = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet"}
+SUFFIXES = {v: k for k, v in FORMATS.items()}
+_ALLOWED = ", ".join(SUFFIXES)
+META_KEY = b"magbearing"
+
+
+def column(group: str, name: str) -> str:
+    """The column / variable name of signal ``name`` of ``group``: ``<group>__<name>``."""
+    return f"{group}{SEP}{name}"
+
+
+def _signals(result: SimResult):
+    """(group, name, unit, samples) of every signal, in group order."""
+    for g in GROUPS:
+        sig: Signals = getattr(result, g)
+        for j, (n, u) in enumerate(zip(sig.names, sig.units)):
+            yield g, n, u, np.ascontiguousarray(sig.data[:, j])
+
+
+def _meta(result: SimResult) -> dict:
+    return {"status": result.status, "t_end": float(result.t_end), "message": result.message}
+
+
+def _assemble(t: np.ndarray, meta: dict, columns: list[tuple[str, str, str, np.ndarray]]
+              ) -> SimResult:
+    groups = {}
+    for g in GROUPS:
+        cols = [c for c in columns if c[0] == g]
+        data = (np.column_stack([c[3] for c in cols]) if cols
+                else np.zeros((t.size, 0)))
+        groups[g] = Signals(tuple(c[1] for c in cols), tuple(c[2] for c in cols), data)
+    return SimResult(t=t, status=str(meta["status"]), t_end=float(meta["t_end"]),
+                     message=str(meta.get("message", "")), **groups)
+
+
+# ----------------------------------------------------------------------------- in memory
+def to_xarray(result: SimResult) -> "xarray.Dataset":
+    import xarray as xr
+
+    data_vars = {column(g, n): ("t", x, {"units": u, "group": g, "signal": n,
+                                         "description": f"{g} {n}: {GROUP_DESCRIPTIONS[g]}"})
+                 for g, n, u, x in _signals(result)}
+    coords = {"t": ("t", np.asarray(result.t), {"units": "s", "description": "sample instant"})}
+    return xr.Dataset(data_vars, coords=coords, attrs=_meta(result))
+
+
+def to_pandas(result: SimResult) -> "pandas.DataFrame":
+    import pandas as pd
+
+    sig = list(_signals(result))
+    df = pd.DataFrame({column(g, n): x for g, n, _, x in sig},
+                      index=pd.Index(np.asarray(result.t), name="t"))
+    df.attrs.update(_meta(result), units={column(g, n): u for g, n, u, _ in sig})
+    return df
+
+
+# ----------------------------------------------------------------------------- files
+def _netcdf_save(result: SimResult, path: Path) -> None:
+    ds = to_xarray(result)
+    encoding = {v: {"_FillValue": None} for v in list(ds.data_vars) + ["t"]}
+    ds.to_netcdf(path, engine="scipy", format="NETCDF3_64BIT", encoding=encoding)
+
+
+def _netcdf_load(path: Path) -> SimResult:
+    import xarray as xr
+
+    # decode_cf off: no masking, no time decoding; the samples come back as written
+    with xr.open_dataset(path, engine="scipy", decode_cf=False) as ds:
+        ds = ds.load()
+    cols = [(str(v.attrs["group"]), str(v.attrs["signal"]), str(v.attrs.get("units", "")),
+             np.asarray(v.values, dtype=float)) for v in ds.data_vars.values()]
+    return _assemble(np.asarray(ds["t"].values, dtype=float), dict(ds.attrs), cols)
+
+
+def _parquet_save(result: SimResult, path: Path) -> None:
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    fields = [pa.field("t", pa.float64(), nullable=False, metadata={"units": "s"})]
+    arrays = [pa.array(np.asarray(result.t, dtype=float))]
+    for g, n, u, x in _signals(result):
+        fields.append(pa.field(column(g, n), pa.float64(), nullable=False,
+                               metadata={"units": u, "group": g, "signal": n}))
+        arrays.append(pa.array(np.asarray(x, dtype=float)))
+    schema = pa.schema(fields, metadata={META_KEY: json.dumps(_meta(result)).encode()})
+    pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path)
+
+
+def _parquet_load(path: Path) -> SimResult:
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    meta = json.loads(table.schema.metadata[META_KEY])
+    cols = []
+    for f in table.schema:
+        if f.name == "t":
+            continue
+        m = {k.decode(): v.decode() for k, v in (f.metadata or {}).items()}
+        cols.append((m["group"], m["signal"], m.get("units", ""),
+                     table.column(f.name).to_numpy().astype(float, copy=False)))
+    return _assemble(table.column("t").to_numpy().astype(float, copy=False), meta, cols)
+
+
+def save_result(result: SimResult, path: str | Path, format: str | None = None) -> Path:
+    """Write ``result`` as ``format`` ("npz" | "netcdf" | "parquet"; default: from the
+    suffix). A path without a suffix gets the format's; any other suffix must match it."""
+    path = Path(path)
+    if format is None:
+        if path.suffix not in SUFFIXES:
+            raise ValueError(f"{path}: unknown result suffix {path.suffix!r}; allowed: "
+                             f"{_ALLOWED}")
+        format = SUFFIXES[path.suffix]
+    if format not in FORMATS:
+        raise ValueError(f"format: {format!r}; allowed: {', '.join(FORMATS)}")
+    if not path.suffix:
+        path = path.with_suffix(FORMATS[format])
+    if path.suffix != FORMATS[format]:
+        raise ValueError(f"{path}: suffix {path.suffix!r} does not match format {format!r} "
+                         f"({FORMATS[format]})")
+    if format == "npz":
+        result.save_npz(path)
+    elif format == "netcdf":
+        _netcdf_save(result, path)
+    else:
+        _parquet_save(result, path)
+    return path
+
+
+def load_result(path: str | Path) -> SimResult:
+    """The result in ``path``, the format found from its suffix (.npz, .nc, .parquet)."""
+    path = Path(path)
+    if path.suffix not in SUFFIXES:
+        raise ValueError(f"{path}: unknown result suffix {path.suffix!r}; allowed: {_ALLOWED}")
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such result file (allowed suffixes: {_ALLOWED})")
+    fmt = SUFFIXES[path.suffix]
+    if fmt == "npz":
+        return SimResult.load_npz(path)
+    if fmt == "netcdf":
+        return _netcdf_load(path)
+    return _parquet_load(path)
