@@ -4,7 +4,8 @@ functions that return objects instead of writing files.
 ``load_scenario`` -> ``Scenario.replace`` (change keys) -> ``design`` / ``simulate`` ->
 ``Result`` (the run's :class:`~magbearing.sim.result.SimResult` and its summary);
 ``load_result`` reads a run folder written by ``magbearing run``; ``compare`` runs a
-comparison study; ``generate_code`` renders the controller as C99.
+comparison study; ``generate_code`` renders the controller as C99;
+``Design.to_control`` gives the design as named python-control systems.
 
 Every heavy module (python-control, matplotlib, the kits) is imported inside the functions,
 so ``import magbearing`` stays fast. All quantities are SI.
@@ -40,6 +41,48 @@ class Design:
 
     case: Any
     summary: dict[str, Any]
+
+    def to_control(self, **options) -> dict[str, Any]:
+        """The design as python-control systems (``control.StateSpace`` with named inputs,
+        outputs and states, sample time in s), made by the kit's ``to_control(case)``.
+
+        Returns
+        -------
+        dict
+            At least ``"plant"``, ``"controller"`` and ``"loop"`` (the open loop), and what
+            the kit adds:
+
+            * slice motor (``plant.model = "bsm"``, ``plants.bsm.control``): one bearing
+              axis at the middle of the speed profile (``omega=`` [rad/s] picks another
+              speed): plant u_x -> [i_x, x], controller [i_x, x] -> u_x, loop L = K P
+              (u_x -> u_K). **Positive feedback**: u_K = K y, the closed loop is
+              ``control.feedback(plant, controller, sign=+1)``, S = 1 / (1 - K P); also
+              ``"nonlinear_plant"`` (the continuous plant as ``control.nlsys``).
+            * EMS wheel (``plant.model = "ems_wheel"``, ``plants.ems_wheel.control``): the
+              loops z, phi, theta side by side, and ``"loops"`` (name -> the SISO
+              ``plant``, ``controller``, ``loop``). **Negative feedback** per loop:
+              F = C e with e = q_ref - q, L = C P, S = 1 / (1 + L), the closed loop
+              ``control.feedback(plant, controller)``.
+
+        Raises
+        ------
+        KitError
+            The kit has no ``to_control`` (one line naming the kit), or the scenario has
+            no controller.
+
+        Examples
+        --------
+        >>> sys = mb.design(sc).to_control()                       # doctest: +SKIP
+        >>> control.stability_margins(sys["loops"]["z"]["loop"])   # doctest: +SKIP
+        """
+        from magbearing.kit import KitError, kit_of
+
+        kit = kit_of(self.case.scenario)
+        convert = getattr(kit, "to_control", None)
+        if convert is None:
+            raise KitError(f"plant kit {kit.model!r} ({kit.title}) has no to_control: no "
+                           "python-control systems for its designs")
+        return convert(self.case, **options)
 
 
 @dataclass(frozen=True)

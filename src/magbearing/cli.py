@@ -61,7 +61,10 @@ def cmd_check(args) -> int:
 
 
 def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str = "builtin",
-                  precision: str = "double") -> int:
+                  precision: str = "double", format: str = "npz") -> int:
+    """Run the scenario and write summary.json, the time series ``timeseries.<suffix>`` in
+    ``format`` (npz, netcdf or parquet: :func:`magbearing.sim.formats.save_result`),
+    scenario.toml and the figures to ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -85,7 +88,9 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     progress.done()
     summary = summarize(case, run)
     write_json(out / "summary.json", summary)
-    result.save_npz(out / "timeseries.npz")
+    from magbearing.sim.formats import save_result
+
+    series = save_result(result, out / "timeseries", format=format).name
     (out / "scenario.toml").write_text(dump_scenario(sc))
     figs = figures(case, run)
     for name, fig in figs.items():
@@ -94,13 +99,18 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     print(f"{sc.name}: {status}, t_end = {result.t_end:.4g} s"
           + (f", {result.message}" if result.message else "")
           + (f"; {summary['verdict']}" if summary.get("verdict") and status != "completed" else ""))
-    print(f"wrote {out}/summary.json, timeseries.npz, {', '.join(figs)}")
+    print(f"wrote {out}/summary.json, {series}, {', '.join(figs)}")
     return EXIT_OK if status == "completed" else EXIT_EARLY
 
 
 def cmd_run(args) -> int:
+    if args.report and args.format != "npz":
+        print(f"error: --report: the report reads timeseries.npz; run with --format npz "
+              f"(not {args.format}), or without --report", file=sys.stderr)
+        return EXIT_BAD_INPUT
     code = run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
-                         controller=args.controller, precision=args.precision)
+                         controller=args.controller, precision=args.precision,
+                         format=args.format)
     if args.report:
         from magbearing.report.html import write_report
 
@@ -238,26 +248,37 @@ def cmd_compare(args) -> int:
     out = Path(args.out)
     rows = run_study(study, base, out, progress=lambda label: print(f"  ran {label}",
                                                                      file=sys.stderr))
-    import html as _html
+    from magbearing.report.comparison import write_comparison
+    from magbearing.report.html import write_report
 
-    from magbearing.report.html import write_comparison_table, write_report
-
-    links = ""
     if args.report:
-        items = []
         for r in rows:
             write_report(out / r["folder"], title=f"{study.name}: {r['label']}")
-            items.append(f"<li><a href='{_html.escape(r['folder'])}/report.html'>"
-                         f"{_html.escape(r['label'])}</a></li>")
-        links = "<h2>Runs</h2><ul>" + "".join(items) + "</ul>"
-    cols = [c for c in dict.fromkeys(k for r in rows for k in r) if c != "folder"]
-    (out / "comparison.html").write_text(
-        "<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
-        f"{_html.escape(study.name)}</title></head><body><h1>{_html.escape(study.name)}</h1>"
-        f"<p>{_html.escape(study.description)}</p>" + write_comparison_table(rows, cols)
-        + links + "</body></html>\n")
+    write_comparison(out, rows, name=study.name, description=study.description,
+                     window=(study.analysis.t_start, study.analysis.t_end),
+                     reports=bool(args.report))
     print((out / "comparison.md").read_text(), end="")
     print(f"wrote {out}/comparison.json, comparison.md and one folder per run")
+    return EXIT_OK
+
+
+def cmd_schema(args) -> int:
+    from magbearing import jsonio
+    from magbearing.kit import kits
+    from magbearing.scenario.reference import json_schema
+
+    if args.model is not None and args.out is None:
+        print(jsonio.dumps(json_schema(args.model)))
+        return EXIT_OK
+    if args.model is not None:
+        write_json(Path(args.out), json_schema(args.model))
+        print(f"wrote {args.out}")
+        return EXIT_OK
+    folder = Path(args.out or "schemas")
+    folder.mkdir(parents=True, exist_ok=True)
+    for model in sorted(kits()):
+        write_json(folder / f"scenario-{model}.schema.json", json_schema(model))
+        print(f"wrote {folder / f'scenario-{model}.schema.json'}")
     return EXIT_OK
 
 
@@ -293,7 +314,11 @@ def parser() -> argparse.ArgumentParser:
                    help="c: the generated C controller, compiled, in the loop")
     p.add_argument("--precision", choices=["double", "float"], default="double",
                    help="precision of the generated controller with --controller c")
-    p.add_argument("--report", action="store_true", help="also write report.html")
+    p.add_argument("--format", choices=["npz", "netcdf", "parquet"], default="npz",
+                   help="file format of the time series: timeseries.npz (default), "
+                   "timeseries.nc (netCDF) or timeseries.parquet")
+    p.add_argument("--report", action="store_true",
+                   help="also write report.html (reads timeseries.npz: --format npz only)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="write report.html for the results in a folder")
     p.add_argument("dir", help="run folder holding summary.json (written by magbearing run)")
@@ -323,6 +348,12 @@ def parser() -> argparse.ArgumentParser:
                    help="also write the whole design as JSON to FILE; '-': print only the "
                    "JSON, to stdout")
     p.set_defaults(func=cmd_design)
+    p = sub.add_parser("schema", help="write the JSON Schema of a kit's scenario files")
+    p.add_argument("--model", default=None, help="plant.model of the kit (default: every "
+                   "installed kit, one file scenario-MODEL.schema.json each into --out)")
+    p.add_argument("--out", default=None, metavar="FILE", help="output file with --model "
+                   "(default: stdout); output folder without it (default: schemas)")
+    p.set_defaults(func=cmd_schema)
     return ap
 
 

@@ -195,6 +195,10 @@ class PlantKit(Protocol):
     suite replace them (``dataclasses.replace``) to run variants of a case. The report's
     parameter table uses ``scenario.params()`` (the parameter dataclass, whose module has a
     ``sets/`` folder), ``scenario.plant.parameter_set`` and ``scenario.plant.overrides``.
+
+    Optional: ``to_control(case)`` -> the design as named python-control systems (at least
+    ``"plant"``, ``"controller"`` and ``"loop"``), what :meth:`magbearing.api.Design.to_control`
+    returns; a kit without it is refused there with one line naming the kit.
     """
 
     model: str

@@ -26,8 +26,9 @@ def test_demo_writes_summary_series_and_plots(tmp_path):
     assert summary["t_end"] == pytest.approx(0.2)
     m = summary["metrics"]
     for key in ("position_x_m", "position_y_m"):
-        assert 0 < m[key]["rms"] <= m[key]["peak"] < 2e-5
-    assert m["peak_coil_current_A"]["i_x"] > 0 and m["peak_voltage_V"]["u_x"] <= 24.0
+        assert 0 < m["after_settle"][key]["rms"] <= m["after_settle"][key]["peak"] < 2e-5
+    whole = m["whole_run"]
+    assert whole["peak_coil_current_A"]["i_x"] > 0 and whole["peak_voltage_V"]["u_x"] <= 24.0
     data = np.load(out / "timeseries.npz")
     names = list(data["signal_names"])
     assert "states/x" in names and data["signal_units"][names.index("states/x")] == "m"

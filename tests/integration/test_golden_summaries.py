@@ -76,6 +76,27 @@ CHANGED["study_bsm_lvad__comparison"] = {
     "reason": HEARTBEAT_SCHEDULE["reason"] + "; EMS rows: " + EMS_FIDELITY["reason"]}
 
 
+# The slice-motor summary's metrics are now two blocks, "whole_run" and "after_settle"
+# (the golden layout mixed them: positions after the settle time, peak currents, voltages
+# and radial position over the whole run). Mapped back to that layout, every value must
+# still match; the EMS summaries gained an "after_settle" block (new, tested on its own).
+OLD_WHOLE_RUN = ("peak_coil_current_A", "peak_voltage_V", "peak_radial_m")
+
+
+def old_metrics_layout(summary):
+    """The summary with its slice-motor metric blocks mapped back to the golden layout."""
+    if not isinstance(summary, dict):
+        return summary
+    m = summary.get("metrics")
+    if not (isinstance(m, dict) and "whole_run" in m and "after_settle" in m):
+        return {k: v for k, v in summary.items() if k != "after_settle"}
+    after, whole = m["after_settle"], m["whole_run"]
+    old = {"settle_time_s": m["settle_time_s"], "samples_after_settle": after["samples"]}
+    old |= {k: (whole if k in OLD_WHOLE_RUN else after)[k] for k in after if k != "samples"}
+    old["final_speed_rad_s"] = m["final_speed_rad_s"]
+    return {**summary, "metrics": old}
+
+
 def _load_regenerate():
     spec = importlib.util.spec_from_file_location("regenerate", GOLDEN / "regenerate.py")
     mod = importlib.util.module_from_spec(spec)
@@ -141,6 +162,6 @@ def test_every_golden_file_is_produced(produced):
 @pytest.mark.parametrize("golden", sorted(p.stem for p in (GOLDEN / "summaries").glob("*.json")))
 def test_summary_matches_golden(golden, produced):
     want = json.loads((GOLDEN / "summaries" / f"{golden}.json").read_text())
-    got = json.loads(produced[golden].read_text())
+    got = old_metrics_layout(json.loads(produced[golden].read_text()))
     diffs = differences(golden, want, got)
     assert not diffs, f"{golden}: {len(diffs)} differences, first: " + "; ".join(diffs[:8])

@@ -17,12 +17,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from markupsafe import Markup
 
 MAX_ITEMS = 8        # scalars shown of a long list
 MAX_ROWS = 6         # rows shown of a list of lists (matrix, poles)
 MAX_DICTS = 3        # entries shown of a list of tables
-FIGURE_ORDER = ("positions.png", "response.png", "currents.png", "speed.png", "push.png",
-                "regulation.png", "loops.png", "sensitivity.png")   # others follow by name
+FIGURE_ORDER = ("positions.png", "orbit.png", "response.png", "currents.png", "speed.png", "push.png",
+                "regulation.png", "spectrum.png", "loops.png", "sensitivity.png")  # others follow by name
 
 CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1150px;color:#222;padding:0 1em}
@@ -42,7 +43,26 @@ pre{background:#f6f8fa;border:1px solid #d8dde3;padding:.7em;overflow-x:auto;fon
 figure{margin:0;border:1px solid #d8dde3;padding:.4em;background:#fff}
 figure img{width:100%;height:auto}figcaption{font-size:.85em;color:#555}nav a{margin-right:1em}
 .muted{color:#666;font-size:.9em}
+table.cmp{min-width:40%}table.cmp tbody tr:nth-child(even){background:#f7f9fc}
+table.cmp tbody th{background:#f4f6f9;white-space:nowrap}
 """
+
+
+# ----------------------------------------------------------------------------- templates
+def environment():
+    """The Jinja2 environment over ``magbearing/report/templates`` (HTML autoescaped, strict
+    about undefined names)."""
+    import jinja2
+
+    return jinja2.Environment(loader=jinja2.PackageLoader("magbearing.report", "templates"),
+                              autoescape=True, undefined=jinja2.StrictUndefined)
+
+
+def render(template: str, **context: Any) -> str:
+    """One page from a template of ``report/templates``, the common CSS included; bodies
+    already built as HTML are passed as :class:`Markup`, everything else is escaped."""
+    context.setdefault("css", Markup(CSS))
+    return environment().get_template(template).render(**context)
 
 
 # ----------------------------------------------------------------------------- primitives
@@ -71,11 +91,6 @@ def table(headers: list[str], rows: list[list[Any]]) -> str:
     head = "".join(f"<th>{esc(h)}</th>" for h in headers)
     body = "".join("<tr>" + "".join(_cell(v) for v in r) + "</tr>" for r in rows)
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def section(anchor: str, title: str, body: str) -> str:
-    return (f'<section id="{esc(anchor)}"><h2>{esc(title)}</h2>\n<div class="body">{body}</div>'
-            "</section>\n")
 
 
 def _png_uri(data: bytes) -> str:
@@ -196,12 +211,33 @@ def png_section(folder: Path, name: str, caption: str) -> str:
     return figure_html(path.read_bytes(), caption)
 
 
-def _warnings(s: dict, kit_warnings: list[str], notes: list[str]) -> list[str]:
+ENDED_EARLY = ("touchdown", "diverged")   # engine status words of a run stopped by its event
+
+
+def _ended_early(s: dict, scenario_t_end: float | None) -> bool:
+    """True for a run that stopped before its end: an engine event (touchdown, diverged), or
+    a summary t_end short of the scenario's t_end (by more than a thousandth)."""
+    if (s.get("engine_status") or s.get("status")) in ENDED_EARLY:
+        return True
+    t_end = s.get("t_end")
+    if scenario_t_end is None or not isinstance(t_end, (int, float)):
+        return False
+    return float(t_end) < scenario_t_end * (1.0 - 1e-3)
+
+
+def _warnings(s: dict, kit_warnings: list[str], notes: list[str],
+              scenario_t_end: float | None = None) -> list[str]:
     w = [str(x) for x in s.get("warnings", []) or []]
     w += [str(x) for x in (s.get("design") or {}).get("warnings", []) or [] if str(x) not in w]
-    if s.get("status") not in (None, "completed"):
-        w.append(f"The run ended early: {s['status']} at t = {fmt(s.get('t_end'))} s"
-                 + (f" ({s['message']})" if s.get("message") else ""))
+    status = s.get("status")
+    msg = f" ({s['message']})" if s.get("message") else ""
+    if _ended_early(s, scenario_t_end):
+        w.append(f"The run ended early: {status} at t = {fmt(s.get('t_end'))} s" + msg)
+    elif status not in (None, "completed"):
+        what = ("the design has an unstable loop" if status == "unstable"
+                else f"the summary reports {status}")
+        w.append(f"Status {status}: {what}; the run went to its end "
+                 f"(t = {fmt(s.get('t_end'))} s)" + msg)
     return w + kit_warnings + [f"Report: {n}" for n in notes]
 
 
@@ -286,16 +322,14 @@ def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
     parts.append(("scenario", "Scenario", "<h3>Plant parameters</h3>" + params
                   + f"<h3>scenario.toml</h3><pre>{esc(scenario_text)}</pre>"))
 
-    warnings = _warnings(summary, kit_warnings, notes)   # after the sections: they add notes
+    warnings = _warnings(summary, kit_warnings, notes,   # after the sections: they add notes
+                         getattr(sc, "t_end", None))
     warn = (f'<div class="warnings"><ul>{"".join(f"<li>{esc(w)}</li>" for w in warnings)}</ul>'
             "</div>" if warnings else '<div class="nowarn">No warnings.</div>')
     parts.insert(1, ("warnings", f"Warnings ({len(warnings)})", warn))
-    nav = "".join(f'<a href="#{a}">{esc(t)}</a>' for a, t, _ in parts)
-    desc = getattr(sc, "description", "") or ""
-    doc = (f'<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-           f"<title>{esc(title)}</title><style>{CSS}</style></head><body>\n"
-           f"<h1>{esc(title)}</h1><p class=\"muted\">{esc(desc)}</p><nav>{nav}</nav>\n"
-           + "".join(section(a, t, b) for a, t, b in parts) + "</body></html>\n")
+    doc = render("report.html.j2", title=title,
+                 description=getattr(sc, "description", "") or "",
+                 sections=[{"anchor": a, "title": t, "body": Markup(b)} for a, t, b in parts])
     out = run_dir / "report.html"
     out.write_text(doc, encoding="utf-8")
     return out

@@ -22,6 +22,9 @@ demand = st.tuples(st.floats(-20.0, 60.0, **_f), st.floats(-3.0, 3.0, **_f),
                    st.floats(-3.0, 3.0, **_f))
 w_e = st.floats(0.01, 0.2)
 LP_TOL = 1e-6               # feasibility tolerance allowed to the LP solver (relative)
+HIGHS_PRIMAL_TOL = 1e-7     # HiGHS's default absolute primal feasibility tolerance: a torque
+                            # row w (f_i - f_j) = T may be violated by this much, which moves
+                            # the cone's boundary in b_1 by up to 2 * HIGHS_PRIMAL_TOL / w
 
 
 def _scale(b, w):
@@ -61,7 +64,7 @@ def test_feasibility_condition_matches_a_linear_program(b, w):
                  method="highs")
     s = _scale(b, w)
     margin = b[0] - (abs(b[1]) + abs(b[2])) / w
-    if abs(margin) > LP_TOL * s:            # away from the boundary of the cone
+    if abs(margin) > LP_TOL * s + 2 * HIGHS_PRIMAL_TOL / w:   # away from the cone's boundary
         assert (lp.status == 0) == nonnegative_exists(b, w)
 
 

@@ -196,13 +196,20 @@ def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:
 def figures(case: Case, run: Run) -> dict:
     """The run's figures by file name (no side effects)."""
     result = run.result
-    from magbearing.plants.bsm.figures import currents_figure, positions_figure, speed_figure
+    from magbearing.plants.bsm.figures import (currents_figure, orbit_figure, positions_figure,
+                                               spectrum_figure, speed_figure)
 
-    title = f"{case.scenario.name}: {result.status}"
-    out = {"positions.png": positions_figure(result, title,
-                                             settle_time=case.scenario.simulation.settle_time),
-           "currents.png": currents_figure(result, title),
-           "speed.png": speed_figure(result, speed_reference(case, result.t), title)}
+    sc = case.scenario
+    title = f"{sc.name}: {result.status}"
+    settle = sc.simulation.settle_time
+    clearance = sc.params().clearance
+    out = {"positions.png": positions_figure(result, title, settle_time=settle,
+                                             clearance=clearance),
+           "currents.png": currents_figure(result, title,
+                                           voltage_limit=sc.actuators.voltage_limit),
+           "speed.png": speed_figure(result, speed_reference(case, result.t), title),
+           "orbit.png": orbit_figure(result, clearance, settle, title),
+           "spectrum.png": spectrum_figure(result, settle, title)}
     if case.design is not None:
         from magbearing.plants.bsm.figures import sensitivity_figure
 
@@ -211,7 +218,8 @@ def figures(case: Case, run: Run) -> dict:
         from magbearing.plants.bsm.regulation_figures import regulation_figure
 
         out["regulation.png"] = regulation_figure(result, run.companions.get("reference"),
-                                                  case.plant.params.disturbances, title)
+                                                  case.plant.params.disturbances, title,
+                                                  settle_time=settle)
     return out
 
 

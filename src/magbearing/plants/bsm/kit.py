@@ -10,6 +10,7 @@ import numpy as np
 
 from magbearing.kit import ReportInput, Run
 from magbearing.plants.bsm import case as bsm_case
+from magbearing.plants.bsm import control as bsm_control
 from magbearing.plants.bsm.scenario import BSMScenario
 
 
@@ -19,6 +20,7 @@ class SliceMotorKit:
     scenario_type = BSMScenario
 
     build_case = staticmethod(bsm_case.build_case)
+    to_control = staticmethod(bsm_control.to_control)
     run_case = staticmethod(bsm_case.run_case)
     summarize = staticmethod(bsm_case.summarize)
     figures = staticmethod(bsm_case.figures)

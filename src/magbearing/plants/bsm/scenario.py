@@ -408,7 +408,8 @@ class SimulationSpec(Section):
     substeps: int = Field(4, strict=True, ge=1, le=1000,
                           description="integrator steps per control sample [1]",
                           json_schema_extra={"unit": "1"})
-    settle_time: float = _num(0.05, "metrics are taken after this time, < t_end", "s", ge=0.0)
+    settle_time: float = _num(0.05, "start of the after_settle metrics (whole_run: every "
+                              "sample), < t_end", "s", ge=0.0)
     engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
 
 

@@ -164,6 +164,15 @@ def _verdict(analysis, lev: dict, status: str) -> str:
     return f"{head}; {what}"
 
 
+def run_status(case: Case, run: Run) -> str:
+    """The status word of the summary: the engine's, except that a run that reached t_end
+    with an unstable loop did not levitate ("unstable"). Summary and figures use it."""
+    status = run.result.status
+    if status == "completed" and _overall_loop_verdict(case.loop_analysis) == "unstable":
+        return "unstable"
+    return status
+
+
 def summarize(case: Case, run: Run) -> dict[str, Any]:
     from magbearing.plants.ems_wheel.metrics import ems_metrics
 
@@ -185,11 +194,8 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
              "samples": counters.get("samples", 0)}
     if engine == "compiled":
         alloc["controller_faults"] = result.info.get("controller_faults", 0)
-    # a run that reached t_end with an unstable loop did not levitate: say so in the status
-    loops = _overall_loop_verdict(case.loop_analysis)
     verdict = _verdict(case.loop_analysis, m, status)
-    if status == "completed" and loops == "unstable":
-        status = "unstable"
+    status = run_status(case, run)
     return {
         "scenario": sc.name,
         "status": status,
@@ -250,7 +256,7 @@ def figures(case: Case, run: Run) -> dict:
                                              response_figure)
 
     sc = case.scenario
-    title = f"{sc.name}: {result.status}"
+    title = f"{sc.name}: {run_status(case, run)}"
     figs = {"response.png": response_figure(result, sc.controller.z_ref, case.form, title),
             "currents.png": currents_figure(result, sc.params().current_limit, title)}
     if sc.push:

@@ -82,7 +82,7 @@ def push_figure(result: SimResult, z_ref: float, t_push: float, duration: float,
 
 
 def loops_figure(loops: dict, gains: dict, analysis: dict, title: str = "") -> Figure:
-    """|L| and phase of the three discrete loops, crossover and phase margin marked."""
+    """|L| in dB and phase of the three discrete loops, crossover and phase margin marked."""
     from magbearing.design.pid import pid_response
 
     fig = Figure(figsize=(8, 5.5), layout="constrained")
@@ -96,15 +96,15 @@ def loops_figure(loops: dict, gains: dict, analysis: dict, title: str = "") -> F
         lab = f"{name}: PM {pm:.1f} deg, {a['verdict']}" if pm is not None else (
             f"{name}: {a['verdict']}")
         f = w / (2 * math.pi)
-        ax1.loglog(f, np.abs(L), color=f"C{j}", lw=1.0, label=lab,
-                   ls="-" if name != "theta" else "--")
+        ax1.semilogx(f, 20.0 * np.log10(np.abs(L)), color=f"C{j}", lw=1.0, label=lab,
+                     ls="-" if name != "theta" else "--")
         ph = np.degrees(np.unwrap(np.angle(L)))
         ic = int(np.argmax(np.abs(L) < 1.0)) if np.any(np.abs(L) < 1.0) else 0
         ph -= 360.0 * math.ceil(ph[ic] / 360.0)      # phase at the crossover in (-360, 0]
         ax2.semilogx(f, ph, color=f"C{j}", lw=1.0, ls="-" if name != "theta" else "--")
-    ax1.axhline(1.0, color="k", lw=0.7)
+    ax1.axhline(0.0, color="k", lw=0.7)           # |L| = 1: the crossover
     ax2.axhline(-180.0, color="k", lw=0.7)
-    ax1.set_ylabel("|L|")
+    ax1.set_ylabel("|L| [dB]")
     ax2.set_ylabel("phase of L [deg]")
     ax2.set_xlabel("f [Hz]")
     ax1.legend(fontsize=8)

@@ -11,6 +11,7 @@ import numpy as np
 
 from magbearing.kit import ReportInput, Run
 from magbearing.plants.ems_wheel import case as ems_case
+from magbearing.plants.ems_wheel import control as ems_control
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 
 
@@ -20,8 +21,26 @@ class WheelSuspensionKit:
     scenario_type = EMSScenario
 
     build_case = staticmethod(ems_case.build_case)
+    to_control = staticmethod(ems_control.to_control)
     run_case = staticmethod(ems_case.run_case)
-    summarize = staticmethod(ems_case.summarize)
+    @staticmethod
+    def summarize(case, run: Run) -> dict:
+        """The case's summary (``plants.ems_wheel.case.summarize``) with ``after_settle``
+        beside the whole-run ``peak_coil_current_A``: peak coil currents and current
+        commands after the lift-off settled (``plants.ems_wheel.metrics.SETTLE_RULE``)."""
+        from magbearing.plants.ems_wheel.metrics import after_settle_metrics
+
+        summary = ems_case.summarize(case, run)
+        settled = (summary.get("z_step") or {}).get("settling_time_2pct_s")
+        block = after_settle_metrics(run.result, settled)
+        out = {}
+        for key, value in summary.items():
+            out[key] = value
+            if key == "peak_coil_current_A":
+                out["after_settle"] = block
+        out.setdefault("after_settle", block)
+        return out
+
     figures = staticmethod(ems_case.figures)
     design_summary = staticmethod(ems_case.design_summary)
 

@@ -19,6 +19,8 @@ from magbearing.sim.result import SimResult
 BAND = 0.02                 # settling / recovery band, fraction of z_ref
 IMPULSE_TOL = 1e-12         # N s: impulse growth below this is not a contact
 END_WINDOW = 1.0            # s, window at the end for "levitating at the end"
+SETTLE_RULE = ("t >= z_step.settling_time_2pct_s: from when z stays within 2 % of z_ref "
+               "until the first push (or the end of the run), to the end of the run")
 
 
 def _none(v):
@@ -88,6 +90,24 @@ def push_metrics(t, z, phi, theta, z_ref: float, tilt_band: float, t0: float,
     return out
 
 
+def after_settle_metrics(result: SimResult, settle_time: float | None) -> dict:
+    """Peak coil currents [A] and peak current commands [A] over t >= ``settle_time`` [s]
+    (all null when the lift-off never settled, ``settle_time`` None)."""
+    t = result.t
+    sel = t >= settle_time if settle_time is not None else np.zeros(t.shape, bool)
+    cur = coil_currents(result)[sel]
+    cmd = result.commands
+    return {
+        "settle_rule": SETTLE_RULE,
+        "settle_time_s": _none(settle_time),
+        "samples": int(sel.sum()),
+        "peak_coil_current_A": {f"i_{j + 1}": float(cur[:, j].max()) if cur.size else None
+                                for j in range(4)},
+        "peak_current_command_A": {n: float(np.max(np.abs(cmd[n][sel]))) if sel.any() else None
+                                   for n in cmd.names},
+    }
+
+
 def ems_metrics(result: SimResult, *, z_ref: float, magnet_radius: float, current_limit: float,
                 push_times: list[float]) -> dict:
     """All summary numbers of one run."""
@@ -128,6 +148,7 @@ def ems_metrics(result: SimResult, *, z_ref: float, magnet_radius: float, curren
             if pre.any() else None},
         "peak_coil_current_A": {f"i_{j + 1}": float(cur[:, j].max()) if t.size else None
                                 for j in range(4)},
+        "after_settle": after_settle_metrics(result, settled),
         "coil_currents_within_limit": bool(t.size and cur.max() <= current_limit * (1 + 1e-12)),
         "current_limit_A": current_limit,
         "push": pushes,

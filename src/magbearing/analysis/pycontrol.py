@@ -1,0 +1,54 @@
+"""Named python-control systems from state-space matrices (shared by the kits'
+``to_control``). python-control is imported inside the functions.
+
+:func:`open_loop` puts a plant and a controller in series with the states stacked
+``[plant; controller]`` (built here from the matrices, so the state order does not depend
+on python-control's interconnection rules): the loop broken at the plant input, input the
+plant's input, output the controller's output. The feedback sign is the kit's convention
+(documented with each kit's ``to_control``).
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from scipy.linalg import block_diag
+
+
+def named_ss(A, B, C, D, dt, *, inputs: Sequence[str], outputs: Sequence[str],
+             states: Sequence[str], name: str):
+    """``control.StateSpace`` with named signals; ``dt`` the sample time [s] (0: continuous)."""
+    import control
+
+    return control.ss(np.asarray(A, float), np.asarray(B, float), np.asarray(C, float),
+                      np.asarray(D, float), dt, inputs=list(inputs), outputs=list(outputs),
+                      states=list(states), name=name)
+
+
+def open_loop(plant, controller, *, outputs: Sequence[str], name: str):
+    """L = controller * plant, states [plant; controller], inputs those of the plant: the
+    plant's outputs drive the controller's inputs in order (with negative feedback the
+    controller's input is the error, minus the plant's output)."""
+    if plant.noutputs != controller.ninputs:
+        raise ValueError(f"{name}: {plant.noutputs} plant outputs, {controller.ninputs} "
+                         "controller inputs")
+    Ap, Bp, Cp, Dp = (np.asarray(m) for m in (plant.A, plant.B, plant.C, plant.D))
+    Ak, Bk, Ck, Dk = (np.asarray(m) for m in (controller.A, controller.B, controller.C,
+                                               controller.D))
+    A = np.block([[Ap, np.zeros((Ap.shape[0], Ak.shape[0]))], [Bk @ Cp, Ak]])
+    B = np.vstack([Bp, Bk @ Dp])
+    C = np.hstack([Dk @ Cp, Ck])
+    D = Dk @ Dp
+    return named_ss(A, B, C, D, plant.dt, inputs=plant.input_labels, outputs=outputs,
+                    states=[*plant.state_labels, *controller.state_labels], name=name)
+
+
+def block_diagonal(systems: Sequence, *, name: str):
+    """The decoupled systems side by side (one sample time), names kept."""
+    dt = systems[0].dt
+    return named_ss(block_diag(*(s.A for s in systems)), block_diag(*(s.B for s in systems)),
+                    block_diag(*(s.C for s in systems)), block_diag(*(s.D for s in systems)),
+                    dt, inputs=[n for s in systems for n in s.input_labels],
+                    outputs=[n for s in systems for n in s.output_labels],
+                    states=[n for s in systems for n in s.state_labels], name=name)

@@ -1,0 +1,68 @@
+"""The example notebooks of docs/notebooks run top to bottom without an error."""
+
+import importlib.util
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+NOTEBOOKS = Path(__file__).resolve().parents[2] / "docs" / "notebooks"
+
+pytestmark = pytest.mark.skipif(
+    any(importlib.util.find_spec(m) is None for m in ("nbclient", "nbformat", "ipykernel")),
+    reason="nbclient, nbformat and ipykernel are not installed (pip install -e '.[docs]')")
+
+
+@pytest.fixture(scope="module")
+def kernel_name(tmp_path_factory):
+    """python3 (ipykernel's kernel, run by this interpreter); installed into a private
+    folder for the tests when no python3 kernel spec is found."""
+    from jupyter_client.kernelspec import find_kernel_specs
+
+    if "python3" in find_kernel_specs():
+        yield "python3"
+        return
+    prefix = tmp_path_factory.mktemp("kernels")
+    subprocess.run([sys.executable, "-m", "ipykernel", "install", "--prefix", str(prefix),
+                    "--name", "magbearing-docs"], check=True, capture_output=True)
+    old = os.environ.get("JUPYTER_PATH")
+    os.environ["JUPYTER_PATH"] = os.pathsep.join(
+        [str(prefix / "share" / "jupyter"), *([old] if old else [])])
+    yield "magbearing-docs"
+    if old is None:
+        os.environ.pop("JUPYTER_PATH", None)
+    else:
+        os.environ["JUPYTER_PATH"] = old
+
+
+def _run(name, kernel_name, tmp_path):
+    import nbformat
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(NOTEBOOKS / name, as_version=4)
+    nbformat.validate(nb)
+    # a cell that raises makes execute() raise CellExecutionError
+    NotebookClient(nb, timeout=120, kernel_name=kernel_name,
+                   resources={"metadata": {"path": str(tmp_path)}}).execute()
+    text = []
+    for cell in nb.cells:
+        for out in cell.get("outputs", []):
+            assert out["output_type"] != "error", out
+            text.append(out.get("text", ""))
+    return "".join(text)
+
+
+def test_design_and_simulate(kernel_name, tmp_path):
+    out = _run("design_and_simulate.ipynb", kernel_name, tmp_path)
+    assert "status: completed" in out
+    assert "summary status: completed" in out
+
+
+def test_ems_margins(kernel_name, tmp_path):
+    out = _run("ems_margins.ipynb", kernel_name, tmp_path)
+    assert "loops: stable" in out
+    for loop in ("z", "phi", "theta"):
+        assert f"{loop}: stable" in out
+    assert "phase margin" in out and "gain margin" in out
