@@ -66,3 +66,10 @@ def test_ems_margins(kernel_name, tmp_path):
     for loop in ("z", "phi", "theta"):
         assert f"{loop}: stable" in out
     assert "phase margin" in out and "gain margin" in out
+    import re
+
+    pairs = re.findall(r"python-control phase margin\s+([-0-9.]+) deg \(summary\s+([-0-9.]+) deg\)",
+                       out)
+    assert len(pairs) == 3
+    for got, want in pairs:
+        assert abs(float(got) - float(want)) <= 0.1        # deg, printed to 0.1 deg
