@@ -360,7 +360,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = parser().parse_args(argv)
     from magbearing.codegen.render import CodegenError
-    from magbearing.design.place import DesignError
+    from magbearing.synthesis.place import DesignError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError
 

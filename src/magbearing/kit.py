@@ -3,7 +3,7 @@
 A *plant kit* is everything that knows one machine (``magbearing/plants/<kit>/`` for the
 shipped ones, or any installed package): its parameters, its model in Python and C, its
 controller designs, its scenario schema, its case (scenario -> runnable loop, summary,
-figures, report sections). The generic layers (``sim``, ``_core``, ``design``,
+figures, report sections). The generic layers (``sim``, ``_core``, ``synthesis``,
 ``controllers``, ``codegen``, ``analysis``, ``report``, ``scenario``, ``cli``) know no
 machine: they use the protocols below and find kits only through :func:`kits`.
 

@@ -102,8 +102,8 @@ def test_load_result_of_a_cli_run_equals_the_run(tmp_path, short):
 
 
 def test_design_returns_case_and_summary(short):
-    import magbearing.design.place  # noqa: F401  (the layer of the same name)
-    from magbearing.design.place import DesignError
+    import magbearing.synthesis.place  # noqa: F401  (the design layer, imported first)
+    from magbearing.synthesis.place import DesignError
 
     assert callable(mb.design) and issubclass(DesignError, Exception)
     d = mb.design(short)

@@ -13,7 +13,7 @@ control = pytest.importorskip("control")
 import magbearing as mb
 from magbearing.api import Design
 from magbearing.cli import demo_path
-from magbearing.design.pid import pid_response
+from magbearing.synthesis.pid import pid_response
 from magbearing.kit import KitError
 from magbearing.plants.bsm.case import sensitivity_summary
 from magbearing.plants.bsm.control import design_speed, scheduled_controller

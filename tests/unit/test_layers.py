@@ -31,10 +31,10 @@ MACHINE_WORDS = ("bsm", "ems", "wheel", "slice", "huettner", "park")
 ALLOWED = {
     "sim": {"_core"},
     "_core": set(),
-    "design": {"sim"},
-    "controllers": {"sim", "codegen", "design"},
+    "synthesis": {"sim"},
+    "controllers": {"sim", "codegen", "synthesis"},
     "codegen": {"_core", "sim", "controllers"},
-    "analysis": {"sim", "design"},
+    "analysis": {"sim", "synthesis"},
     "scenario": {"controllers"},
     "report": {"sim", "analysis", "scenario"},
     "params": set(),

@@ -16,7 +16,7 @@ from magbearing.codegen.render import GeneratedCode, render_markdown
 from magbearing.codegen.sil import SILLibrary
 from magbearing.controllers.pid import (FAULT_NONFINITE_INPUT, FAULT_NONFINITE_STEP,
                                         PIDChannel, PIDForm)
-from magbearing.design.pid import PIDGains, pid_tf_coeffs
+from magbearing.synthesis.pid import PIDGains, pid_tf_coeffs
 
 TS = 5e-4                      # s
 TF_RTOL = 1e-12                # twin vs closed form, relative to the largest response value
@@ -67,7 +67,7 @@ def test_impulse_response_is_the_closed_form(tf):
 
 def test_random_input_response_is_lfilter_of_the_polynomials():
     """A random measurement sequence through the twin equals scipy's lfilter of -C(z), the
-    polynomials from magbearing.design.pid (written independently of the step)."""
+    polynomials from magbearing.synthesis.pid (written independently of the step)."""
     kp, ki, kd, tf, bias = 3.0, 40.0, 0.02, 2e-3, 0.0
     form = _linear_form(kp, ki, kd, tf, bias)
     rng = np.random.default_rng(5)

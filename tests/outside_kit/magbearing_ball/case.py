@@ -18,7 +18,7 @@ import numpy as np
 
 from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.pid import PIDChannel, PIDForm
-from magbearing.design.place import DesignError
+from magbearing.synthesis.place import DesignError
 from magbearing.kit import Run
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate

@@ -131,7 +131,7 @@ def test_bad_scenarios_raise_one_line(change, needle):
 
 
 def test_unstable_explicit_gains_are_refused():
-    from magbearing.design.place import DesignError
+    from magbearing.synthesis.place import DesignError
 
     sc = _scenario(controller={"gains": "explicit", "kp": 100.0, "ki": 0.0, "kd": 0.0})
     with pytest.raises(DesignError, match="unstable"):

@@ -12,8 +12,8 @@ from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.plants.bsm.baseline import (CHAIN_A, CHAIN_B, axis_statespace, design_axis,
                                             design_model_statespace)
 from magbearing.plants.bsm.baseline_design import design_bsm_baseline
-from magbearing.design.discretize import zoh
-from magbearing.design.place import DesignError, _match_error, place
+from magbearing.synthesis.discretize import zoh
+from magbearing.synthesis.place import DesignError, _match_error, place
 from magbearing.plants.bsm.params import default_bsm_params
 
 POLE_RTOL = 1e-9

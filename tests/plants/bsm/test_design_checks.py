@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from magbearing.cli import main
-from magbearing.design.place import DesignError, place
+from magbearing.synthesis.place import DesignError, place
 from magbearing.kit import kit_of
 from magbearing.run import build_case
 from magbearing.scenario import dump_scenario, scenario_from_dict

@@ -9,8 +9,8 @@ from numpy.testing import assert_allclose
 from magbearing.plants.bsm.baseline import CHAIN_A, CHAIN_B, CHAIN_C
 from magbearing.plants.bsm.internal_model import (default_observer_poles, design_im_axis,
                                        disturbance_to_position)
-from magbearing.design.place import DesignError, _match_error
-from magbearing.design.regulator import (check_harmonics, harmonic_exosystem,
+from magbearing.synthesis.place import DesignError, _match_error
+from magbearing.synthesis.regulator import (check_harmonics, harmonic_exosystem,
                                          solve_regulator_equations)
 from magbearing.plants.bsm.params import default_bsm_params
 

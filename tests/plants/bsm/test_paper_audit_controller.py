@@ -6,7 +6,7 @@ closed forms of Sect. 5 (Pi, Gamma, G_R).
 One test per row of docs/paper-audit.md. Continuous-time checks use the chain (9) in its
 state order z = [position, acceleration, velocity] and the augmented state
 [z; w] = [p, a, v, w_c, w_s, w_0] of Sect. 4.3; the tool's own designs
-(magbearing.design.regulator, .observer, magbearing.plants.bsm.internal_model) are compared
+(magbearing.synthesis.regulator, .observer, magbearing.plants.bsm.internal_model) are compared
 where they implement the formula.
 """
 
@@ -22,8 +22,8 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import expm, solve_sylvester
 from scipy.signal import place_poles
 
-from magbearing.design.observer import observer_gain
-from magbearing.design.regulator import harmonic_exosystem, solve_regulator_equations
+from magbearing.synthesis.observer import observer_gain
+from magbearing.synthesis.regulator import harmonic_exosystem, solve_regulator_equations
 from magbearing.plants.bsm.axis_model import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
                                               VELOCITY, axis_model)
 from magbearing.plants.bsm.internal_model import default_observer_poles, design_im_axis

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from magbearing.design.pid import PIDGains, pid_tf_coeffs
-from magbearing.design.place import DesignError
+from magbearing.synthesis.pid import PIDGains, pid_tf_coeffs
+from magbearing.synthesis.place import DesignError
 from magbearing.plants.ems_wheel.controller import (EMSControllerForm, EMSControllerState,
                                                    EMSControllerTwin)
 from magbearing.plants.ems_wheel.loops import (analyze, closed_loop_poles, loop_models,

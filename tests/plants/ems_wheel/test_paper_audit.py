@@ -3,7 +3,7 @@ kinematics (3)-(7), allocation (8)-(22), force law (23), PID (24) and gains (25)
 
 One test per row of docs/paper-audit.md. Each test evaluates the printed form against an
 independent derivation (sympy, numpy's SVD / pseudo-inverse, scipy) and against the tool
-(magbearing.plants.ems_wheel.model, .allocation, .loops; magbearing.design.pid).
+(magbearing.plants.ems_wheel.model, .allocation, .loops; magbearing.synthesis.pid).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ from numpy.testing import assert_allclose
 from scipy.linalg import expm
 from scipy.optimize import brentq
 
-from magbearing.design.pid import PIDGains, pid_response
+from magbearing.synthesis.pid import PIDGains, pid_response
 from magbearing.plants.ems_wheel.allocation import (PLAIN, SHIFTED, allocate, allocation_matrix,
                                                    min_norm, wrench)
 from magbearing.plants.ems_wheel.loops import closed_loop_poles, loop_models

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from magbearing.design.place import DesignError
+from magbearing.synthesis.place import DesignError
 from magbearing.params.base import ParameterError
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 from magbearing.run import build_case

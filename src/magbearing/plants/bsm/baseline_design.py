@@ -16,7 +16,7 @@ from magbearing.plants.bsm.controller import BSMControllerForm
 from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.plants.bsm.baseline import AxisDesign, design_axis
 from magbearing.plants.bsm.drive import DriveDesign, design_drive
-from magbearing.design.place import DesignError
+from magbearing.synthesis.place import DesignError
 from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 from magbearing.plants.bsm.params import BSMParams
 

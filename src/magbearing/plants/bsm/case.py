@@ -228,7 +228,7 @@ def check(case: Case) -> list[str]:
     loop with the true plant (c_s included) at every speed of the schedule and every
     midpoint between two of them, where the controller runs on interpolated tables (a run
     checks only the ends of the speed profile). DesignError when it is unstable anywhere."""
-    from magbearing.design.place import DesignError
+    from magbearing.synthesis.place import DesignError
     from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 
     if case.design is None:

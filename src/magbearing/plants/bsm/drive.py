@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.design.discretize import zoh
-from magbearing.design.place import DesignError, place
+from magbearing.synthesis.discretize import zoh
+from magbearing.synthesis.place import DesignError, place
 from magbearing.plants.bsm.params import BSMParams
 
 

@@ -17,7 +17,7 @@ from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.plants.bsm.internal_model import default_observer_poles
 from magbearing.plants.bsm.schedule import ScheduledIM, schedule_im
 from magbearing.plants.bsm.drive import DriveDesign, design_drive
-from magbearing.design.place import DesignError
+from magbearing.synthesis.place import DesignError
 from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 from magbearing.plants.bsm.params import BSMParams
 

@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from magbearing.analysis.sensitivity import SensitivityResult, freq_response, iso_zone
-from magbearing.design.discretize import zoh
+from magbearing.synthesis.discretize import zoh
 from magbearing.plants.bsm.axis_model import physical_axis
 from magbearing.plants.bsm.controller import BSMControllerForm
 

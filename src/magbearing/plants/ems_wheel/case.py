@@ -19,8 +19,8 @@ from magbearing.kit import Run
 from magbearing.plants.ems_wheel.controller import EMSControllerForm
 from magbearing.plants.ems_wheel.loops import (LOOPS, LoopModel, alternative_models, analyze,
                                               loop_models, tune_loops)
-from magbearing.design.pid import PIDGains
-from magbearing.design.place import DesignError
+from magbearing.synthesis.pid import PIDGains
+from magbearing.synthesis.place import DesignError
 from magbearing.plants.ems_wheel.model import (RIM_NODES, EMSPlantInputs, LevitationPoint, Push,
                                               ems_plant_model, levitated_state,
                                               levitation_point, rest_state, tilt_range)
@@ -60,7 +60,7 @@ def _gains(sc: EMSScenario, loops: dict[str, LoopModel]):
                      integral_ratio=tu.integral_ratio, filter_ratio=tu.filter_ratio)
     info = {"method": "largest closed-loop decay rate with phase margin >= "
                       f"{tu.phase_margin_deg:g} deg and gain margins >= {tu.gain_margin_db:g} dB "
-                      "(magbearing.design.pid.tune_pid)",
+                      "(magbearing.synthesis.pid.tune_pid)",
             "targets": tu.model_dump(),
             "loops": {n: {"crossover_hz": r.crossover_rad_s / (2 * math.pi),
                           "lead_ratio": r.lead_ratio} for n, r in res.items()}}

@@ -15,7 +15,7 @@ S = 1 / (1 + L), as the loop analysis (margins in the summary's ``loops``).
 from __future__ import annotations
 
 from magbearing.analysis.pycontrol import block_diagonal, named_ss, open_loop
-from magbearing.design.pid import PIDGains
+from magbearing.synthesis.pid import PIDGains
 from magbearing.kit import KitError
 from magbearing.plants.ems_wheel.loops import LOOPS, LoopModel
 

@@ -45,8 +45,8 @@ import numpy as np
 from scipy.optimize import brentq
 
 from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
-from magbearing.design.discretize import zoh
-from magbearing.design.pid import LoopMargins, PIDGains, pid_response, pid_tf_coeffs
+from magbearing.synthesis.discretize import zoh
+from magbearing.synthesis.pid import LoopMargins, PIDGains, pid_response, pid_tf_coeffs
 from magbearing.plants.ems_wheel.params import EMSWheelParams
 from magbearing.plants.ems_wheel.model import levitation_point
 
@@ -489,12 +489,12 @@ def _grid_margins(loop: LoopModel, g: PIDGains, w: np.ndarray, pw: np.ndarray) -
 def tune_loops(loops: dict[str, LoopModel], *, phase_margin_deg: float, gain_margin_db: float,
                crossover_hz: float = 0.0, integral_ratio: float = 10.0,
                filter_ratio: float = 10.0) -> dict:
-    """Tune each loop with :func:`magbearing.design.pid.tune_pid` (largest phase margin of
+    """Tune each loop with :func:`magbearing.synthesis.pid.tune_pid` (largest phase margin of
     the PID shape; with ``crossover_hz > 0`` at that crossover). Returns name -> PIDTuning
     with the margins re-evaluated by :func:`margins_dense`."""
     from dataclasses import replace
 
-    from magbearing.design.pid import tune_pid
+    from magbearing.synthesis.pid import tune_pid
 
     out = {}
     done: dict[LoopModel, object] = {}

@@ -95,7 +95,7 @@ class PushSpec(Section):
 
 
 class EMSTuning(Section):
-    """Automatic PID tuning (``controller.gains = "tuned"``), see magbearing.design.pid."""
+    """Automatic PID tuning (``controller.gains = "tuned"``), see magbearing.synthesis.pid."""
 
     toml_path: ClassVar[str] = "controller.tuning"
     phase_margin_deg: float = _num(45.0, "phase margin every loop must reach", "deg", gt=0.0,

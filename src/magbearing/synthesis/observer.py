@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.design.place import DesignError, place
+from magbearing.synthesis.place import DesignError, place
 
 
 @dataclass(frozen=True)

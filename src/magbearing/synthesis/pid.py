@@ -25,7 +25,7 @@ from typing import Callable
 
 import numpy as np
 
-from magbearing.design.place import DesignError
+from magbearing.synthesis.place import DesignError
 
 
 @dataclass(frozen=True)

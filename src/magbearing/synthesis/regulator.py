@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.design.place import DesignError
+from magbearing.synthesis.place import DesignError
 
 
 @dataclass(frozen=True)
