@@ -4,6 +4,7 @@ named tolerances (tests/unit/test_engine_contract.py and the per-kit engine test
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable
 
@@ -141,3 +142,23 @@ class IntegrationCase:
     ts: float
     t_end: float
     exact: Callable[[np.ndarray], np.ndarray]     # t_k -> x(t_k), shape (N, nx)
+
+
+def check_rk4_order_and_oracle(c: IntegrationCase, engine: str) -> None:
+    """Clause 5 on one case with a closed form: ``substeps`` RK4 steps of Ts/substeps are of
+    4th order, reach RK4_RTOL at 64 substeps, and solve_ivp (Python engine) is the tight
+    oracle."""
+    def error(substeps, integrator="rk4"):
+        res = run(c.plant, None, engine, ts=c.ts, t_end=c.t_end, x0=c.x0, substeps=substeps,
+                  integrator=integrator, controller_on=False, u_init=c.u_init)
+        assert res.status == "completed"
+        return scaled_error(res.states.data, c.exact(res.t)), res
+
+    err4, _ = error(4)
+    err8, _ = error(8)
+    order = math.log2(err4 / err8)
+    assert RK4_ORDER_RANGE[0] < order < RK4_ORDER_RANGE[1], (err4, err8, order)
+    assert error(64)[0] < RK4_RTOL
+    err_ivp, res_ivp = error(1, integrator="solve_ivp")
+    assert err_ivp < SOLVE_IVP_RTOL
+    assert res_ivp.info["engine"] == "python"      # solve_ivp: Python engine only

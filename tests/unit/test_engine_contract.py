@@ -20,10 +20,9 @@ import math
 import numpy as np
 import pytest
 
-from engine_loop import (ENGINES, LINEAR_EVENT_TOL, NOISE_SIGMAS, RK4_ORDER_RANGE, RK4_RTOL,
-                         ROUNDING_ATOL, SOLVE_IVP_RTOL, IntegrationCase, _on_callback_error,
-                         clock_plant, integrator_plant, make_plant, run, scaled_error,
-                         silent_plant)
+from engine_loop import (ENGINES, LINEAR_EVENT_TOL, NOISE_SIGMAS, ROUNDING_ATOL,
+                         IntegrationCase, _on_callback_error, check_rk4_order_and_oracle,
+                         clock_plant, integrator_plant, make_plant, run, silent_plant)
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 
 
@@ -264,22 +263,7 @@ def forced_decay_case() -> IntegrationCase:
 @pytest.mark.parametrize("case", [forced_decay_case], ids=["forced_decay"])
 def test_clause5_rk4_order_and_solve_ivp_oracle(engine, case):
     """``substeps`` RK4 steps of Ts/substeps: 4th order; solve_ivp: the tight oracle."""
-    c = case()
-
-    def error(substeps, integrator="rk4"):
-        res = run(c.plant, None, engine, ts=c.ts, t_end=c.t_end, x0=c.x0, substeps=substeps,
-                  integrator=integrator, controller_on=False, u_init=c.u_init)
-        assert res.status == "completed"
-        return scaled_error(res.states.data, c.exact(res.t)), res
-
-    err4, _ = error(4)
-    err8, _ = error(8)
-    order = math.log2(err4 / err8)
-    assert RK4_ORDER_RANGE[0] < order < RK4_ORDER_RANGE[1], (err4, err8, order)
-    assert error(64)[0] < RK4_RTOL
-    err_ivp, res_ivp = error(1, integrator="solve_ivp")
-    assert err_ivp < SOLVE_IVP_RTOL
-    assert res_ivp.info["engine"] == "python"      # solve_ivp: Python engine only
+    check_rk4_order_and_oracle(case(), engine)
 
 
 # ---- clause 6 ----------------------------------------------------------------------------

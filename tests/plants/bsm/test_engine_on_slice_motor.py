@@ -14,8 +14,8 @@ import math
 import numpy as np
 import pytest
 
-from engine_loop import (ENGINES, RK4_ORDER_RANGE, RK4_RTOL, SOLVE_IVP_RTOL, IntegrationCase,
-                         held_input_solution, run, scaled_error)
+from engine_loop import (ENGINES, IntegrationCase, check_rk4_order_and_oracle,
+                         held_input_solution, run)
 from magbearing.plants.bsm.model import BSMPlantInputs, bsm_plant_model
 from magbearing.plants.bsm.params import default_bsm_params
 from magbearing.sim.plant import PlantModel
@@ -60,22 +60,7 @@ def bsm_at_rest_case() -> IntegrationCase:
 @pytest.mark.parametrize("case", [bsm_at_rest_case], ids=["bsm_at_rest"])
 def test_clause5_rk4_order_and_solve_ivp_oracle(engine, case):
     """``substeps`` RK4 steps of Ts/substeps: 4th order; solve_ivp: the tight oracle."""
-    c = case()
-
-    def error(substeps, integrator="rk4"):
-        res = run(c.plant, None, engine, ts=c.ts, t_end=c.t_end, x0=c.x0, substeps=substeps,
-                  integrator=integrator, controller_on=False, u_init=c.u_init)
-        assert res.status == "completed"
-        return scaled_error(res.states.data, c.exact(res.t)), res
-
-    err4, _ = error(4)
-    err8, _ = error(8)
-    order = math.log2(err4 / err8)
-    assert RK4_ORDER_RANGE[0] < order < RK4_ORDER_RANGE[1], (err4, err8, order)
-    assert error(64)[0] < RK4_RTOL
-    err_ivp, res_ivp = error(1, integrator="solve_ivp")
-    assert err_ivp < SOLVE_IVP_RTOL
-    assert res_ivp.info["engine"] == "python"      # solve_ivp: Python engine only
+    check_rk4_order_and_oracle(case(), engine)
 
 
 @pytest.mark.parametrize("engine", ENGINES)
