@@ -16,7 +16,8 @@ import re
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
-from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
+from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
+                      model_validator)
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 """Conversion factor from rpm to rad/s."""
@@ -222,3 +223,39 @@ def _set_dotted(data: dict[str, Any], key: str, value: Any) -> None:
         node = node[step]
     last = steps[-1]
     node[last] = _plain(value)  # type: ignore[index]
+
+
+class ParameterSetPlant(Section):
+    """Base of a kit's ``[plant]`` section: a shipped parameter set plus overrides, built
+    into the kit's parameter dataclass ``params_type`` once, at validation.
+
+    A subclass sets ``params_type`` and declares ``model`` (its kit's name) and
+    ``parameter_set`` (with its default set); an unknown set name, an unknown override or
+    a value out of range is a one-line error naming ``plant.parameter_set`` or
+    ``plant.overrides.<field>``."""
+
+    toml_path: ClassVar[str] = "plant"
+    params_type: ClassVar[type]
+    overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
+        default_factory=FrozenMap,
+        description="parameter field name -> value in that field's SI unit (the kit's "
+        "parameter dataclass lists the fields, units and ranges)")
+    _params: Any = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _build_params(self):
+        from magbearing.params.base import load_parameter_set
+
+        load_parameter_set(self.params_type, self.parameter_set, None, where="plant.")
+        self._params = None
+        self.params()
+        return self
+
+    def params(self):
+        """The validated plant parameters (set + overrides), built once."""
+        from magbearing.params.base import load_parameter_set
+
+        if self._params is None:
+            self._params = load_parameter_set(self.params_type, self.parameter_set,
+                                              dict(self.overrides), where="plant.overrides.")
+        return self._params

@@ -9,13 +9,12 @@ g0; ``[[setpoint.step]]`` entries move the setpoint later on.
 
 from __future__ import annotations
 
-from typing import Annotated, Any, ClassVar, Literal
+from typing import ClassVar, Literal
 
-from pydantic import AfterValidator, Field, PrivateAttr, model_validator
+from pydantic import Field, model_validator
 
-from magbearing.params.base import load_parameter_set
-from magbearing.scenario.base import (Bits, FrozenMap, ScenarioHeader, ScenarioProblem, Section,
-                                      _bits, _num)
+from magbearing.scenario.base import (Bits, ParameterSetPlant, ScenarioHeader, ScenarioProblem,
+                                      Section, _bits, _num)
 
 from magbearing_ball.params import DEFAULT_SET, BallParams
 
@@ -27,31 +26,13 @@ the ring of the ball on the floor pad. RK4 is stable to about 2.8; at 1.0 a mode
 per-step error is below 1 %."""
 
 
-class BallPlant(Section):
+class BallPlant(ParameterSetPlant):
     """The ball: a shipped parameter set (``sets/`` of this kit) and overrides."""
 
-    toml_path: ClassVar[str] = "plant"
+    params_type: ClassVar[type] = BallParams
     model: Literal["ball"] = Field(description="plant model")
     parameter_set: str = Field(DEFAULT_SET, strict=True,
                                description="shipped parameter set (sets folder of the kit)")
-    overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
-        default_factory=FrozenMap,
-        description="BallParams field name -> value in that field's SI unit")
-    _params: BallParams | None = PrivateAttr(default=None)
-
-    @model_validator(mode="after")
-    def _build_params(self) -> BallPlant:
-        load_parameter_set(BallParams, self.parameter_set, None, where="plant.")
-        self._params = None
-        self.params()
-        return self
-
-    def params(self) -> BallParams:
-        """The validated parameters (set + overrides), built once."""
-        if self._params is None:
-            self._params = load_parameter_set(BallParams, self.parameter_set,
-                                              dict(self.overrides), where="plant.overrides.")
-        return self._params
 
 
 class BallInitial(Section):

@@ -10,45 +10,27 @@ import math
 from typing import Annotated, Any, ClassVar, Literal, Union
 
 import numpy as np
-from pydantic import (AfterValidator, AllowInfNan, Discriminator, Field, PrivateAttr, Strict, Tag,
-                      field_validator, model_validator)
+from pydantic import (AllowInfNan, Discriminator, Field, Strict, Tag, field_validator,
+                      model_validator)
 
 from magbearing.controllers.speed_profile import SpeedProfile as SpeedCommand
-from magbearing.params.base import load_parameter_set
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
-from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, FrozenMap, ScenarioHeader, ScenarioProblem,
-                                      Section, _bits, _like, _num, _scalar_or_array)
+from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, ParameterSetPlant, ScenarioHeader,
+                                      ScenarioProblem, Section, _bits, _like, _num,
+                                      _scalar_or_array)
 
 MAX_RPM = 200_000.0
 """Largest rotor speed a scenario may ask for [rpm]."""
 
 
 # ----------------------------------------------------------------------------- plant
-class BSMPlant(Section):
+class BSMPlant(ParameterSetPlant):
     """Bearingless slice motor plant: a named parameter set plus overrides."""
 
-    toml_path: ClassVar[str] = "plant"
+    params_type: ClassVar[type] = BSMParams
     model: Literal["bsm"] = Field("bsm", description="plant model")
     parameter_set: str = Field(DEFAULT_SET, strict=True,
                                description="shipped parameter set (the sets folder of the plant kit)")
-    overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
-        default_factory=FrozenMap,
-        description="BSMParams field name -> value in that field's SI unit (see BSMParams)")
-    _params: BSMParams | None = PrivateAttr(default=None)
-
-    @model_validator(mode="after")
-    def _build_params(self) -> BSMPlant:
-        load_parameter_set(BSMParams, self.parameter_set, None, where="plant.")  # checks the name
-        self._params = None
-        self.params()
-        return self
-
-    def params(self) -> BSMParams:
-        """The validated plant parameters (set + overrides), built once."""
-        if self._params is None:
-            self._params = load_parameter_set(BSMParams, self.parameter_set, dict(self.overrides),
-                                              where="plant.overrides.")
-        return self._params
 
 
 PlantSpec = Annotated[Union[Annotated[BSMPlant, Tag("bsm")]],

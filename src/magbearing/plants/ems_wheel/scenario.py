@@ -10,14 +10,12 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import AfterValidator, AllowInfNan, Field, PrivateAttr, Strict, model_validator
+from pydantic import AfterValidator, AllowInfNan, Field, Strict, model_validator
 
-from magbearing.params.base import load_parameter_set
 from magbearing.plants.ems_wheel.model import contact_modes, tilt_range
 from magbearing.plants.ems_wheel.params import DEFAULT_SET, EMSWheelParams
-from magbearing.scenario.base import (Bits, FrozenMap, ScenarioError, ScenarioHeader,
-                                        ScenarioProblem, Section,
-                                        _bits, _num)
+from magbearing.scenario.base import (Bits, ParameterSetPlant, ScenarioError, ScenarioHeader,
+                                      ScenarioProblem, Section, _bits, _num)
 
 __all__ = ["EMSActuators", "EMSControllerSpec", "EMSInitial", "EMSPlant", "EMSScenario",
            "EMSSensors", "EMSSimulation", "EMSTuning", "GapSensor", "PushSpec", "ScenarioError"]
@@ -46,33 +44,15 @@ def _gains(description: str, units: str) -> Any:
                                     "allowed": f"three numbers >= 0 [{units}]"})
 
 
-class EMSPlant(Section):
+class EMSPlant(ParameterSetPlant):
     """EMS wheel plant: a named parameter set plus overrides, and the amplifier model."""
 
-    toml_path: ClassVar[str] = "plant"
+    params_type: ClassVar[type] = EMSWheelParams
     model: Literal["ems_wheel"] = Field(description="plant model")
     parameter_set: str = Field(DEFAULT_SET, strict=True,
                                description="shipped parameter set (the sets folder of the plant kit)")
-    overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
-        default_factory=FrozenMap,
-        description="EMSWheelParams field name -> value in that field's SI unit")
     amplifier: Literal["ideal", "lag"] = Field(
         "lag", description="current amplifier: ideal current source or first-order lag")
-    _params: EMSWheelParams | None = PrivateAttr(default=None)
-
-    @model_validator(mode="after")
-    def _build_params(self) -> EMSPlant:
-        load_parameter_set(EMSWheelParams, self.parameter_set, None, where="plant.")
-        self._params = None
-        self.params()
-        return self
-
-    def params(self) -> EMSWheelParams:
-        """The validated plant parameters (set + overrides), built once."""
-        if self._params is None:
-            self._params = load_parameter_set(EMSWheelParams, self.parameter_set,
-                                              dict(self.overrides), where="plant.overrides.")
-        return self._params
 
 
 class EMSInitial(Section):
