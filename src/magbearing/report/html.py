@@ -275,6 +275,14 @@ def try_section(notes: list[str], what: str, fn, *args) -> str:
         return f'<p class="muted">{esc(what)} not available.</p>'
 
 
+def power_section(data, fn) -> str:
+    """The coil currents and power section of a kit (``fn(data)`` -> HTML), or a note when
+    the run folder has no time series."""
+    if data.result is None:
+        return '<p class="muted">No time series.</p>'
+    return try_section(data.notes, "coil power", fn, data)
+
+
 def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
     """Write ``run_dir/report.html`` (self-contained) and return its path."""
     run_dir = Path(run_dir)

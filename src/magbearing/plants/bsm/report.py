@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 
 from magbearing.kit import ReportInput
-from magbearing.report.html import (esc, fmt, png_section, power_table, table, try_section)
+from magbearing.report.html import (esc, fmt, png_section, power_section, power_table, table,
+                                    try_section)
 
 
 def _windows(s: dict) -> str:
@@ -84,9 +85,7 @@ def _warnings(s: dict) -> list[str]:
 def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
     s, notes = data.summary, data.notes
     data.warnings.extend(_warnings(s))
-    power = (try_section(notes, "coil power", _power, data) if data.result is not None
-             else '<p class="muted">No time series.</p>')
     return [("windows", "Time windows", try_section(notes, "windows table", _windows, s)),
             ("sensitivity", "Sensitivity (ISO 14839-3)",
              try_section(notes, "sensitivity", _sensitivity, s, data.folder)),
-            ("power", "Coil currents and power", power)]
+            ("power", "Coil currents and power", power_section(data, _power))]

@@ -4,7 +4,7 @@ currents, and the warnings of allocation, contacts and loops."""
 from __future__ import annotations
 
 from magbearing.kit import ReportInput
-from magbearing.report.html import fmt, nested_html, power_table, table, try_section
+from magbearing.report.html import fmt, nested_html, power_section, power_table, table, try_section
 
 RESULT_KEYS = ("levitation", "z_step", "peak_abs_phi_rad", "peak_abs_theta_rad",
                "peak_coil_current_A", "coil_currents_within_limit", "current_limit_A", "push",
@@ -78,8 +78,6 @@ def _warnings(s: dict) -> list[str]:
 def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
     s, notes = data.summary, data.notes
     data.warnings.extend(_warnings(s))
-    power = (try_section(notes, "coil power", _power, data) if data.result is not None
-             else '<p class="muted">No time series.</p>')
     return [("results", "Levitation results", try_section(notes, "results", _results, s)),
             ("loops", "Loops", try_section(notes, "loop table", _loops, s)),
-            ("power", "Coil currents and power", power)]
+            ("power", "Coil currents and power", power_section(data, _power))]
