@@ -1,9 +1,12 @@
 """Command line: ``magbearing run | check | demo | design | codegen | report | compare``
 (also ``python -m magbearing``; ``magbearing --version``).
 
-Exit status: 0 the run completed, 1 it did not (touchdown, divergence, or a loop of the
-design unstable so that the rotor does not levitate; the summary is still written), 2 bad
-input (one line on stderr), 3 the C compiler failed.
+Exit status (the contract of docs/exit-codes.md): 0 the run completed, 1 it ended early or
+the loop is unstable (touchdown, divergence, or a loop of the design unstable so that the
+rotor does not levitate; the summary is still written), 2 bad input (one line on stderr,
+never a traceback), 3 environment (C compiler, cache, disk, a busy output folder), 4
+internal error (one line naming the file the full traceback was written to), 130
+interrupted (Ctrl-C; output folders are left as they were).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ from importlib import resources
 from pathlib import Path
 
 EXIT_OK, EXIT_EARLY, EXIT_BAD_INPUT, EXIT_BUILD = 0, 1, 2, 3
+EXIT_ENVIRONMENT, EXIT_INTERNAL, EXIT_INTERRUPTED = 3, 4, 130
 
 
 class _Progress:
@@ -52,19 +56,25 @@ def cmd_check(args) -> int:
     from magbearing.kit import kit_of
     from magbearing.run import build_case
 
-    warnings = kit_of(sc).check(build_case(sc))
+    from magbearing.run import estimate_line
+
+    case = build_case(sc)
+    warnings = kit_of(sc).check(case)
     print(f"{args.scenario}: ok ({sc.name})"
           + (f", {len(warnings)} warning{'s' if len(warnings) > 1 else ''}:" if warnings else ""))
     for w in warnings:
         print(f"warning: {w}")
+    print(f"run estimate: {estimate_line(case)}")
     return EXIT_OK
 
 
 def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str = "builtin",
-                  precision: str = "double", format: str = "npz") -> int:
+                  precision: str = "double", format: str = "npz", force: bool = False,
+                  report: bool = False) -> int:
     """Run the scenario and write summary.json, the time series ``timeseries.<suffix>`` in
     ``format`` (npz, netcdf or parquet: :func:`magbearing.sim.formats.save_result`),
-    scenario.toml and the figures to ``out``."""
+    scenario.toml, the figures and (``report``) report.html to ``out``: into a temporary
+    folder beside it, moved into place when complete (:mod:`magbearing.outputs`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,25 +91,33 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
             return EXIT_BAD_INPUT
         case = with_generated_controller(case, generate_code(case, name="sil_ctl",
                                                              precision=precision))
-    out.mkdir(parents=True, exist_ok=True)
-    progress = _Progress()
-    run = run_case(case, engine=engine, progress=progress)
-    result = run.result
-    progress.done()
-    summary = summarize(case, run)
-    write_json(out / "summary.json", summary)
+    from magbearing.outputs import output_folder
     from magbearing.sim.formats import save_result
 
-    series = save_result(result, out / "timeseries", format=format).name
-    (out / "scenario.toml").write_text(dump_scenario(sc))
-    figs = figures(case, run)
-    for name, fig in figs.items():
-        fig.savefig(out / name, dpi=110)
+    with output_folder(out, force=force) as tmp:
+        progress = _Progress()
+        run = run_case(case, engine=engine, progress=progress)
+        result = run.result
+        progress.done()
+        summary = summarize(case, run)
+        write_json(tmp / "summary.json", summary)
+        series = save_result(result, tmp / "timeseries", format=format).name
+        (tmp / "scenario.toml").write_text(dump_scenario(sc))
+        figs = figures(case, run)
+        for name, fig in figs.items():
+            fig.savefig(tmp / name, dpi=110)
+        if report:
+            from magbearing.report.html import write_report
+
+            write_report(tmp)
     status = summary.get("status", result.status)
     print(f"{sc.name}: {status}, t_end = {result.t_end:.4g} s"
           + (f", {result.message}" if result.message else "")
           + (f"; {summary['verdict']}" if summary.get("verdict") and status != "completed" else ""))
-    print(f"wrote {out}/summary.json, {series}, {', '.join(figs)}")
+    for w in summary.get("warnings") or []:
+        print(f"warning: {w}", file=sys.stderr)
+    print(f"wrote {out}/summary.json, {series}, {', '.join(figs)}"
+          + (", report.html" if report else ""))
     return EXIT_OK if status == "completed" else EXIT_EARLY
 
 
@@ -108,14 +126,9 @@ def cmd_run(args) -> int:
         print(f"error: --report: the report reads timeseries.npz; run with --format npz "
               f"(not {args.format}), or without --report", file=sys.stderr)
         return EXIT_BAD_INPUT
-    code = run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
+    return run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
                          controller=args.controller, precision=args.precision,
-                         format=args.format)
-    if args.report:
-        from magbearing.report.html import write_report
-
-        print(f"wrote {write_report(Path(args.out))}")
-    return code
+                         format=args.format, force=args.force, report=args.report)
 
 
 def cmd_report(args) -> int:
@@ -180,7 +193,7 @@ def demo_path() -> Path:
 
 
 def cmd_demo(args) -> int:
-    return run_and_write(_load(str(demo_path())), Path(args.out))
+    return run_and_write(_load(str(demo_path())), Path(args.out), force=args.force)
 
 
 def design_lines(sc, info: dict) -> list[str]:
@@ -244,21 +257,52 @@ def cmd_design(args) -> int:
 def cmd_compare(args) -> int:
     from magbearing.study import load_study, run_study
 
+    from magbearing.outputs import output_folder
+
     study, base = load_study(args.study)
     out = Path(args.out)
-    rows = run_study(study, base, out, progress=lambda label: print(f"  ran {label}",
-                                                                     file=sys.stderr))
     from magbearing.report.comparison import write_comparison
     from magbearing.report.html import write_report
 
-    if args.report:
-        for r in rows:
-            write_report(out / r["folder"], title=f"{study.name}: {r['label']}")
-    write_comparison(out, rows, name=study.name, description=study.description,
-                     window=(study.analysis.t_start, study.analysis.t_end),
-                     reports=bool(args.report))
-    print((out / "comparison.md").read_text(), end="")
+    with output_folder(out, force=args.force) as tmp:
+        rows = run_study(study, base, tmp, progress=lambda label: print(f"  ran {label}",
+                                                                         file=sys.stderr))
+        if args.report:
+            for r in rows:
+                write_report(tmp / r["folder"], title=f"{study.name}: {r['label']}")
+        write_comparison(tmp, rows, name=study.name, description=study.description,
+                         window=(study.analysis.t_start, study.analysis.t_end),
+                         reports=bool(args.report))
+        table = (tmp / "comparison.md").read_text()
+    print(table, end="")
     print(f"wrote {out}/comparison.json, comparison.md and one folder per run")
+    return EXIT_OK
+
+
+def cmd_sweep(args) -> int:
+    """Run or resume a sweep; or, with --scenario-of, write one run as a scenario file."""
+    from magbearing.scenario import ScenarioError
+
+    if args.scenario_of is not None:
+        from magbearing.sweep import scenario_of
+
+        text = scenario_of(args.target, args.scenario_of)
+        if args.out in (None, "-"):
+            print(text, end="")
+        else:
+            out = Path(args.out)
+            tmp = out.with_name(f".{out.name}.tmp")
+            tmp.write_text(text)
+            tmp.replace(out)
+            print(f"wrote {out} (run {args.scenario_of}; magbearing run reproduces it)")
+        return EXIT_OK
+    if args.out is None:
+        raise ScenarioError("--out: missing; allowed: the sweep's output folder (with "
+                            "--scenario-of: a file, or '-' for stdout)")
+    from magbearing.sweep import run_sweep
+
+    run_sweep(args.target, Path(args.out), scheduler=args.scheduler, workers=args.workers,
+              progress=not args.no_progress)
     return EXIT_OK
 
 
@@ -319,6 +363,9 @@ def parser() -> argparse.ArgumentParser:
                    "timeseries.nc (netCDF) or timeseries.parquet")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (reads timeseries.npz: --format npz only)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files not written by magbearing "
+                   "(a previous run's folder is always replaced as a whole)")
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="write report.html for the results in a folder")
     p.add_argument("dir", help="run folder holding summary.json (written by magbearing run)")
@@ -335,12 +382,18 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("demo", help="run the default demo scenario")
     p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files not written by magbearing "
+                   "(a previous run's folder is always replaced as a whole)")
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("compare", help="run a comparison study and tabulate it")
     p.add_argument("study", help="study TOML file (base scenario and the runs to compare)")
     p.add_argument("--out", required=True, help="output folder (one folder per run and the "
                    "comparison table)")
     p.add_argument("--report", action="store_true", help="also write a report per run")
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files not written by magbearing "
+                   "(a previous run's folder is always replaced as a whole)")
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("design", help="print a short summary of the controller design")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -348,6 +401,21 @@ def parser() -> argparse.ArgumentParser:
                    help="also write the whole design as JSON to FILE; '-': print only the "
                    "JSON, to stdout")
     p.set_defaults(func=cmd_design)
+    p = sub.add_parser("sweep", help="run or resume a sweep of a scenario (grids, tolerance "
+                       "draws, noise seeds) on Dask; results as Parquet chunks")
+    p.add_argument("target", help="sweep TOML file; with --scenario-of: the sweep's output "
+                   "folder")
+    p.add_argument("--out", default=None, help="output folder (the same folder resumes the "
+                   "sweep); with --scenario-of: the scenario file to write ('-': stdout)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS", help="address of an "
+                   "existing Dask scheduler (default: a LocalCluster, or in-process for a "
+                   "small sweep)")
+    p.add_argument("--workers", type=int, default=None, help="worker processes of the "
+                   "LocalCluster (default: the number of cores)")
+    p.add_argument("--scenario-of", type=int, default=None, metavar="RUN", help="write run "
+                   "RUN of the sweep in folder TARGET as a plain scenario file")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("schema", help="write the JSON Schema of a kit's scenario files")
     p.add_argument("--model", default=None, help="plant.model of the kit (default: every "
                    "installed kit, one file scenario-MODEL.schema.json each into --out)")
@@ -357,14 +425,50 @@ def parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 400 else text[:400] + f"...({len(text) - 400} more characters)"
+
+
+def _write_traceback(argv: list[str] | None) -> str:
+    """Write the current exception's traceback to a new file in the temporary folder;
+    return its path (or why it could not be written)."""
+    import tempfile
+    import traceback
+
+    try:
+        fd, path = tempfile.mkstemp(prefix="magbearing-traceback-", suffix=".txt")
+        with open(fd, "w", encoding="utf-8") as f:
+            f.write(f"magbearing {version()}: {' '.join(sys.argv[:1] + list(argv or sys.argv[1:]))}\n")
+            traceback.print_exc(file=f)
+        return path
+    except Exception as exc:                         # noqa: BLE001 - report, do not mask
+        return f"(not written: {_one_line(exc)})"
+
+
+# errno values that name a bad --out or path (bad input) rather than the environment
+_BAD_PATH_ERRNOS = {"ENOTDIR", "EEXIST", "EISDIR", "ENAMETOOLONG", "ELOOP"}
+
+
 def main(argv: list[str] | None = None) -> int:
+    """The command line; returns the exit status of the contract (module docstring)."""
+    try:
+        return _main(argv)
+    except KeyboardInterrupt:
+        print("\rinterrupted (Ctrl-C): stopped; output folders are left as they were before "
+              "this run", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+def _main(argv: list[str] | None) -> int:
     args = parser().parse_args(argv)
+    from magbearing._core.build import BuildError
     from magbearing.codegen.render import CodegenError
-    from magbearing.synthesis.place import DesignError
+    from magbearing.kit import KitError
+    from magbearing.outputs import OutputError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError
-
-    from magbearing.kit import KitError
+    from magbearing.synthesis.place import DesignError
 
     try:
         return args.func(args)
@@ -372,13 +476,28 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
               file=sys.stderr)
         return EXIT_BAD_INPUT
-    except RuntimeError as exc:
-        from magbearing._core.build import BuildError
+    except BuildError as exc:
+        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_ENVIRONMENT
+    except OutputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.code
+    except MemoryError:
+        print("error: out of memory (see the run estimate of magbearing check, and "
+              "docs/exit-codes.md)", file=sys.stderr)
+        return EXIT_ENVIRONMENT
+    except OSError as exc:
+        import errno
 
-        if isinstance(exc, BuildError):
-            print(f"error: {exc}".splitlines()[0], file=sys.stderr)
-            return EXIT_BUILD
-        raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
+        return (EXIT_BAD_INPUT if errno.errorcode.get(exc.errno or 0) in _BAD_PATH_ERRNOS
+                else EXIT_ENVIRONMENT)
+    except Exception as exc:                          # noqa: BLE001 - the contract's exit 4
+        path = _write_traceback(argv)
+        print(f"internal error: {type(exc).__name__}: {_one_line(exc)} (full traceback: "
+              f"{path}; please report it)", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":

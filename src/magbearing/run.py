@@ -10,13 +10,166 @@ through ``magbearing.kit``) builds the case, runs it and summarizes it.
 
 from __future__ import annotations
 
-from dataclasses import replace
+import math
+import os
+from dataclasses import dataclass, replace
+
+import numpy as np
 
 from magbearing.kit import Run, kit_of
 
+MEMORY_FRACTION = 0.5
+"""A run may use at most this fraction of the memory available when it starts."""
+MEMORY_ENV = "MAGBEARING_MAX_MEMORY"
+"""Environment variable: a lower (or, on a machine whose available memory is not known,
+the) memory limit of one run [bytes]."""
+MAX_RUN_SECONDS = 24 * 3600.0
+"""Longest estimated run time accepted [s]."""
+COPIES = 4
+"""The logged arrays exist about this many times at the peak of a run (the log, the
+summary's and figures' working copies, a companion run such as the slice motor's
+regulator-off reference)."""
+SECONDS_PER_STEP = {"compiled": 0.25e-6, "python": 25e-6}
+"""Time per RK4 substep of one sample, with the controller step shared out [s] (measured
+on the shipped scenarios, rounded up; bench/engine.py has the exact figures)."""
+
+
+@dataclass(frozen=True)
+class RunEstimate:
+    """What a run will need before it starts."""
+
+    samples: int
+    bytes: int                     # peak memory of the logged arrays [B]
+    seconds: float                 # simulation time, order of magnitude [s]
+    memory_limit: int | None       # [B], None: not known
+    engine: str
+
+    def line(self) -> str:
+        limit = (f" of {_size(self.memory_limit)} allowed" if self.memory_limit else "")
+        return (f"{self.samples} samples, about {_size(self.bytes)} of memory{limit} and "
+                f"{_duration(self.seconds)} of simulation ({self.engine} engine)")
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if n < 1024 or unit == "TiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} TiB"
+
+
+def _duration(s: float) -> str:
+    return f"{s:.2g} s" if s < 120 else (f"{s / 60:.3g} min" if s < 7200 else f"{s / 3600:.3g} h")
+
+
+def available_memory() -> int | None:
+    """Memory available to a new allocation [B] (``MemAvailable`` of /proc/meminfo, else
+    the free physical pages), None when the system does not say."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def memory_limit() -> int | None:
+    """The memory one run may use [B]: MEMORY_FRACTION of the available memory, lowered
+    by ``$MAGBEARING_MAX_MEMORY`` (bytes) when that is set."""
+    avail = available_memory()
+    limit = int(MEMORY_FRACTION * avail) if avail else None
+    env = os.environ.get(MEMORY_ENV)
+    if env:
+        try:
+            value = int(float(env))
+        except ValueError:
+            from magbearing.scenario import ScenarioError
+
+            raise ScenarioError(f"${MEMORY_ENV}: {env[:40]!r} is not a number; allowed: a "
+                                "memory limit in bytes") from None
+        limit = value if limit is None else min(limit, value)
+    return limit
+
+
+def estimate(case, *, engine: str | None = None) -> RunEstimate:
+    """Samples, peak memory and simulation time of the run of ``case`` (from its timing
+    and its plant's signal counts)."""
+    timing, plant = case.timing, case.plant
+    samples = int(round(timing.t_end / timing.ts))
+    per_sample = 1 + plant.nx + 2 * plant.ny + 2 * plant.nu        # t, x, y, noise, u, u_app
+    eng = engine or getattr(getattr(case.scenario, "simulation", None), "engine", "compiled")
+    seconds = samples * timing.substeps * SECONDS_PER_STEP.get(eng, SECONDS_PER_STEP["python"])
+    return RunEstimate(samples=samples, bytes=8 * per_sample * COPIES * samples,
+                       seconds=seconds, memory_limit=memory_limit(), engine=eng)
+
+
+def check_budget(case, *, engine: str | None = None) -> RunEstimate:
+    """The estimate of the run; a one-line ScenarioError when it needs more memory than
+    :func:`memory_limit` or more than MAX_RUN_SECONDS."""
+    from magbearing.scenario import ScenarioError
+
+    est = estimate(case, engine=engine)
+    what = (f"t_end = {case.timing.t_end:g} s at sample_time = {case.timing.ts:g} s is "
+            f"{est.samples} samples")
+    if est.memory_limit is not None and est.bytes > est.memory_limit:
+        raise ScenarioError(f"t_end: {what}, about {_size(est.bytes)} of memory; allowed: "
+                            f"runs within {_size(est.memory_limit)} ({MEMORY_FRACTION:g} of the "
+                            "available memory, docs/exit-codes.md): a shorter t_end or a "
+                            "longer sample_time")
+    if est.seconds > MAX_RUN_SECONDS:
+        raise ScenarioError(f"t_end: {what}, about {_duration(est.seconds)} of simulation; "
+                            f"allowed: runs estimated below {_duration(MAX_RUN_SECONDS)}")
+    return est
+
+
+def estimate_line(case, *, engine: str | None = None) -> str:
+    return estimate(case, engine=engine).line()
+
+
+# Exceptions of numerical libraries that mean "these numbers give no design", as opposed
+# to a bug: a singular or non-finite matrix, an overflow, a division by zero.
+_NUMERICAL = (np.linalg.LinAlgError, ArithmeticError, ValueError)
+
+
+def _overrides(scenario) -> str:
+    plant = getattr(scenario, "plant", None)
+    over = dict(getattr(plant, "overrides", None) or {})
+    return (", ".join(f"plant.overrides.{k} = {v!r}" for k, v in sorted(over.items()))
+            if over else "")
+
 
 def build_case(scenario):
-    return kit_of(scenario).build_case(scenario)
+    """The kit's case of ``scenario`` (its design done), within the run budget.
+
+    A numerical failure of the design (a matrix that is singular or not finite, an
+    overflow) is a one-line :class:`~magbearing.synthesis.place.DesignError` naming the
+    plant overrides; a run that needs too much memory or time a ScenarioError
+    (:func:`check_budget`)."""
+    from magbearing.codegen.render import CodegenError
+    from magbearing.kit import KitError
+    from magbearing.params.base import ParameterError
+    from magbearing.scenario import ScenarioError
+    from magbearing.synthesis.place import DesignError
+
+    try:
+        with np.errstate(all="ignore"):
+            case = kit_of(scenario).build_case(scenario)
+    except (ScenarioError, ParameterError, DesignError, KitError, CodegenError):
+        raise
+    except _NUMERICAL as exc:
+        over = _overrides(scenario)
+        raise DesignError(
+            "design: the parameters give no usable design (" + type(exc).__name__ + ": "
+            + " ".join(str(exc).split())[:120] + ")" + (f" with {over}" if over else "")
+            + "; allowed: parameter and controller values whose design model is finite and "
+            "well-conditioned (closer to the shipped parameter set)") from None
+    check_budget(case)
+    return case
 
 
 def run_case(case, *, engine=None, progress=None) -> Run:

@@ -68,7 +68,7 @@ def test_every_field_of_the_schema_is_in_the_reference_with_its_unit(model):
 def test_slice_motor_reference_lists_ranges_defaults_and_variants():
     rows = _rows(reference_markdown("bsm", "bsm"))
     _, typ, unit, allowed, default, text = rows["controller.sample_time"][0]
-    assert (typ, unit, allowed, default) == ("number", "s", "> 0.0 and &lt;= 0.01", "`0.0001`")
+    assert (typ, unit, allowed, default) == ("number", "s", ">= 1e-06 and &lt;= 0.01", "`0.0001`")
     assert "sample time" in text
     assert rows["controller.state_poles"][0][2] == "rad/s"
     assert "exactly 3 [re, im] pairs" in rows["controller.state_poles"][0][3]

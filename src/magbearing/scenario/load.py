@@ -30,28 +30,123 @@ __all__ = ["dump_scenario", "load_scenario", "load_scenario_text", "scenario_fro
 # ----------------------------------------------------------------------------- loading
 def load_scenario(path: str | Path) -> ScenarioHeader:
     """Read and validate a scenario TOML file."""
+    return load_scenario_text(read_toml_text(path, "scenario file"), source=str(path))
+
+
+def read_toml_text(path: str | Path, what: str = "file") -> str:
+    """The text of a TOML file, or a one-line :class:`ScenarioError`: missing, a folder,
+    not a regular file, larger than MAX_FILE_BYTES, binary (a NUL byte) or not UTF-8."""
     path = Path(path)
     try:
-        text = path.read_bytes().decode("utf-8")
+        if path.is_dir():
+            raise ScenarioError(f"{path}: is a folder; allowed: a {what} (TOML text)")
+        if path.exists() and not path.is_file():
+            raise ScenarioError(f"{path}: is not a regular file; allowed: a {what} (TOML text)")
+        with open(path, "rb") as f:
+            raw = f.read(MAX_FILE_BYTES + 1)
     except FileNotFoundError:
-        raise ScenarioError(f"{path}: scenario file not found") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        raise ScenarioError(f"{path}: {what} not found") from None
     except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read scenario file ({exc.strerror or exc})") from None
-    return load_scenario_text(text, source=str(path))
+        raise ScenarioError(f"{path}: cannot read {what} ({exc.strerror or exc})") from None
+    if len(raw) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{path}: larger than {MAX_FILE_BYTES // 1024} KiB; allowed: a "
+                            f"{what} of at most {MAX_FILE_BYTES // 1024} KiB")
+    nul = raw.find(b"\0")
+    if nul >= 0:
+        raise ScenarioError(f"{path}: binary data (a NUL byte at byte {nul}); allowed: a "
+                            f"{what} (TOML text)")
+    try:
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); "
+                            f"allowed: a {what} (TOML text)") from None
 
 
 def load_scenario_text(text: str, source: str = "<string>") -> ScenarioHeader:
     """Parse and validate scenario TOML text; ``source`` names it in syntax errors."""
+    return scenario_from_dict(parse_toml(text, source))
+
+
+def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
+    """TOML text -> a mapping within the limits of :func:`check_limits`, or a one-line
+    :class:`ScenarioError` (syntax, nesting too deep for the parser, an integer too long)."""
+    if len(text) > MAX_FILE_BYTES:
+        raise ScenarioError(f"{source}: {len(text)} characters; allowed: at most "
+                            f"{MAX_FILE_BYTES} characters of TOML")
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        msg = " ".join(str(exc).split())
+        msg = _shorten(" ".join(str(exc).split()), 160)
         if "line" not in msg:
             msg += f" (at line {max(1, text.count(chr(10)) + (not text.endswith(chr(10))))})"
         raise ScenarioError(f"{source}: invalid TOML: {msg}") from None
-    return scenario_from_dict(data)
+    except RecursionError:
+        raise ScenarioError(f"{source}: invalid TOML: arrays or inline tables nested too deeply "
+                            f"to parse; allowed: at most {MAX_DEPTH} levels") from None
+    except ValueError as exc:        # an integer of more digits than Python converts
+        digits = re.search(r"value has (\d+) digits", str(exc))
+        what = f"an integer of {digits.group(1)} digits" if digits else _shorten(str(exc), 80)
+        raise ScenarioError(f"{source}: invalid TOML: {what}; allowed: integers of at most "
+                            f"{MAX_INT_DIGITS} digits (64-bit)") from None
+    check_limits(data)
+    return data
+
+
+MAX_FILE_BYTES = 1 << 20
+"""Largest scenario or study file [bytes] (1 MiB; the shipped ones are below 4 KiB)."""
+MAX_DEPTH = 8
+"""Deepest nesting of tables and arrays in a scenario (the schemas need 4)."""
+MAX_ARRAY = 4096
+"""Most entries of one array (the longest in a schema: a table of 4097 schedule points is
+computed, never written; the longest written arrays hold a few dozen values)."""
+MAX_STRING = 4096
+"""Longest string value [characters]."""
+MAX_KEY = 64
+"""Longest key [characters]."""
+MAX_INT_DIGITS = 19
+"""Most digits of an integer (TOML integers are 64-bit)."""
+_INT64 = (-(1 << 63), (1 << 63) - 1)
+
+
+def _shorten(text: str, limit: int = 60) -> str:
+    """``text`` cut to ``limit`` characters, the cut marked by the number left out."""
+    if len(text) <= limit:
+        return text
+    return f"{text[:limit]}...({len(text) - limit} more characters)"
+
+
+def check_limits(data: Any) -> None:
+    """Refuse, before any schema sees it, a mapping nested deeper than MAX_DEPTH, an array
+    longer than MAX_ARRAY, a string longer than MAX_STRING, a key longer than MAX_KEY or an
+    integer outside the 64-bit range of TOML; the message names the key path.
+
+    Iterative (no recursion), so any depth the parser accepted is walked safely."""
+    stack: list[tuple[str, Any, int]] = [("", data, 0)]
+    while stack:
+        where, node, depth = stack.pop()
+        name = where or "scenario"
+        if depth > MAX_DEPTH:
+            raise ScenarioError(f"{name}: nested {depth} levels deep; allowed: at most "
+                                f"{MAX_DEPTH} levels of tables and arrays")
+        if isinstance(node, dict):
+            for key, value in node.items():
+                if len(key) > MAX_KEY:
+                    raise ScenarioError(f"{_join(where, [_shorten(key, 40)])}: key of "
+                                        f"{len(key)} characters; allowed: keys of at most "
+                                        f"{MAX_KEY} characters")
+                stack.append((_join(where, [key]), value, depth + 1))
+        elif isinstance(node, list):
+            if len(node) > MAX_ARRAY:
+                raise ScenarioError(f"{name}: an array of {len(node)} entries; allowed: at "
+                                    f"most {MAX_ARRAY} entries")
+            stack.extend((f"{where}[{i}]", v, depth + 1) for i, v in enumerate(node))
+        elif isinstance(node, str) and len(node) > MAX_STRING:
+            raise ScenarioError(f"{name}: a string of {len(node)} characters; allowed: at "
+                                f"most {MAX_STRING} characters")
+        elif isinstance(node, int) and not isinstance(node, bool) and not (
+                _INT64[0] <= node <= _INT64[1]):
+            raise ScenarioError(f"{name}: an integer outside the 64-bit range; allowed: "
+                                f"integers from {_INT64[0]} to {_INT64[1]}")
 
 
 def scenario_from_dict(data: dict[str, Any]) -> ScenarioHeader:
@@ -61,6 +156,7 @@ def scenario_from_dict(data: dict[str, Any]) -> ScenarioHeader:
 
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")
+    check_limits(data)
     plant = data.get("plant", {})
     if not isinstance(plant, dict):
         raise ScenarioError(f"plant: {_show(plant)} is not a table; allowed: a table with "
@@ -141,7 +237,13 @@ def _resolve(loc: tuple, root: type[BaseModel]) -> tuple[list[str], FieldInfo | 
             if variant is not None:
                 ann = variant
                 continue
+            members = [a for a in typing.get_args(ann) if a is not type(None)]
+            if len(members) == 1:            # an optional section: ``Model | None``
+                ann = _strip(members[0])
         if isinstance(ann, type) and issubclass(ann, BaseModel):
+            if item not in ann.model_fields and _union_variant(typing.Union[ann, None],
+                                                               item) is ann:
+                continue        # the tag of a one-member discriminated union (collapsed)
             parts.append(str(item))
             field = ann.model_fields.get(str(item))
             ann = field.annotation if field is not None else None

@@ -229,7 +229,7 @@ def test_misspelled_key_names_path_and_suggests(text, path, suggestion):
     (BASE + "[plant.overrides]\nc_s = 1.0\n", ["plant.overrides.c_s", "1.0", "< 1"]),
     (BASE + "[plant]\nparameter_set = 'nope'\n", ["plant.parameter_set", "nope"]),
     (BASE + "[plant]\nmodel = 'amb'\n", ["plant.model", "'amb'", "'bsm'"]),
-    (BASE + "[controller]\nsample_time = 0\n", ["controller.sample_time", "0", "> 0", "[s]"]),
+    (BASE + "[controller]\nsample_time = 0\n", ["controller.sample_time", "0", ">= 1e-06", "[s]"]),
     (BASE + "[controller]\nsample_time = 0.02\n", ["controller.sample_time", "<= 0.01"]),
     (BASE.replace("t_end = 1.0", 't_end = "abc"'), ["t_end", "'abc'", "not a number", "<= 3600"]),
     (BASE.replace("t_end = 1.0", "t_end = true"), ["t_end", "True", "not a number"]),

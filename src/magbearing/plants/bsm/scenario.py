@@ -14,6 +14,7 @@ from pydantic import (AllowInfNan, Discriminator, Field, Strict, Tag, field_vali
                       model_validator)
 
 from magbearing.controllers.speed_profile import SpeedProfile as SpeedCommand
+from magbearing.plants.bsm.model import MAX_DISTURBANCES
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
 from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, ParameterSetPlant, ScenarioHeader,
                                       ScenarioProblem, Section, _bits, _like, _num,
@@ -21,6 +22,8 @@ from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, ParameterSetPlant, Sce
 
 MAX_RPM = 200_000.0
 """Largest rotor speed a scenario may ask for [rpm]."""
+MIN_SAMPLE_TIME = 1e-6
+"""Shortest controller sample time [s] (1 MHz; the shipped scenarios sample at 10 kHz)."""
 
 
 # ----------------------------------------------------------------------------- plant
@@ -230,7 +233,7 @@ class ControllerSpec(Section):
         "baseline", description="baseline (linearization + poles + observer), internal_model "
         "(plus output regulation of a constant and harmonics of the measured speed), notch "
         "(baseline that does not answer the harmonics: speed-tracking notch), off")
-    sample_time: float = _num(1e-4, "sample time Ts", "s", gt=0.0, le=0.01)
+    sample_time: float = _num(1e-4, "sample time Ts", "s", ge=MIN_SAMPLE_TIME, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
     state_poles: PoleList = _poles(((-1000.0, 0.0), (-700.0, 700.0), (-700.0, -700.0)), 3,
@@ -402,7 +405,8 @@ class BSMScenario(ScenarioHeader):
     plant: PlantSpec = Field(default_factory=BSMPlant, description="plant model and parameters")
     speed: SpeedProfile = Field(..., description="rotor speed profile")
     initial: InitialState = Field(default_factory=InitialState, description="initial rotor state")
-    disturbance: tuple[Disturbance, ...] = Field((), description="rotor-locked disturbances")
+    disturbance: tuple[Disturbance, ...] = Field((), max_length=MAX_DISTURBANCES,
+                                                 description="rotor-locked disturbances")
     controller: ControllerSpec = Field(default_factory=ControllerSpec, description="controller")
     sensors: Sensors = Field(default_factory=Sensors, description="sensors")
     actuators: Actuators = Field(default_factory=Actuators, description="power stages")
@@ -420,11 +424,28 @@ class BSMScenario(ScenarioHeader):
             raise ScenarioProblem("sensors.position.range", self.sensors.position.range,
                                   "is below the plant clearance",
                                   f"a number >= clearance = {clearance!r} [m]")
+        offset = math.hypot(self.initial.x, self.initial.y)
+        if not offset < clearance:
+            key = "initial.x" if abs(self.initial.x) >= abs(self.initial.y) else "initial.y"
+            raise ScenarioProblem(key, getattr(self.initial, key[8:]),
+                                  f"puts the rotor at {offset:.6g} m from the centre, on or "
+                                  "beyond the backup bearing",
+                                  f"an offset sqrt(x^2 + y^2) < clearance = {clearance!r} [m]")
+        if not self.controller.sample_time <= self.t_end:
+            raise ScenarioProblem("t_end", self.t_end, "is shorter than one sample",
+                                  f"a number >= controller.sample_time = "
+                                  f"{self.controller.sample_time!r} [s]")
         for j, w in enumerate(self.window):
             if not w.t_end <= self.t_end * (1 + 1e-12):
                 raise ScenarioProblem(f"window[{j}].t_end", w.t_end, "is out of range",
                                       f"a number <= t_end = {self.t_end!r} [s]")
         ctl = self.controller
+        for key in ("omega_min_rpm", "omega_max_rpm"):
+            if getattr(ctl, key) is not None and ctl.type not in ("internal_model", "notch"):
+                raise ScenarioProblem(f"controller.{key}", getattr(ctl, key),
+                                      f"is given with type = {ctl.type!r}, which has no speed "
+                                      "schedule", "omit it, or type = 'internal_model' or "
+                                      "'notch'")
         if ctl.type in ("internal_model", "notch"):
             lo, hi = self.speed.omega_range()
             w_min = (ctl.omega_min_rpm * RPM_TO_RAD_S if ctl.omega_min_rpm is not None

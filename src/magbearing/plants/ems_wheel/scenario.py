@@ -21,6 +21,8 @@ __all__ = ["EMSActuators", "EMSControllerSpec", "EMSInitial", "EMSPlant", "EMSSc
            "EMSSensors", "EMSSimulation", "EMSTuning", "GapSensor", "PushSpec", "ScenarioError"]
 
 MAX_PUSHES = 8
+MIN_SAMPLE_TIME = 1e-6
+"""Shortest controller sample time [s] (1 MHz; the paper samples at 1 kHz)."""
 RK4_LIMIT = 1.0
 """Largest allowed (fastest plant mode, rad/s) x (RK4 step, s); RK4 is stable up to about
 2.8 on the imaginary axis; 1.0 keeps the contact oscillation accurate to about 1 %."""
@@ -94,7 +96,7 @@ class EMSControllerSpec(Section):
 
     toml_path: ClassVar[str] = "controller"
     type: Literal["pid", "off"] = Field("pid", description="controller (off: coils stay off)")
-    sample_time: float = _num(1e-3, "sample time Ts", "s", gt=0.0, le=0.01)
+    sample_time: float = _num(1e-3, "sample time Ts", "s", ge=MIN_SAMPLE_TIME, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
     z_ref: float = _num(3e-4, "levitation height above the rest position", "m", gt=0.0)
