@@ -7,7 +7,8 @@
  *   (delay 1). The plant is integrated from t_k to t_k+1 by `substeps` classical RK4
  *   steps. The event function is checked after each RK4 step; at a sign change the event
  *   time is interpolated linearly and the run stops. A non-finite state stops the run as
- *   diverged.
+ *   diverged. Faults (cfg->faults, magbearing.sim.faults) change the readings before and
+ *   after the ADC and the input applied to the plant.
  * The engine knows no specific plant or controller: it calls them through pointers. */
 #include <math.h>
 #include <string.h>
@@ -38,6 +39,68 @@ static void rk4_step(const mb_plant *pl, double t, double h, double *x, const do
     for (i = 0; i < n; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
+/* Sensor faults of sample k on the readings y, in table order: every kind but STUCK
+ * before the ADC (after_adc = 0), STUCK after it (twin: sim.faults.apply_sensor_faults). */
+static void sensor_faults(const mb_config *cfg, long k, double *y, int after_adc)
+{
+    int j;
+    for (j = 0; j < cfg->n_faults; j++) {
+        mb_fault *f = &cfg->faults[j];
+        double *v;
+        int on;
+        if (f->kind > MB_FAULT_STUCK || (f->kind == MB_FAULT_STUCK) != after_adc) continue;
+        v = &y[f->channel];
+        on = k >= f->k_start && k < f->k_end;
+        switch (f->kind) {
+        case MB_FAULT_DELAY: {
+            long m = f->delay + 1;
+            f->buffer[k % m] = *v;
+            if (on) *v = f->buffer[(k >= f->delay ? k - f->delay : 0) % m];
+            break;
+        }
+        case MB_FAULT_STUCK:
+            if (on) {
+                if (!(f->buffer[0] == f->buffer[0])) f->buffer[0] = *v;
+                *v = f->buffer[0];
+            } else {
+                f->buffer[0] = *v;
+            }
+            break;
+        default:
+            if (!on) break;
+            if (f->kind == MB_FAULT_DROPOUT) *v = f->value;
+            else if (f->kind == MB_FAULT_BIAS) *v = *v + f->value;
+            else if (f->kind == MB_FAULT_GAIN) *v = *v * f->value;
+            else *v = *v + f->series[k - f->k_start];       /* spikes, noise burst */
+        }
+    }
+}
+
+/* The input applied on [t_k, t_k+1): u_held after the actuator faults of sample k
+ * (twin: sim.faults.apply_actuator_faults). */
+static void actuator_faults(const mb_config *cfg, long k, int nu, const double *u_held,
+                            double *u_app)
+{
+    int i, j;
+    for (i = 0; i < nu; i++) u_app[i] = u_held[i];
+    for (j = 0; j < cfg->n_faults; j++) {
+        const mb_fault *f = &cfg->faults[j];
+        int c = f->channel;
+        if (f->kind < MB_FAULT_VOLTAGE_SAG || k < f->k_start || k >= f->k_end) continue;
+        if (f->kind == MB_FAULT_VOLTAGE_SAG) {
+            double lo = cfg->u_lo[c], hi = cfg->u_hi[c];
+            if (isfinite(lo)) lo = lo * f->value;
+            if (isfinite(hi)) hi = hi * f->value;
+            if (u_app[c] < lo) u_app[c] = lo;
+            if (u_app[c] > hi) u_app[c] = hi;
+        } else if (f->kind == MB_FAULT_GAIN_DROP) {
+            u_app[c] = u_app[c] * f->value;
+        } else {
+            u_app[c] = 0.0;                                  /* coil open */
+        }
+    }
+}
+
 /* Runs samples rs->k .. k_stop-1. `work` holds at least 6*nx + 2*(ny+nu) doubles. */
 int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
            mb_run_state *rs, mb_log *log, long k_stop, double *work)
@@ -51,11 +114,20 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
     if (k_stop > cfg->n_samples) k_stop = cfg->n_samples;
     for (k = rs->k; k < k_stop; k++) {
         const double tk = (double)k * cfg->ts;
+        const double *u_in;     /* input applied to the plant */
         /* sensors */
-        pl->output(tk, rs->x, rs->u_held, pl->params, y);
-        for (i = 0; i < ny; i++) {
-            if (cfg->noise) y[i] += cfg->noise[k * ny + i];
-            y[i] = mb_quantize(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+        pl->output(tk, rs->x, cfg->n_faults ? rs->u_app : rs->u_held, pl->params, y);
+        if (cfg->n_faults) {
+            for (i = 0; i < ny; i++) if (cfg->noise) y[i] += cfg->noise[k * ny + i];
+            sensor_faults(cfg, k, y, 0);
+            for (i = 0; i < ny; i++)
+                y[i] = mb_quantize(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+            sensor_faults(cfg, k, y, 1);
+        } else {
+            for (i = 0; i < ny; i++) {
+                if (cfg->noise) y[i] += cfg->noise[k * ny + i];
+                y[i] = mb_quantize(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+            }
         }
         /* controller and actuators */
         if (cfg->controller_on) {
@@ -78,18 +150,23 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
         } else {
             for (i = 0; i < nu; i++) rs->u_held[i] = u[i];
         }
+        u_in = rs->u_held;
+        if (cfg->n_faults) {
+            actuator_faults(cfg, k, nu, rs->u_held, rs->u_app);
+            u_in = rs->u_app;
+        }
         log->t[k] = tk;
         memcpy(log->x + k * nx, rs->x, sizeof(double) * nx);
         memcpy(log->y + k * ny, y, sizeof(double) * ny);
         memcpy(log->u_cmd + k * nu, u, sizeof(double) * nu);
-        memcpy(log->u_app + k * nu, rs->u_held, sizeof(double) * nu);
+        memcpy(log->u_app + k * nu, u_in, sizeof(double) * nu);
         rs->k = k + 1;
         /* plant between samples */
         {
             double g_prev = pl->event ? pl->event(tk, rs->x, pl->params) : 1.0;
             for (s = 0; s < cfg->substeps; s++) {
                 double ta = tk + s * h;
-                rk4_step(pl, ta, h, rs->x, rs->u_held, k1, k2, k3, k4, xt);
+                rk4_step(pl, ta, h, rs->x, u_in, k1, k2, k3, k4, xt);
                 rs->t = tk + (s + 1) * h;
                 for (i = 0; i < nx; i++) {
                     if (!isfinite(rs->x[i])) { rs->status = 2; rs->t_event = rs->t; return 2; }

@@ -24,6 +24,25 @@ typedef struct {
     const void *config;
 } mb_controller;
 
+/* Fault kinds (codes of magbearing.sim.faults): sensor kinds act on output `channel`
+ * (every kind before the ADC, STUCK after it), actuator kinds on input `channel`. */
+enum {
+    MB_FAULT_DROPOUT = 1, MB_FAULT_BIAS = 2, MB_FAULT_GAIN = 3, MB_FAULT_SPIKES = 4,
+    MB_FAULT_NOISE_BURST = 5, MB_FAULT_DELAY = 6, MB_FAULT_STUCK = 7,
+    MB_FAULT_VOLTAGE_SAG = 11, MB_FAULT_GAIN_DROP = 12, MB_FAULT_COIL_OPEN = 13
+};
+
+typedef struct {
+    int kind;               /* MB_FAULT_* */
+    int channel;            /* output (sensor kinds) or input (actuator kinds) index */
+    long k_start, k_end;    /* active on samples k_start <= k < k_end */
+    double value;           /* dropout value, bias, gain, voltage-sag fraction */
+    const double *series;   /* [k_end - k_start] added values (spikes, noise burst) or NULL */
+    long delay;             /* DELAY: samples */
+    double *buffer;         /* DELAY: ring of delay + 1 readings; STUCK: [1] held value
+                               (NaN: none yet) */
+} mb_fault;
+
 typedef struct {
     double ts;              /* control sample time [s] */
     int substeps;           /* RK4 steps per sample */
@@ -37,6 +56,8 @@ typedef struct {
     int controller_on;      /* 0: the input stays at u_init */
     const double *injection; /* [n_samples][nu] test signal added to the command before
                                 saturation (an excitation at the controller output), or NULL */
+    int n_faults;           /* entries of `faults`; 0: no fault (the loop skips them) */
+    mb_fault *faults;       /* [n_faults] sensor and actuator faults (magbearing.sim.faults) */
 } mb_config;
 
 typedef struct {
@@ -48,6 +69,8 @@ typedef struct {
     double t_event;         /* time of the stopping event [s] */
     int status;             /* 0 running/completed, 1 event, 2 diverged */
     long faults;            /* samples where the controller raised its fault flag */
+    double *u_app;          /* [nu] input applied to the plant (u_held after actuator
+                               faults); read only when cfg->n_faults > 0 */
 } mb_run_state;
 
 typedef struct {

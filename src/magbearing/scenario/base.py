@@ -107,9 +107,18 @@ class Section(BaseModel):
     __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
 
 
+# the shared [design] and [[faults]] sections (their module uses the helpers above)
+from magbearing.scenario.faults import (MAX_FAULTS, DesignParameters,  # noqa: E402
+                                        FaultSpec, design_parameters)
+
+
 class ScenarioHeader(Section):
     """The keys every scenario file starts with, whatever its plant. A kit's scenario
-    subclasses it and adds ``plant`` (a section with ``model``, the kit's name) and the rest."""
+    subclasses it and adds ``plant`` (a section with ``model``, the kit's name) and the rest.
+
+    ``[design]`` (optional) holds the parameters the controller is designed on
+    (:meth:`design_params`; absent: the plant's), ``[[faults]]`` the sensor and actuator
+    faults of the run (``magbearing.scenario.faults``)."""
 
     toml_path: ClassVar[str] = ""
     name: str = Field(..., strict=True, min_length=1, description="scenario name")
@@ -117,6 +126,36 @@ class ScenarioHeader(Section):
     t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
     seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
                       json_schema_extra={"unit": "1"})
+    design: DesignParameters | None = Field(
+        None, description="parameters the controller is designed on (default: the plant's)")
+    faults: tuple[FaultSpec, ...] = Field(
+        (), max_length=MAX_FAULTS, description=f"sensor and actuator faults (at most "
+        f"{MAX_FAULTS})", json_schema_extra={"allowed": f"at most {MAX_FAULTS} entries"})
+    _design_params: Any = PrivateAttr(default=None)
+
+    @model_validator(mode="after")
+    def _build_design_params(self):
+        self._design_params = design_parameters(self) if self.design is not None else None
+        return self
+
+    def design_params(self) -> Any:
+        """The parameters the controller is designed on: those of ``[design]`` when the
+        scenario has it, else the plant's (``plant.params()``)."""
+        if self.design is None:
+            return self.plant.params()
+        if self._design_params is None:
+            self._design_params = design_parameters(self)
+        return self._design_params
+
+    def design_parameters_summary(self) -> dict[str, Any] | None:
+        """What the design used, for a run's summary: None without ``[design]``."""
+        if self.design is None:
+            return None
+        return {"parameter_set": (self.design.parameter_set if self.design.parameter_set
+                                  is not None else self.plant.parameter_set),
+                "overrides": dict(self.design.overrides),
+                "plant_parameter_set": self.plant.parameter_set,
+                "plant_overrides": dict(self.plant.overrides)}
 
     def replace(self, key: str, value: Any, *more: Any) -> "ScenarioHeader":
         """A new scenario with the values at dotted key paths changed; ``self`` is unchanged.

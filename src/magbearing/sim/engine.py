@@ -20,6 +20,10 @@ Timing contract (each clause has a test in tests/unit/test_engine_contract.py):
    event time interpolated linearly in the step. A non-finite state stops the run with
    status "diverged".
 7. The controller switched off (``controller_on=False``) leaves the input at u_init.
+8. Faults (``LoopSetup.faults``, ``magbearing.sim.faults``): sensor faults change the
+   reading of clause 2 after the noise and before the ADC (``stuck`` after the ADC);
+   actuator faults change the input applied to the plant on [t_k, t_k+1) (and read by the
+   sensors at t_k+1) from the held command of clause 4, which is logged as the command.
 
 The engine knows no plant or controller: it uses a ``magbearing.kit.Plant`` and a
 ``magbearing.kit.DiscreteController`` (explicit state: ``init()``, ``step(t, y, state)``;
@@ -39,6 +43,8 @@ import numpy as np
 
 from magbearing.kit import Plant
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel, quantize
+from magbearing.sim.faults import (FaultState, apply_actuator_faults, apply_sensor_faults,
+                                   c_fault_table, resolve_faults)
 from magbearing.sim.integrators import rk4
 from magbearing.sim.result import SimResult, Signals
 
@@ -79,6 +85,7 @@ class LoopSetup:
     u_init: tuple[float, ...] | None = None
     injection: np.ndarray | None = None       # (n_samples, nu) added to the command
     info: dict = field(default_factory=dict)
+    faults: tuple = ()                        # fault specs (magbearing.sim.faults)
 
     def noise(self, n: int) -> np.ndarray | None:
         std = np.array([s.noise_std for s in self.sensors])
@@ -122,25 +129,33 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
     n, ts, p = timing.n_samples, timing.ts, plant.params
     h = ts / timing.substeps
     noise = setup.noise(n)
+    faults = FaultState(resolve_faults(setup.faults, plant, ts, n)) if setup.faults else None
+    lo = [a.lo for a in setup.actuators]
+    hi = [a.hi for a in setup.actuators]
     X, Y = np.zeros((n, plant.nx)), np.zeros((n, plant.ny))
     U, UA = np.zeros((n, plant.nu)), np.zeros((n, plant.nu))
     u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
     u_held, u_next = u_init.copy(), u_init.copy()
+    u_app = u_init.copy()
     x = x0.copy()
     running = setup.controller_on
     state = controller.init() if running else None
-    faults = 0
+    flagged = 0
     status, t_stop = 0, n * ts
     last_report = time.monotonic()
     for k in range(n):
         tk = k * ts
-        y = np.array(plant.output(tk, x, u_held, p), float)
+        y = np.array(plant.output(tk, x, u_app if faults else u_held, p), float)
         if noise is not None:
             y = y + noise[k]
+        if faults:
+            apply_sensor_faults(faults, k, y, after_adc=False)
         y = np.array([quantize(v, s.adc_bits, s.lo, s.hi) for v, s in zip(y, setup.sensors)])
+        if faults:
+            apply_sensor_faults(faults, k, y, after_adc=True)
         if setup.controller_on:
             u, state, flags = controller.step(tk, y, state)
-            faults += int(flags != 0)
+            flagged += int(flags != 0)
             u = np.array(u, float)
             u = np.where(np.isnan(u), 0.0, u)
             if setup.injection is not None:
@@ -152,8 +167,9 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
             u_held, u_next = u_next, u
         else:
             u_held = u
-        X[k], Y[k], U[k], UA[k] = x, y, u, u_held
-        x, status, t_ev = _advance(plant, x, u_held, tk, ts, h, timing)
+        u_app = apply_actuator_faults(faults, k, u_held, lo, hi) if faults else u_held
+        X[k], Y[k], U[k], UA[k] = x, y, u, u_app
+        x, status, t_ev = _advance(plant, x, u_app, tk, ts, h, timing)
         if status:
             t_stop = t_ev
             n = k + 1
@@ -161,7 +177,7 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
         if progress is not None and time.monotonic() - last_report > 0.5:
             progress((k + 1) / timing.n_samples)
             last_report = time.monotonic()
-    info = {"engine": "python", "integrator": timing.integrator, "controller_faults": faults,
+    info = {"engine": "python", "integrator": timing.integrator, "controller_faults": flagged,
             "controller_counters": controller.counters(state) if running else {}, **setup.info}
     return _result(plant, np.arange(n) * ts, X[:n], Y[:n], U[:n], UA[:n], status, t_stop, info)
 
@@ -238,14 +254,18 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
         cfg.injection = ffi.cast("double *", ffi.from_buffer(inj))
     else:
         cfg.injection = ffi.NULL
+    fault_rows = resolve_faults(setup.faults, plant, timing.ts, n) if setup.faults else ()
+    fault_table, keep_f = c_fault_table(ffi, fault_rows) if fault_rows else (ffi.NULL, [])
+    cfg.n_faults, cfg.faults = len(fault_rows), fault_table
     u_init = np.array(setup.u_init if setup.u_init is not None else np.zeros(plant.nu), float)
     x = x0.copy()
-    u_held, u_next = u_init.copy(), u_init.copy()
+    u_held, u_next, u_app = u_init.copy(), u_init.copy(), u_init.copy()
     rs = ffi.new("mb_run_state *")
     rs.k, rs.t = 0, 0.0
     rs.x = ffi.cast("double *", ffi.from_buffer(x))
     rs.u_held = ffi.cast("double *", ffi.from_buffer(u_held))
     rs.u_next = ffi.cast("double *", ffi.from_buffer(u_next))
+    rs.u_app = ffi.cast("double *", ffi.from_buffer(u_app))
     T, X, Y = np.zeros(n), np.zeros((n, plant.nx)), np.zeros((n, plant.ny))
     U, UA = np.zeros((n, plant.nu)), np.zeros((n, plant.nu))
     log = ffi.new("mb_log *")
@@ -261,7 +281,7 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
         if progress is not None and time.monotonic() - t0 > 0.5:
             progress(rs.k / n)
     counters = binding.counters() if binding is not None else {}
-    del keep_p, binding
+    del keep_p, binding, keep_f
     m = int(rs.k)
     t_stop = rs.t_event if status else n * timing.ts
     info = {"engine": "compiled", "integrator": "rk4", "controller_faults": int(rs.faults),

@@ -10,6 +10,7 @@ one).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -20,6 +21,7 @@ from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.pid import PIDChannel, PIDForm
 from magbearing.synthesis.place import DesignError
 from magbearing.kit import Run
+from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 from magbearing.sim.plant import PlantModel
@@ -70,7 +72,10 @@ def setpoint_profile(sc: BallScenario, p: BallParams) -> tuple[float, tuple]:
 
 
 def gains_of(sc: BallScenario, p: BallParams) -> design.PIDGains:
-    c = sc.controller
+    return _gains(sc.controller, p)
+
+
+def _gains(c, p: BallParams) -> design.PIDGains:
     if c.gains == "explicit":
         tf = c.derivative_filter_time if c.derivative_filter_time is not None else 0.0
         return design.PIDGains(kp=c.kp, ki=c.ki, kd=c.kd, tf=tf)
@@ -79,28 +84,40 @@ def gains_of(sc: BallScenario, p: BallParams) -> design.PIDGains:
                        integral_time=tu.integral_time, filter_ratio=tu.filter_ratio)
 
 
+@functools.lru_cache(maxsize=16)
+def design_pid(d: BallParams, c, r0: float, profile: tuple):
+    """(gains, sampled closed loop, PID form) designed on the parameters ``d`` (the
+    design's: ``[design]``, default the plant's) for the controller section ``c``: a
+    function of these inputs alone, memoized (many perturbed plants, one design)."""
+    lev = design.levitation_point(d)
+    gains = _gains(c, d)
+    loop = design.closed_loop(d, gains, c.sample_time, delay=c.compute_delay)
+    if not loop["stable"]:
+        raise DesignError(
+            f"controller.gains: the sampled loop is unstable with kp = {gains.kp:.6g} A/m, "
+            f"ki = {gains.ki:.6g} A/(m s), kd = {gains.kd:.6g} A s/m at sample_time = "
+            f"{c.sample_time:g} s (largest closed-loop |z| = {loop['max_pole_modulus']:.4f}"
+            "); allowed: gains giving a stable loop")
+    channel = PIDChannel(y_index=0, u_index=0, setpoint=r0, kp=gains.kp, ki=gains.ki,
+                         kd=gains.kd, tf=gains.tf, bias=lev.current, lo=0.0,
+                         hi=d.current_limit, profile=profile)
+    form = PIDForm(ts=c.sample_time, channels=(channel,), nu=1, ny=1,
+                   title="levitated ball: PID on the gap, coil current out")
+    return gains, loop, form
+
+
 def build_case(sc: BallScenario) -> BallCase:
     """Gains (tuned or explicit), the sampled closed-loop check (DesignError when it is
-    unstable), the PID form and the loop."""
+    unstable), the PID form, all on the design's parameters, and the loop with the
+    plant's."""
     p = sc.params()
+    d = sc.design_params()
     c = sc.controller
-    lev = design.levitation_point(p)
-    r0, profile = setpoint_profile(sc, p)
+    lev = design.levitation_point(d)
+    r0, profile = setpoint_profile(sc, d)
     form = controller = gains = loop = None
     if c.type == "pid":
-        gains = gains_of(sc, p)
-        loop = design.closed_loop(p, gains, c.sample_time, delay=c.compute_delay)
-        if not loop["stable"]:
-            raise DesignError(
-                f"controller.gains: the sampled loop is unstable with kp = {gains.kp:.6g} A/m, "
-                f"ki = {gains.ki:.6g} A/(m s), kd = {gains.kd:.6g} A s/m at sample_time = "
-                f"{c.sample_time:g} s (largest closed-loop |z| = {loop['max_pole_modulus']:.4f}"
-                "); allowed: gains giving a stable loop")
-        channel = PIDChannel(y_index=0, u_index=0, setpoint=r0, kp=gains.kp, ki=gains.ki,
-                             kd=gains.kd, tf=gains.tf, bias=lev.current, lo=0.0,
-                             hi=p.current_limit, profile=profile)
-        form = PIDForm(ts=c.sample_time, channels=(channel,), nu=1, ny=1,
-                       title="levitated ball: PID on the gap, coil current out")
+        gains, loop, form = design_pid(d, c, r0, profile)
         controller = GeneratedController(form)
     g = sc.sensors.gap
     sensors = (SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range),)
@@ -110,7 +127,8 @@ def build_case(sc: BallScenario) -> BallCase:
     timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
                     delay=c.compute_delay, integrator=sc.simulation.integrator)
     setup = LoopSetup(sensors=sensors, actuators=actuators, seed=sc.seed,
-                      controller_on=c.type == "pid", u_init=(x0[2],))
+                      controller_on=c.type == "pid", u_init=(x0[2],),
+                      faults=check_fault_channels(sc.faults, ball_plant(p), c.sample_time))
     return BallCase(scenario=sc, plant=ball_plant(p), controller=controller, timing=timing,
                     setup=setup, x0=tuple(float(v) for v in x0), params=p, form=form,
                     levitation=lev, gains=gains, closed_loop=loop, r0=r0, profile=profile)
@@ -230,6 +248,9 @@ def summarize(case: BallCase, run: Run) -> dict[str, Any]:
         "counters": counters,
         "metrics": metrics(case, run),
         "design": design_summary(case),
+        **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
+           else {}),
+        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
     }
 
 

@@ -3,6 +3,7 @@ and figures of a run."""
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from typing import Any, Callable
@@ -17,6 +18,7 @@ from magbearing.plants.bsm.internal_model_design import (BSMInternalModelDesign,
                                                          design_bsm_internal_model)
 from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
 from magbearing.plants.bsm.scenario import BSMScenario
+from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 from magbearing.sim.plant import PlantModel
@@ -64,21 +66,30 @@ def _description(sc: BSMScenario) -> str:
     return kind
 
 
+# The design is a function of the design inputs alone (the design's parameters, the
+# controller section, the speed profile), memoized: runs of many perturbed plants under
+# one design (a sweep, a mismatch study) design once.
+_baseline_design = functools.lru_cache(maxsize=16)(design_bsm_baseline)
+_internal_model_design = functools.lru_cache(maxsize=16)(design_bsm_internal_model)
+
+
 def build_case(sc: BSMScenario) -> Case:
-    """Design the controller and assemble the loop (raises DesignError on a bad design)."""
+    """Design the controller on the design's parameters (``[design]``, default the
+    plant's) and assemble the loop with the plant's (raises DesignError on a bad design)."""
     p = sc.params()
+    d = sc.design_params()
     profile = sc.speed.command()
     plant = bsm_plant_model(BSMPlantInputs(p, _disturbances(sc)))
     ctl = sc.controller
     design = controller = None
     if ctl.type == "baseline":
-        design = design_bsm_baseline(p, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
+        design = _baseline_design(d, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
                                      observer_poles=ctl.observer_poles_complex(),
                                      drive_poles=ctl.drive_poles_complex(),
                                      delay=ctl.compute_delay, speed_profile=profile)
     elif ctl.type in ("internal_model", "notch"):
-        design = design_bsm_internal_model(
-            p, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
+        design = _internal_model_design(
+            d, ts=ctl.sample_time, state_poles=ctl.state_poles_complex(),
             observer_poles=ctl.observer_poles_complex(), drive_poles=ctl.drive_poles_complex(),
             delay=ctl.compute_delay, speed_profile=profile, harmonics=ctl.harmonics,
             constant=ctl.constant_mode, omega_range=sc.scheduled_range(),
@@ -100,7 +111,8 @@ def build_case(sc: BSMScenario) -> Case:
     timing = Timing(ts=ctl.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
                     delay=ctl.compute_delay, integrator=sc.simulation.integrator)
     setup = LoopSetup(sensors=_sensors(sc), actuators=act, seed=sc.seed,
-                      controller_on=ctl.type != "off", u_init=u_init)
+                      controller_on=ctl.type != "off", u_init=u_init,
+                      faults=check_fault_channels(sc.faults, plant, ctl.sample_time))
     return Case(scenario=sc, plant=plant, controller=controller, design=design, timing=timing,
                 setup=setup, x0=x0, speed_profile=profile)
 
@@ -134,6 +146,11 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
     result = run.result
     counters = dict(result.info.get("controller_counters", {}))
     ran = case.controller.implementation if case.controller is not None else "built-in"
+    extra = {}
+    if case.scenario.design is not None:
+        extra["design_parameters"] = case.scenario.design_parameters_summary()
+    if case.scenario.faults:
+        extra["faults"] = [f.model_dump() for f in case.scenario.faults]
     return {
         "scenario": case.scenario.name,
         "status": result.status,
@@ -149,6 +166,7 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
         "warnings": list(getattr(case.design, "warnings", ())),
         "windows": window_summaries(case, run),
         "sensitivity_iso14839_3": sensitivity_summary(case),
+        **extra,
     }
 
 
@@ -242,8 +260,10 @@ def check(case: Case) -> list[str]:
         speeds = sorted(set(np.linspace(lo, hi, 5).tolist()))
         grid = np.array([lo, hi])
     worst, at = 0.0, speeds[0]
+    truth = case.scenario.params() if case.scenario.design is not None else None
     for w in speeds:
-        m = float(np.abs(sampled_loop_poles(form, w, delay=case.scenario.controller.compute_delay)).max())
+        m = float(np.abs(sampled_loop_poles(form, w, delay=case.scenario.controller.compute_delay,
+                                            plant_params=truth)).max())
         if m > worst:
             worst, at = m, w
     if not worst < 1.0:

@@ -28,9 +28,11 @@ _PAIRS = ((0, 1), (3, 4), (6, 7))
 _SUBSTEPS = 64
 
 
-def _sample_map(form: BSMControllerForm, omega: float, delay: bool, z: np.ndarray) -> np.ndarray:
-    """One sample of the loop from the reduced state z (see ``sampled_loop_matrix``)."""
-    p = form.params
+def _sample_map(form: BSMControllerForm, omega: float, delay: bool, z: np.ndarray,
+                plant_params=None) -> np.ndarray:
+    """One sample of the loop from the reduced state z (see ``sampled_loop_matrix``); the
+    plant has ``plant_params`` (default: the controller's own ``form.params``)."""
+    p = form.params if plant_params is None else plant_params
     nxi = form.nxi
     x = np.zeros(9)
     x[[0, 1, 3, 4, 6, 7]] = z[:6]
@@ -63,7 +65,7 @@ def _rotation(theta: float, nxi: int, delay: bool) -> np.ndarray:
 
 
 def sampled_loop_matrix(form: BSMControllerForm, omega: float, *, delay: bool = False,
-                        scale: float = 1e-6) -> np.ndarray:
+                        scale: float = 1e-6, plant_params=None) -> np.ndarray:
     """One-sample map of the linearized sampled-data loop in the rotor-fixed frame.
 
     Reduced state: [i_x, i_y, x, y, v_x, v_y, xi_x (nxi), xi_y (nxi), (u_x, u_y held)].
@@ -72,10 +74,14 @@ def sampled_loop_matrix(form: BSMControllerForm, omega: float, *, delay: bool = 
     """
     nxi = form.nxi
     n = 6 + 2 * nxi + (2 if delay else 0)
-    J = central_jacobian(lambda z: _sample_map(form, omega, delay, z), n, scale=scale)
+    J = central_jacobian(lambda z: _sample_map(form, omega, delay, z, plant_params), n,
+                         scale=scale)
     return _rotation(-omega * form.ts, nxi, delay) @ J
 
 
-def sampled_loop_poles(form: BSMControllerForm, omega: float, *, delay: bool = False) -> np.ndarray:
-    """Closed-loop poles (z-plane) of the linearized sampled-data bearing loop."""
-    return np.linalg.eigvals(sampled_loop_matrix(form, omega, delay=delay))
+def sampled_loop_poles(form: BSMControllerForm, omega: float, *, delay: bool = False,
+                       plant_params=None) -> np.ndarray:
+    """Closed-loop poles (z-plane) of the linearized sampled-data bearing loop; the plant
+    has ``plant_params`` (default: the parameters the controller was designed on)."""
+    return np.linalg.eigvals(sampled_loop_matrix(form, omega, delay=delay,
+                                                 plant_params=plant_params))

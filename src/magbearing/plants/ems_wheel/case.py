@@ -10,6 +10,7 @@ what happened (``levitation``: lift-off, contacts, levitating at the end).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -25,6 +26,7 @@ from magbearing.plants.ems_wheel.model import (RIM_NODES, EMSPlantInputs, Levita
                                               ems_plant_model, levitated_state,
                                               levitation_point, rest_state, tilt_range)
 from magbearing.plants.ems_wheel.scenario import EMSScenario
+from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 from magbearing.sim.plant import PlantModel
@@ -49,8 +51,7 @@ class Case:
     x0: tuple[float, ...]
 
 
-def _gains(sc: EMSScenario, loops: dict[str, LoopModel]):
-    c = sc.controller
+def _gains_of(c, loops: dict[str, LoopModel]):
     if c.gains == "explicit":
         tf = c.filter_time()
         return {n: PIDGains(c.kp[j], c.ki[j], c.kd[j], tf) for j, n in enumerate(LOOPS)}, None
@@ -68,25 +69,23 @@ def _gains(sc: EMSScenario, loops: dict[str, LoopModel]):
             for n, r in res.items()}, info
 
 
-def build_case(sc: EMSScenario) -> Case:
-    """Tune or take the gains, analyze the loops (DesignError when ``require_stable`` and a
-    loop is unstable) and assemble the sampled-data loop."""
-    p = sc.params()
-    c = sc.controller
-    pushes = tuple(Push(q.t_start, q.duration, q.peak, q.x, q.y) for q in sc.push)
-    inputs = EMSPlantInputs(p, sc.plant.amplifier, pushes)
-    plant = ems_plant_model(inputs)
-    lev = levitation_point(p, c.z_ref)
-    nominal_gap = c.nominal_gap_or_default(p.gap_rest)
-    loops = loop_models(p, c.z_ref, ts=c.sample_time, delay=c.compute_delay,
-                        amplifier=sc.plant.amplifier, force_law=c.force_law,
+@functools.lru_cache(maxsize=16)
+def design_ems(d, amplifier: str, c, source: str):
+    """The design on the parameters ``d`` (the design's, ``[design]`` or the plant's), the
+    plant's amplifier and the controller section ``c``: (levitation point, nominal gap,
+    loop models, gains, tuning, loop analysis, controller form). A function of these inputs
+    alone, memoized: many perturbed plants under one design design once."""
+    lev = levitation_point(d, c.z_ref)
+    nominal_gap = c.nominal_gap_or_default(d.gap_rest)
+    loops = loop_models(d, c.z_ref, ts=c.sample_time, delay=c.compute_delay,
+                        amplifier=amplifier, force_law=c.force_law,
                         model=c.loop_model, nominal_gap=nominal_gap)
-    controller = form = None
+    form = None
     gains: dict[str, PIDGains] = {}
     analysis: dict[str, dict] = {}
     tuning = None
     if c.type == "pid":
-        gains, tuning = _gains(sc, loops)
+        gains, tuning = _gains_of(c, loops)
         gain = (nominal_gap / lev.gap) ** 2
         analysis = analyze(loops, gains, alternative_models(loops, gain))
         bad = [n for n in LOOPS if analysis[n]["verdict"] == "unstable"]
@@ -100,9 +99,9 @@ def build_case(sc: EMSScenario) -> Case:
                 f"{c.force_law} law, {c.loop_model} loop model); allowed: gains giving "
                 f"stable loops, or require_stable = false to simulate anyway")
         form = EMSControllerForm(
-            ts=c.sample_time, mass=p.mass, gravity=p.gravity, k_mag=p.k_mag,
-            magnet_radius=p.magnet_radius, sensor_offset=p.sensor_offset, gap_rest=p.gap_rest,
-            sensor_gap_rest=p.sensor_gap_rest, current_limit=p.current_limit, ref=c.ref(),
+            ts=c.sample_time, mass=d.mass, gravity=d.gravity, k_mag=d.k_mag,
+            magnet_radius=d.magnet_radius, sensor_offset=d.sensor_offset, gap_rest=d.gap_rest,
+            sensor_gap_rest=d.sensor_gap_rest, current_limit=d.current_limit, ref=c.ref(),
             ramp_time=c.ramp_time, kp=tuple(gains[n].kp for n in LOOPS),
             ki=tuple(gains[n].ki for n in LOOPS), kd=tuple(gains[n].kd for n in LOOPS),
             tf=tuple(gains[n].tf for n in LOOPS),
@@ -110,18 +109,33 @@ def build_case(sc: EMSScenario) -> Case:
             anti_windup=c.anti_windup, tracking_time=c.tracking_time,
             force_law=c.force_law,
             nominal_gap=nominal_gap if c.force_law == "nominal_gap" else 0.0,
-            derivative_start=c.derivative_start, source=sc.name)
-        controller = GeneratedController(form)
+            derivative_start=c.derivative_start, source=source)
+    return lev, nominal_gap, loops, gains, tuning, analysis, form
+
+
+def build_case(sc: EMSScenario) -> Case:
+    """Tune or take the gains on the design's parameters (``[design]``, default the
+    plant's), analyze the loops (DesignError when ``require_stable`` and a loop is unstable)
+    and assemble the sampled-data loop with the plant's parameters."""
+    p = sc.params()
+    c = sc.controller
+    pushes = tuple(Push(q.t_start, q.duration, q.peak, q.x, q.y) for q in sc.push)
+    inputs = EMSPlantInputs(p, sc.plant.amplifier, pushes)
+    plant = ems_plant_model(inputs)
+    lev, nominal_gap, loops, gains, tuning, analysis, form = design_ems(
+        sc.design_params(), sc.plant.amplifier, c, sc.name)
+    controller = GeneratedController(form) if form is not None else None
     g = sc.sensors.gap
     sensors = tuple(SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range) for _ in range(4))
     act = tuple(ActuatorChannel(0.0, p.current_limit, sc.actuators.dac_bits) for _ in range(4))
     levitated = sc.initial.start == "levitated"
     x0 = levitated_state(inputs, c.z_ref) if levitated else rest_state(inputs)
-    u_init = (lev.current,) * 4 if levitated else (0.0,) * 4
+    u_hold = levitation_point(p, c.z_ref).current      # the plant's levitation current
+    u_init = (u_hold,) * 4 if levitated else (0.0,) * 4
     timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
                     delay=c.compute_delay, integrator=sc.simulation.integrator)
     setup = LoopSetup(sensors=sensors, actuators=act, seed=sc.seed, controller_on=c.type == "pid",
-                      u_init=u_init)
+                      u_init=u_init, faults=check_fault_channels(sc.faults, plant, c.sample_time))
     return Case(scenario=sc, plant=plant, inputs=inputs, controller=controller, form=form,
                 levitation=lev, loops=loops, gains=gains, loop_analysis=analysis, tuning=tuning,
                 timing=timing, setup=setup, x0=tuple(float(v) for v in x0))
@@ -225,6 +239,9 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
         "stops": stops_summary(case),
         "loop_model": loop_model_summary(case),
         "loops": case.loop_analysis,
+        **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
+           else {}),
+        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
     }
 
 
@@ -270,7 +287,7 @@ def figures(case: Case, run: Run) -> dict:
 def design_summary(case: Case) -> dict:
     sc = case.scenario
     lev = case.levitation
-    p = sc.params()
+    p = sc.design_params()
     return {
         "plant": {"amplifier": sc.plant.amplifier, "k_mag_N_m2_per_A2": p.k_mag,
                   "levitation_gap_m": lev.gap, "force_per_magnet_N": lev.force,
