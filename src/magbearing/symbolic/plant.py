@@ -1,0 +1,381 @@
+"""From a description to a plant the engine runs: ``load_description``, ``build_plant``
+and :class:`SymbolicPlant` (a ``magbearing.kit.Plant`` with its Jacobians, operating point
+and linearization).
+
+The Python functions are the generated Python of :mod:`magbearing.symbolic.sources`; the
+compiled twin is the generated C, built by ``magbearing._core.build.load_kit_library``
+(``generated=``) into a library cached by a hash of its text. What is generated depends on
+the description's expressions only (the parameter values are run-time values), so it is
+made once per description content and shared by every plant built from it.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import importlib
+import importlib.util
+import math
+import sys
+import threading
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import sympy as sp
+
+from magbearing.sim.plant import PlantModel
+from magbearing.symbolic import sources
+from magbearing.symbolic.description import Description, SymbolicError
+
+__all__ = ["SymbolicPlant", "build_plant", "load_description", "generated_artifacts"]
+
+_LOCK = threading.Lock()
+_FILE_CACHE: dict[tuple, Description] = {}
+_ARTIFACTS: dict[str, "_Artifacts"] = {}
+
+
+# ----------------------------------------------------------------------------- loading
+def _looks_like_path(text: str) -> bool:
+    return text.endswith(".py") or "/" in text or "\\" in text
+
+
+def _exec_error(path: Path, exc: BaseException) -> SymbolicError:
+    if isinstance(exc, SymbolicError):
+        return SymbolicError(f"{path.name}: {exc}")
+    line = next((fr.lineno for fr in reversed(traceback.extract_tb(exc.__traceback__))
+                 if Path(fr.filename).resolve() == path), None)
+    where = f"{path.name}, line {line}" if line else path.name
+    text = " ".join(str(exc).split())[:200]
+    return SymbolicError(f"{where}: {type(exc).__name__}: {text}")
+
+
+def load_description(source: str | Path) -> Description:
+    """The ``DESCRIPTION`` of a description file (a path ending in ``.py``) or of an
+    importable module (a dotted name), validated. A file is read again when it changed."""
+    text = str(source)
+    if isinstance(source, Path) or _looks_like_path(text) or Path(text).is_file():
+        path = Path(text).expanduser().resolve()
+        if not path.is_file():
+            raise SymbolicError(f"description file {text!r} not found")
+        stat = path.stat()
+        key = (str(path), stat.st_mtime_ns, stat.st_size)
+        with _LOCK:
+            if key in _FILE_CACHE:
+                return _FILE_CACHE[key]
+        digest = hashlib.sha256(str(path).encode()).hexdigest()[:16]
+        spec = importlib.util.spec_from_file_location(f"magbearing_description_{digest}", path)
+        module = importlib.util.module_from_spec(spec)
+        try:
+            spec.loader.exec_module(module)
+        except Exception as exc:  # noqa: BLE001 - the user's file: one line, never a traceback
+            raise _exec_error(path, exc) from None
+        d = _description_of(module, path.name)
+        with _LOCK:
+            _FILE_CACHE[key] = d
+        return d
+    try:
+        module = importlib.import_module(text)
+    except ModuleNotFoundError as exc:
+        raise SymbolicError(f"description module {text!r} not found ({exc.name!r} is not "
+                            "installed); give a module name or a file path ending in .py") from None
+    except Exception as exc:  # noqa: BLE001
+        path = Path(getattr(sys.modules.get(text), "__file__", "") or text)
+        raise _exec_error(path, exc) from None
+    return _description_of(module, text)
+
+
+def _description_of(module, where: str) -> Description:
+    d = getattr(module, "DESCRIPTION", None)
+    if not isinstance(d, Description):
+        raise SymbolicError(f"{where}: no DESCRIPTION (a magbearing.symbolic.Description); end "
+                            "the file with DESCRIPTION = d")
+    return d.validate()
+
+
+# ----------------------------------------------------------------------------- generation
+@dataclass
+class _Artifacts:
+    """What is generated once per description content."""
+
+    python: dict
+    c_text: str
+    jac: tuple
+    _library: Any = None
+
+    def library(self):
+        if self._library is None:
+            from magbearing._core.build import load_kit_library
+
+            self._library = load_kit_library(sources.PACKAGE, (sources.HEADER,), (),
+                                             generated=((sources.SOURCE, self.c_text),))
+        return self._library
+
+
+def generated_artifacts(d: Description) -> _Artifacts:
+    """The generated Python functions, C text and symbolic Jacobians of ``d`` (made once
+    per content)."""
+    key = hashlib.sha256(d.content_key().encode()).hexdigest()
+    with _LOCK:
+        art = _ARTIFACTS.get(key)
+    if art is None:
+        art = _Artifacts(python=sources.python_functions(d), c_text=sources.c_source(d),
+                         jac=sources.jacobian_exprs(d))
+        with _LOCK:
+            _ARTIFACTS.setdefault(key, art)
+            art = _ARTIFACTS[key]
+    return art
+
+
+def parameter_vector(d: Description, overrides: dict[str, float] | None = None) -> np.ndarray:
+    """The parameter values in the order of ``d.parameters``, overrides applied and
+    checked against each parameter's [low, high]."""
+    values = {p.name: p.value for p in d.parameters}
+    for name, v in (overrides or {}).items():
+        if name not in values:
+            close = difflib.get_close_matches(str(name), list(values), n=1, cutoff=0.6)
+            hint = f"; did you mean {close[0]!r}?" if close else ""
+            raise SymbolicError(f"{d.name}: override {name!r} is not a parameter{hint} "
+                                f"(allowed: {', '.join(values) or 'none'})")
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise SymbolicError(f"{d.name}: parameter {name!r} = {v!r} is not a number")
+        values[name] = float(v)
+    for p in d.parameters:
+        v = values[p.name]
+        if not math.isfinite(v):
+            raise SymbolicError(f"{d.name}: parameter {p.name!r} = {v!r} is not finite")
+        if not p.low <= v <= p.high:
+            raise SymbolicError(f"{d.name}: parameter {p.name!r} = {v:g} is outside "
+                                f"[{p.low:g}, {p.high:g}] {p.unit}")
+    return np.array([values[p.name] for p in d.parameters], dtype=float)
+
+
+# ----------------------------------------------------------------------------- operating point
+def _start(d: Description, name: str, kind: str) -> float:
+    if d.op is not None and name in d.op.guess:
+        return d.op.guess[name]
+    q = d.quantity(name)
+    if kind == "state":
+        return q.initial
+    lo, hi = q.low, q.high
+    if math.isfinite(lo) and math.isfinite(hi):
+        return 0.5 * (lo + hi)
+    return min(max(0.0, lo), hi)
+
+
+def solve_operating_point(d: Description, pvals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(x0, u0): the description's operating point, unknowns solved from rhs = 0."""
+    x0 = np.array([q.initial for q in d.states], float)
+    u0 = np.zeros(len(d.inputs))
+    if d.op is None:
+        return x0, np.clip(np.zeros(len(d.inputs)), [q.low for q in d.inputs],
+                           [q.high for q in d.inputs])
+    psub = {p.symbol: sp.Float(v) for p, v in zip(d.parameters, pvals)}
+    unknown: list[tuple[str, int, sp.Symbol]] = []
+    fixed: dict[sp.Symbol, sp.Expr] = {d.time: sp.S.Zero}
+    for kind, qs, given, vec in (("state", d.states, d.op.states, x0),
+                                 ("input", d.inputs, d.op.inputs, u0)):
+        for j, q in enumerate(qs):
+            v = given.get(q.name)
+            if v is None:
+                unknown.append((kind, j, q.symbol))
+                vec[j] = _start(d, q.name, kind)
+            else:
+                vec[j] = v
+                fixed[q.symbol] = sp.Float(v)
+    if unknown:
+        qsyms = [s for _k, _j, s in unknown]
+        eqs = [sources.differentiable(d.rhs_of[n]).xreplace(psub).xreplace(fixed)
+               for n in d.state_names]
+        eqs = [e for e in eqs if e != 0]
+        names = ", ".join(repr(s.name) for s in qsyms)
+        if len(eqs) < len(qsyms):
+            raise SymbolicError(f"{d.name}: operating point: {len(qsyms)} unknowns ({names}) but "
+                                f"only {len(eqs)} equations of rhs = 0 involve them; give some "
+                                "of them a value")
+        J = sp.Matrix(eqs).jacobian(qsyms)
+        for j, s in enumerate(qsyms):
+            if all(J[i, j] == 0 for i in range(J.rows)):
+                raise SymbolicError(f"{d.name}: operating point: the Jacobian of rhs = 0 with "
+                                    f"respect to {s.name!r} is singular ({s.name!r} enters no "
+                                    f"equation); give {s.name!r} a value")
+        x = _newton(d, eqs, J, qsyms, np.array([x0[j] if k == "state" else u0[j]
+                                               for k, j, _s in unknown]))
+        for (kind, j, s), v in zip(unknown, x):
+            (x0 if kind == "state" else u0)[j] = v
+    for kind, qs, vec in (("state", d.states, x0), ("input", d.inputs, u0)):
+        for q, v in zip(qs, vec):
+            if not math.isfinite(v):
+                raise SymbolicError(f"{d.name}: operating point: {kind} {q.name!r} is not finite "
+                                    f"({v!r})")
+            if kind == "input" and not q.low <= v <= q.high:
+                raise SymbolicError(f"{d.name}: operating point: input {q.name!r} = {v:.6g} "
+                                    f"{q.unit} is outside its range [{q.low:g}, {q.high:g}] "
+                                    f"{q.unit}")
+    if d.events:
+        g = float(generated_artifacts(d).python["event"](0.0, x0, pvals))
+        if not g > 0.0:
+            raise SymbolicError(f"{d.name}: operating point: the event {d.events[0].name!r} is "
+                                f"{g:.6g} <= 0 there; the run would stop at once")
+    return x0, u0
+
+
+def _newton(d, eqs, J, qsyms, start: np.ndarray) -> np.ndarray:
+    """Damped Newton on eqs(q) = 0 with the symbolic Jacobian ``J``."""
+    f = sp.lambdify([qsyms], eqs, modules="math")
+    jf = sp.lambdify([qsyms], J.tolist(), modules="math")
+    mag = sp.lambdify([qsyms], [sum(abs(a) for a in sp.Add.make_args(e)) for e in eqs],
+                      modules="math")
+    names = ", ".join(repr(s.name) for s in qsyms)
+
+    def res(q):
+        try:
+            return np.array(f(list(q)), float)
+        except (ZeroDivisionError, OverflowError, ValueError):
+            return np.full(len(eqs), np.nan)
+
+    q = start.astype(float).copy()
+    r = res(q)
+    for _ in range(100):
+        if not np.all(np.isfinite(r)):
+            break
+        try:
+            Jq = np.array(jf(list(q)), float)
+        except (ZeroDivisionError, OverflowError, ValueError):
+            break
+        step = np.linalg.lstsq(Jq, -r, rcond=None)[0]
+        lam, norm, accepted = 1.0, float(np.linalg.norm(r)), False
+        while lam > 1e-6 and norm > 0.0:
+            cand = q + lam * step
+            rc = res(cand)
+            if np.all(np.isfinite(rc)) and np.linalg.norm(rc) < norm:
+                accepted = True
+                break
+            lam *= 0.5
+        if not accepted:
+            break
+        q, r = cand, rc
+        if np.max(np.abs(step)) * lam <= 1e-15 * max(1.0, float(np.max(np.abs(q)))):
+            break
+    try:
+        scale = np.maximum(np.array(mag(list(q)), float), 1e-300)
+        Jq = np.array(jf(list(q)), float)
+    except (ZeroDivisionError, OverflowError, ValueError):
+        scale, Jq = np.ones(len(eqs)), np.full((len(eqs), len(qsyms)), np.nan)
+    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(r))):
+        raise SymbolicError(f"{d.name}: operating point: no finite solution for {names} "
+                            "(the solve from the starting values diverged); give a guess= "
+                            "closer to it")
+    if not np.all(np.abs(r) <= 1e-9 * scale):
+        raise SymbolicError(f"{d.name}: operating point: rhs = 0 has no solution for {names} "
+                            f"near the starting values (residual {np.max(np.abs(r)):.3g}); "
+                            "check the fixed values or give a guess=")
+    if not np.all(np.isfinite(Jq)) or np.linalg.matrix_rank(Jq) < len(qsyms):
+        raise SymbolicError(f"{d.name}: operating point: the Jacobian of rhs = 0 with respect to "
+                            f"{names} is singular at the solution; the unknowns are not "
+                            "determined: give some of them a value")
+    return q
+
+
+# ----------------------------------------------------------------------------- plant
+@dataclass(frozen=True, eq=False)
+class SymbolicPlant(PlantModel):
+    """A plant from a description (a ``magbearing.sim.plant.PlantModel``, so a
+    ``magbearing.kit.Plant``); ``params`` is the parameter vector in the order of
+    ``description.parameters``."""
+
+    description: Description | None = None
+    _artifacts: _Artifacts | None = field(default=None, repr=False)
+    _op: list = field(default_factory=list, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "c_binding", self._c_binding)
+
+    # -- compiled twin
+    def c_library(self):
+        """(ffi, lib) of the generated C (built on first use, cached by content hash)."""
+        return self._artifacts.library()
+
+    def c_parameters(self, kit_ffi, p=None):
+        return kit_ffi.new("double[]", [float(v) for v in (self.params if p is None else p)]
+                           or [0.0])
+
+    def _c_binding(self, ffi, lib, p):
+        """(mb_plant *, keepalive) for the compiled engine (``ffi``, ``lib``: the core's)."""
+        from magbearing._core.build import plant_descriptor
+
+        kit_ffi, kit_lib = self.c_library()
+        cp = self.c_parameters(kit_ffi, p)
+        desc = plant_descriptor(ffi, kit_ffi, kit_lib, prefix="mbsym", params=cp, nx=self.nx,
+                                nu=self.nu, ny=self.ny, event=self.event is not None)
+        return desc, (cp, kit_ffi, kit_lib)
+
+    def c_jacobians(self, t: float, x, u) -> tuple[np.ndarray, ...]:
+        """(A, B, C, D) computed by the generated C (for the tests of the twins)."""
+        kffi, klib = self.c_library()
+        cp = self.c_parameters(kffi)
+        bufs = [kffi.new("double[]", max(1, r * c)) for r, c in
+                ((self.nx, self.nx), (self.nx, self.nu), (self.ny, self.nx), (self.ny, self.nu))]
+        klib.mbsym_jacobians(float(t), kffi.new("double[]", [float(v) for v in x]),
+                             kffi.new("double[]", [float(v) for v in u] or [0.0]), cp, *bufs)
+        shapes = ((self.nx, self.nx), (self.nx, self.nu), (self.ny, self.nx), (self.ny, self.nu))
+        return tuple(np.array([b[k] for k in range(r * c)]).reshape(r, c)
+                     for b, (r, c) in zip(bufs, shapes))
+
+    # -- analysis
+    def jacobians(self, t: float, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C, D) = d(rhs, output)/d(x, u) at (t, x, u), from the symbolic Jacobians."""
+        return self._artifacts.python["jacobians"](float(t), np.asarray(x, float),
+                                                   np.asarray(u, float), self.params)
+
+    def operating_point(self) -> tuple[np.ndarray, np.ndarray]:
+        """(x0, u0) of the description's operating point with this plant's parameters."""
+        if not self._op:
+            self._op.append(solve_operating_point(self.description, self.params))
+        x0, u0 = self._op[0]
+        return x0.copy(), u0.copy()
+
+    def linearize(self, x0=None, u0=None):
+        """The linearization at (x0, u0) (default: the operating point) as a named
+        python-control ``StateSpace``."""
+        import control
+
+        if x0 is None or u0 is None:
+            xo, uo = self.operating_point()
+            x0 = xo if x0 is None else x0
+            u0 = uo if u0 is None else u0
+        A, B, C, D = self.jacobians(0.0, x0, u0)
+        return control.ss(A, B, C, D, name=self.name, states=list(self.state_names),
+                          inputs=list(self.input_names), outputs=list(self.output_names))
+
+    def parameter_values(self) -> dict[str, float]:
+        return {p.name: float(v) for p, v in zip(self.description.parameters, self.params)}
+
+    @property
+    def python_source(self) -> str:
+        return self._artifacts.python["source"]
+
+    @property
+    def c_source(self) -> str:
+        return self._artifacts.c_text
+
+
+def build_plant(description: Description, overrides: dict[str, float] | None = None
+                ) -> SymbolicPlant:
+    """The plant of ``description`` with parameter ``overrides`` (name -> value in the
+    parameter's unit, checked against its [low, high])."""
+    d = description.validate()
+    pvals = parameter_vector(d, overrides)
+    art = generated_artifacts(d)
+    py = art.python
+    ev = d.events[0] if d.events else None
+    return SymbolicPlant(
+        description=d, params=pvals, name=d.name, state_names=d.state_names,
+        state_units=tuple(q.unit for q in d.states), input_names=d.input_names,
+        input_units=tuple(q.unit for q in d.inputs), output_names=d.output_names,
+        output_units=tuple(o.unit for o in d.outputs), rhs=py["rhs"], output=py["output"],
+        event=py["event"] if ev is not None else None,
+        event_name=ev.name if ev is not None else "event",
+        event_status=ev.status if ev is not None else "touchdown", _artifacts=art)
