@@ -7,7 +7,15 @@ A kit's C (its plant model, and anything else it compiles) is built into a libra
 own by :func:`load_kit_library`, from the sources the kit names; adding or changing a kit
 therefore never rebuilds the core or another kit. Every library is cached under
 ``$MAGBEARING_CACHE`` (default ``~/.cache/magbearing``), keyed by a hash of every input
-text and of the compiler flags, so it is rebuilt exactly when one of them changes.
+text, of the compiler (its resolved path and its ``--version`` text) and of the compiler
+flags, so it is rebuilt exactly when one of them changes.
+
+The SHA-256 of each built library is recorded beside it (``libNAME.so.sha256``) and checked
+before the library is loaded: a library that is truncated, empty, replaced by a foreign
+file or has no record is rebuilt, with a one-line notice on stderr, and never loaded as it
+is (a truncated shared object would crash the process with a bus error). A cache folder
+that cannot be written falls back to a private temporary cache for the process, also with
+a one-line notice; only when that fails too is it a :class:`BuildError` (exit 3).
 """
 
 from __future__ import annotations
@@ -17,6 +25,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 from importlib import resources
 from pathlib import Path
@@ -38,9 +47,101 @@ def _core_file(name: str) -> Path:
     return Path(str(resources.files("magbearing._core").joinpath(name)))
 
 
+_FALLBACK: dict[str, Path] = {}
+
+
 def cache_dir() -> Path:
+    """The cache folder: ``$MAGBEARING_CACHE``, else ``~/.cache/magbearing``; for the rest
+    of the process a private temporary folder once the configured one proved unwritable."""
     root = os.environ.get("MAGBEARING_CACHE") or os.path.join(Path.home(), ".cache", "magbearing")
-    return Path(root)
+    return _FALLBACK.get(root, Path(root))
+
+
+def notice(text: str) -> None:
+    """A one-line notice on stderr (the cache rebuilt or moved)."""
+    print(f"notice: {text}", file=sys.stderr, flush=True)
+
+
+def _writable_cache(folder: Path) -> Path:
+    """``folder`` created if needed, or (unwritable) the private fallback cache."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / f".probe-{os.getpid()}"
+        probe.write_bytes(b"")
+        probe.unlink()
+        return folder
+    except OSError as exc:
+        root = os.environ.get("MAGBEARING_CACHE") or os.path.join(Path.home(), ".cache",
+                                                                  "magbearing")
+        if root in _FALLBACK:
+            raise BuildError(f"cache {folder}: cannot be written ({exc.strerror or exc}); "
+                             "set MAGBEARING_CACHE to a writable folder") from None
+        try:
+            private = Path(tempfile.mkdtemp(prefix="magbearing-cache-"))
+        except OSError as exc2:
+            raise BuildError(f"cache {folder}: cannot be written ({exc.strerror or exc}), nor "
+                             f"a temporary cache ({exc2.strerror or exc2}); set "
+                             "MAGBEARING_CACHE to a writable folder") from None
+        _FALLBACK[root] = private
+        import atexit
+
+        atexit.register(shutil.rmtree, private, ignore_errors=True)
+        notice(f"cache {root} cannot be written ({exc.strerror or exc}); using the private "
+               f"temporary cache {private} for this run (set MAGBEARING_CACHE to keep builds)")
+        return private / folder.relative_to(root) if folder.is_relative_to(root) else private
+
+
+def _sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _record_of(lib: Path) -> Path:
+    return lib.with_name(lib.name + ".sha256")
+
+
+def verified(lib: Path) -> bool:
+    """True when ``lib`` exists and its content hash equals the one recorded beside it
+    when it was built. False (with a one-line notice naming the reason) for a library
+    that is missing its record, truncated, empty or replaced."""
+    if not lib.exists():
+        return False
+    try:
+        want = _record_of(lib).read_text(encoding="ascii").strip()
+        got = _sha256(lib)
+    except (OSError, UnicodeDecodeError):
+        notice(f"cached library {lib} has no readable content hash; rebuilding it")
+        return False
+    if got != want:
+        size = lib.stat().st_size
+        notice(f"cached library {lib} ({size} bytes) does not match its recorded content "
+               "hash (truncated, empty or replaced); rebuilding it")
+        return False
+    return True
+
+
+@functools.lru_cache(maxsize=None)
+def compiler_identity(cc: str) -> tuple[str, str]:
+    """(resolved path, first line of ``--version``) of the C compiler ``cc`` (part of the
+    cache key); BuildError when it is missing or cannot be started."""
+    path = shutil.which(cc)
+    if path is None:
+        raise BuildError(f"C compiler '{cc}' not found; install gcc or set CC")
+    try:
+        proc = subprocess.run([path, "--version"], capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired) as exc:
+        raise BuildError(f"C compiler '{cc}' ({path}) cannot be run: {exc}") from None
+    text = (proc.stdout or proc.stderr or "").strip()
+    first = text.splitlines()[0] if text else f"(no --version text, exit {proc.returncode})"
+    return os.path.realpath(path), first
+
+
+def _reason(proc: subprocess.CompletedProcess) -> str:
+    text = " ".join((proc.stderr or proc.stdout or "").split())
+    return text[:600] + (f"...({len(text) - 600} more characters)" if len(text) > 600 else "")
 
 
 def cdef_of(text: str) -> str:
@@ -52,12 +153,19 @@ def compile_shared(sources: list[Path], out: Path, include_dirs: list[Path],
                    flags: tuple[str, ...] = CFLAGS) -> None:
     """Compile C sources into a shared library with the system C compiler."""
     cc = os.environ.get("CC", "gcc")
-    if shutil.which(cc) is None:
-        raise BuildError(f"C compiler '{cc}' not found; install gcc or set CC")
-    cmd = [cc, *flags, *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(out), "-lm"]
-    proc = subprocess.run(cmd, capture_output=True, text=True)
+    path, _ = compiler_identity(cc)
+    cmd = [path, *flags, *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(out),
+           "-lm"]
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+    except OSError as exc:
+        raise BuildError(f"C compiler '{cc}' cannot be run: {exc}") from None
     if proc.returncode != 0:
-        raise BuildError(f"compiling C failed: {proc.stderr.strip()[:2000]}")
+        raise BuildError(f"compiling C with '{cc}' failed (exit {proc.returncode}): "
+                         + (_reason(proc) or "the compiler printed nothing"))
+    if not out.exists() or out.stat().st_size == 0:
+        raise BuildError(f"compiling C with '{cc}' wrote no library ({out.name}): "
+                         + (_reason(proc) or "the compiler printed nothing"))
 
 
 def _load(tag: str, headers: dict[str, str], sources: dict[str, str]):
@@ -68,20 +176,36 @@ def _load(tag: str, headers: dict[str, str], sources: dict[str, str]):
         for name in sorted(group):
             h.update(name.encode() + b"\0" + group[name].encode() + b"\0")
     h.update(" ".join(CFLAGS).encode())
+    for part in compiler_identity(os.environ.get("CC", "gcc")):
+        h.update(b"\0" + part.encode())
     target = cache_dir() / f"{tag}-{h.hexdigest()[:20]}"
     lib_path = target / f"lib{tag}.so"
-    if not lib_path.exists():
+    if not verified(lib_path):
+        target = _writable_cache(target)
+        lib_path = target / lib_path.name
         target.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target) as tmp:
-            tmpdir = Path(tmp)
-            for name, text in {**headers, **sources}.items():
-                (tmpdir / name).write_text(text)
-            tmp_lib = tmpdir / lib_path.name
-            compile_shared([tmpdir / n for n in sources if n.endswith(".c")], tmp_lib, [tmpdir])
-            os.replace(tmp_lib, lib_path)
+        try:
+            with tempfile.TemporaryDirectory(dir=target) as tmp:
+                tmpdir = Path(tmp)
+                for name, text in {**headers, **sources}.items():
+                    (tmpdir / name).write_text(text)
+                tmp_lib = tmpdir / lib_path.name
+                compile_shared([tmpdir / n for n in sources if n.endswith(".c")], tmp_lib,
+                               [tmpdir])
+                record = tmpdir / _record_of(lib_path).name
+                record.write_text(_sha256(tmp_lib) + "\n", encoding="ascii")
+                os.replace(record, _record_of(lib_path))
+                os.replace(tmp_lib, lib_path)
+        except OSError as exc:
+            raise BuildError(f"cache {target}: cannot write the library ({exc.strerror or exc})"
+                             ) from None
     ffi = FFI()
     ffi.cdef("\n".join(cdef_of(t) for t in headers.values()))
-    return ffi, ffi.dlopen(str(lib_path))
+    try:
+        return ffi, ffi.dlopen(str(lib_path))
+    except OSError as exc:
+        raise BuildError(f"cached library {lib_path} cannot be loaded ({' '.join(str(exc).split())[:300]}); "
+                         "delete it to rebuild") from None
 
 
 @functools.lru_cache(maxsize=1)
