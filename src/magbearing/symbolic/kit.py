@@ -1,0 +1,211 @@
+"""Plant kits from descriptions: :func:`build_kit` (a kit of one description, registered by
+its own entry point) and ``KIT``, the registered kit ``symbolic`` that runs the description
+a scenario names (``[plant] model = "symbolic"``, ``description = "my_machine.py"``)::
+
+    [project.entry-points."magbearing.plants"]
+    symbolic = "magbearing.symbolic.kit:KIT"
+
+Hooks of :func:`build_kit` (each optional; a kit that needs more writes its own kit around
+:func:`magbearing.symbolic.build_plant`):
+
+- ``controller(scenario, plant, x_op, u_op, y_op) -> ControllerForm | None``: the
+  controller in place of the description's PID loops (and of their sampled-loop check);
+- ``summary(case, run) -> dict``: entries added to the summary (under ``"kit"``);
+- ``figures(case, run) -> dict[str, Figure]``: figures added to the default ones;
+- ``report_sections(data) -> list[(anchor, title, html)]``: sections added to the default;
+- ``check(case) -> list[str]``: warnings added to those of the default check.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from magbearing.kit import ReportInput, Run
+from magbearing.symbolic import case as _case
+from magbearing.symbolic import results as _results
+from magbearing.symbolic.description import Description
+from magbearing.symbolic.scenario import (RK4_LIMIT, DescriptionScenario, fixed_plant_section,
+                                          scenario_type)
+from magbearing.synthesis.place import DesignError
+
+SLOW_POLE = 0.995
+"""``check`` warns when the largest closed-loop |z| exceeds this (a slow loop)."""
+
+EXAMPLES = {
+    "release": '''name = "shaft_end_release"
+description = "shaft end released 0.1 mm below the centre, PID at 10 kHz, noisy 12-bit sensor"
+t_end = 0.03
+seed = 2
+
+[plant]
+model = "symbolic"
+description = "magbearing.symbolic.examples.shaft_end"
+
+[initial]
+states = { x = -1e-4 }
+
+[[sensor]]
+output = "position"
+noise_std = 5e-7
+adc_bits = 12
+
+[[actuator]]
+input = "i_ref"
+dac_bits = 12
+
+[simulation]
+settle_time = 0.02
+''',
+    "step": '''name = "shaft_end_step"
+description = "at the operating point, setpoint step of 50 um at 2 ms, one-sample delay, heavier shaft"
+t_end = 0.02
+
+[plant]
+model = "symbolic"
+description = "magbearing.symbolic.examples.shaft_end"
+overrides = { m = 1.8 }
+
+[controller]
+compute_delay = true
+
+[[setpoint.step]]
+time = 0.002
+output = "position"
+value = 5e-5
+''',
+}
+
+
+class MachineKit:
+    """A plant kit from a description (implements ``magbearing.kit.PlantKit``)."""
+
+    def __init__(self, *, model: str, title: str, scenario_type: type, examples: dict[str, str],
+                 controller: Callable | None = None, summary: Callable | None = None,
+                 figures: Callable | None = None, report_sections: Callable | None = None,
+                 check: Callable | None = None) -> None:
+        self.model = model
+        self.title = title
+        self.scenario_type = scenario_type
+        self._examples = dict(examples)
+        self._hooks = {"controller": controller, "summary": summary, "figures": figures,
+                       "report_sections": report_sections, "check": check}
+
+    def build_case(self, scenario) -> _case.MachineCase:
+        return _case.build_case(scenario, self._hooks["controller"])
+
+    def run_case(self, case, *, engine: str | None = None,
+                 progress: Callable[[float], None] | None = None) -> Run:
+        return _case.run_case(case, engine=engine, progress=progress)
+
+    def summarize(self, case, run: Run) -> dict[str, Any]:
+        out = _results.summarize(case, run)
+        if self._hooks["summary"] is not None:
+            out["kit"] = self._hooks["summary"](case, run)
+        return out
+
+    def figures(self, case, run: Run) -> dict[str, Any]:
+        from magbearing.symbolic.figures import figures
+
+        out = figures(case, run)
+        if self._hooks["figures"] is not None:
+            out.update(self._hooks["figures"](case, run))
+        return out
+
+    def design_summary(self, case) -> dict[str, Any]:
+        return _results.design_summary(case)
+
+    def controller_form(self, case):
+        return case.form
+
+    def study_row(self, case, run: Run, summary: dict[str, Any],
+                  window: tuple[float, float]) -> dict[str, Any]:
+        return _results.study_row(case, run, summary, window)
+
+    def report_sections(self, data: ReportInput) -> list[tuple[str, str, str]]:
+        from magbearing.symbolic.report import report_sections
+
+        out = report_sections(data)
+        if self._hooks["report_sections"] is not None:
+            out += self._hooks["report_sections"](data)
+        return out
+
+    def example_scenarios(self) -> dict[str, str]:
+        return dict(self._examples)
+
+    def check(self, case) -> list[str]:
+        """Beyond build_case's sampled-loop check: the integration step against the fastest
+        mode of the linearization, and a slow closed loop."""
+        warnings: list[str] = []
+        A = case.plant.jacobians(0.0, case.x_op, case.u_op)[0]
+        fastest = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+        h = case.timing.ts / case.timing.substeps
+        if fastest * h > RK4_LIMIT:
+            raise DesignError(f"simulation.substeps: {case.timing.substeps} is too few: the "
+                              f"fastest mode of the linearization ({fastest:.4g} rad/s) times "
+                              f"the RK4 step is {fastest * h:.3g}; allowed: an integer >= "
+                              f"{int(fastest * case.timing.ts / RK4_LIMIT) + 1}")
+        if fastest * h > 1.0:
+            warnings.append(f"the fastest mode of the linearization ({fastest:.4g} rad/s) times "
+                            f"the RK4 step is {fastest * h:.3g} (> 1): raise simulation.substeps "
+                            "for an accurate integration")
+        cl = case.closed_loop
+        if cl is not None and cl["max_pole_modulus"] > SLOW_POLE:
+            warnings.append(f"the sampled loop is slow: largest closed-loop |z| = "
+                            f"{cl['max_pole_modulus']:.5f} (> {SLOW_POLE})")
+        for lp in case.loops:
+            q = case.description.inputs[lp.u_index]
+            if not q.low < lp.bias < q.high:
+                warnings.append(f"loop {lp.output!r} -> {lp.input!r}: the bias {lp.bias:.6g} "
+                                f"{q.unit} is at the input's limit [{q.low:g}, {q.high:g}]")
+        if self._hooks["check"] is not None:
+            warnings += list(self._hooks["check"](case))
+        return warnings
+
+    def to_control(self, case) -> dict[str, Any]:
+        """The linearized plant at the operating point as a named python-control system
+        (``"plant"``), the PID form's channels as discrete transfer functions
+        (``"controller"``, one per loop) and the loop of the first channel (``"loop"``)."""
+        import control
+
+        plant = case.plant.linearize(np.array(case.x_op), np.array(case.u_op))
+        out: dict[str, Any] = {"plant": plant}
+        if case.form is None or not case.loops:
+            return out
+        ctrls = []
+        for j, lp in enumerate(case.loops):
+            num, den = case.form.transfer_function(j)
+            ctrls.append(control.tf(num, den, case.form.ts, name=f"pid_{lp.output}",
+                                    inputs=[f"e_{lp.output}"], outputs=[lp.input]))
+        out["controller"] = ctrls[0] if len(ctrls) == 1 else ctrls
+        lp = case.loops[0]
+        g = control.c2d(control.ss2tf(plant[lp.output, lp.input]), case.form.ts, "zoh")
+        out["loop"] = control.feedback(ctrls[0] * g, 1)
+        return out
+
+
+def build_kit(description: Description, *, model: str | None = None, title: str | None = None,
+              examples: dict[str, str] | None = None, controller: Callable | None = None,
+              summary: Callable | None = None, figures: Callable | None = None,
+              report_sections: Callable | None = None,
+              check: Callable | None = None) -> MachineKit:
+    """A complete kit of ``description`` whose scenarios say ``[plant] model = MODEL``
+    (default: the description's name); ``examples``: label -> scenario TOML (default: one
+    short run at the operating point). Register it with an entry point of the group
+    ``magbearing.plants`` named MODEL. Hooks: see the module text."""
+    d = description.validate()
+    model = model or d.name
+    st = scenario_type(fixed_plant_section(model, d))
+    if examples is None:
+        examples = {"hold": f'name = "{model}_hold"\ndescription = "200 samples at the '
+                            f'operating point"\nt_end = 0.02\n\n[plant]\nmodel = "{model}"\n'}
+    return MachineKit(model=model, title=title or d.title, scenario_type=st, examples=examples,
+                      controller=controller, summary=summary, figures=figures,
+                      report_sections=report_sections, check=check)
+
+
+KIT = MachineKit(model="symbolic", title="Your own machine from a sympy description "
+                 "(magbearing.symbolic)", scenario_type=DescriptionScenario, examples=EXAMPLES)
+
+__all__ = ["EXAMPLES", "KIT", "MachineKit", "build_kit"]
