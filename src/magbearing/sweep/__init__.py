@@ -1,0 +1,64 @@
+"""Sweeps and Monte-Carlo runs of a scenario (``magbearing sweep SWEEP.toml --out DIR``).
+
+``spec`` (the sweep file's schema), ``plan`` (run i -> its scenario, seeded per run index),
+``runner`` (``run_chunk(plan, indices) -> pyarrow.Table``, what a task runs), ``execute``
+(Dask, one Parquet file per chunk, resumable), ``results`` (rows, yield, kept time
+series, summary), ``page`` (``sweep.html``). See docs/sweeps.md.
+"""
+
+from __future__ import annotations
+
+import sys
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+__all__ = ["run_sweep", "scenario_of"]
+
+
+def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None = None,
+              workers: int | None = None, progress: bool = True,
+              log=lambda line: print(line, file=sys.stderr)) -> dict[str, Any]:
+    """Run (or resume) a sweep into ``out`` and write its results: ``summary.json``,
+    ``sweep.html``, ``series/`` for the kept runs. Returns the summary.
+
+    Raises ScenarioError (one line) for a bad sweep file, a key path the base scenario
+    lacks, a criterion on a metric the summary lacks, or a folder of another sweep."""
+    from magbearing import jsonio
+    from magbearing.scenario import load_scenario
+    from magbearing.sweep.execute import execute
+    from magbearing.sweep.page import write_page
+    from magbearing.sweep.plan import make_plan
+    from magbearing.sweep.results import kept_runs, read_rows, save_series, summarize_sweep
+    from magbearing.sweep.spec import load_sweep
+
+    spec, scenario_path = load_sweep(sweep_file)
+    plan = make_plan(spec, load_scenario(scenario_path))
+    out = Path(out)
+    ex = execute(plan, out, scheduler=scheduler, workers=workers, progress=progress, log=log)
+    df = read_rows(plan, out, ex.chunk_size)
+    kept = save_series(plan, out, df, kept_runs(plan, df))
+    execution = asdict(ex)
+    if ex.wall_s > 0 and ex.runs_run:
+        execution["runs_per_s"] = ex.runs_run / ex.wall_s
+    summary = summarize_sweep(plan, df, execution, kept)
+    jsonio.write_json(out / "summary.json", summary)
+    page = write_page(out, df, summary, scenario=str(spec.scenario))
+    y = summary["yield"]
+    log(f"{spec.name}: {y['passed']} of {y['runs']} runs passed, yield {y['yield']:.4f} "
+        f"({100 * y['confidence']:.0f} % Clopper-Pearson interval {y['low']:.4f} to "
+        f"{y['high']:.4f})")
+    log(f"wrote {out}/summary.json, {page.name}, {len(list(out.glob('chunks/*.parquet')))} "
+        f"chunk files" + (f", {sum(1 for k in kept if k['folder'])} time series in series/"
+                          if kept else ""))
+    return summary
+
+
+def scenario_of(folder: str | Path, run: int) -> str:
+    """Run ``run`` of the sweep in ``folder`` as plain scenario TOML text
+    (``magbearing run`` on it reproduces the run)."""
+    from magbearing.scenario import dump_scenario
+    from magbearing.sweep.execute import plan_from_folder
+
+    plan = plan_from_folder(Path(folder))
+    return dump_scenario(plan.scenario(run))
