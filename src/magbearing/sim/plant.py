@@ -14,7 +14,10 @@ class PlantModel:
     ``rhs(t, x, u, p)`` -> dx/dt, ``output(t, x, u, p)`` -> measured signals,
     ``event(t, x, p)`` -> g, the run stops when g <= 0 (None: no event) with status
     ``event_status`` and the message "``event_name`` at t = ...".
-    ``c_binding(ffi, lib, p)`` -> (mb_plant cdata, keepalive) for the compiled engine.
+    ``c_binding(ffi, lib, p)`` -> (mb_plant cdata, keepalive) for the compiled engine;
+    ``c_block_binding(ffi, lib, [p, ...])`` -> (mb_block_plant cdata, keepalive), the kit's
+    block kernels for a block of runs (``magbearing.sim.batch``; None: the batched core
+    runs the single-run functions one run at a time).
     """
 
     name: str
@@ -31,6 +34,7 @@ class PlantModel:
     c_binding: Callable | None = None
     event_name: str = "event"
     event_status: str = "touchdown"
+    c_block_binding: Callable | None = None
 
     @property
     def nx(self) -> int:

@@ -137,31 +137,79 @@ def open_loop_stiffness_eigenvalues(p: BSMParams) -> np.ndarray:
     return np.concatenate([lam, -lam])
 
 
-def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
-    """Fill the C parameter struct (in this kit's library) and the core's mb_plant
-    descriptor for the compiled engine."""
-    from magbearing._core.build import load_kit_library, plant_descriptor
+PARAMETER_FIELDS = ("mass", "k_s", "c_s", "k_i", "R", "L", "R_A", "L_A", "k_torque", "k_emf",
+                    "inertia", "k_load", "clearance")
 
-    kffi, klib = load_kit_library("magbearing.plants.bsm", ("model.h",), ("model.c",))
-    p = inputs.params
+
+def _kit_library():
+    from magbearing._core.build import load_kit_library
+    from magbearing._core.block import core_text
+
+    return load_kit_library("magbearing.plants.bsm", ("model.h",), ("model.c",),
+                            (("mb_sincos.h", core_text("mb_sincos.h")),))
+
+
+def c_block_params(kffi, runs: "list[BSMPlantInputs]"):
+    """The C parameters of a block of runs (``bsm_plant_params``, structure-of-arrays: one
+    array of len(runs) values per parameter) and the arrays it points to. The disturbances'
+    structure (how many, where, which harmonic, when) must be the same in every run; their
+    amplitudes, phases and reference speeds may differ."""
+    n = len(runs)
+    first = runs[0].disturbances
+    shape = [(d.location, d.harmonic, d.speed_squared, d.t_on, d.t_off) for d in first]
+    for r in runs[1:]:
+        if [(d.location, d.harmonic, d.speed_squared, d.t_on, d.t_off)
+                for d in r.disturbances] != shape:
+            raise ValueError("disturbance: the runs of one block differ in the number, "
+                             "location, harmonic, speed law or switching times of their "
+                             "disturbances; allowed: only amplitude, phase, omega_ref differ")
     cp = kffi.new("bsm_plant_params *")
-    for name in ("mass", "k_s", "c_s", "k_i", "R", "L", "R_A", "L_A", "inertia", "k_load",
-                 "clearance"):
-        setattr(cp, name, float(getattr(p, name)))
-    cp.k_torque, cp.k_emf = p.k_torque, p.k_emf
-    cp.n_dist = len(inputs.disturbances)
-    for j, d in enumerate(inputs.disturbances):
+    cp.n = n
+    keep = [cp]
+
+    def column(values):
+        arr = kffi.new("double[]", [float(v) for v in values])
+        keep.append(arr)
+        return arr
+
+    for name in PARAMETER_FIELDS:
+        setattr(cp, name, column(getattr(r.params, name) for r in runs))
+    cp.n_dist = len(first)
+    for j, d in enumerate(first):
         cp.dist_location[j] = LOCATIONS.index(d.location)
         cp.dist_harmonic[j] = d.harmonic
-        cp.dist_amplitude[j] = d.amplitude
-        cp.dist_phase[j] = d.phase
         cp.dist_speed_squared[j] = int(d.speed_squared)
-        cp.dist_omega_ref[j] = d.omega_ref
         cp.dist_t_on[j] = d.t_on
         cp.dist_t_off[j] = d.t_off
+        cp.dist_amplitude[j] = column(r.disturbances[j].amplitude for r in runs)
+        cp.dist_cos_phase[j] = column(math.cos(r.disturbances[j].phase) for r in runs)
+        cp.dist_sin_phase[j] = column(math.sin(r.disturbances[j].phase) for r in runs)
+        cp.dist_omega_ref[j] = column(r.disturbances[j].omega_ref for r in runs)
+    return cp, keep
+
+
+def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
+    """The core's mb_plant descriptor for the compiled engine: the kit's block kernels
+    with a block of one run."""
+    from magbearing._core.build import plant_descriptor
+
+    kffi, klib = _kit_library()
+    cp, keep = c_block_params(kffi, [inputs])
     plant = plant_descriptor(ffi, kffi, klib, prefix="bsm", params=cp, nx=len(STATE_NAMES),
                              nu=len(INPUT_NAMES), ny=len(OUTPUT_NAMES))
-    return plant, (cp, klib)
+    return plant, (keep, klib)
+
+
+def c_block_binding(ffi, lib, runs: "list[BSMPlantInputs]"):
+    """The batched core's mb_block_plant descriptor for a block of runs."""
+    from magbearing._core.block import block_plant_descriptor
+
+    kffi, klib = _kit_library()
+    cp, keep = c_block_params(kffi, list(runs))
+    plant = block_plant_descriptor(ffi, kffi, klib, prefix="bsm", params=cp,
+                                   nx=len(STATE_NAMES), nu=len(INPUT_NAMES),
+                                   ny=len(OUTPUT_NAMES))
+    return plant, (keep, klib)
 
 
 def bsm_plant_model(inputs: BSMPlantInputs):
@@ -172,5 +220,6 @@ def bsm_plant_model(inputs: BSMPlantInputs):
                       input_names=INPUT_NAMES, input_units=INPUT_UNITS,
                       output_names=OUTPUT_NAMES, output_units=OUTPUT_UNITS, rhs=rhs,
                       output=output, event=touchdown_margin, params=inputs,
-                      c_binding=c_plant_binding, event_name="touchdown",
+                      c_binding=c_plant_binding, c_block_binding=c_block_binding,
+                      event_name="touchdown",
                       event_status="touchdown")

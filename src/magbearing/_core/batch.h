@@ -1,0 +1,46 @@
+/* magbearing batched core: many runs of one loop structure in one call.
+ * cffi-parseable: plain declarations only (lines starting with '#' are dropped); it
+ * extends magbearing.h (mb_plant, mb_controller, mb_config). */
+#ifndef MAGBEARING_BATCH_H
+#define MAGBEARING_BATCH_H
+
+/* Block kernels: n runs side by side, structure-of-arrays (value i of run l at
+ * [i * n + l]); params is the kit's block of parameters. */
+typedef void (*mb_rhs_block_fn)(int n, double t, const double *x, const double *u,
+                                const void *p, double *dx);
+typedef void (*mb_output_block_fn)(int n, double t, const double *x, const double *u,
+                                   const void *p, double *y);
+typedef void (*mb_event_block_fn)(int n, double t, const double *x, const void *p, double *g);
+
+typedef struct {
+    int nx, nu, ny;
+    mb_rhs_block_fn rhs;        /* NULL: call `lanes` one run at a time */
+    mb_output_block_fn output;
+    mb_event_block_fn event;    /* may be NULL (no event) */
+    const void *params;
+    const mb_plant *lanes;      /* [n] single-run plants, used when rhs is NULL */
+    int has_event;              /* with `lanes`: 1 when the plants have an event */
+} mb_block_plant;
+
+typedef struct {
+    int n;                      /* runs */
+    const double *noise;        /* [n][n_samples][ny] additive sensor noise, or NULL */
+    double *x;                  /* [nx][n] plant state, in and out */
+    double *u_held, *u_next;    /* [nu][n] */
+    int *status;                /* [n] 0 completed, 1 event, 2 diverged */
+    double *t_end;              /* [n] time the run ended [s] */
+    long *samples;              /* [n] samples logged */
+    long *faults;               /* [n] samples whose controller step raised a flag */
+    double *peak;               /* [nx][n] max |x_i| over the logged samples */
+    double *log_x;              /* [n][n_samples][nx] or NULL (then no log at all) */
+    double *log_y;              /* [n][n_samples][ny] */
+    double *log_u_cmd, *log_u_app;  /* [n][n_samples][nu] */
+} mb_block_run;
+
+/* Runs every run of the block to cfg->n_samples or to its own stop. cfg->noise is not
+ * read (noise is per run, in br). `work` holds at least (6 nx + 2 ny + 3 nu + 3) n doubles.
+ * Returns the number of runs that stopped early. */
+int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
+                 mb_block_run *br, double *work);
+
+#endif

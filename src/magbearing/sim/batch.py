@@ -1,0 +1,216 @@
+"""Many runs of one loop structure in one call of the compiled core (``_core/batch.c``).
+
+A *block* is a list of runs that share the loop structure: the same kind of plant (its
+kernels), the same timing and the same converters and limits; each run has its own plant
+parameters, controller (state and configuration), noise seed, initial state and initial
+input. The core advances them together, state structure-of-arrays, so that a kit's block
+kernels vectorize across runs. Per run the arithmetic is that of
+:func:`magbearing.sim.engine.simulate` (compiled), so a run of a block equals the same run
+made alone (``tests/unit/test_batch_engine.py`` checks it to the bit for the slice motor).
+
+``simulate_batch`` is the readable entry point; with ``keep_series=False`` only the per-run
+reductions are returned (status, end time, samples, peak of each state, final state), which
+is what a large sweep needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from magbearing.sim.engine import LoopSetup, Timing
+from magbearing.sim.result import SimResult, Signals
+
+STATUS_WORDS = ("completed", None, "diverged")     # 1: the plant's event_status
+
+
+@dataclass(frozen=True)
+class BatchRuns:
+    """What a block of runs produced. Arrays have one row per run."""
+
+    status: tuple[str, ...]          # "completed", the plant's event status, "diverged"
+    t_end: np.ndarray                # s, when each run ended
+    samples: np.ndarray              # samples each run logged
+    peak: np.ndarray                 # (n, nx) max |x_i| over each run's logged samples
+    final_state: np.ndarray          # (n, nx) state at t_end
+    controller_faults: np.ndarray    # samples whose controller step raised a flag
+    results: tuple[SimResult, ...] | None   # the full runs (keep_series=True)
+
+
+def _same_structure(timing: Timing, setups: Sequence[LoopSetup]) -> None:
+    first = setups[0]
+    for j, s in enumerate(setups[1:], start=1):
+        for name in ("controller_on",):
+            if getattr(s, name) != getattr(first, name):
+                raise ValueError(f"batch run {j}: {name} differs from run 0; a block shares it")
+        keys = [(c.adc_bits, c.lo, c.hi) for c in s.sensors]
+        if keys != [(c.adc_bits, c.lo, c.hi) for c in first.sensors]:
+            raise ValueError(f"batch run {j}: sensor ADC settings differ from run 0; a block "
+                             "shares them (noise may differ)")
+        if [(a.dac_bits, a.lo, a.hi) for a in s.actuators] != \
+                [(a.dac_bits, a.lo, a.hi) for a in first.actuators]:
+            raise ValueError(f"batch run {j}: actuator limits or DAC differ from run 0; a "
+                             "block shares them")
+        if (s.injection is None) != (first.injection is None) or (
+                s.injection is not None and not np.array_equal(s.injection, first.injection)):
+            raise ValueError(f"batch run {j}: the test-signal injection differs from run 0")
+    for j, s in enumerate(setups):
+        if getattr(s, "faults", None):
+            raise ValueError(f"batch run {j}: faults are not supported by the batched core; "
+                             "run it with simulate()")
+
+
+def _plant_block(ffi, lib, plants, keep):
+    """The mb_block_plant of the runs: the kit's block kernels when every plant has them
+    (same kit), else the single-run plants one at a time."""
+    block = [getattr(p, "c_block_binding", None) for p in plants]
+    if all(b is not None for b in block) and len({b for b in block}) == 1:
+        try:
+            desc, k = block[0](ffi, lib, [p.params for p in plants])
+            keep.append(k)
+            return desc
+        except ValueError:
+            pass          # runs that differ in structure: one at a time below
+    lanes = ffi.new("mb_plant[]", len(plants))
+    keep.append(lanes)
+    for l, p in enumerate(plants):
+        if p.c_binding is None:
+            raise ValueError(f"batch run {l}: plant {p.name!r} has no C twin; the batched "
+                             "core needs one")
+        d, k = p.c_binding(ffi, lib, p.params)
+        keep.append((d, k))
+        lanes[l] = d[0]
+    desc = ffi.new("mb_block_plant *")
+    p0 = plants[0]
+    desc.nx, desc.nu, desc.ny = p0.nx, p0.nu, p0.ny
+    desc.rhs, desc.output, desc.event, desc.params = ffi.NULL, ffi.NULL, ffi.NULL, ffi.NULL
+    desc.lanes = lanes
+    desc.has_event = int(p0.event is not None)
+    return desc
+
+
+def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
+                   setups: Sequence[LoopSetup], x0s: Sequence[Sequence[float]], *,
+                   keep_series: bool = True) -> BatchRuns:
+    """Run ``len(plants)`` closed loops of one structure in one call of the batched core.
+
+    ``controllers[l]`` is a :class:`magbearing.kit.DiscreteController` with a C binding
+    (one object may serve several runs: each run gets its own state). The RK4 integrator is
+    the only one (``timing.integrator == "rk4"``)."""
+    from magbearing._core.block import load_batch_core
+
+    n = len(plants)
+    if n == 0:
+        raise ValueError("batch: no runs")
+    if not (len(controllers) == len(setups) == len(x0s) == n):
+        raise ValueError(f"batch: {n} plants, {len(controllers)} controllers, "
+                         f"{len(setups)} setups, {len(x0s)} initial states; needs one each")
+    if timing.integrator != "rk4":
+        raise ValueError(f"integrator: {timing.integrator!r}; the batched core has rk4 only")
+    p0 = plants[0]
+    for l, p in enumerate(plants):
+        if (p.name, p.nx, p.nu, p.ny) != (p0.name, p0.nx, p0.nu, p0.ny):
+            raise ValueError(f"batch run {l}: plant {p.name!r} differs from run 0's {p0.name!r}")
+    _same_structure(timing, setups)
+    nx, nu, ny, ns = p0.nx, p0.nu, p0.ny, timing.n_samples
+    X0 = np.array(x0s, dtype=float).reshape(n, nx)
+    if not np.all(np.isfinite(X0)):
+        raise ValueError("initial state: needs finite values in every run")
+    ffi, lib = load_batch_core()
+    keep: list = []
+    desc = _plant_block(ffi, lib, plants, keep)
+
+    s0 = setups[0]
+    arr = {
+        "adc_bits": np.array([s.adc_bits for s in s0.sensors], np.intc),
+        "adc_lo": np.array([s.lo for s in s0.sensors], float),
+        "adc_hi": np.array([s.hi for s in s0.sensors], float),
+        "dac_bits": np.array([a.dac_bits for a in s0.actuators], np.intc),
+        "u_lo": np.array([a.lo for a in s0.actuators], float),
+        "u_hi": np.array([a.hi for a in s0.actuators], float),
+    }
+    cfg = ffi.new("mb_config *")
+    cfg.ts, cfg.substeps, cfg.delay, cfg.n_samples = timing.ts, timing.substeps, int(timing.delay), ns
+    cfg.noise = ffi.NULL
+    cfg.adc_bits = ffi.cast("int *", ffi.from_buffer(arr["adc_bits"]))
+    cfg.dac_bits = ffi.cast("int *", ffi.from_buffer(arr["dac_bits"]))
+    for name in ("adc_lo", "adc_hi", "u_lo", "u_hi"):
+        setattr(cfg, name, ffi.cast("double *", ffi.from_buffer(arr[name])))
+    cfg.controller_on = int(s0.controller_on)
+    inj = None
+    if s0.injection is not None:
+        inj = np.ascontiguousarray(s0.injection, dtype=float)
+        if inj.shape != (ns, nu):
+            raise ValueError(f"injection: shape {inj.shape}; needs ({ns}, {nu})")
+        cfg.injection = ffi.cast("double *", ffi.from_buffer(inj))
+    else:
+        cfg.injection = ffi.NULL
+    if hasattr(cfg, "n_faults"):
+        cfg.n_faults = 0
+
+    noises = [s.noise(ns) for s in setups]
+    noise = None
+    if any(z is not None for z in noises):
+        noise = np.zeros((n, ns, ny))
+        for l, z in enumerate(noises):
+            if z is not None:
+                noise[l] = z
+    ctrl = ffi.new("mb_controller[]", n)
+    bindings = []
+    if s0.controller_on:
+        for l, c in enumerate(controllers):
+            b = c.c_binding(ffi, lib) if c is not None else None
+            if b is None:
+                raise ValueError(f"batch run {l}: the controller has no C binding; the "
+                                 "batched core needs one")
+            bindings.append(b)
+            ctrl[l] = b.descriptor[0]
+    u0 = np.array([s.u_init if s.u_init is not None else np.zeros(nu) for s in setups],
+                  float).reshape(n, nu)
+    x = np.ascontiguousarray(X0.T)
+    u_held, u_next = np.ascontiguousarray(u0.T), np.ascontiguousarray(u0.T)
+    status = np.zeros(n, np.intc)
+    t_end, samples = np.zeros(n), np.zeros(n, np.int64)
+    faults, peak = np.zeros(n, np.int64), np.zeros((nx, n))
+    logs = ({"log_x": np.zeros((n, ns, nx)), "log_y": np.zeros((n, ns, ny)),
+             "log_u_cmd": np.zeros((n, ns, nu)), "log_u_app": np.zeros((n, ns, nu))}
+            if keep_series else {})
+    br = ffi.new("mb_block_run *")
+    br.n = n
+    br.noise = ffi.cast("double *", ffi.from_buffer(noise)) if noise is not None else ffi.NULL
+    for name, a in (("x", x), ("u_held", u_held), ("u_next", u_next), ("t_end", t_end),
+                    ("peak", peak)):
+        setattr(br, name, ffi.cast("double *", ffi.from_buffer(a)))
+    br.status = ffi.cast("int *", ffi.from_buffer(status))
+    br.samples = ffi.cast("long *", ffi.from_buffer(samples))
+    br.faults = ffi.cast("long *", ffi.from_buffer(faults))
+    for name in ("log_x", "log_y", "log_u_cmd", "log_u_app"):
+        setattr(br, name, ffi.cast("double *", ffi.from_buffer(logs[name])) if logs else ffi.NULL)
+    work = np.zeros((6 * nx + 2 * ny + 3 * nu + 3) * n + 2 * (nx + nu + ny) + 8)
+    lib.mb_run_block(desc, ctrl, cfg, br, ffi.cast("double *", ffi.from_buffer(work)))
+
+    words = tuple(p0.event_status if s == 1 else STATUS_WORDS[s] for s in status)
+    results = None
+    if keep_series:
+        out = []
+        for l in range(n):
+            m = int(samples[l])
+            counters = bindings[l].counters() if bindings else {}
+            msg = {0: "", 1: f"{p0.event_name} at t = {t_end[l]:.6g} s",
+                   2: f"state became non-finite at t = {t_end[l]:.6g} s"}[int(status[l])]
+            info = {"engine": "compiled-batch", "integrator": "rk4",
+                    "controller_faults": int(faults[l]), "controller_counters": counters,
+                    **setups[l].info}
+            out.append(SimResult(
+                t=np.arange(m) * timing.ts,
+                states=Signals(p0.state_names, p0.state_units, logs["log_x"][l, :m]),
+                measured=Signals(p0.output_names, p0.output_units, logs["log_y"][l, :m]),
+                commands=Signals(p0.input_names, p0.input_units, logs["log_u_cmd"][l, :m]),
+                applied=Signals(p0.input_names, p0.input_units, logs["log_u_app"][l, :m]),
+                status=words[l], t_end=float(t_end[l]), message=msg, info=info))
+        results = tuple(out)
+    del keep, bindings
+    return BatchRuns(status=words, t_end=t_end, samples=samples, peak=peak.T.copy(),
+                     final_state=x.T.copy(), controller_faults=faults, results=results)
