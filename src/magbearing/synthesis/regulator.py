@@ -31,38 +31,89 @@ class RegulatorSolution:
     relative_residual: float
 
 
+def equilibrate(M: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Row and column scale factors (powers of two, so scaling rounds nothing) that bring
+    every row and column of ``M`` to a largest entry near 1 (Ruiz's iteration).
+
+    The regulator equations mix quantities of very different size (positions in m next to
+    a delayed input of 1e7 m/s^2 per unit): without this, their matrix looks singular to a
+    test on its singular values although the equations are well posed."""
+    A = np.abs(np.asarray(M, float))
+    r, c = np.ones(A.shape[0]), np.ones(A.shape[1])
+    for _ in range(sweeps):
+        S = A * r[:, None] * c[None, :]
+        rmax, cmax = S.max(axis=1), S.max(axis=0)
+        fr = np.where(rmax > 0, np.exp2(np.round(-0.5 * np.log2(np.where(rmax > 0, rmax, 1)))), 1)
+        fc = np.where(cmax > 0, np.exp2(np.round(-0.5 * np.log2(np.where(cmax > 0, cmax, 1)))), 1)
+        if np.all(fr == 1) and np.all(fc == 1):
+            break
+        r, c = r * fr, c * fc
+    return r, c
+
+
+def backward_error(M: np.ndarray, x: np.ndarray, b: np.ndarray) -> float:
+    """Normwise relative backward error of ``x`` for M x = b:
+    ||M x - b|| / (||M|| ||x|| + ||b||) (2-norms; the smallest relative change of M and b
+    that makes ``x`` exact). Taken on the equilibrated system, it judges each residual
+    against terms of its own size, whatever the units of the states."""
+    res = np.linalg.norm(M @ x - b)
+    size = np.linalg.norm(M, 2) * np.linalg.norm(x) + np.linalg.norm(b)
+    return float(res / size) if size > 0 else float(res)
+
+
+def tau_of(A: np.ndarray, S: np.ndarray) -> float:
+    """Time scale 1 / max(|eig S|, ||A||) of the first block of equations."""
+    tau = 1.0 / max(np.abs(np.linalg.eigvals(S)).max(), np.linalg.norm(A, 2), 1e-300)
+    return tau if np.isfinite(tau) and tau > 0 else 1.0
+
+
+def _solve(M: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """M x = b by LU when M is square and its singular values span less than 1e12, else
+    the least-squares solution (which the caller accepts only when it is exact)."""
+    sv = np.linalg.svd(M, compute_uv=False)
+    if M.shape[0] > M.shape[1] or sv[-1] <= 1e-12 * sv[0]:
+        return np.linalg.lstsq(M, b, rcond=None)[0]
+    return np.linalg.solve(M, b)
+
+
 def solve_regulator_equations(A, B, C, P, Q, S, *, rtol: float = 1e-10) -> RegulatorSolution:
-    """Solve Pi S = A Pi + B Gamma + P, 0 = C Pi + Q; refuse when no solution exists."""
+    """Solve Pi S = A Pi + B Gamma + P, 0 = C Pi + Q; refuse when no solution exists.
+
+    The vectorized system is equilibrated (:func:`equilibrate`) before it is solved, and a
+    solution is accepted when the backward error of the equilibrated system
+    (:func:`backward_error`, the ``relative_residual`` returned) is below ``rtol``; the
+    equilibration takes out the units of the states, so a well-posed problem is not
+    refused for its scaling (before it was, with a residual relative to the largest term
+    of all the equations: a delayed input of 1e7 per unit beside positions in m)."""
     A, B, C, P, Q, S = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, P, Q, S))
     n, m, p, s = A.shape[0], B.shape[1], C.shape[0], S.shape[0]
     if B.shape[0] != n or C.shape[1] != n or P.shape != (n, s) or Q.shape != (p, s):
         raise DesignError("regulator equations: inconsistent matrix sizes")
-    # time scaling (multiply the first equation by tau) for conditioning: same Pi, Gamma
-    tau = 1.0 / max(np.abs(np.linalg.eigvals(S)).max(), np.linalg.norm(A, 2), 1e-300)
-    tau = tau if np.isfinite(tau) and tau > 0 else 1.0
+    if not all(np.all(np.isfinite(X)) for X in (A, B, C, P, Q, S)):
+        raise DesignError("regulator equations: the design model is not finite")
     In, Is = np.eye(n), np.eye(s)
-    top = tau * np.hstack([np.kron(S.T, In) - np.kron(Is, A), -np.kron(Is, B)])
+    top = np.hstack([np.kron(S.T, In) - np.kron(Is, A), -np.kron(Is, B)])
     bottom = np.hstack([np.kron(Is, C), np.zeros((p * s, m * s))])
     M = np.vstack([top, bottom])
-    rhs = np.concatenate([tau * P.ravel(order="F"), -Q.ravel(order="F")])
-    sv = np.linalg.svd(M, compute_uv=False)
-    if M.shape[0] > M.shape[1] or sv[-1] <= 1e-12 * sv[0]:
-        # not uniquely solvable: try least squares and accept only an exact solution
-        sol, *_ = np.linalg.lstsq(M, rhs, rcond=None)
-    else:
-        sol = np.linalg.solve(M, rhs)
+    rhs = np.concatenate([P.ravel(order="F"), -Q.ravel(order="F")])
+    r, c = equilibrate(M)
+    Ms, rhs_s = M * r[:, None] * c[None, :], rhs * r
+    # First the time-scaled system as it was always solved (so the designs that it
+    # solves keep their numbers to the last bit), judged on the equilibrated system;
+    # then, if that is not good enough, the equilibrated system itself.
+    sol = _solve(np.vstack([tau_of(A, S) * top, bottom]),
+                 np.concatenate([tau_of(A, S) * rhs[:n * s], rhs[n * s:]]))
+    res = backward_error(Ms, sol / c, rhs_s) if np.all(np.isfinite(sol)) else np.inf
+    if not res < rtol:
+        y = _solve(Ms, rhs_s)
+        sol, res = c * y, backward_error(Ms, y, rhs_s)
     Pi = sol[:n * s].reshape((n, s), order="F")
     Gam = sol[n * s:].reshape((m, s), order="F")
-    r1 = Pi @ S - A @ Pi - B @ Gam - P
-    r2 = C @ Pi + Q
-    # relative to the largest term of the equations (a backward error)
-    scale = max(np.linalg.norm(Pi @ S), np.linalg.norm(A @ Pi), np.linalg.norm(B @ Gam),
-                np.linalg.norm(P), np.linalg.norm(Q), 1e-300)
-    res = float(np.sqrt(np.linalg.norm(r1) ** 2 + np.linalg.norm(r2) ** 2) / scale)
     if not res < rtol:
         raise DesignError(
             "regulator equations: no solution (an exosystem frequency coincides with a "
-            f"transmission zero of the plant; relative residual {res:.2e})")
+            f"transmission zero of the plant; backward error {res:.2e}, "
+            f"allowed < {rtol:g})")
     return RegulatorSolution(Pi=Pi, Gamma=Gam, relative_residual=res)
 
 
