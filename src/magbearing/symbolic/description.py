@@ -11,7 +11,8 @@ A description is built by calls on a :class:`Description` (see docs/your-own-mac
     d.output("gap", 0.004 - z, unit="m", low=0.0, high=0.008)
 
 Every call returns or takes the sympy ``Symbol`` (real) of the quantity. Names are C
-identifiers, unique within the description. What can be checked at once is checked in the
+identifiers, unique among the parameters, states and inputs; an output (a name, not a
+symbol) may have the name of a state, and output names are unique among the outputs. What can be checked at once is checked in the
 call (name, unit, range); what needs the whole description (every state has a right-hand
 side, every symbol of an expression is declared, the functions are supported) is checked by
 :meth:`Description.validate`, which the builder calls. Every failure is a
@@ -178,13 +179,16 @@ class Description:
         if name in _RESERVED or keyword.iskeyword(name):
             raise SymbolicError(f"{self._where(kind, name)}: the name is reserved (a C or "
                                 "Python keyword, or t, the time); choose another")
-        if name in self._names:
+        taken = (self._names.get(name) if kind != "output" else
+                 "output" if name in self.output_names else None)
+        if taken:
             raise SymbolicError(f"{self._where(kind, name)}: the name is already a "
-                                f"{self._names[name]}; names must be unique")
+                                f"{taken}; names must be unique")
         if unit is None or not isinstance(unit, str) or not unit.strip():
             raise SymbolicError(f"{self._where(kind, name)} has no unit; give unit=\"...\" "
                                 "(SI; \"1\" for a dimensionless value)")
-        self._names[name] = kind
+        if kind != "output":            # outputs are names only: a state's name may recur
+            self._names[name] = kind
 
     def parameter(self, name: str, *, unit: str | None = None, value: float, low: float = None,
                   high: float = None, note: str = "") -> sp.Symbol:
@@ -287,7 +291,7 @@ class Description:
         self._validated = False
         in_name = getattr(input, "name", input)
         where = f"{self.name}: loop {output!r} -> {in_name!r}"
-        if self._names.get(output) != "output":
+        if output not in self.output_names:
             raise SymbolicError(f"{where}: {output!r} is not an output of this description")
         if self._names.get(in_name) != "input":
             raise SymbolicError(f"{where}: {in_name!r} is not an input of this description")

@@ -130,6 +130,7 @@ def _derivative(expr: sp.Expr, sym: sp.Symbol, where: str) -> sp.Expr:
     der = der.replace(sp.DiracDelta, lambda *a: sp.S.Zero)   # sign(), Abs() at 0
     der = der.replace(lambda e: isinstance(e, sp.Derivative) and isinstance(
         e.expr, (sp.floor, sp.ceiling, sp.sign)), lambda e: sp.S.Zero)
+    der = der.replace(lambda e: isinstance(e, sp.Subs), lambda e: e.doit())
     if der.has(sp.Derivative, sp.Heaviside, sp.Subs):
         raise SymbolicError(f"{where}: its derivative with respect to {sym.name!r} cannot be "
                             f"printed as code ({str(der)[:80]})")
