@@ -163,11 +163,51 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
         "metrics": bsm_metrics(result, case.scenario.simulation.settle_time),
         "counters": counters,
         "design": case.design.summary() if case.design is not None else None,
-        "warnings": list(getattr(case.design, "warnings", ())),
+        "warnings": list(getattr(case.design, "warnings", ())) + run_warnings(case, run),
         "windows": window_summaries(case, run),
         "sensitivity_iso14839_3": sensitivity_summary(case),
         **extra,
     }
+
+
+SPEED_TOLERANCE = 0.05
+"""Largest relative deviation of the rotor speed from the command over the last tenth of a
+run before the summary warns that the drive did not reach the commanded speed [1]."""
+
+
+def run_warnings(case: Case, run: Run) -> list[str]:
+    """What a "completed" status would hide: the drive not reaching the commanded speed,
+    a speed reading held at the sensor's full scale, a speed outside the schedule."""
+    r, sc = run.result, case.scenario
+    n = int(r.t.size)
+    if n == 0:
+        return []
+    out = []
+    omega = np.asarray(r.states["omega"], float)
+    cmd = speed_reference(case, r.t)
+    tail = r.t >= r.t[0] + 0.9 * (r.t[-1] - r.t[0])
+    dev = np.abs(omega[tail] - cmd[tail]) / np.maximum(np.abs(cmd[tail]), 1e-300)
+    worst = float(np.nanmax(dev)) if np.any(np.isfinite(dev)) else math.inf
+    if not worst <= SPEED_TOLERANCE:
+        out.append(f"speed: the rotor did not reach the commanded speed: {omega[-1]:.6g} of "
+                   f"{cmd[-1]:.6g} rad/s at t = {r.t[-1]:.4g} s (deviation up to "
+                   f"{100 * worst:.3g} % over the last tenth of the run; allowed "
+                   f"{100 * SPEED_TOLERANCE:g} %): the drive and its power stage cannot "
+                   "follow the speed profile")
+    full = sc.sensors.speed.range
+    reading = np.abs(np.asarray(r.measured["omega"], float))
+    at_limit = int(np.count_nonzero(reading >= full * (1 - 1e-9)))
+    if at_limit:
+        out.append(f"sensors.speed: the speed reading was at the sensor's full scale "
+                   f"+-{full:g} rad/s in {at_limit} of {n} samples (the rotor turned at up to "
+                   f"{float(np.nanmax(np.abs(omega))):.6g} rad/s): the controller used a "
+                   "clamped speed; raise sensors.speed.range")
+    clamped = int(r.info.get("controller_counters", {}).get("speed_clamped_samples", 0) or 0)
+    if clamped:
+        out.append(f"controller: the measured speed was outside the speed schedule in "
+                   f"{clamped} of {n} samples and the tables were used at their end: widen "
+                   "controller.omega_min_rpm / omega_max_rpm")
+    return out
 
 
 def sensitivity_curves(case: Case) -> dict:
@@ -269,7 +309,7 @@ def check(case: Case) -> list[str]:
     if not worst < 1.0:
         raise DesignError(
             f"controller: the sampled-data loop with the true plant is unstable at omega = "
-            f"{at:.1f} rad/s (largest |z| = {worst:.4f}), inside the range [{grid[0]:.1f}, "
+            f"{at:.1f} rad/s (largest |z| = {worst:.6g}), inside the range [{grid[0]:.1f}, "
             f"{grid[-1]:.1f}] rad/s checked at {len(speeds)} speeds (of a schedule: its table "
             "points and the midpoints between them)")
     return list(case.design.warnings)

@@ -474,8 +474,11 @@ class BSMScenario(ScenarioHeader):
         """(omega_min, omega_max) of the internal-model schedule [rad/s]."""
         lo, hi = self.speed.omega_range()
         c = self.controller
-        return (c.omega_min_rpm * RPM_TO_RAD_S if c.omega_min_rpm is not None else 0.9 * lo,
-                c.omega_max_rpm * RPM_TO_RAD_S if c.omega_max_rpm is not None else 1.1 * hi)
+        w_min = c.omega_min_rpm * RPM_TO_RAD_S if c.omega_min_rpm is not None else 0.9 * lo
+        w_max = c.omega_max_rpm * RPM_TO_RAD_S if c.omega_max_rpm is not None else 1.1 * hi
+        # an end given in rpm at the profile's own edge covers it (validated to 1e-12):
+        # the rpm -> rad/s rounding must not leave the edge speed out of the schedule
+        return min(w_min, lo), max(w_max, hi)
 
     def initial_omega(self) -> float:
         """Rotor angular speed at t = 0, from the speed profile [rad/s]."""
