@@ -95,7 +95,7 @@ def design_ems(d, amplifier: str, c, source: str):
             raise DesignError(
                 f"controller.gains: the {n} loop is unstable with kp = {g.kp:.6g}, "
                 f"ki = {g.ki:.6g}, kd = {g.kd:.6g} at sample_time = {c.sample_time:g} s "
-                f"(largest closed-loop |z| = {analysis[n]['max_pole_modulus']:.4f}, "
+                f"(largest closed-loop |z| = {analysis[n]['max_pole_modulus']:.6g}, "
                 f"{c.force_law} law, {c.loop_model} loop model); allowed: gains giving "
                 f"stable loops, or require_stable = false to simulate anyway")
         form = EMSControllerForm(
