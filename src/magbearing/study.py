@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import copy
 import math
-import tomllib
 from pathlib import Path
 from typing import Any
 
@@ -35,8 +34,18 @@ class _Strict(BaseModel):
     model_config = ConfigDict(frozen=True, extra="forbid")
 
 
+MAX_LABEL = 64
+"""Longest run label [characters] (it names the run's folder)."""
+
+
+def folder_name(label: str) -> str:
+    """The folder of a run: its label with every character that is not a letter or a
+    digit replaced by '_'."""
+    return "".join(c if c.isalnum() else "_" for c in label)
+
+
 class StudyRun(_Strict):
-    label: str = Field(..., min_length=1)
+    label: str = Field(..., min_length=1, max_length=MAX_LABEL)
     scenario: str = Field(..., min_length=1, description="scenario file, relative to the study")
     overrides: dict[str, Any] = Field(default_factory=dict)
 
@@ -63,22 +72,27 @@ def _merge(base: dict, extra: dict) -> dict:
 
 
 def load_study(path: str | Path) -> tuple[Study, Path]:
+    from magbearing.scenario.load import _shorten, parse_toml, read_toml_text
+
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: no such study file") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
+    raw = parse_toml(read_toml_text(path, "study file"), str(path))
     try:
         study = Study.model_validate(raw)
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"])
-        raise ScenarioError(f"study {loc}: {err['msg']}") from None
+        shown = _shorten(" ".join(repr(err.get("input")).split()), 60)
+        raise ScenarioError(f"study {loc}: {shown}: {err['msg']}") from None
     if not study.analysis.t_end > study.analysis.t_start:
         raise ScenarioError("study analysis.t_end: must exceed analysis.t_start")
     labels = [r.label for r in study.run]
+    folders: dict[str, str] = {}
+    for label in labels:
+        other = folders.setdefault(folder_name(label), label)
+        if other != label or labels.count(label) > 1:
+            raise ScenarioError(f"study run label {label!r}: its folder "
+                                f"{folder_name(label)!r} is also the folder of run {other!r}; "
+                                "allowed: labels that differ in their letters and digits")
     if study.reference is not None and study.reference not in labels:
         raise ScenarioError(f"study reference: {study.reference!r} is not a run label; allowed: "
                             + ", ".join(repr(v) for v in labels))
@@ -86,11 +100,13 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
 
 
 def _scenario(run: StudyRun, base: Path, j: int):
+    from magbearing.scenario.load import parse_toml, read_toml_text
+
     path = (base / run.scenario).resolve()
     try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ScenarioError(f"run[{j}].scenario: {run.scenario!r} not found") from None
+        data = parse_toml(read_toml_text(path, "scenario file"), str(path))
+    except ScenarioError as exc:
+        raise ScenarioError(f"run[{j}].scenario: {exc}") from None
     try:
         return scenario_from_dict(_merge(data, run.overrides))
     except ScenarioError as exc:
@@ -112,7 +128,7 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
         run_out = run_case(case)
         result = run_out.result
         summary = summarize(case, run_out)
-        folder = out / "".join(c if c.isalnum() else "_" for c in run.label)
+        folder = out / folder_name(run.label)
         folder.mkdir(exist_ok=True)
         write_json(folder / "summary.json", summary)
         result.save_npz(folder / "timeseries.npz")
