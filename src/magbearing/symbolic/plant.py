@@ -92,7 +92,10 @@ def _description_of(module, where: str) -> Description:
     if not isinstance(d, Description):
         raise SymbolicError(f"{where}: no DESCRIPTION (a magbearing.symbolic.Description); end "
                             "the file with DESCRIPTION = d")
-    return d.validate()
+    try:
+        return d.validate()
+    except SymbolicError as exc:
+        raise SymbolicError(f"{where}: {exc}") from None
 
 
 # ----------------------------------------------------------------------------- generation
