@@ -30,8 +30,9 @@ from magbearing.symbolic.scenario import (RK4_LIMIT, DescriptionScenario, fixed_
                                           scenario_type)
 from magbearing.synthesis.place import DesignError
 
-SLOW_POLE = 0.995
-"""``check`` warns when the largest closed-loop |z| exceeds this (a slow loop)."""
+SLOW_FRACTION = 1.0 / 3.0
+"""``check`` warns when the slowest closed-loop mode's time constant exceeds this fraction
+of t_end (the run ends before the loop settles)."""
 
 EXAMPLES = {
     "release": '''name = "shaft_end_release"
@@ -136,7 +137,8 @@ class MachineKit:
 
     def check(self, case) -> list[str]:
         """Beyond build_case's sampled-loop check: the integration step against the fastest
-        mode of the linearization, and a slow closed loop."""
+        mode of the linearization, a closed loop too slow for the run, a bias at an input's
+        limit."""
         warnings: list[str] = []
         A = case.plant.jacobians(0.0, case.x_op, case.u_op)[0]
         fastest = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
@@ -151,9 +153,13 @@ class MachineKit:
                             f"the RK4 step is {fastest * h:.3g} (> 1): raise simulation.substeps "
                             "for an accurate integration")
         cl = case.closed_loop
-        if cl is not None and cl["max_pole_modulus"] > SLOW_POLE:
-            warnings.append(f"the sampled loop is slow: largest closed-loop |z| = "
-                            f"{cl['max_pole_modulus']:.5f} (> {SLOW_POLE})")
+        if cl is not None and 0.0 < cl["max_pole_modulus"] < 1.0:
+            tau = -case.timing.ts / np.log(cl["max_pole_modulus"])
+            if tau > SLOW_FRACTION * case.timing.t_end:
+                warnings.append(f"the slowest closed-loop mode decays with a time constant of "
+                                f"{tau:.3g} s (largest |z| = {cl['max_pole_modulus']:.5f}), more "
+                                f"than a third of t_end = {case.timing.t_end:g} s: the run ends "
+                                "before the loop settles")
         for lp in case.loops:
             q = case.description.inputs[lp.u_index]
             if not q.low < lp.bias < q.high:
