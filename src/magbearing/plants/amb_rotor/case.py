@@ -1,0 +1,297 @@
+"""The AMB-rotor case: scenario -> plant (``magbearing.symbolic.build_plant`` of
+``description.py``), the design (``design.py``, checked on the sampled loop over the speed
+range), the loop; the run (with the unbalance rejection off as a companion run when the
+scenario compares), its summary and a study row."""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from magbearing.analysis.spectrum import angle_locked_amplitudes
+from magbearing.codegen.sil import GeneratedController
+from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.kit import Run
+from magbearing.sim.blocks import ActuatorChannel, SensorChannel
+from magbearing.sim.engine import LoopSetup, Timing, simulate
+
+from magbearing.plants.amb_rotor import design, linear, physics
+from magbearing.plants.amb_rotor.controller import AMBForm
+from magbearing.plants.amb_rotor.params import AMBRotorParams
+from magbearing.plants.amb_rotor.scenario import AMBScenario
+
+RADIAL = ("s_Ax", "s_Ay", "s_Bx", "s_By")
+CHECK_POINTS = 9
+"""Speeds of the stability check from 0 to 1.05 top_speed (plus the table's midpoints)."""
+
+
+@functools.lru_cache(maxsize=8)
+def plant_for(overrides: tuple[tuple[str, float], ...]):
+    """The symbolic plant with these parameter overrides (built once per set)."""
+    from magbearing.symbolic import build_plant
+
+    from magbearing.plants.amb_rotor.description import DESCRIPTION
+
+    return build_plant(DESCRIPTION, dict(overrides))
+
+
+@dataclass(frozen=True)
+class AMBCase:
+    scenario: AMBScenario
+    plant: Any
+    controller: GeneratedController | None
+    timing: Timing
+    setup: LoopSetup
+    x0: tuple[float, ...]
+    params: AMBRotorParams
+    form: AMBForm | None
+    x_op: tuple[float, ...]
+    u_op: tuple[float, ...]
+    checked: tuple[tuple[float, float], ...]      # (speed, largest |z|) of the design check
+    armed_after: float
+
+
+def speed_profile(sc: AMBScenario) -> SpeedProfile:
+    s = sc.speed
+    if s.profile == "ramp":
+        return SpeedProfile("ramp", (s.omega_start, s.omega_end, s.t_start, s.t_ramp_end))
+    return SpeedProfile("constant", (s.omega,))
+
+
+def rest_offset(p: AMBRotorParams) -> float:
+    """yc of the rotor resting on both backup bearings [m] (negative: below the centre)."""
+    fa, fb = physics.bearing_loads(p)
+    return -(p.backup_clearance + max(fa, fb) / p.backup_stiffness)
+
+
+def tuning_of(sc: AMBScenario) -> design.Tuning:
+    t = sc.controller.tuning
+    return design.Tuning(frequency=t.frequency, damping=t.damping, integral_time=t.integral_time,
+                         filter_ratio=t.filter_ratio, axial_frequency=t.axial_frequency,
+                         gyro_feedback=t.gyro_feedback)
+
+
+def build_case(sc: AMBScenario) -> AMBCase:
+    p = sc.params()
+    c = sc.controller
+    backup = sc.initial.start == "backup"
+    overrides = dict(sc.plant.overrides)
+    armed = overrides.get("touchdown_armed_after", 1.2 * c.lift_time if backup else 0.0)
+    overrides["touchdown_armed_after"] = armed
+    plant = plant_for(tuple(sorted(overrides.items())))
+    x_op, u_op = (np.asarray(v, float) for v in plant.operating_point())
+    names = list(plant.state_names)
+    x0 = x_op.copy()
+    x0[names.index("Omega")] = sc.initial.speed
+    u_init = u_op.copy()
+    u_init[list(plant.input_names).index("w_cmd")] = sc.initial.speed
+    y_rest = rest_offset(p)
+    if backup:
+        x0[names.index("yc")] = y_rest
+        for ax in ("Ax", "Ay", "Bx", "By", "z"):
+            i0 = p.bias_current if ax != "z" else p.bias_current_axial
+            x0[names.index(f"i_{ax}1")] = x0[names.index(f"i_{ax}2")] = i0
+        u_init[:5] = 0.0
+    form = controller = None
+    checked: tuple = ()
+    if c.type != "off":
+        setpoints = profiles = None
+        if backup:
+            setpoints = [0.0, y_rest, 0.0, y_rest, 0.0]
+            profiles = [(), ((c.lift_time, 0.0),), (), ((c.lift_time, 0.0),), ()]
+        notches = [(n.frequency, n.width, n.depth) for n in c.notch]
+        form = design.make_form(p, kind=c.type, tuning=tuning_of(sc), ts=c.sample_time,
+                                notches=notches, setpoints=setpoints, profiles=profiles,
+                                speed=speed_profile(sc), current_limit=c.current_limit,
+                                current_limit_axial=c.current_limit_axial)
+        speeds = np.linspace(0.0, 1.05 * p.top_speed, CHECK_POINTS)
+        checked = tuple(design.check_speeds(plant, x_op, u_op, form, speeds,
+                                            delay=c.compute_delay, im_on=False))
+        ur = c.unbalance_rejection
+        if ur is not None:
+            spec = design.UnbalanceRejection(harmonics=tuple(ur.harmonics), rate=ur.rate,
+                                             speed_min=ur.speed_min,
+                                             speed_max=1.05 * p.top_speed, points=ur.points)
+            form = design.with_unbalance_rejection(plant, x_op, u_op, form, spec,
+                                                   delay=c.compute_delay,
+                                                   im_start=ur.switch_on_time)
+            grid = np.array(form.im.speeds)
+            mids = 0.5 * (grid[1:] + grid[:-1])
+            checked += tuple(design.check_speeds(plant, x_op, u_op, form,
+                                                 np.sort(np.concatenate([grid, mids])),
+                                                 delay=c.compute_delay, im_on=True))
+        controller = GeneratedController(form)
+    d = sc.sensors.displacement
+    g2 = 2.0 * p.gap
+    sensors = tuple(SensorChannel(d.noise_std, d.adc_bits, -g2, g2) for _ in range(5)) + (
+        SensorChannel(sc.sensors.speed.noise_std, sc.sensors.speed.adc_bits, 0.0,
+                      1.25 * p.top_speed),)
+    dac = sc.actuators.dac_bits
+    actuators = tuple(ActuatorChannel(-c.current_limit, c.current_limit, dac) for _ in range(4))
+    actuators += (ActuatorChannel(-c.current_limit_axial, c.current_limit_axial, dac),
+                  ActuatorChannel(0.0, 1.2 * p.top_speed, 0))
+    timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
+                    delay=c.compute_delay, integrator=sc.simulation.integrator)
+    setup = LoopSetup(sensors=sensors, actuators=actuators, seed=sc.seed,
+                      controller_on=c.type != "off", u_init=tuple(float(v) for v in u_init))
+    return AMBCase(scenario=sc, plant=plant, controller=controller, timing=timing, setup=setup,
+                   x0=tuple(float(v) for v in x0), params=p, form=form,
+                   x_op=tuple(float(v) for v in x_op), u_op=tuple(float(v) for v in u_op),
+                   checked=checked, armed_after=float(armed))
+
+
+def run_case(case: AMBCase, *, engine: str | None = None,
+             progress: Callable[[float], None] | None = None) -> Run:
+    eng = engine or case.scenario.simulation.engine
+    result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
+                      engine=eng, progress=progress)
+    companions = {}
+    if case.scenario.simulation.compare_rejection and case.form is not None and \
+            case.form.im is not None:
+        off = dataclasses.replace(case.form, im=None, im_start=math.inf)
+        other = dataclasses.replace(case, form=off, controller=GeneratedController(off))
+        companions["rejection_off"] = simulate(other.plant, other.controller, other.timing,
+                                               other.setup, other.x0, engine=eng)
+    return Run(result=result, companions=companions)
+
+
+def _f(v) -> float | None:
+    v = float(v)
+    return v if math.isfinite(v) else None
+
+
+def true_readings(case: AMBCase, res) -> np.ndarray:
+    """The displacements at the sensor planes without noise and ADC (n, 5) [m]."""
+    X = res.states.data
+    u = np.zeros(case.plant.nu)
+    return np.array([np.asarray(case.plant.output(0.0, x, u, case.plant.params))[:5] for x in X])
+
+
+def bearing_radii(case: AMBCase, res) -> np.ndarray:
+    """Radial displacement at bearing A and B (n, 2) [m]."""
+    p = case.params
+    s = res.states
+    xa = s["xc"] - p.bearing_a * s["psi"]
+    ya = s["yc"] + p.bearing_a * s["theta"]
+    xb = s["xc"] + p.bearing_b * s["psi"]
+    yb = s["yc"] - p.bearing_b * s["theta"]
+    return np.column_stack([np.hypot(xa, ya), np.hypot(xb, yb)])
+
+
+def window_of(case: AMBCase) -> tuple[float, float]:
+    sim = case.scenario.simulation
+    start = sim.window_start if sim.window_start is not None else sim.settle_time
+    return float(start), float(case.scenario.t_end)
+
+
+def synchronous(case: AMBCase, res, window: tuple[float, float]) -> dict[str, Any] | None:
+    """Amplitude of the harmonics of the rotor angle at each radial sensor plane over the
+    window (true displacement, angle-locked least squares) [m]."""
+    t = res.t
+    w = (t >= window[0]) & (t < window[1])
+    if np.count_nonzero(w) < 50:
+        return None
+    phi = res.states["phi"][w]
+    if phi[-1] - phi[0] < 4 * 2 * math.pi:
+        return None
+    y = true_readings(case, res)[w]
+    ks = (1,) if case.form is None or case.form.im is None else tuple(
+        sorted(set((1,) + case.form.im.harmonics)))
+    out = {}
+    for j, name in enumerate(RADIAL):
+        amps = angle_locked_amplitudes(y[:, j], phi, ks, envelope=res.states["Omega"][w])
+        out[name] = {f"h{k}_m": _f(amps[k]) for k in ks}
+    return out
+
+
+def metrics(case: AMBCase, run: Run) -> dict[str, Any]:
+    res = run.result
+    if res.t.size == 0:
+        return {}
+    p = case.params
+    t = res.t
+    r = bearing_radii(case, res)
+    after = t >= case.scenario.simulation.settle_time
+    om = res.states["Omega"]
+    out: dict[str, Any] = {
+        "peak_radial_displacement_m": {"A": _f(r[:, 0].max()), "B": _f(r[:, 1].max())},
+        "backup_clearance_m": p.backup_clearance,
+        "peak_axial_displacement_m": _f(np.abs(res.states["zc"]).max()),
+        "final_speed_rad_s": _f(om[-1]), "peak_speed_rad_s": _f(om.max()),
+        "top_speed_rad_s": p.top_speed,
+        "peak_coil_current_A": _f(max(res.states[n].max() for n in res.states.names
+                                      if n.startswith("i_"))),
+        "peak_control_current_A": _f(np.abs(res.applied.data[:, :5]).max()),
+    }
+    if np.any(after):
+        out["after_settle"] = {"settle_time_s": case.scenario.simulation.settle_time,
+                               "peak_radial_A_m": _f(r[after, 0].max()),
+                               "peak_radial_B_m": _f(r[after, 1].max()),
+                               "rms_radial_A_m": _f(np.sqrt(np.mean(r[after, 0] ** 2))),
+                               "rms_radial_B_m": _f(np.sqrt(np.mean(r[after, 1] ** 2)))}
+    if case.scenario.initial.start == "backup":
+        off = np.nonzero(np.all(r < 0.5 * p.backup_clearance, axis=1))[0]
+        out["lift_off_time_s"] = _f(t[off[0]]) if off.size else None
+        out["levitating_at_end"] = bool(res.completed and r[-1].max() < 0.2 * p.backup_clearance)
+    reach = np.nonzero(om >= 0.99 * p.top_speed)[0]
+    out["time_to_99pct_top_speed_s"] = _f(t[reach[0]]) if reach.size else None
+    window = window_of(case)
+    sync = synchronous(case, res, window)
+    out["window_s"] = list(window)
+    out["synchronous_response"] = sync
+    off = run.companions.get("rejection_off")
+    if off is not None and sync is not None:
+        ref = synchronous(case, off, window)
+        if ref is not None:
+            drops = {}
+            for name in RADIAL:
+                on, o = sync[name]["h1_m"], ref[name]["h1_m"]
+                drops[name] = _f(20 * math.log10(o / on)) if on and o else None
+            out["rejection_off"] = {"status": off.status, "synchronous_response": ref,
+                                    "attenuation_db": drops,
+                                    "min_attenuation_db": _f(min(v for v in drops.values()
+                                                                 if v is not None))
+                                    if any(v is not None for v in drops.values()) else None}
+    return out
+
+
+def design_summary(case: AMBCase) -> dict[str, Any]:
+    from magbearing.plants.amb_rotor.analysis import design_facts
+
+    return design_facts(case)
+
+
+def summarize(case: AMBCase, run: Run) -> dict[str, Any]:
+    res = run.result
+    sc = case.scenario
+    counters = {k: int(v) for k, v in res.info.get("controller_counters", {}).items()}
+    return {
+        "scenario": sc.name, "status": res.status, "t_end": float(res.t_end),
+        "message": res.message, "engine": str(res.info.get("engine", "")),
+        "controller": sc.controller.type,
+        "controller_implementation": getattr(case.controller, "implementation", "none"),
+        "samples": int(res.t.size),
+        "controller_faults": int(res.info.get("controller_faults", 0)),
+        "counters": counters, "metrics": metrics(case, run), "design": design_summary(case),
+    }
+
+
+def study_row(case: AMBCase, run: Run, summary: dict[str, Any],
+              window: tuple[float, float]) -> dict[str, Any]:
+    res = run.result
+    w = (res.t >= window[0]) & (res.t < window[1])
+    row: dict[str, Any] = {"scenario": summary.get("scenario"), "status": summary.get("status"),
+                           "samples": int(np.count_nonzero(w))}
+    if np.any(w):
+        r = bearing_radii(case, res)[w]
+        row.update({"peak_radial_A_m": _f(r[:, 0].max()), "peak_radial_B_m": _f(r[:, 1].max()),
+                    "rms_radial_A_m": _f(np.sqrt(np.mean(r[:, 0] ** 2)))})
+        sync = synchronous(case, res, window)
+        if sync is not None:
+            row["sync_s_Ax_m"] = sync["s_Ax"]["h1_m"]
+    return row

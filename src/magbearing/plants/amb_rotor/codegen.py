@@ -1,0 +1,161 @@
+"""C99 of an :class:`~magbearing.plants.amb_rotor.controller.AMBForm`: the statements of the
+step are written here in the twin's order (one statement per twin operation), the file
+skeletons are the Jinja2 templates ``templates/amb*.j2``. ``fold=True`` writes each gain as
+a literal and leaves out the terms whose gain is zero (adding +-0 changes no value);
+``fold=False`` keeps every term with its gain as a named ``static const`` array element.
+The internal model's table over speed is a ``static const`` array in both."""
+
+from __future__ import annotations
+
+import ctypes
+
+from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
+                                       template_environment)
+from magbearing.controllers.speed_profile import c_speed_reference
+
+
+def _state_bytes(precision: str, form) -> int:
+    real = ctypes.c_double if precision == "double" else ctypes.c_float
+    nn = max(1, 5 * form.nb * 2)
+    nxi = max(1, form.nh * 8)
+
+    class Out(ctypes.Structure):
+        _fields_ = [("u", real * 6), ("fault", ctypes.c_uint), ("saturated", ctypes.c_ulong)]
+
+    class State(ctypes.Structure):
+        _fields_ = [("integ", real * 5), ("dfilt", real * 5), ("xprev", real * 5),
+                    ("notch", real * nn), ("xi", real * nxi), ("started", ctypes.c_int),
+                    ("frozen", ctypes.c_int), ("samples", ctypes.c_ulong),
+                    ("saturated", ctypes.c_ulong), ("rejected", ctypes.c_ulong),
+                    ("im_active", ctypes.c_ulong), ("last", Out)]
+
+    return ctypes.sizeof(State)
+
+
+def _body(form, name: str, precision: str, fold: bool) -> tuple[str, str]:
+    """(constant declarations, statements of the step)."""
+    lit = lambda v: c_literal(float(v), precision)   # noqa: E731
+    decl: list[str] = []
+    real = f"{name}_real"
+
+    def named(tag: str, values) -> None:
+        decl.append(f"static const {real} {name}_{tag}[{len(values)}] = "
+                    f"{{ {', '.join(lit(v) for v in values)} }};")
+
+    def const(tag: str, idx: int, value: float) -> str:
+        return lit(value) if fold else f"{name}_{tag}[{idx}]"
+
+    chans = form.channels
+    ts = form.ts
+    mix_in = [v for row in form.mix_in for v in row]
+    gyro = [v for row in form.gyro for v in row]
+    mix_out = [v for row in form.mix_out for v in row]
+    bq = [b for row in form.notches for b in row]
+    if not fold:
+        named("ts", [ts])
+        for tag in ("kp", "ki", "kd", "tf"):
+            named(tag, [getattr(c, tag) for c in chans])
+        named("mix_in", mix_in)
+        named("gyro", gyro)
+        named("mix_out", mix_out)
+        named("bias", form.bias)
+        named("lo", form.lo)
+        named("hi", form.hi)
+        if bq:
+            named("bq", [getattr(b, k) for b in bq for k in ("b0", "b1", "b2", "a1", "a2")])
+    tsc = const("ts", 0, ts)
+    s: list[str] = []
+    for c, ch in enumerate(chans):
+        s.append(f"    {{   /* channel {c}: kp {ch.kp:.6g}, ki {ch.ki:.6g}, kd {ch.kd:.6g}, "
+                 f"tf {ch.tf:.6g} s */")
+        s.append(f"        {real} sc = {lit(0.0)};")
+        for i in range(5):
+            m = form.mix_in[c][i]
+            if fold and m == 0.0:
+                continue
+            s.append(f"        sc = sc + {const('mix_in', 5 * c + i, m)} * in->y[{i}];")
+        s.append(f"        e[{c}] = in->setpoint[{c}] - sc;")
+        s.append(f"        x[{c}] = -sc;")
+        s.append(f"        {{ const {real} xp = s->started ? s->xprev[{c}] : x[{c}];")
+        s.append(f"          const {real} den = {const('tf', c, ch.tf)} + {tsc};")
+        s.append(f"          const {real} a = {const('tf', c, ch.tf)} / den;")
+        s.append(f"          integ[{c}] = s->frozen ? s->integ[{c}] : s->integ[{c}] + {tsc} * e[{c}];")
+        s.append(f"          dfilt[{c}] = a * s->dfilt[{c}] + (x[{c}] - xp) / den; }}")
+        s.append(f"        v[{c}] = {const('kp', c, ch.kp)} * e[{c}] + {const('ki', c, ch.ki)} "
+                 f"* integ[{c}] + {const('kd', c, ch.kd)} * dfilt[{c}];")
+        s.append("    }")
+    for c in range(5):
+        terms = [(k, form.gyro[c][k]) for k in range(5) if not (fold and form.gyro[c][k] == 0.0)]
+        if not terms:
+            continue
+        s.append(f"    {{ {real} g = {lit(0.0)};")
+        for k, gk in terms:
+            s.append(f"      g = g + {const('gyro', 5 * c + k, gk)} * dfilt[{k}];")
+        s.append(f"      v[{c}] = v[{c}] + om * g; }}")
+    for o in range(5):
+        s.append(f"    {{ {real} w = {lit(0.0)};")
+        for c in range(5):
+            m = form.mix_out[o][c]
+            if fold and m == 0.0:
+                continue
+            s.append(f"      w = w + {const('mix_out', 5 * o + c, m)} * v[{c}];")
+        for j, b in enumerate(form.notches[o]):
+            k0 = 2 * (o * form.nb + j)
+            q = 5 * (o * form.nb + j)
+            b0, b1, b2, a1, a2 = (const("bq", q + n, getattr(b, kk))
+                                  for n, kk in enumerate(("b0", "b1", "b2", "a1", "a2")))
+            s.append(f"      {{ const {real} yb = {b0} * w + s->notch[{k0}];")
+            s.append(f"        notch[{k0}] = {b1} * w - {a1} * yb + s->notch[{k0 + 1}];")
+            s.append(f"        notch[{k0 + 1}] = {b2} * w - {a2} * yb;")
+            s.append("        w = yb; }")
+        s.append(f"      u[{o}] = {const('bias', o, form.bias[o])} + w; }}")
+    return "\n".join(decl), "\n".join(s)
+
+
+def _table(form, name: str, precision: str) -> tuple[str, list]:
+    """The internal model's static tables (speed grid, Gamma) and per-harmonic data."""
+    if form.im is None:
+        return "", []
+    lit = lambda v: c_literal(float(v), precision)   # noqa: E731
+    real = f"{name}_real"
+    im = form.im
+    g = ", ".join(lit(v) for v in im.speeds)
+    rows = []
+    for hj in range(len(im.harmonics)):
+        for j in range(len(im.speeds)):
+            rows.append(", ".join(lit(v) for v in im.gamma[hj, j].ravel()))
+    text = (f"static const {real} {name}_grid[{len(im.speeds)}] = {{ {g} }};   /* rad/s */\n"
+            f"static const {real} {name}_gamma[{len(im.harmonics) * len(im.speeds)}][32] = {{\n    "
+            + ",\n    ".join("{ " + r + " }" for r in rows) + "\n};   /* A/m, [h][speed] 4 x 8 */")
+    return text, [{"j": hj, "h": h} for hj, h in enumerate(im.harmonics)]
+
+
+def render(form, *, name: str, precision: str, fold: bool, scenario: str = "") -> GeneratedCode:
+    check_request(name, precision)
+    real, _ = PRECISIONS[precision]
+    decl, body = _body(form, name, precision, fold)
+    table, harmonics = _table(form, name, precision)
+    lit = lambda v: c_literal(float(v), precision)   # noqa: E731
+    init_u = [min(max(form.bias[o], form.lo[o]), form.hi[o]) for o in range(5)] + [0.0]
+    ctx = {
+        "name": name, "NAME": name.upper(), "title": form.title.replace("*/", "* /"),
+        "scenario": scenario.replace("*/", "* /"), "precision": precision, "real": real,
+        "fold": bool(fold), "ts": f"{form.ts:g}", "ts_lit": lit(form.ts),
+        "nb": form.nb, "nh": form.nh, "nnotch": max(1, 5 * form.nb * 2),
+        "nxi": max(1, form.nh * 8), "decl": decl, "body": body, "table": table,
+        "harmonics": harmonics, "ngrid": len(form.im.speeds) if form.im else 0,
+        "mu": lit(form.im.mu) if form.im else lit(0.0), "zero": lit(0.0),
+        "lo": [lit(v) for v in form.lo], "hi": [lit(v) for v in form.hi],
+        "init_u": ", ".join(lit(v) for v in init_u), "state_bytes": _state_bytes(precision, form),
+        "speed_reference": c_speed_reference(f"{name}_sil_reference"),
+        "max_points": 16, "fault_input": 1, "fault_step": 2,
+        "accuracy": "", "target_sizes": "",
+    }
+    env = template_environment("magbearing.plants.amb_rotor")
+    files = {f"{name}.h": env.get_template("amb.h.j2").render(ctx),
+             f"{name}.c": env.get_template("amb.c.j2").render(ctx)}
+    info = {"precision": precision, "fold": bool(fold), "state_bytes": ctx["state_bytes"],
+            "context": ctx, "template_package": "magbearing.plants.amb_rotor",
+            "md_template": "amb.md.j2"}
+    return GeneratedCode(name=name, precision=precision, files=files,
+                         sil_source=env.get_template("amb_sil.c.j2").render(ctx), info=info)

@@ -1,0 +1,112 @@
+"""Figures of an AMB-rotor run (matplotlib ``Figure`` objects, no side effects)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from magbearing.plants.amb_rotor import analysis
+from magbearing.plants.amb_rotor.case import bearing_radii
+
+
+def _fig(rows: int = 1, cols: int = 1, h: float = 3.2):
+    fig = Figure(figsize=(8, h * rows))
+    axs = [fig.add_subplot(rows, cols, k + 1) for k in range(rows * cols)]
+    return fig, axs
+
+
+def positions_figure(case, res, title: str) -> Figure:
+    fig, (a1, a2) = _fig(2)
+    r = bearing_radii(case, res)
+    a1.plot(res.t, r[:, 0] * 1e6, label="bearing A")
+    a1.plot(res.t, r[:, 1] * 1e6, label="bearing B")
+    a1.axhline(case.params.backup_clearance * 1e6, color="r", ls="--", label="backup clearance")
+    a1.set_ylabel("radial displacement [um]")
+    a1.legend(fontsize=7)
+    a1.set_title(title)
+    a2.plot(res.t, res.states["Omega"] * 60 / (2 * math.pi))
+    a2.set_ylabel("speed [rpm]")
+    a2.set_xlabel("t [s]")
+    fig.tight_layout()
+    return fig
+
+
+def campbell_figure(case, data) -> Figure:
+    fig, (ax, az) = _fig(2, h=3.4)
+    for row in data:
+        for m in row["modes"]:
+            c = {"forward": "tab:blue", "backward": "tab:red"}.get(m["whirl"], "tab:gray")
+            ax.plot(row["speed_rad_s"] * 60 / (2 * math.pi), m["freq_hz"], "o", ms=3, color=c)
+            az.plot(row["speed_rad_s"] * 60 / (2 * math.pi), m["damping"], "o", ms=3, color=c)
+    w = np.array([r["speed_rad_s"] for r in data])
+    ax.plot(w * 60 / (2 * math.pi), w / (2 * math.pi), "k--", lw=0.8, label="1x speed")
+    ax.set_ylabel("frequency [Hz]")
+    ax.set_title("Campbell diagram (blue forward, red backward, grey axial)")
+    ax.legend(fontsize=7)
+    az.set_ylabel("damping ratio")
+    az.set_xlabel("speed [rpm]")
+    fig.tight_layout()
+    return fig
+
+
+def unbalance_figure(curves: dict[str, dict]) -> Figure:
+    fig, (ax,) = _fig(1, h=3.6)
+    for label, c in curves.items():
+        w = np.array(c["speed_rad_s"]) * 60 / (2 * math.pi)
+        a = np.array(c["amplitude_m"])
+        for j, n in enumerate(c["sensors"]):
+            ax.semilogy(w, np.maximum(a[:, j], 1e-12) * 1e6, label=f"{n} ({label})",
+                        ls="-" if label == "feedback" else ":")
+    ax.set_xlabel("speed [rpm]")
+    ax.set_ylabel("synchronous amplitude [um]")
+    ax.set_title("unbalance response over speed (linear sampled loop)")
+    ax.legend(fontsize=6, ncol=2)
+    fig.tight_layout()
+    return fig
+
+
+def coefficients_figure(coeffs) -> Figure:
+    fig, (ak, ac) = _fig(2)
+    for ax_name, c in coeffs.items():
+        ak.semilogx(c["frequency_hz"], np.array(c["k_eq_N_m"]) / 1e3, label=ax_name)
+        ac.semilogx(c["frequency_hz"], c["c_eq_N_s_m"], label=ax_name)
+    ak.set_ylabel("k_eq [kN/m]")
+    ak.set_title("equivalent stiffness and damping per bearing axis")
+    ak.legend(fontsize=7)
+    ac.set_ylabel("c_eq [N s/m]")
+    ac.set_xlabel("frequency [Hz]")
+    fig.tight_layout()
+    return fig
+
+
+def sensitivity_figure(sens) -> Figure:
+    fig, (ax,) = _fig(1, h=3.6)
+    f = np.array(sens["freq_hz"])
+    for j, name in enumerate(analysis.AXES):
+        ax.semilogx(f, 20 * np.log10(np.array(sens["magnitude"][j])), label=name)
+    for lim, z in ((3.0, "A/B"), (4.0, "B/C"), (5.0, "C/D")):
+        ax.axhline(20 * math.log10(lim), color="gray", ls=":", lw=0.8)
+        ax.text(f[0], 20 * math.log10(lim) + 0.2, z, fontsize=7)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("|S| [dB]")
+    ax.set_title("ISO 14839-3 sensitivity per axis (model)")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return fig
+
+
+def figures(case, run) -> dict[str, Figure]:
+    res = run.result
+    title = f"{case.scenario.name}: {res.status}"
+    out = {"positions.png": positions_figure(case, res, title)}
+    if case.form is None:
+        return out
+    out["campbell.png"] = campbell_figure(case, analysis.campbell(case))
+    curves = {"feedback": analysis.unbalance_curve(case)}
+    out["unbalance_response.png"] = unbalance_figure(curves)
+    f = np.geomspace(1.0, 2000.0, 60)
+    out["bearing_coefficients.png"] = coefficients_figure(analysis.bearing_coefficients(case, f))
+    out["sensitivity.png"] = sensitivity_figure(analysis.sensitivity_per_axis(case))
+    return out
