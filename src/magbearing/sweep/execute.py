@@ -207,12 +207,12 @@ def open_client(*, scheduler: str | None, workers: int, estimate_s: float):
         return client, None, f"Dask scheduler at {scheduler}", f"--scheduler given ({n} workers)"
     if estimate_s < IN_PROCESS_BELOW_S:
         client = Client(processes=False, n_workers=1, threads_per_worker=1,
-                        dashboard_address=None)
+                        dashboard_address=":0")
         return client, None, "in-process Dask client (1 thread)", (
             f"estimated work {estimate_s:.1f} s < {IN_PROCESS_BELOW_S:g} s: starting worker "
             "processes would cost more than it saves")
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           dashboard_address=None)
+                           dashboard_address=":0")
     return Client(cluster), cluster, f"Dask LocalCluster ({workers} worker processes)", (
         f"estimated work {estimate_s:.1f} s >= {IN_PROCESS_BELOW_S:g} s")
 

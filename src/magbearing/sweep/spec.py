@@ -29,6 +29,7 @@ scenario's validated ``replace``); criteria are checked against the summary of a
 
 from __future__ import annotations
 
+import difflib
 import math
 import re
 import tomllib
@@ -190,7 +191,7 @@ def _flatten(table: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _message(exc: ValidationError) -> str:
     err = exc.errors()[0]
-    loc = ".".join(str(p) for p in err["loc"] if not isinstance(p, int) or True)
+    loc = ".".join(str(p) for p in err["loc"])
     loc = re.sub(r"\.(\d+)(?=\.|$)", r"[\1]", loc).replace("pass_", "pass")
     msg = str(err["msg"]).removeprefix("Value error, ")
     if msg.startswith("grid."):
@@ -199,7 +200,12 @@ def _message(exc: ValidationError) -> str:
     shown = " ".join(repr(value).split())
     shown = shown if len(shown) <= 60 else shown[:57] + "..."
     if err["type"] == "extra_forbidden":
-        return f"{loc}: unknown key; allowed: the keys of docs/sweeps.md"
+        top = str(err["loc"][0]) if len(err["loc"]) > 1 else ""
+        model = {"draw": Draw, "pass": PassSpec, "keep": KeepSpec}.get(top, SweepSpec)
+        names = sorted(f.alias or n for n, f in model.model_fields.items())
+        near = difflib.get_close_matches(str(err["loc"][-1]), names, n=1)
+        return (f"{loc}: unknown key; " + (f"did you mean {near[0]!r}? " if near else "")
+                + f"allowed: {', '.join(names)}")
     if err["type"] == "missing":
         return f"{loc}: missing; allowed: a value is required"
     return f"{loc}: {shown} {msg.lower() if msg else 'is invalid'}"
