@@ -14,7 +14,11 @@
  * compiler proves that the drive stays at its exact equilibrium (i_m, omega constant)
  * and folds half of the trigonometry away, which no general simulator could do.
  * The expression order follows the slice-motor kit's model.c and its generated controller
- * step (templates/bsm.c.j2 with named constants) so that the trajectory agrees with the engine to rounding.
+ * step (templates/bsm.c.j2 with named constants), with the trigonometry done as cheaply as
+ * the physics allows: one sin/cos of the rotor angle per plant evaluation and per
+ * controller step (mb_sincos.h, as the kit's kernels), 2 phi by the double angle, the
+ * disturbance harmonic by rotation. The trajectory agrees with the engine to rounding
+ * (the generated controller evaluates sin/cos of 2 phi directly).
  *
  * Usage: c_floor repetitions x0_0 .. x0_8   prints the median wall time of one run of
  * N_SAMPLES samples, the final state x(t_N) and max |x| of the last run.
@@ -28,6 +32,7 @@
 #include <stdlib.h>
 #include <time.h>
 #include "floor_params.h"
+#include "mb_sincos.h"
 
 #define INLINE static inline __attribute__((always_inline))
 
@@ -35,13 +40,23 @@
 static double log_t[N_SAMPLES], log_x[N_SAMPLES * 9], log_y[N_SAMPLES * 7], log_u[N_SAMPLES * 6];
 #endif
 
-/* dx/dt of the 9-state plant, x = [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega] */
+/* dx/dt of the 9-state plant, x = [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega]: one sin/cos
+ * of phi, 2 phi by the double angle, the disturbance k phi + psi by rotation */
 INLINE void rhs(const double *x, const double *u, double *dx)
 {
-    const double phi = x[5], w = x[8];
-    const double c2 = cos(2.0 * phi), s2 = sin(2.0 * phi);
-    const double r = w / D_WREF, a = D_AMP * (r * r), ang = D_HARM * phi + D_PHASE;
-    const double f_x = a * cos(ang), f_y = a * sin(ang);
+    const double w = x[8];
+    double s1, c1, ck = 1.0, sk = 0.0;
+    int k;
+    mb_sincos(x[5], &s1, &c1);
+    const double c2 = c1 * c1 - s1 * s1, s2 = 2.0 * s1 * c1;
+    for (k = 0; k < (int)D_HARM; k++) {
+        const double c = ck * c1 - sk * s1;
+        sk = sk * c1 + ck * s1;
+        ck = c;
+    }
+    const double cp = cos(D_PHASE), sp = sin(D_PHASE);      /* folded by the compiler */
+    const double r = w / D_WREF, a = D_AMP * (r * r);
+    const double f_x = a * (ck * cp - sk * sp), f_y = a * (sk * cp + ck * sp);
     dx[0] = (u[0] - P_R * x[0] - P_KI * x[6]) / P_L;
     dx[1] = (u[1] - P_R * x[1] - P_KI * x[7]) / P_L;
     dx[2] = (u[2] - P_RA * x[2] - P_KE * w) / P_LA;
@@ -76,7 +91,10 @@ static __attribute__((noinline)) double run(const double *x0, double *x)
         const double i_x = x[0], i_y = x[1], i_m = x[2], px = x[3], py = x[4];
         const double phi = x[5] - two_pi * floor(x[5] / two_pi), w = x[8];
         /* controller: acceleration from currents and positions */
-        const double t2 = P_CS * sin(2 * phi), t3 = P_CS * cos(2 * phi);
+        double s1, c1;
+        mb_sincos(phi, &s1, &c1);
+        const double sin2 = 2.0 * s1 * c1, cos2 = c1 * c1 - s1 * s1;
+        const double t2 = P_CS * sin2, t3 = P_CS * cos2;
         const double a_x = (1.0 / P_MASS) * (P_KI * i_x + P_KS * (t2 * py + px * (t3 + 1)));
         const double a_y = (1.0 / P_MASS) * (P_KI * i_y + P_KS * (t2 * px + py * (1 - t3)));
         /* per-axis linear controller [nu, v^] = Cc xi + Dc [pos, a]; xi <- Ac xi + Bc [pos, a] */
@@ -100,8 +118,8 @@ static __attribute__((noinline)) double run(const double *x0, double *x)
         const double nu_x = nu[0], vh_x = vh[0], nu_y = nu[1], vh_y = vh[1];
         {   /* linearizing feedback u = alpha + beta nu (generated formulas) */
             const double t_0 = 1.0 / P_KI, t_1 = P_L * t_0, t_2 = P_KS * t_1;
-            const double t_3 = t_2 * vh_x, t_5 = cos(2 * phi), t_6 = P_CS * t_5;
-            const double t_7 = t_2 * vh_y, t_8 = sin(2 * phi), t_9 = P_CS * t_8;
+            const double t_3 = t_2 * vh_x, t_5 = cos2, t_6 = P_CS * t_5;
+            const double t_7 = t_2 * vh_y, t_8 = sin2, t_9 = P_CS * t_8;
             const double t_10 = 2 * w * t_2, t_11 = t_10 * t_6, beta = P_MASS * t_1;
             const double al_x = 2 * P_L * P_CS * P_KS * w * t_0 * t_8 * px + P_R * i_x
                                 + P_KI * vh_x - t_11 * py - t_3 * t_6 - t_3 - t_7 * t_9;

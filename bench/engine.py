@@ -174,7 +174,10 @@ def floor_header(loop, substeps: int = SUBSTEPS) -> str:
 
 def build_c_floor(loop, tmp: Path, substeps: int = SUBSTEPS, defines=()) -> Path:
     """Generate the header and compile c_floor.c in the temporary directory ``tmp``."""
+    from magbearing._core.block import core_text
+
     (tmp / "floor_params.h").write_text(floor_header(loop, substeps))
+    (tmp / "mb_sincos.h").write_text(core_text("mb_sincos.h"))
     exe = tmp / f"c_floor_{substeps}{''.join(defines)}"
     cmd = ["gcc", *CFLAGS, *(f"-D{d}" for d in defines), f"-I{tmp}", str(HERE / "c_floor.c"),
            "-o", str(exe), "-lm"]

@@ -17,11 +17,15 @@
  * floating-point exceptions nor reads errno */
 #define KERNEL __attribute__((optimize("no-trapping-math,no-math-errno")))
 #define TILE 64     /* runs per pass through the scratch arrays */
+/* the kernels' bodies, inlined into the block entry points (n at run time, loops over the
+ * runs vectorized) and into the single-run ones (n = 1 known to the compiler, the loops
+ * fold away): one source, two compilations */
+#define BODY static inline __attribute__((always_inline))
 
 /* Sum of the active disturbances at each location for runs l0 .. l0+m-1 (m <= TILE):
  * d[loc][0/1][l]. `c1, s1` are cos, sin of phi per run. `only` >= 0 restricts to one
  * location. */
-static KERNEL void disturbances(const bsm_plant_params *restrict p, double t, int l0, int m,
+BODY void disturbances(const bsm_plant_params *restrict p, double t, int l0, int m,
                                 const double *restrict c1, const double *restrict s1,
                                 const double *restrict w, int only,
                                 double d[3][2][TILE])
@@ -68,8 +72,8 @@ static KERNEL void disturbances(const bsm_plant_params *restrict p, double t, in
     }
 }
 
-KERNEL void bsm_rhs_block(int n, double t, const double *restrict x, const double *restrict u,
-                          const void *pv, double *restrict dx)
+BODY void rhs_kernel(int n, double t, const double *restrict x, const double *restrict u,
+                      const void *pv, double *restrict dx)
 {
     const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
     double c1[TILE], s1[TILE], d[3][2][TILE];
@@ -118,8 +122,8 @@ KERNEL void bsm_rhs_block(int n, double t, const double *restrict x, const doubl
     }
 }
 
-KERNEL void bsm_output_block(int n, double t, const double *restrict x, const double *restrict u,
-                             const void *pv, double *restrict y)
+BODY void output_kernel(int n, double t, const double *restrict x, const double *restrict u,
+                         const void *pv, double *restrict y)
 {
     const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
     const double two_pi = 6.283185307179586;
@@ -152,8 +156,8 @@ KERNEL void bsm_output_block(int n, double t, const double *restrict x, const do
     }
 }
 
-KERNEL void bsm_event_block(int n, double t, const double *restrict x, const void *pv,
-                            double *restrict g)
+BODY void event_kernel(int n, double t, const double *restrict x, const void *pv,
+                        double *restrict g)
 {
     const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
     const double *restrict px = x + 3 * n, *restrict py = x + 4 * n;
@@ -164,20 +168,37 @@ KERNEL void bsm_event_block(int n, double t, const double *restrict x, const voi
     for (l = 0; l < n; l++) g[l] = clearance[l] - sqrt(px[l] * px[l] + py[l] * py[l]);
 }
 
+KERNEL void bsm_rhs_block(int n, double t, const double *x, const double *u, const void *p,
+                          double *dx)
+{
+    rhs_kernel(n, t, x, u, p, dx);
+}
+
+KERNEL void bsm_output_block(int n, double t, const double *x, const double *u, const void *p,
+                             double *y)
+{
+    output_kernel(n, t, x, u, p, y);
+}
+
+KERNEL void bsm_event_block(int n, double t, const double *x, const void *p, double *g)
+{
+    event_kernel(n, t, x, p, g);
+}
+
 /* the single-run engine's entry points: the block of one */
-void bsm_rhs(double t, const double *x, const double *u, const void *p, double *dx)
+KERNEL void bsm_rhs(double t, const double *x, const double *u, const void *p, double *dx)
 {
-    bsm_rhs_block(1, t, x, u, p, dx);
+    rhs_kernel(1, t, x, u, p, dx);
 }
 
-void bsm_output(double t, const double *x, const double *u, const void *p, double *y)
+KERNEL void bsm_output(double t, const double *x, const double *u, const void *p, double *y)
 {
-    bsm_output_block(1, t, x, u, p, y);
+    output_kernel(1, t, x, u, p, y);
 }
 
-double bsm_event(double t, const double *x, const void *p)
+KERNEL double bsm_event(double t, const double *x, const void *p)
 {
     double g;
-    bsm_event_block(1, t, x, p, &g);
+    event_kernel(1, t, x, p, &g);
     return g;
 }

@@ -1,0 +1,232 @@
+"""Benchmark of the batched compiled core on a tolerance sweep of the slice motor.
+
+The runs: the slice-motor loop of bench/engine.py (9-state plant, speed-squared force
+disturbance, baseline controller, 10 kHz, +-24 V, RK4 x4), 0.1 s each (1000 samples), each
+run with its own k_s, k_i, c_s and mass drawn uniformly within +-10 %, +-5 %, +-10 %, +-5 %
+of nominal (the controller is designed on the nominal plant), its own initial offset and its
+own position-sensor noise (1e-7 m rms), all seeded per run index by
+numpy.random.SeedSequence. Measured side by side in this process:
+
+* batched core  ``magbearing.sim.batch.simulate_batch`` on blocks of --block runs, the blocks
+                as Dask tasks on the threaded scheduler with 2 workers (both cores; the core
+                releases the GIL); timed: the whole compute, Python set-up of each block
+                included
+* sequential    the same runs through ``simulate()`` one after another (a sample of them,
+                timed per run)
+* batch floor   bench/batch_floor.c: the same runs hand-written in vectorized C with
+                compile-time constants (built here, called through cffi); against the core
+                on one thread, interleaved, so both see the same machine load
+
+Checks: each run of a block against the same run alone (positions, bit for bit expected),
+the floor's final states against the core's. The last line is one JSON object:
+runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor, max_deviation_vs_single_m,
+dask_overhead_fraction, and what they came from.
+
+Usage: .venv/bin/python bench/sweep.py [--runs N] [--block B] [--rounds R] [--quick]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from engine import CFLAGS, build_loop, floor_header  # noqa: E402  (bench/engine.py)
+
+T_RUN = 0.1                  # s simulated per run
+NOISE_M = 1e-7               # m rms, position sensors
+TOLERANCES = {"k_s": 0.10, "k_i": 0.05, "c_s": 0.10, "mass": 0.05}   # uniform, +- fraction
+
+
+def draw_runs(loop, n: int, seed: int = 2026):
+    """Per run index: the perturbed parameters, the initial state and the noise seed."""
+    from magbearing.plants.bsm.model import BSMPlantInputs, bsm_plant_model
+
+    runs = []
+    for i, ss in enumerate(np.random.SeedSequence(seed).spawn(n)):
+        rng = np.random.default_rng(ss)
+        scale = {k: 1.0 + tol * rng.uniform(-1.0, 1.0) for k, tol in TOLERANCES.items()}
+        p = dataclasses.replace(loop.p, **{k: getattr(loop.p, k) * s for k, s in scale.items()})
+        x0 = np.array(loop.x0, float)
+        x0[3], x0[4] = rng.uniform(-1e-4, 1e-4), rng.uniform(-1e-4, 1e-4)
+        sensors = tuple(dataclasses.replace(s, noise_std=NOISE_M) if j in (3, 4) else s
+                        for j, s in enumerate(loop.setup.sensors))
+        setup = dataclasses.replace(loop.setup, sensors=sensors, seed=int(rng.integers(2**31)))
+        runs.append({"index": i, "params": p, "x0": x0, "setup": setup,
+                     "plant": bsm_plant_model(BSMPlantInputs(p, (loop.dist,)))})
+    return runs
+
+
+def core_block(loop, timing, runs):
+    """One block through the batched core; returns (BatchRuns, seconds)."""
+    from magbearing.sim.batch import simulate_batch
+
+    t0 = time.perf_counter()
+    out = simulate_batch([r["plant"] for r in runs], [loop.ctrl] * len(runs), timing,
+                         [r["setup"] for r in runs], [r["x0"] for r in runs], keep_series=False)
+    return out, time.perf_counter() - t0
+
+
+def core_on_dask(loop, timing, runs, block: int, workers: int = 2):
+    """All runs as Dask tasks of `block` runs on the threaded scheduler. Returns (wall s,
+    summed task s, results in run order)."""
+    import dask
+
+    blocks = [runs[i:i + block] for i in range(0, len(runs), block)]
+    tasks = [dask.delayed(core_block)(loop, timing, b) for b in blocks]
+    t0 = time.perf_counter()
+    done = dask.compute(*tasks, scheduler="threads", num_workers=workers)
+    wall = time.perf_counter() - t0
+    return wall, sum(d[1] for d in done), [d[0] for d in done]
+
+
+def build_floor(loop, tmp: Path):
+    from cffi import FFI
+
+    from magbearing._core.block import core_text
+
+    (tmp / "floor_params.h").write_text(floor_header(loop))
+    (tmp / "mb_sincos.h").write_text(core_text("mb_sincos.h"))
+    lib = tmp / "libbatch_floor.so"
+    cmd = ["gcc", *CFLAGS, "-fPIC", "-shared", f"-I{tmp}", str(HERE / "batch_floor.c"), "-o",
+           str(lib), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise SystemExit(f"compiling batch_floor.c failed:\n{proc.stderr}")
+    ffi = FFI()
+    ffi.cdef("int batch_floor(int n, long ns, const double *ks, const double *ki, "
+             "const double *cs, const double *mass, const double *x0, const double *noise, "
+             "int *status, long *samples, double *peak, double *x_final);")
+    return ffi, ffi.dlopen(str(lib))
+
+
+def floor_inputs(runs, ns: int):
+    col = {k: np.array([getattr(r["params"], k) for r in runs]) for k in TOLERANCES}
+    x0 = np.array([r["x0"] for r in runs])
+    noise = np.array([r["setup"].noise(ns) for r in runs])
+    return col, x0, noise
+
+
+def floor_run(ffi, lib, col, x0, noise, ns: int):
+    n = x0.shape[0]
+    status, samples = np.zeros(n, np.intc), np.zeros(n, np.int64)
+    peak, xf = np.zeros((n, 9)), np.zeros((n, 9))
+
+    def ptr(a, t="double *"):
+        return ffi.cast(t, ffi.from_buffer(a))
+    t0 = time.perf_counter()
+    rc = lib.batch_floor(n, ns, ptr(col["k_s"]), ptr(col["k_i"]), ptr(col["c_s"]),
+                         ptr(col["mass"]), ptr(x0), ptr(noise), ptr(status, "int *"),
+                         ptr(samples, "long *"), ptr(peak), ptr(xf))
+    dt = time.perf_counter() - t0
+    if rc != 0:
+        raise SystemExit("batch_floor: out of memory")
+    return dt, status, xf
+
+
+def main(argv=None) -> int:
+    from magbearing.sim.engine import Timing, simulate
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=4096, help="runs of the sweep (default 4096)")
+    ap.add_argument("--block", type=int, default=128, help="runs per block (Dask task)")
+    ap.add_argument("--rounds", type=int, default=5, help="interleaved core/floor rounds")
+    ap.add_argument("--sequential", type=int, default=48,
+                    help="runs timed through simulate() one after another")
+    ap.add_argument("--quick", action="store_true", help="1024 runs, 3 rounds, 16 sequential")
+    a = ap.parse_args(argv)
+    if a.quick:
+        a.runs, a.rounds, a.sequential = 1024, 3, 16
+    loop = build_loop()
+    timing = Timing(1e-4, T_RUN, 4)
+    ns = timing.n_samples
+    load_start = os.getloadavg()[0]
+    print(f"slice-motor tolerance sweep: {a.runs} runs of {T_RUN} s ({ns} samples, RK4 x4), "
+          f"blocks of {a.block}")
+    runs = draw_runs(loop, a.runs)
+    core_block(loop, timing, runs[:2])                     # warm-up: builds the libraries
+
+    # batched core on both cores, through Dask
+    walls, fracs, results = [], [], None
+    for _ in range(a.rounds):
+        wall, busy, results = core_on_dask(loop, timing, runs, a.block)
+        walls.append(wall)
+        fracs.append(max(0.0, 1.0 - busy / (2 * wall)))
+    wall = statistics.median(walls)
+    runs_per_s = a.runs / wall
+    statuses = [s for r in results for s in r.status]
+    print(f"batched core, Dask threads x2: {wall:.3f} s for {a.runs} runs -> {runs_per_s:,.0f} "
+          f"runs/s (median of {a.rounds}); statuses {dict((s, statuses.count(s)) for s in set(statuses))}")
+
+    # the same runs one after another through simulate()
+    seq = runs[:a.sequential]
+    simulate(seq[0]["plant"], loop.ctrl, timing, seq[0]["setup"], seq[0]["x0"])
+    dev = 0.0
+    t0 = time.perf_counter()
+    singles = [simulate(r["plant"], loop.ctrl, timing, r["setup"], r["x0"]) for r in seq]
+    t_seq = (time.perf_counter() - t0) / len(seq)
+    check, _ = core_block(loop, timing, seq)
+    from magbearing.sim.batch import simulate_batch
+    full = simulate_batch([r["plant"] for r in seq], [loop.ctrl] * len(seq), timing,
+                          [r["setup"] for r in seq], [r["x0"] for r in seq])
+    for s, b in zip(singles, full.results):
+        dev = max(dev, float(np.max(np.abs(s.states.data[:, 3:5] - b.states.data[:, 3:5]))))
+    print(f"sequential simulate(): {t_seq * 1e3:.3f} ms per run -> {1 / t_seq:,.0f} runs/s; "
+          f"block vs single, positions: max {dev:.3g} m over {len(seq)} runs")
+
+    # batch floor against the core on one thread, interleaved
+    with tempfile.TemporaryDirectory(prefix="mb_sweep_bench_") as tmpdir:
+        ffi, lib = build_floor(loop, Path(tmpdir))
+        col, x0, noise = floor_inputs(runs, ns)
+        tc, tf = [], []
+        for _ in range(a.rounds):
+            t0 = time.perf_counter()
+            core = [core_block(loop, timing, runs[i:i + a.block])[0]
+                    for i in range(0, len(runs), a.block)]
+            tc.append(time.perf_counter() - t0)
+            dt, f_status, f_x = floor_run(ffi, lib, col, x0, noise, ns)
+            tf.append(dt)
+    t_core1, t_floor = statistics.median(tc), statistics.median(tf)
+    c_x = np.concatenate([c.final_state for c in core])
+    ok = np.array([s == "completed" for c in core for s in c.status])
+    same_status = bool(np.all((f_status == 0) == ok))
+    rel = np.abs(f_x[ok] - c_x[ok]) / np.maximum(np.abs(c_x[ok]), 1e-300)
+    floor_rel = float(np.max(rel)) if ok.any() else float("nan")
+    print(f"one thread: core {t_core1:.3f} s, batch floor {t_floor:.3f} s -> ratio "
+          f"{t_core1 / t_floor:.2f}; floor final states vs core: max relative {floor_rel:.2e}, "
+          f"same statuses: {same_status}")
+
+    out = {
+        "runs_per_s": runs_per_s,
+        "ratio_vs_sequential": runs_per_s * t_seq,
+        "ratio_vs_batch_floor": t_core1 / t_floor,
+        "max_deviation_vs_single_m": dev,
+        "dask_overhead_fraction": statistics.median(fracs),
+        "runs": a.runs, "block": a.block, "rounds": a.rounds, "samples_per_run": ns,
+        "sequential_s_per_run": t_seq, "core_one_thread_s": t_core1, "batch_floor_s": t_floor,
+        "floor_final_state_rel_deviation": floor_rel, "floor_same_statuses": same_status,
+        "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
+        "threads": threading.active_count(),
+        "targets_met": {"runs_per_s": runs_per_s >= 1e4,
+                        "ratio_vs_sequential": runs_per_s * t_seq >= 10,
+                        "ratio_vs_batch_floor": t_core1 / t_floor <= 1.5,
+                        "max_deviation_vs_single_m": dev <= 1e-12},
+    }
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
