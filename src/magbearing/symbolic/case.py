@@ -26,6 +26,7 @@ from scipy.linalg import expm
 from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.pid import PIDChannel, PIDForm
 from magbearing.kit import Run
+from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 from magbearing.symbolic.description import Description, SymbolicError
@@ -245,7 +246,8 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
                     delay=c.compute_delay, integrator=sc.simulation.integrator)
     u_init = tuple(float(min(max(v, a.lo), a.hi)) for v, a in zip(u_op, actuators))
     setup = LoopSetup(sensors=tuple(sensors), actuators=actuators, seed=sc.seed,
-                      controller_on=controller is not None, u_init=u_init)
+                      controller_on=controller is not None, u_init=u_init,
+                      faults=check_fault_channels(sc.faults, plant, c.sample_time))
     return MachineCase(scenario=sc, plant=plant, controller=controller, timing=timing,
                        setup=setup, x0=tuple(float(v) for v in x0), description=d, form=form,
                        x_op=tuple(map(float, x_op)), u_op=tuple(map(float, u_op)),

@@ -107,6 +107,7 @@ def summarize(case: MachineCase, run: Run) -> dict[str, Any]:
         "controller_implementation": getattr(case.controller, "implementation", "none"),
         "samples": int(res.t.size), "controller_faults": int(res.info.get("controller_faults", 0)),
         "counters": counters, "metrics": metrics(case, run), "design": design_summary(case),
+        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
     }
 
 
