@@ -138,3 +138,32 @@ def test_check_warns_of_a_run_shorter_than_the_loop_settles():
     warnings = kit.check(case)
     assert len(warnings) == 1 and warnings[0].startswith(
         "the slowest closed-loop mode decays with a time constant of")
+
+
+def test_a_study_finds_the_description_beside_its_scenario(tmp_path, monkeypatch):
+    from magbearing.cli import main
+
+    (tmp_path / "case").mkdir()
+    shutil.copy(EXAMPLE, tmp_path / "case" / "my_shaft.py")
+    (tmp_path / "case" / "s.toml").write_text(
+        _scenario_text("my_shaft.py").replace("t_end = 0.02", "t_end = 0.005"))
+    (tmp_path / "study.toml").write_text(
+        'name = "gains"\n[analysis]\nt_start = 0.0\nt_end = 0.005\n'
+        '[[run]]\nlabel = "as described"\nscenario = "case/s.toml"\n'
+        '[[run]]\nlabel = "less damping"\nscenario = "case/s.toml"\n'
+        '[[run.overrides.controller.loop]]\noutput = "position"\nkd = 20.0\n')
+    monkeypatch.chdir(tmp_path / "case")
+    assert main(["compare", str(tmp_path / "study.toml"), "--out", str(tmp_path / "out")]) == 0
+    rows = __import__("json").loads((tmp_path / "out" / "comparison.json").read_text())
+    assert [r["status"] for r in rows] == ["completed", "completed"]
+    assert rows[0]["plant"] == "symbolic" and "rms_error_position" in rows[0]
+
+
+def test_design_to_control_names_the_signals():
+    import magbearing as mb
+
+    sc = load_scenario_text(EXAMPLES["release"])
+    systems = mb.design(sc).to_control()
+    assert list(systems["plant"].input_labels) == ["i_ref"]
+    assert list(systems["plant"].output_labels) == ["position", "current"]
+    assert max(abs(systems["loop"].poles())) < 1.0
