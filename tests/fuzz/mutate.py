@@ -46,46 +46,23 @@ class Mutant:
 
 
 # ----------------------------------------------------------------------------- TOML text
-_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
 def _key(k: str) -> str:
-    return k if _BARE.match(k) else _string(k)
+    from magbearing.scenario.load import _key as key
 
-
-def _string(s: str) -> str:
-    out = []
-    for ch in s:
-        if ch in '"\\':
-            out.append("\\" + ch)
-        elif ord(ch) < 0x20 or ord(ch) == 0x7F:
-            out.append(f"\\u{ord(ch):04x}")
-        else:
-            out.append(ch)
-    return '"' + "".join(out) + '"'
+    return key(k)
 
 
 def _inline(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        text = repr(v)
-        return text if any(c in text for c in ".eEn") else text + ".0"
-    if isinstance(v, str):
-        return _string(v)
+    """A TOML inline value: the scenario writer's, plus raw text (``_Raw``) at any depth."""
+    from magbearing.scenario.load import _value
+
+    if isinstance(v, _Raw):
+        return v.text
     if isinstance(v, list):
         return "[" + ", ".join(_inline(x) for x in v) + "]"
     if isinstance(v, dict):
         return "{" + ", ".join(f"{_key(k)} = {_inline(x)}" for k, x in v.items()) + "}"
-    if isinstance(v, _Raw):
-        return v.text
-    raise TypeError(type(v).__name__)
+    return _value(v)
 
 
 @dataclass(frozen=True)
