@@ -204,8 +204,10 @@ def build_kit(description: Description, *, model: str | None = None, title: str 
     model = model or d.name
     st = scenario_type(fixed_plant_section(model, d))
     if examples is None:
+        off = "" if d.loops else '\n[controller]\ntype = "off"\n'
         examples = {"hold": f'name = "{model}_hold"\ndescription = "200 samples at the '
-                            f'operating point"\nt_end = 0.02\n\n[plant]\nmodel = "{model}"\n'}
+                            f'operating point"\nt_end = 0.02\n\n[plant]\nmodel = "{model}"\n'
+                            + off}
     return MachineKit(model=model, title=title or d.title, scenario_type=st, examples=examples,
                       controller=controller, summary=summary, figures=figures,
                       report_sections=report_sections, check=check)

@@ -68,10 +68,13 @@ def load_description(source: str | Path) -> Description:
         digest = hashlib.sha256(str(path).encode()).hexdigest()[:16]
         spec = importlib.util.spec_from_file_location(f"magbearing_description_{digest}", path)
         module = importlib.util.module_from_spec(spec)
+        sys.path.insert(0, str(path.parent))        # the file may import its neighbours
         try:
             spec.loader.exec_module(module)
         except Exception as exc:  # noqa: BLE001 - the user's file: one line, never a traceback
             raise _exec_error(path, exc) from None
+        finally:
+            sys.path.remove(str(path.parent))
         d = _description_of(module, path.name)
         with _LOCK:
             _FILE_CACHE[key] = d
