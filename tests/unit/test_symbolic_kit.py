@@ -167,3 +167,20 @@ def test_design_to_control_names_the_signals():
     assert list(systems["plant"].input_labels) == ["i_ref"]
     assert list(systems["plant"].output_labels) == ["position", "current"]
     assert max(abs(systems["loop"].poles())) < 1.0
+
+
+def test_design_section_sets_the_bias_and_the_check_but_not_the_plant():
+    text = EXAMPLES["release"] + '\n[design]\noverrides = { m = 2.0 }\n'
+    kit, case = _case(text)
+    p = case.plant.parameter_values()
+    assert p["m"] == 1.5                                          # the simulated plant
+    held = lambda m: m * p["grav"] * p["g0"] ** 2 / (4 * p["k"] * p["i0"])   # noqa: E731
+    assert case.loops[0].bias == pytest.approx(held(2.0), rel=1e-12)        # designed on 2 kg
+    assert case.x0[2] == pytest.approx(held(1.5), rel=1e-12)                # starts at 1.5 kg's
+    other = KIT.build_case(load_scenario_text(EXAMPLES["release"]))
+    assert case.closed_loop["max_pole_modulus"] != other.closed_loop["max_pole_modulus"]
+    with pytest.raises(ScenarioError) as info:
+        load_scenario_text(EXAMPLES["release"] + '\n[design]\nparameter_set = "x"\n')
+    assert str(info.value) == ("design.parameter_set: 'x' is not a parameter set of this "
+                               "machine; allowed: 'description' (the description's values), "
+                               "or leave it out")

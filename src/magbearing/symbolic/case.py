@@ -12,10 +12,14 @@ point, discretized exactly (zero-order hold over Ts), with the PID's discrete eq
 (integral, filtered derivative, the held input the sensors see through D, the computation
 delay): its eigenvalues are the poles of the sampled-data loop; the case is refused
 (``DesignError``) when one lies outside the unit circle.
+
+With a ``[design]`` section the loops' bias and setpoint and the check come from the
+operating point of the design's parameters; the run starts at the simulated plant's.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any, Callable
@@ -201,10 +205,13 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
     d = sc.machine()
     try:
         plant = build_plant(d, dict(sc.plant.overrides))
-        x_op, u_op = plant.operating_point()
+        x_start, u_start = plant.operating_point()
+        designed = plant if sc.design is None else build_plant(
+            d, dataclasses.asdict(sc.design_params()))
+        x_op, u_op = designed.operating_point()
     except SymbolicError as exc:
         raise DesignError(str(exc)) from None
-    y_op = np.asarray(plant.output(0.0, x_op, u_op, plant.params), float)
+    y_op = np.asarray(designed.output(0.0, x_op, u_op, designed.params), float)
     c = sc.controller
     loops = loop_specs(sc, d, y_op, u_op) if c.type == "pid" else ()
     profiles = setpoint_profiles(sc, loops)
@@ -214,7 +221,8 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
             form = controller_hook(sc, plant, x_op, u_op, y_op)
         else:
             try:
-                loop = sampled_loop(plant, x_op, u_op, loops, c.sample_time, c.compute_delay)
+                loop = sampled_loop(designed, x_op, u_op, loops, c.sample_time,
+                                    c.compute_delay)
             except SymbolicError as exc:
                 raise DesignError(str(exc)) from None
             if not loop["stable"]:
@@ -236,15 +244,15 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
                                      spec.adc_bits if spec else 0, lo, hi))
     actuators = tuple(ActuatorChannel(q.low, q.high, sc.actuator_of(q.name).dac_bits
                                       if sc.actuator_of(q.name) else 0) for q in d.inputs)
-    if sc.initial.start == "operating_point":
-        x0 = np.array(x_op, float)
+    if sc.initial.start == "operating_point":            # the simulated plant's
+        x0 = np.array(x_start, float)
     else:
         x0 = np.array([q.initial for q in d.states], float)
     for name, v in sc.initial.states.items():
         x0[d.state_names.index(name)] = v
     timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
                     delay=c.compute_delay, integrator=sc.simulation.integrator)
-    u_init = tuple(float(min(max(v, a.lo), a.hi)) for v, a in zip(u_op, actuators))
+    u_init = tuple(float(min(max(v, a.lo), a.hi)) for v, a in zip(u_start, actuators))
     setup = LoopSetup(sensors=tuple(sensors), actuators=actuators, seed=sc.seed,
                       controller_on=controller is not None, u_init=u_init,
                       faults=check_fault_channels(sc.faults, plant, c.sample_time))

@@ -90,6 +90,8 @@ def design_summary(case: MachineCase) -> dict[str, Any]:
         "controller": c.type, "sample_time_s": c.sample_time, "compute_delay": c.compute_delay,
         "loops": {lp.output: lp.as_dict() for lp in case.loops},
     }
+    if sc.design is not None:
+        out["design_parameters"] = sc.design_parameters_summary()
     if case.closed_loop is not None:
         out["closed_loop"] = case.closed_loop
         out["sampled_loop_max_pole_modulus"] = case.closed_loop["max_pole_modulus"]

@@ -244,6 +244,31 @@ class MachineScenario(ScenarioHeader):
     def params(self):
         return self.plant.params()
 
+    @model_validator(mode="after")
+    def _build_design_params(self):          # replaces the header's: no named sets here
+        self._design_params = self._design_values() if self.design is not None else None
+        return self
+
+    def design_params(self):
+        """The parameters the controller is designed on: the description's values with
+        ``[design]``'s overrides (the plant's ``overrides`` do not apply), else the plant's."""
+        if self.design is None:
+            return self.params()
+        if self._design_params is None:
+            self._design_params = self._design_values()
+        return self._design_params
+
+    def _design_values(self):
+        spec = self.design
+        if spec.parameter_set not in (None, PARAMETER_SET):
+            raise ScenarioProblem("design.parameter_set", spec.parameter_set, "is not a "
+                                  "parameter set of this machine", f"{PARAMETER_SET!r} (the "
+                                  "description's values), or leave it out")
+        d = self.machine()
+        values = {p.name: p.value for p in d.parameters}
+        values.update(spec.overrides)
+        return build_params(parameter_class(d), values, where="design.overrides.")
+
     def sensor_of(self, output: str) -> SensorSpec | None:
         return next((s for s in self.sensor if s.output == output), None)
 
