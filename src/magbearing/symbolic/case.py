@@ -79,6 +79,7 @@ class MachineCase:
     loops: tuple[LoopSpec, ...]
     profiles: dict
     closed_loop: dict | None
+    design: Any = None          # (form, loops, closed_loop): what a sweep reuses with the controller
 
 
 def _limits(q, bias: float) -> tuple[float, float]:
@@ -260,7 +261,7 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
                        setup=setup, x0=tuple(float(v) for v in x0), description=d, form=form,
                        x_op=tuple(map(float, x_op)), u_op=tuple(map(float, u_op)),
                        y_op=tuple(map(float, y_op)), loops=loops, profiles=profiles,
-                       closed_loop=loop)
+                       closed_loop=loop, design=(form, loops, loop))
 
 
 def run_case(case: MachineCase, *, engine: str | None = None,
