@@ -200,3 +200,28 @@ def test_c_is_cached_by_content_hash(tmp_path, monkeypatch):
     assert "2.6e-05" in c.c_source and "2.5e-05" not in c.c_source
     build.load_kit_library.cache_clear()
     plant_module._ARTIFACTS.clear()
+
+
+def test_the_contract_example_as_written():
+    """The description of the builder's contract, verbatim: it builds, and its operating
+    point is the closed form i = 0.004 sqrt(9.81 m / k)."""
+    d = Description("levitated_ball", title="Ball under one electromagnet")
+    m = d.parameter("m", unit="kg", value=0.05, low=1e-3, high=10.0, note="assumed: ...")
+    k = d.parameter("k", unit="N m^2/A^2", value=2.5e-5, low=0.0, high=1.0, note="...")
+    z = d.state("z", unit="m", initial=0.0, doc="gap change, down positive")
+    w = d.state("w", unit="m/s", initial=0.0)
+    i = d.input("i", unit="A", low=0.0, high=3.0)
+    t = d.time
+    d.rhs(z, w)
+    d.rhs(w, 9.81 - k * i**2 / (m * (0.004 - z)**2))
+    d.output("gap", 0.004 - z, unit="m", low=0.0, high=0.008)
+    d.event("backup bearing contact", 0.0035 - z, status="touchdown")
+    d.operating_point(states={z: 0.0, w: 0.0}, inputs={i: None})
+    assert t.name == "t" and t.is_real
+    plant = build_plant(d, {"m": 0.08})
+    x0, u0 = plant.operating_point()
+    assert_allclose(u0, [0.004 * math.sqrt(9.81 * 0.08 / 2.5e-5)], rtol=OP_RTOL)
+    assert plant.event_status == "touchdown" and plant.event_name == "backup bearing contact"
+    assert plant.event(0.0, x0, plant.params) == pytest.approx(0.0035)
+    assert plant.params.dtype == np.float64 and list(plant.params) == [0.08, 2.5e-5]
+    assert plant.parameter_values() == {"m": 0.08, "k": 2.5e-5}
