@@ -108,6 +108,8 @@ def setpoint_profiles(sc, loops) -> dict[str, tuple[tuple[float, float], ...]]:
     prof: dict[str, list] = {lp.output: [] for lp in loops}
     last = {lp.output: lp.setpoint for lp in loops}
     for s in sc.setpoint.step:
+        if s.output not in prof:                      # the controller is off
+            continue
         prof[s.output] += [(s.time, last[s.output]), (s.time, s.value)]
         last[s.output] = s.value
     return {k: tuple(v) for k, v in prof.items()}
