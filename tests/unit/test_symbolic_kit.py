@@ -57,6 +57,10 @@ def test_scenario_errors_name_the_key():
         '[[setpoint.step]]\ntime = 0.01\noutput = "current"\nvalue = 0.1\n':
             "setpoint.step[0].output: 'current' is not the output of a loop of 'shaft_end'; "
             "allowed: one of 'position'",
+        '[controller]\ntype = "off"\n[[setpoint.step]]\ntime = 0.01\noutput = "position"\n'
+        'value = 0.0\n':
+            "setpoint.step[0]: 'position' is given with controller.type = 'off'; allowed: no "
+            "setpoint steps, or controller.type = 'pid'",
     }
     for extra, msg in cases.items():
         with pytest.raises(ScenarioError) as info:

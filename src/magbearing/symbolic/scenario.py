@@ -319,6 +319,10 @@ class MachineScenario(ScenarioHeader):
         if not self.controller.sample_time <= self.t_end:
             raise ScenarioProblem("controller.sample_time", self.controller.sample_time,
                                   "is out of range", f"a number > 0 and <= t_end = {self.t_end!r} [s]")
+        if self.controller.type == "off" and self.setpoint.step:
+            raise ScenarioProblem("setpoint.step[0]", self.setpoint.step[0].output,
+                                  "is given with controller.type = 'off'",
+                                  "no setpoint steps, or controller.type = 'pid'")
         last: dict[str, float] = {}
         for j, s in enumerate(self.setpoint.step):
             known(f"setpoint.step[{j}].output", s.output, loop_outs, "the output of a loop")
