@@ -88,7 +88,7 @@ def killed_and_resumed(sweep: Path, out: Path, *, kill_at: float, chunks: int,
     t1 = time.monotonic()
     resumed = subprocess.run(sweep_cmd(sweep, out), capture_output=True, text=True,
                              timeout=timeout_s)
-    if resumed.returncode != 0:
+    if resumed.returncode not in (0, 1):               # 1: the sweep ran, a run failed
         raise RuntimeError(f"resume failed ({resumed.returncode}): {resumed.stderr[-2000:]}")
     return {"killed_after_s": round(t1 - t0, 1), "chunks_at_kill": at_kill,
             "leftover_processes_after_kill": len(leftovers),
@@ -178,7 +178,7 @@ def campaign(sweep: Path, work: Path, *, kill_at: float) -> dict:
     with DaskCluster(workers=2) as cluster:
         proc = subprocess.run(sweep_cmd(sweep, work / "scheduler", "--scheduler",
                                         cluster.address), capture_output=True, text=True)
-        if proc.returncode != 0:
+        if proc.returncode not in (0, 1):
             raise RuntimeError(f"sweep on the scheduler failed: {proc.stderr[-2000:]}")
     report["scheduler_sweep_s"] = round(time.monotonic() - t1, 1)
     report["scheduler_runs_per_s"] = round(runs / (time.monotonic() - t1), 2)

@@ -121,7 +121,7 @@ def test_same_command_resumes_and_a_changed_sweep_is_refused(grid_sweep, capsys)
     sweep, out = grid_sweep
     files = {p: p.stat().st_mtime_ns for p in (out / "chunks").glob("*.parquet")}
     assert main(["sweep", str(sweep), "--out", str(out), "--no-progress"]) == 0
-    assert "already done" in capsys.readouterr().err
+    assert "done already; nothing to run" in capsys.readouterr().err
     assert {p: p.stat().st_mtime_ns for p in (out / "chunks").glob("*.parquet")} == files
     assert json.loads((out / "summary.json").read_text())["execution"]["chunks_run"] == 0
     changed = _write(sweep.parent, "changed.toml", GRID.replace("seed = 5", "seed = 6"))
@@ -236,3 +236,12 @@ def test_sweep_page_renders_in_headless_chromium(grid_sweep, tmp_path):
     rgb = imread(str(shot))[..., :3]
     assert rgb.shape[:2] == (2400, 1200)
     assert (rgb.min(axis=2) < 0.95).mean() > MIN_NON_WHITE_FRACTION
+
+
+def test_a_sweep_with_failing_runs_exits_1(tmp_path, capsys):
+    sweep = _write(tmp_path, "strict.toml", GRID.replace("< 2.3e-4", "< 1e-9").replace(
+        "samples = 2", "samples = 1"))
+    assert main(["sweep", str(sweep), "--out", str(tmp_path / "out"), "--no-progress"]) == 1
+    assert "0 of 4 runs passed" in capsys.readouterr().err
+    summary = json.loads((tmp_path / "out" / "summary.json").read_text())
+    assert summary["failed_by"] == {"metrics.whole_run.radial_m.peak < 1e-09": 4}

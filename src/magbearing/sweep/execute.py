@@ -235,9 +235,19 @@ def execute(plan: Plan, folder: Path, *, scheduler: str | None = None,
     t_start = time.perf_counter()
     stored = _load_manifest(folder)
     est_run = run_s if run_s is not None else float(stored.get("pilot_run_s") or 0.1)
-    pending_guess = plan.runs
+    pending = plan.runs
+    if chunk_size:                                   # resuming: only what is left counts
+        pending = sum(len(r) for j, r in enumerate(chunks(plan.runs, chunk_size))
+                      if not chunk_path(folder, plan, j).exists())
+        if not pending:
+            log(f"chunks: all {math.ceil(plan.runs / chunk_size)} done already; nothing to run")
+            return Execution(executor="none", reason="every chunk was done", workers=0,
+                             chunk_size=chunk_size, chunks_total=math.ceil(plan.runs /
+                                                                           chunk_size),
+                             chunks_run=0, runs_run=0, wall_s=0.0, compute_s=0.0,
+                             task_overhead_s=0.0)
     client, cluster, executor, reason = open_client(
-        scheduler=scheduler, workers=workers, estimate_s=est_run * pending_guess)
+        scheduler=scheduler, workers=workers, estimate_s=est_run * pending)
     try:
         overhead = measure_task_overhead(client)
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
