@@ -188,6 +188,12 @@ def cmd_codegen(args) -> int:
     return EXIT_OK
 
 
+def cmd_pil(args) -> int:
+    from magbearing.pil.cli import run_and_write_pil
+
+    return run_and_write_pil(args)
+
+
 def demo_path() -> Path:
     return Path(str(resources.files("magbearing").joinpath("scenarios/demo.toml")))
 
@@ -301,9 +307,10 @@ def cmd_sweep(args) -> int:
                             "--scenario-of: a file, or '-' for stdout)")
     from magbearing.sweep import run_sweep
 
-    run_sweep(args.target, Path(args.out), scheduler=args.scheduler, workers=args.workers,
-              progress=not args.no_progress)
-    return EXIT_OK
+    summary = run_sweep(args.target, Path(args.out), scheduler=args.scheduler,
+                        workers=args.workers, progress=not args.no_progress)
+    y = summary["yield"]
+    return EXIT_OK if y["passed"] == y["runs"] else EXIT_EARLY   # 1: a run did not pass
 
 
 def cmd_schema(args) -> int:
@@ -377,6 +384,23 @@ def parser() -> argparse.ArgumentParser:
                    help="floating-point type of the generated code")
     p.add_argument("--name", default="mbctl", help="prefix of every C symbol")
     p.set_defaults(func=cmd_codegen)
+    p = sub.add_parser("pil", help="processor in the loop: the generated controller on an "
+                       "emulated Cortex-M4F, bit-checked against the host build and measured")
+    p.add_argument("scenario", help=SCENARIO_HELP)
+    p.add_argument("--out", required=True, help="output folder (pil.json, the code per "
+                   "precision with its NAME.md, the reference run, figures)")
+    p.add_argument("--target", default="cortex-m4f", help="target processor (cortex-m4f)")
+    p.add_argument("--clock-hz", type=float, default=168e6, help="target clock [Hz] for the "
+                   "fraction of the sample period (default 168e6)")
+    p.add_argument("--emulator", choices=["unicorn", "qemu"], default="unicorn",
+                   help="emulator of the replay (unicorn; qemu: QEMU mps2-an386 required too)")
+    p.add_argument("--samples", type=int, default=None, help="replay only the first N samples "
+                   "of the recorded run (default: all)")
+    p.add_argument("--closed-loop-s", type=float, default=0.05, help="length of the closed-loop "
+                   "run with the emulated target as the controller [s] (0: none)")
+    p.add_argument("--name", default="mbctl", help="prefix of every C symbol")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.set_defaults(func=cmd_pil)
     p = sub.add_parser("check", help="validate a scenario file (and its design)")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.set_defaults(func=cmd_check)

@@ -10,6 +10,10 @@ whatever the machine (``NAME`` is the symbol prefix):
     int  NAME_sil_step(void *state, const void *config, double t, const double *y, double *u);
     void NAME_sil_counters(const void *state, long *out);
 
+An adapter may also have ``unsigned int NAME_sil_fault(const void *state)``, the last
+step's whole fault word (the step's return only says whether it faulted); the
+processor-in-the-loop harness compares it between target and host.
+
 ``values`` are the form's run-time values (``ControllerForm.sil_config()``); the step has
 the compiled engine's controller signature, so the engine calls the generated code exactly
 where it would call any compiled step; ``out`` receives ``ControllerForm.counter_names``

@@ -68,10 +68,13 @@ class SpeedProfile:
         return [float(self.code), *self.values, *([0.0] * (4 - len(self.values)))]
 
 
-def c_speed_reference(name: str, real: str = "double") -> str:
+def c_speed_reference(name: str, real: str = "double", trig: str | None = None) -> str:
     """C99 text of ``static real NAME(int profile, const double *v, double t, real *w_dot)``,
     the speed command and its rate as :meth:`SpeedProfile.omega_and_rate` computes them
-    (``profile`` is ``SpeedProfile.code``, ``v`` its four values)."""
+    (``profile`` is ``SpeedProfile.code``, ``v`` its four values). ``trig``: the prefix of
+    the double ``PREFIX_sin``/``PREFIX_cos`` to call instead of the C library's
+    (:func:`magbearing.codegen.cmath.c_trig`, emitted beside it by the caller)."""
+    sin, cos = (f"{trig}_sin", f"{trig}_cos") if trig else ("sin", "cos")
     return f"""static {real} {name}(int profile, const double *v, double t, {real} *w_dot)
 {{
     *w_dot = 0;
@@ -85,8 +88,8 @@ def c_speed_reference(name: str, real: str = "double") -> str:
     }}
     if (profile == 2) {{
         double arg = 2.0 * 3.141592653589793 * v[2] * t;
-        *w_dot = ({real})(v[1] * 2.0 * 3.141592653589793 * v[2] * cos(arg));
-        return ({real})(v[0] + v[1] * sin(arg));
+        *w_dot = ({real})(v[1] * 2.0 * 3.141592653589793 * v[2] * {cos}(arg));
+        return ({real})(v[0] + v[1] * {sin}(arg));
     }}
     return ({real})v[0];
 }}

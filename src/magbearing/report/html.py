@@ -323,6 +323,9 @@ def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
             parts += kit_of(sc).report_sections(data)
         except Exception as exc:  # noqa: BLE001 - the rest of the report must render
             notes.append(f"the plant kit's sections failed ({type(exc).__name__}: {exc})")
+    if (run_dir / "pil.json").exists():   # magbearing pil writes its section beside it
+        parts.append(("pil", "Processor in the loop", try_section(
+            notes, "processor in the loop", lambda: (run_dir / "pil_section.html").read_text())))
     if summary.get("design") is not None:
         parts.append(("design", "Design", nested_html(summary["design"])))
     params = (try_section(notes, "plant parameters", _params, sc) if sc is not None

@@ -114,11 +114,15 @@ def test_nominal_gap_and_zero_start_variants_compile_strictly(case, precision):
 
 @pytest.mark.parametrize("precision", ["double", "float"])
 def test_state_bytes_are_the_size_of_the_compiled_state(case, precision):
-    from magbearing.codegen.sil import SILLibrary
+    from cffi import FFI
+
+    from magbearing.codegen.sil import build_sil_library
 
     code = generate_code(case, name="sb", precision=precision)
-    lib = SILLibrary(code)
-    assert int(lib.lib.sb_sil_state_size()) == code.info["state_bytes"]
+    ffi = FFI()
+    ffi.cdef("unsigned long sb_sil_firmware_state_size(void);")
+    lib = ffi.dlopen(str(build_sil_library(code)))
+    assert int(lib.sb_sil_firmware_state_size()) == code.info["state_bytes"]
 
 
 @pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,

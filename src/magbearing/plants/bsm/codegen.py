@@ -63,10 +63,13 @@ def _sparse_program(form: BSMControllerForm, precision: str):
     return ",\n".join(blocks), rows, len(entries), int(pattern.size)
 
 
-def _sympy_block(assignments, params, precision: str, fold: bool) -> tuple[str, dict]:
+def _sympy_block(assignments, params, precision: str, fold: bool,
+                 name: str = "") -> tuple[str, dict]:
     """C statements for the assignments and their operation counts.
 
-    fold: the parameters are folded into the expressions as literals (firmware). Otherwise
+    fold: the parameters are folded into the expressions as literals (firmware), and sin
+    and cos are the generated code's own ``NAME_sin``/``NAME_cos`` (the same bits on the
+    host and the target, :mod:`magbearing.codegen.cmath`). Otherwise
     they are read from the model-constant struct ``c`` and cos/sin(2 phi) from ``c2``,
     ``s2``, computed once per step: the same expressions, printed the same way, as the
     twin's arithmetic, so that the double build rounds as the built-in step always did."""
@@ -83,8 +86,10 @@ def _sympy_block(assignments, params, precision: str, fold: bool) -> tuple[str, 
         exprs = [sp.sympify(d[key]).subs(subs) for _, key in assignments]
         alias = {real: float32 if precision == "float" else float64}
 
+        trig = {"sin": f"{name}_sin", "cos": f"{name}_cos"}
+
         def ccode(e):
-            return sp.ccode(e, type_aliases=alias)
+            return sp.ccode(e, type_aliases=alias, user_functions=trig)
     else:
         phi = d["symbols"]["state"][4]
         trig = {sp.cos(2 * phi): sp.Symbol("c2"), sp.sin(2 * phi): sp.Symbol("s2")}
@@ -134,6 +139,7 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
 
     ``fold=False`` keeps the model constants as a named struct (the built-in compiled step
     of the simulation); ``fold=True`` folds them into the expressions (firmware)."""
+    from magbearing.codegen.cmath import LIMIT, c_trig
     from magbearing.controllers.speed_profile import c_speed_reference
 
     check_request(name, precision)
@@ -142,9 +148,9 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
                            f"voltage limit, not {form.voltage_limit!r}")
     p = form.params
     real, size = PRECISIONS[precision]
-    accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision, fold)
+    accel, ops_a = _sympy_block([("a[0]", "a_x"), ("a[1]", "a_y")], p, precision, fold, name)
     alpha, ops_b = _sympy_block([("alpha[0]", "alpha_x"), ("alpha[1]", "alpha_y"),
-                                 ("beta", "beta")], p, precision, fold)
+                                 ("beta", "beta")], p, precision, fold, name)
     voltage_limit, scenario, kind, delay = (form.voltage_limit, form.source, form.description,
                                             form.delay)
     table_body, rows, nnz, dense = _sparse_program(form, precision)
@@ -178,7 +184,13 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         "state_bytes": _state_bytes(nxi, precision),
         "accuracy": "", "target_sizes": "", "fold": fold,
         "model": {n: repr(float(getattr(p, n))) for n in ("mass", "k_s", "c_s", "k_i", "R", "L")},
-        "speed_reference": c_speed_reference(f"{name}_sil_reference"),
+        # firmware carries its own sin/cos (the same bits on host and target); the built-in
+        # step (fold=False) uses the C library's, as the twin uses Python's
+        "trig": c_trig(name, precision) if fold else "",
+        "trig_limit": f"{LIMIT[precision]:g}",
+        "speed_reference": (c_trig(f"{name}_sil", "double")
+                            + c_speed_reference(f"{name}_sil_reference", trig=f"{name}_sil")
+                            if fold else c_speed_reference(f"{name}_sil_reference")),
     }
     env = _env()
     files = {f"{name}.h": env.get_template("bsm.h.j2").render(ctx),

@@ -1,0 +1,44 @@
+"""The work of ``magbearing pil`` (the command line's handler calls this)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def run_and_write_pil(args) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    from magbearing.codegen.render import CodegenError
+    from magbearing.outputs import output_folder
+    from magbearing.pil.report import pil_figures
+    from magbearing.pil.session import run_pil, write_outputs
+    from magbearing.run import figures, summarize
+
+    if args.samples is not None and args.samples < 1:
+        raise CodegenError(f"--samples: {args.samples!r}; allowed >= 1")
+    if not (0 <= args.closed_loop_s <= 10):
+        raise CodegenError(f"--closed-loop-s: {args.closed_loop_s!r}; allowed 0 to 10 s")
+    data, codes, series, run, case = run_pil(
+        args.scenario, target=args.target, clock_hz=args.clock_hz, emulator=args.emulator,
+        samples=args.samples, closed_loop_s=args.closed_loop_s, name=args.name,
+        with_case=True)
+    figs = {**figures(case, run), **pil_figures(data, series)}
+    with output_folder(Path(args.out), force=args.force) as tmp:
+        write_outputs(tmp, case.scenario, data, codes, series, run, summarize(case, run), figs)
+    for precision, p in data["precisions"].items():
+        c = p["cost"]
+        frac = c["fraction_of_period_max"]["cpi_assumed"]
+        print(f"{precision}: {c['instructions']['median']:g} instructions per step (max "
+              f"{c['instructions']['max']}), {100 * frac:.1f} % of the period at "
+              f"{args.clock_hz / 1e6:g} MHz (CPI {c['cpi_assumed']:g}); outputs "
+              + ("equal to the host build bit for bit" if p["bit_identical_to_host"] else
+                 f"DIFFER from the host build in {p['differing_samples_vs_host']} samples"))
+    print(f"wrote {args.out}/pil.json")
+    ok = all(p["bit_identical_to_host"] and p["deviation_from_simulated_controller"]["holds"]
+             for p in data["precisions"].values())
+    if not ok:
+        print("error: the target does not reproduce the host build or exceeds its bound "
+              "(see pil.json)", file=sys.stderr)
+    return 0 if ok else 1
