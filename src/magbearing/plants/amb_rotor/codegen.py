@@ -59,8 +59,6 @@ def _body(form, name: str, precision: str, fold: bool) -> tuple[str, str]:
         named("gyro", gyro)
         named("mix_out", mix_out)
         named("bias", form.bias)
-        named("lo", form.lo)
-        named("hi", form.hi)
         if bq:
             named("bq", [getattr(b, k) for b in bq for k in ("b0", "b1", "b2", "a1", "a2")])
     tsc = const("ts", 0, ts)

@@ -1,0 +1,83 @@
+"""Simulated runs (the shipped unbalance scenario, 2 x 0.4 s, and a short one) of the AMB rotor against the linear analyses (independent paths:
+the nonlinear symbolic plant in the compiled engine, the linear sampled loop)."""
+
+import dataclasses
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from magbearing.analysis.sensitivity import measured_sensitivity
+from magbearing.plants.amb_rotor import case as amb, linear
+from magbearing.scenario import load_scenario_text
+
+SHIPPED = Path(__file__).resolve().parents[3] / "src" / "magbearing" / "scenarios"
+LINEAR_RTOL = 0.03       # nonlinear run vs linear prediction of the synchronous amplitude
+REJECTION_DB = 40.0      # the issue's target
+
+
+@pytest.fixture(scope="module")
+def unbalance_run():
+    from magbearing.scenario import load_scenario
+
+    case = amb.build_case(load_scenario(SHIPPED / "amb_unbalance.toml"))
+    run = amb.run_case(case)
+    return case, run
+
+
+def test_rejection_drops_the_synchronous_response_by_40_db(unbalance_run):
+    case, run = unbalance_run
+    m = amb.metrics(case, run)
+    assert run.result.status == "completed"
+    assert m["rejection_off"]["min_attenuation_db"] >= REJECTION_DB, m["rejection_off"]
+
+
+def test_synchronous_response_without_rejection_follows_the_linear_loop(unbalance_run):
+    case, run = unbalance_run
+    off = run.companions["rejection_off"]
+    sim = amb.synchronous(case, off, amb.window_of(case))
+    cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, 1047.0),
+                            dataclasses.replace(case.form, im=None), delay=True, im_on=False)
+    pred = np.abs(linear.unbalance_response(cl, case.params, 1047.0))[:4]
+    for j, name in enumerate(amb.RADIAL):
+        assert sim[name]["h1_m"] == pytest.approx(pred[j], rel=LINEAR_RTOL)
+
+
+LEVITATED = '''name = "sens_short"
+t_end = 0.3
+[plant]
+model = "amb_rotor"
+[sensors.displacement]
+noise_std = 0.0
+adc_bits = 0
+[sensors.speed]
+noise_std = 0.0
+[actuators]
+dac_bits = 0
+'''
+
+
+def test_measured_sensitivity_by_injection_matches_the_model():
+    """ISO 14839-3 on a simulated rig: a multisine added to the command of axis Ax, |S| =
+    applied over injected at its lines, against linear.sensitivity."""
+    sc = load_scenario_text(LEVITATED, source="test")
+    case = amb.build_case(sc)
+    n = case.timing.n_samples
+    period = 1000                                   # samples: lines at 10 Hz spacing
+    lines = np.array([3, 7, 12, 20, 35])            # 30 .. 350 Hz
+    k = np.arange(n)
+    phase = np.linspace(0, 2 * math.pi, lines.size, endpoint=False)
+    d = sum(0.02 * np.cos(2 * math.pi * L * k / period + ph) for L, ph in zip(lines, phase))
+    inj = np.zeros((n, 6))
+    inj[:, 0] = d
+    run = amb.run_case(dataclasses.replace(case, setup=dataclasses.replace(case.setup,
+                                                                          injection=inj)))
+    res = run.result
+    assert res.status == "completed"
+    last = slice(n - 2 * period, n)
+    f, mag = measured_sensitivity(d[last], res.applied.data[last, 0], case.timing.ts, 2 * lines)
+    cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, 0.0),
+                            case.form, delay=True, im_on=False)
+    model = linear.sensitivity(cl, f)[:, 0]
+    np.testing.assert_allclose(mag, model, rtol=0.02)
