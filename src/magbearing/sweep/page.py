@@ -48,6 +48,7 @@ def figures(df, summary: dict[str, Any], varied: list[str]) -> list[dict[str, st
             ax.legend()
         ax.set_xlabel(name)
         ax.set_ylabel("runs")
+        ax.locator_params(axis="x", nbins=5)
         out.append({"uri": _png(fig), "caption": f"histogram of {name} ({finite.size} runs "
                     "with a value)"})
     if shown:
@@ -62,6 +63,7 @@ def figures(df, summary: dict[str, Any], varied: list[str]) -> list[dict[str, st
             ax.scatter(x[~passed], y[~passed], s=6, color="#c0392b", label="fail")
             ax.set_xlabel(key)
             ax.set_ylabel(shown[0])
+            ax.locator_params(axis="x", nbins=5)
             ax.legend()
             out.append({"uri": _png(fig), "caption": f"{shown[0]} against {key}"})
     return out
@@ -83,7 +85,10 @@ def write_page(folder: Path, df, summary: dict[str, Any], scenario: str) -> Path
     text = render(
         "sweep.html.j2", title=f"Sweep {summary['name']}", description=summary["description"],
         runs=summary["runs"], scenario=scenario, spec_hash=summary["spec_hash"][:16],
-        execution=(f"ran on {ex.get('executor')}, {ex.get('chunk_size')} runs per chunk"),
+        execution=(f"{ex.get('chunk_size')} runs per chunk; this invocation ran "
+                   f"{ex.get('chunks_run')} of {ex.get('chunks_total')} chunks"
+                   + (f" on {ex.get('executor')}" if ex.get("chunks_run") else
+                      " (every chunk was done already)")),
         all_passed=y["passed"] == y["runs"],
         yield_text=f"{y['passed']} of {y['runs']} passed ({100 * (y['yield'] or 0):.2f} %)",
         interval_text=(f"{100 * y['confidence']:.0f} % confidence interval of the yield "
