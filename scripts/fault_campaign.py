@@ -16,13 +16,15 @@ case:
 * ``recovery_time_s``: from the end of the fault until the excursion stays below the band
   2 x (peak over the 50 ms before the onset) + 1 % of the clearance (None: not within the
   run, or the fault lasts to the end);
-* ``residual_change_db``: 20 log10(RMS excursion before the onset / RMS from recovery to
-  the end): 0 dB when the loop is back to where it was;
+* ``residual_change_db``: 20 log10(RMS excursion over the 50 ms before the onset / RMS over
+  the last 50 ms of the run), for a run that recovered: 0 dB when the loop is back to where
+  it was, negative when it is not (yet);
 * ``attenuation_db`` (internal model): the kit's window attenuation against the same run
   with the internal model off, over [recovery, t_end].
 
 Usage: .venv/bin/python scripts/fault_campaign.py [--out DIR] [--sample N] [--write-study]
-The table goes to DIR/fault_campaign.md and DIR/fault_campaign.json.
+The table goes to DIR/fault_campaign.md and DIR/fault_campaign.json, the per-class summary
+to DIR/fault_campaign_summary.md.
 """
 
 from __future__ import annotations
@@ -178,13 +180,14 @@ def excursion(case, result) -> tuple[np.ndarray, float, np.ndarray]:
     return np.abs(dz) + tilt, min(up, down), ratio
 
 
-def case_metrics(case, run, summary, fault: dict | None) -> dict:
+def case_metrics(case, run, summary, fault: dict | None, time_scale: float = 1.0) -> dict:
     res = run.result
     t = res.t
     e, clearance, ratio = excursion(case, res)
     onset = fault["t_start"] if fault else case.scenario.t_end / 2
     end = fault["t_end"] if fault else onset
-    pre = (t >= onset - PRE_WINDOW) & (t < onset)
+    span = PRE_WINDOW * time_scale
+    pre = (t >= onset - span) & (t < onset)
     after = t >= onset
     pre_peak = float(e[pre].max()) if pre.any() else math.nan
     peak = float(e[after].max()) if after.any() else math.nan
@@ -207,8 +210,8 @@ def case_metrics(case, run, summary, fault: dict | None) -> dict:
             "peak_excursion_m": peak,
             "peak_over_clearance": float(ratio[after].max()) if after.any() else math.nan,
             "pre_fault_peak_m": pre_peak, "recovery_time_s": recovery}
-    if t_rec is not None and t_rec < t[-1] - 0.01 and pre.any():
-        post = t >= t_rec
+    if t_rec is not None and t_rec < t[-1] - span and pre.any():
+        post = t > t[-1] - span
         rows["residual_change_db"] = 20 * math.log10(
             math.sqrt(np.mean(e[pre] ** 2)) / math.sqrt(np.mean(e[post] ** 2)))
     else:
@@ -258,7 +261,8 @@ def run_campaign(cases, progress=None) -> list[dict]:
         fault = data["faults"][0] if data.get("faults") else None
         rows.append({"system": system, "fault": cls, "severity": sev, "onset_s": onset,
                      "fault_end_s": fault["t_end"] if fault else None,
-                     **case_metrics(case, run, summary, fault)})
+                     **case_metrics(case, run, summary, fault,
+                                    SYSTEMS[system].get("time_scale", 1.0))})
         if progress:
             progress(j + 1, len(cases), rows[-1])
     return rows
@@ -279,6 +283,26 @@ def markdown(rows: list[dict]) -> str:
             "peak_over_clearance", "recovery_time_s", "residual_change_db", "attenuation_db"]
     out = ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     out += ["| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |" for r in rows]
+    return "\n".join(out) + "\n"
+
+
+def summary_markdown(rows: list[dict]) -> str:
+    """Per system and class: cases survived, the largest peak excursion over the clearance
+    (all cases, and the survivors'), the longest recovery and the smallest attenuation."""
+    groups: dict[tuple, list] = {}
+    for r in rows:
+        groups.setdefault((r["system"], r["fault"]), []).append(r)
+    out = ["| system | fault | survived | worst peak / clearance | worst survivor's peak / "
+           "clearance | longest recovery [s] | smallest attenuation [dB] |",
+           "|---|---|---|---|---|---|---|"]
+    for (system, fault), g in groups.items():
+        alive = [r for r in g if r["survived"]]
+        rec = [r["recovery_time_s"] for r in alive if r["recovery_time_s"] is not None]
+        att = [r["attenuation_db"] for r in alive if r["attenuation_db"] is not None]
+        out.append(f"| {system} | {fault} | {len(alive)}/{len(g)} | "
+                   f"{_fmt(max(r['peak_over_clearance'] for r in g))} | "
+                   f"{_fmt(max((r['peak_over_clearance'] for r in alive), default=None))} | "
+                   f"{_fmt(max(rec, default=None))} | {_fmt(min(att, default=None))} |")
     return "\n".join(out) + "\n"
 
 
@@ -306,9 +330,11 @@ def main(argv=None) -> int:
     rows = run_campaign(cases, progress)
     a.out.mkdir(parents=True, exist_ok=True)
     write_json(a.out / "fault_campaign.json", rows)
-    tmp = a.out / "fault_campaign.md.tmp"
-    tmp.write_text(markdown(rows))
-    tmp.replace(a.out / "fault_campaign.md")
+    for name, text in (("fault_campaign.md", markdown(rows)),
+                       ("fault_campaign_summary.md", summary_markdown(rows))):
+        tmp = a.out / f"{name}.tmp"
+        tmp.write_text(text)
+        tmp.replace(a.out / name)
     print(f"{len(rows)} cases in {time.monotonic() - t0:.0f} s; survived "
           f"{sum(r['survived'] for r in rows)}; table in {a.out / 'fault_campaign.md'}")
     return 0

@@ -148,3 +148,25 @@ def test_faults_on_the_slice_motor_agree_between_the_engines(speed_faulted):
         a, b = getattr(c, sig).data, getattr(p, sig).data
         scale = np.maximum(np.abs(b).max(axis=0), 1e-300)
         assert np.max(np.abs(a - b) / scale) < 1e-9, sig
+
+
+# ---- every registered kit ---------------------------------------------------------------
+def _kit_examples():
+    from magbearing.kit import kits
+
+    return [(m, label) for m, kit in sorted(kits().items())
+            for label in sorted(kit.example_scenarios())[:1]]
+
+
+@pytest.mark.parametrize("model, label", _kit_examples())
+def test_every_kit_passes_the_faults_to_the_engine(model, label):
+    """A kit that dropped ``[[faults]]`` would simulate a fault-free run silently."""
+    from magbearing.kit import kit_for
+
+    kit = kit_for(model)
+    sc = load_scenario_text(kit.example_scenarios()[label])
+    plant = build_case(sc).plant
+    faulted = sc.replace("faults", [{"kind": "stuck", "channel": plant.output_names[0],
+                                     "t_start": 0.0}])
+    case = build_case(faulted)
+    assert tuple(case.setup.faults) == faulted.faults
