@@ -49,8 +49,14 @@ class SensitivityResult:
 
 
 def freq_response(A, B, C, D, z):
+    """C (zI - A)^-1 B + D at one point z, or at every point of an array z (then with a
+    leading axis over the points; one batched solve, each point as the single one)."""
     n = A.shape[0]
-    return C @ np.linalg.solve(z * np.eye(n) - A, B) + D
+    z = np.asarray(z)
+    if z.ndim == 0:
+        return C @ np.linalg.solve(z * np.eye(n) - A, B) + D
+    M = z.reshape(-1, 1, 1) * np.eye(n) - A
+    return C @ np.linalg.solve(M, np.broadcast_to(B, (z.size,) + B.shape)) + D
 
 
 def measured_sensitivity(injection: np.ndarray, applied: np.ndarray, ts: float,

@@ -45,12 +45,10 @@ def bsm_axis_sensitivity(form: BSMControllerForm, omega: float, *, delay: bool =
     ts = form.ts
     if freq_hz is None:
         freq_hz = np.geomspace(1.0, 0.5 / ts, points)
-    mag = np.empty(len(freq_hz))
-    for n, f in enumerate(freq_hz):
-        z = np.exp(2j * math.pi * f * ts)
-        P = freq_response(Phi, Gam, C, np.zeros((2, 1)), z)
-        K = freq_response(Ak, Bk, Ck, Dk, z)
-        mag[n] = abs(1.0 / (1.0 - (K @ P)[0, 0]))
+    z = np.exp(2j * math.pi * np.asarray(freq_hz, float) * ts)
+    P = freq_response(Phi, Gam, C, np.zeros((2, 1)), z)               # (points, 2, 1)
+    K = freq_response(Ak, Bk, Ck, Dk, z)                               # (points, 1, 2)
+    mag = np.abs(1.0 / (1.0 - (K @ P)[:, 0, 0]))
     j = int(np.argmax(mag))
     return SensitivityResult(freq_hz=np.asarray(freq_hz), magnitude=mag, peak=float(mag[j]),
                              peak_freq_hz=float(freq_hz[j]), zone=iso_zone(float(mag[j])))
