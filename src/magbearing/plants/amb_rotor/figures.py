@@ -105,6 +105,11 @@ def figures(case, run) -> dict[str, Figure]:
         return out
     out["campbell.png"] = campbell_figure(case, analysis.campbell(case))
     curves = {"feedback": analysis.unbalance_curve(case)}
+    if case.form.im is not None:
+        lo, hi = case.form.im.speeds[0], case.form.im.speeds[-1]
+        top = min(hi, case.params.top_speed)
+        curves["rejection on"] = analysis.unbalance_curve(case, np.linspace(lo, top, 20),
+                                                          im_on=True)
     out["unbalance_response.png"] = unbalance_figure(curves)
     f = np.geomspace(1.0, 2000.0, 60)
     out["bearing_coefficients.png"] = coefficients_figure(analysis.bearing_coefficients(case, f))
