@@ -116,3 +116,23 @@ def test_nonfinite_reading_holds_the_last_output():
     u2, s2, f2 = twin.step(TS, [math.nan, 0, 0, 0, 0, 0], s1)
     assert f2 == 1 and np.array_equal(u2, u1) and s2.integ == s1.integ
     assert twin.counters(s2)["rejected"] == 1
+
+
+def test_a_set_of_harmonics_cancels_each_of_them():
+    """Harmonics (1, 2): the response to a forcing at 2 x speed vanishes too; with (1,)
+    alone it does not."""
+    pl, x0, u0 = _plant_and_op()
+    p = default_params()
+    w = 650.0
+    out = {}
+    for hs in ((1,), (1, 2)):
+        ur = design.UnbalanceRejection(harmonics=hs, rate=30.0, speed_min=300.0,
+                                       speed_max=1100.0, points=4)
+        form = design.with_unbalance_rejection(pl, x0, u0, _form(), ur, delay=True,
+                                               im_start=0.0)
+        on = linear.closed_loop(linear.plant_matrices(pl, x0, u0, w), form, delay=True,
+                                im_on=True)
+        assert linear.max_pole_modulus(on) < 1.0
+        out[hs] = np.abs(linear.unbalance_response(on, p, w, order=2))[:4]
+    assert np.all(out[(1,)] > 1e-8)
+    assert np.all(out[(1, 2)] <= 1e-9 * out[(1,)])

@@ -140,9 +140,10 @@ def unbalance_forcing(p, speed: float) -> np.ndarray:
     return np.array([p.unbalance_static * w2, -1j * p.unbalance_static * w2, 1j * cu, cu])
 
 
-def unbalance_response(cl: ClosedLoop, p, speed: float) -> np.ndarray:
-    """Complex amplitudes of the 5 readings at the samples under the unbalance at ``speed``:
-    the continuous forcing integrated exactly over each sample,
+def unbalance_response(cl: ClosedLoop, p, speed: float, *, order: int = 1) -> np.ndarray:
+    """Complex amplitudes of the 5 readings at the samples under the unbalance at ``speed``
+    (``order`` > 1: the same force pattern at order x speed, a harmonic disturbance): the
+    continuous forcing integrated exactly over each sample,
     x_k+1 = Phi x_k + (jwI - A)^-1 (e^{jwT} - e^{AT}) B_f F e^{jwkT}."""
     from scipy.linalg import expm
 
@@ -152,7 +153,7 @@ def unbalance_response(cl: ClosedLoop, p, speed: float) -> np.ndarray:
     inv_m = np.array([1 / p.mass, 1 / p.mass, 1 / p.transverse_inertia, 1 / p.transverse_inertia])
     for k, row in enumerate(FORCE_ROWS):
         Bf[pm.states.index(row), k] = inv_m[k]
-    w, T = speed, cl.ts
+    w, T = order * speed, cl.ts
     if w == 0.0:
         return np.zeros(5, complex)
     E = np.exp(1j * w * T)
