@@ -43,11 +43,16 @@ def test_table_at_low_frequency_is_the_static_stiffness_of_the_pd_part():
         assert c[ax]["c_eq_N_s_m"][0] > 0
 
 
-def test_csv_table_reads_back():
-    c = analysis.bearing_coefficients(_case(), F_HZ)
-    rows = list(csv.DictReader(io.StringIO(analysis.bearing_table_csv(c, "Ax"))))
+def test_tables_written_read_back(tmp_path):
+    import json
+
+    analysis.write_bearing_tables(_case(), tmp_path, F_HZ)
+    c = json.loads((tmp_path / "bearing_coefficients.json").read_text())
+    rows = list(csv.DictReader(io.StringIO((tmp_path / "bearing_Ax.csv").read_text())))
     assert [float(r["frequency_hz"]) for r in rows] == list(F_HZ)
     assert [float(r["k_eq_N_m"]) for r in rows] == c["Ax"]["k_eq_N_m"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        ["bearing_coefficients.json"] + [f"bearing_{a}.csv" for a in analysis.AXES])
 
 
 def test_ross_bearing_element_from_the_table():

@@ -67,6 +67,38 @@ def bearing_table_csv(coeffs: dict[str, dict], axis: str) -> str:
     return buf.getvalue()
 
 
+TABLE_HZ = np.geomspace(1.0, 2000.0, 25)
+"""Frequencies of the exported bearing tables [Hz]."""
+
+
+def write_bearing_tables(case, folder, f_hz: np.ndarray = TABLE_HZ) -> list:
+    """``bearing_<axis>.csv`` per axis and ``bearing_coefficients.json`` (all axes) in
+    ``folder``, each written atomically (a temporary file renamed into place)."""
+    import os
+    import secrets
+    from pathlib import Path
+
+    from magbearing.jsonio import write_json
+
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    coeffs = bearing_coefficients(case, np.asarray(f_hz, float))
+    written = [write_json(folder / "bearing_coefficients.json", coeffs)]
+    for ax in AXES:
+        target = folder / f"bearing_{ax}.csv"
+        text = bearing_table_csv(coeffs, ax)
+        tmp = folder / f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.tmp"
+        try:
+            with open(tmp, "x", encoding="utf-8") as fh:
+                fh.write(text)
+            os.replace(tmp, target)
+        except BaseException:
+            tmp.unlink(missing_ok=True)
+            raise
+        written.append(target)
+    return written
+
+
 def ross_bearing(coeffs: dict[str, dict], plane: str, node: int):
     """``ross.BearingElement`` of bearing ``plane`` ("A" or "B") from the table (needs the
     optional extra ``ross``); frequencies in rad/s as ross takes them."""
@@ -146,6 +178,10 @@ def design_facts(case) -> dict[str, Any]:
                                                             case.form.im.speeds[-1]],
                                       "table_points": len(case.form.im.speeds),
                                       "switch_on_time_s": case.form.im_start}
+    table = bearing_coefficients(case, TABLE_HZ)
+    out["bearing_coefficients"] = {ax: {k: table[ax][k] for k in ("frequency_hz", "k_eq_N_m",
+                                                                  "c_eq_N_s_m")}
+                                   for ax in AXES}
     sens = sensitivity_per_axis(case)
     out["sensitivity"] = sens["axes"]
     worst = max(sens["axes"].values(), key=lambda a: a["peak"])

@@ -175,6 +175,7 @@ def check_speeds(plant, x0, u0, form: AMBForm, speeds, *, delay: bool, im_on: bo
             what = "with the unbalance rejection on" if im_on else "of the feedback"
             raise DesignError(f"controller: the sampled closed loop {what} is unstable at "
                               f"{w:.6g} rad/s (largest |z| = {r:.6f}); allowed: a design "
-                              "whose loop is stable over the speed range (lower the gains, "
-                              "the rejection rate, or the speed range)")
+                              "whose sampled loop is stable at every speed of the range "
+                              "(change controller.tuning, the rejection's rate or "
+                              "speed_min)")
     return out
