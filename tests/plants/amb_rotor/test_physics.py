@@ -1,6 +1,5 @@
 """The bearing physics of the AMB rotor against the issue's numbers and independent methods."""
 
-import math
 
 import numpy as np
 import pytest

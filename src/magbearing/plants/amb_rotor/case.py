@@ -20,7 +20,7 @@ from magbearing.kit import Run
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 
-from magbearing.plants.amb_rotor import design, linear, physics
+from magbearing.plants.amb_rotor import design, physics
 from magbearing.plants.amb_rotor.controller import AMBForm
 from magbearing.plants.amb_rotor.params import AMBRotorParams
 from magbearing.plants.amb_rotor.scenario import AMBScenario

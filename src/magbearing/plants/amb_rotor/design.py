@@ -124,11 +124,9 @@ def make_form(p, *, kind: str, tuning: Tuning, ts: float, notches=(), setpoints=
 def rotation_exosystem(omega: float, h: int, ts: float) -> np.ndarray:
     """The discrete exosystem of the internal model: one rotation by h omega Ts per radial
     sensor pair (expm of ``harmonic_exosystem`` over a sample)."""
-    S = harmonic_exosystem(omega, (h,), constant=False)
-    a = S[1, 0] * ts
-    R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-    assert np.allclose(R, __import__("scipy.linalg", fromlist=["expm"]).expm(S * ts))
-    return np.kron(np.eye(NR), R)
+    from scipy.linalg import expm
+
+    return np.kron(np.eye(NR), expm(harmonic_exosystem(omega, (h,), constant=False) * ts))
 
 
 def gamma_table(plant, x0, u0, form: AMBForm, ur: UnbalanceRejection, *, delay: bool

@@ -29,6 +29,10 @@ from magbearing.synthesis.discretize import zoh
 MECH = ("xc", "yc", "theta", "psi", "vxc", "vyc", "wtheta", "wpsi", "zc", "vzc")
 DROPPED = ("phi", "Omega")
 FORCE_ROWS = ("vxc", "vyc", "wtheta", "wpsi")
+MECHANICAL_SHARE = 1e-9
+"""A mode is kept when its readings [m] exceed this times the largest plant component of
+its eigenvector (m, rad, m/s, A): modes of the coil currents or of the controller alone,
+which the sensors do not see, are left out."""
 
 
 @dataclass(frozen=True)
@@ -113,7 +117,7 @@ def modes(cl: ClosedLoop, *, max_hz: float | None = None) -> list[Mode]:
             continue
         y = cl.C @ V[:, j]
         vmax = np.max(np.abs(V[:cl.n_plant, j]))
-        if np.max(np.abs(y)) < 1e-6 * max(vmax, 1e-300) * 1e-3 or f >= nyq:
+        if np.max(np.abs(y)) < MECHANICAL_SHARE * max(vmax, 1e-300) or f >= nyq:
             continue
         radial = np.abs(y[:4]).max()
         axial = abs(y[4])

@@ -57,7 +57,7 @@ def linearized_pair(k: float, i0: float, g0: float, ic0: float = 0.0) -> tuple[f
 def static_control_current(k: float, i0: float, g0: float, load: float) -> float:
     """ic0 [A] whose force at x = 0 is ``load`` [N]: load g0^2 / (4 k i0) while both coils
     conduct (F is linear in ic at x = 0), sqrt(|load| / k) g0 - i0 beyond."""
-    switching = k * i0 ** 2 / g0 ** 2 * 4.0 * 1.0       # 4 k i0^2 / g0^2 at ic = i0
+    switching = 4.0 * k * i0 ** 2 / g0 ** 2          # the force at ic = i0 (coil 2 off)
     if abs(load) <= switching:
         return load * g0 ** 2 / (4.0 * k * i0)
     return math.copysign(math.sqrt(abs(load) / k) * g0 - i0, load)
