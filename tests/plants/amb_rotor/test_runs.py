@@ -2,13 +2,11 @@
 the nonlinear symbolic plant in the compiled engine, the linear sampled loop)."""
 
 import dataclasses
-import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from magbearing.analysis.sensitivity import measured_sensitivity
 from magbearing.plants.amb_rotor import case as amb, linear
 from magbearing.scenario import load_scenario_text
 
@@ -44,7 +42,7 @@ def test_synchronous_response_without_rejection_follows_the_linear_loop(unbalanc
         assert sim[name]["h1_m"] == pytest.approx(pred[j], rel=LINEAR_RTOL)
 
 
-LEVITATED = '''name = "sens_short"
+INJECTED = '''name = "sens_short"
 t_end = 0.3
 [plant]
 model = "amb_rotor"
@@ -55,29 +53,20 @@ adc_bits = 0
 noise_std = 0.0
 [actuators]
 dac_bits = 0
+[injection]
+axis = "Ax"
+amplitude = 0.02
 '''
+INJECTION_RTOL = 0.02    # measured |S| vs the model: small-signal, ideal converters
 
 
 def test_measured_sensitivity_by_injection_matches_the_model():
     """ISO 14839-3 on a simulated rig: a multisine added to the command of axis Ax, |S| =
     applied over injected at its lines, against linear.sensitivity."""
-    sc = load_scenario_text(LEVITATED, source="test")
+    sc = load_scenario_text(INJECTED, source="test")
     case = amb.build_case(sc)
-    n = case.timing.n_samples
-    period = 1000                                   # samples: lines at 10 Hz spacing
-    lines = np.array([3, 7, 12, 20, 35])            # 30 .. 350 Hz
-    k = np.arange(n)
-    phase = np.linspace(0, 2 * math.pi, lines.size, endpoint=False)
-    d = sum(0.02 * np.cos(2 * math.pi * L * k / period + ph) for L, ph in zip(lines, phase))
-    inj = np.zeros((n, 6))
-    inj[:, 0] = d
-    run = amb.run_case(dataclasses.replace(case, setup=dataclasses.replace(case.setup,
-                                                                          injection=inj)))
-    res = run.result
-    assert res.status == "completed"
-    last = slice(n - 2 * period, n)
-    f, mag = measured_sensitivity(d[last], res.applied.data[last, 0], case.timing.ts, 2 * lines)
-    cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, 0.0),
-                            case.form, delay=True, im_on=False)
-    model = linear.sensitivity(cl, f)[:, 0]
-    np.testing.assert_allclose(mag, model, rtol=0.02)
+    run = amb.run_case(case)
+    assert run.result.status == "completed"
+    m = amb.measured_sensitivity_of(case, run.result)
+    assert m["periods"] == 2 and len(m["measured"]) == 5
+    np.testing.assert_allclose(m["measured"], m["model"], rtol=INJECTION_RTOL)

@@ -138,11 +138,69 @@ def build_case(sc: AMBScenario) -> AMBCase:
     timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
                     delay=c.compute_delay, integrator=sc.simulation.integrator)
     setup = LoopSetup(sensors=sensors, actuators=actuators, seed=sc.seed,
-                      controller_on=c.type != "off", u_init=tuple(float(v) for v in u_init))
+                      controller_on=c.type != "off", u_init=tuple(float(v) for v in u_init),
+                      injection=injection_signal(sc, timing.n_samples))
     return AMBCase(scenario=sc, plant=plant, controller=controller, timing=timing, setup=setup,
                    x0=tuple(float(v) for v in x0), params=p, form=form,
                    x_op=tuple(float(v) for v in x_op), u_op=tuple(float(v) for v in u_op),
                    checked=checked, armed_after=float(armed))
+
+
+AXES = ("Ax", "Ay", "Bx", "By", "z")
+
+
+def multisine(sc: AMBScenario, n: int) -> np.ndarray | None:
+    """The test signal of ``[injection]`` at the n samples [A] (None: none)."""
+    inj = sc.injection
+    if inj is None:
+        return None
+    k = np.arange(n)
+    lines = np.asarray(inj.lines)
+    phases = math.pi * np.arange(lines.size) ** 2 / lines.size        # Schroeder
+    return sum(inj.amplitude * np.cos(2 * math.pi * L * k / inj.period_samples + ph)
+               for L, ph in zip(lines, phases))
+
+
+def injection_signal(sc: AMBScenario, n: int) -> np.ndarray | None:
+    d = multisine(sc, n)
+    if d is None:
+        return None
+    out = np.zeros((n, 6))
+    out[:, AXES.index(sc.injection.axis)] = d
+    return out
+
+
+def measured_sensitivity_of(case: AMBCase, res) -> dict[str, Any] | None:
+    """|S| of the injected axis at its lines from the last whole periods of the run (at
+    least two), against the model (``analysis.sensitivity_per_axis``'s loop)."""
+    from magbearing.analysis.sensitivity import measured_sensitivity
+
+    sc = case.scenario
+    inj = sc.injection
+    if inj is None or case.form is None:
+        return None
+    n = res.t.size
+    per = inj.period_samples
+    whole = (n // per) * per
+    if whole < 2 * per:
+        return None
+    d = multisine(sc, n)
+    j = AXES.index(inj.axis)
+    last = slice(n - whole + per, n) if whole >= 3 * per else slice(n - whole, n)
+    m = last.stop - last.start
+    bins = np.asarray(inj.lines) * (m // per)
+    f, mag = measured_sensitivity(d[last], res.applied.data[last, j], case.timing.ts, bins)
+    from magbearing.plants.amb_rotor import linear
+
+    speed = float(np.mean(res.states["Omega"][last]))
+    cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, speed),
+                            case.form, delay=case.scenario.controller.compute_delay,
+                            im_on=False)
+    model = linear.sensitivity(cl, f)[:, j]
+    return {"axis": inj.axis, "freq_hz": [float(v) for v in f],
+            "measured": [float(v) for v in mag], "model": [float(v) for v in model],
+            "max_relative_difference": float(np.max(np.abs(mag - model) / model)),
+            "speed_rad_s": speed, "periods": int(m // per)}
 
 
 def run_case(case: AMBCase, *, engine: str | None = None,
@@ -240,6 +298,7 @@ def metrics(case: AMBCase, run: Run) -> dict[str, Any]:
         out["levitating_at_end"] = bool(res.completed and r[-1].max() < 0.2 * p.backup_clearance)
     reach = np.nonzero(om >= 0.99 * p.top_speed)[0]
     out["time_to_99pct_top_speed_s"] = _f(t[reach[0]]) if reach.size else None
+    out["measured_sensitivity"] = measured_sensitivity_of(case, res)
     window = window_of(case)
     sync = synchronous(case, res, window)
     out["window_s"] = list(window)

@@ -81,11 +81,14 @@ def coefficients_figure(coeffs) -> Figure:
     return fig
 
 
-def sensitivity_figure(sens) -> Figure:
+def sensitivity_figure(sens, measured=None) -> Figure:
     fig, (ax,) = _fig(1, h=3.6)
     f = np.array(sens["freq_hz"])
     for j, name in enumerate(analysis.AXES):
         ax.semilogx(f, 20 * np.log10(np.array(sens["magnitude"][j])), label=name)
+    if measured:
+        ax.semilogx(measured["freq_hz"], 20 * np.log10(np.array(measured["measured"])), "kx",
+                    label=f"{measured['axis']}: measured by injection")
     for lim, z in ((3.0, "A/B"), (4.0, "B/C"), (5.0, "C/D")):
         ax.axhline(20 * math.log10(lim), color="gray", ls=":", lw=0.8)
         ax.text(f[0], 20 * math.log10(lim) + 0.2, z, fontsize=7)
@@ -113,5 +116,8 @@ def figures(case, run) -> dict[str, Figure]:
     out["unbalance_response.png"] = unbalance_figure(curves)
     f = np.geomspace(1.0, 2000.0, 60)
     out["bearing_coefficients.png"] = coefficients_figure(analysis.bearing_coefficients(case, f))
-    out["sensitivity.png"] = sensitivity_figure(analysis.sensitivity_per_axis(case))
+    from magbearing.plants.amb_rotor.case import measured_sensitivity_of
+
+    out["sensitivity.png"] = sensitivity_figure(analysis.sensitivity_per_axis(case),
+                                                measured_sensitivity_of(case, res))
     return out

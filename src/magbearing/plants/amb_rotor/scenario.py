@@ -137,6 +137,23 @@ class AMBActuators(Section):
     dac_bits: Bits = _bits(12, "DAC word length of the current commands over their limits")
 
 
+class AMBInjection(Section):
+    """A test signal added to one axis' current command (ISO 14839-3 measurement on the
+    simulated rig): a multisine of equal amplitudes at the harmonics ``lines`` of
+    1 / (period_samples Ts), Schroeder-spread phases, from t = 0 on; |S| is read over the
+    last whole periods (at least two)."""
+
+    toml_path: ClassVar[str] = "injection"
+    axis: Literal["Ax", "Ay", "Bx", "By", "z"] = Field("Ax", description="the axis excited")
+    amplitude: float = _num(0.02, "amplitude of each line", "A", gt=0.0, le=10.0)
+    period_samples: int = Field(1000, strict=True, ge=16, le=1_000_000,
+                                description="samples of one period of the multisine [1]",
+                                json_schema_extra={"unit": "1"})
+    lines: tuple[int, ...] = Field((3, 7, 12, 20, 35), min_length=1, max_length=32,
+                                   description="harmonics of the period excited [1]",
+                                   json_schema_extra={"unit": "1"})
+
+
 class AMBSimulation(Section):
     toml_path: ClassVar[str] = "simulation"
     integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
@@ -160,6 +177,8 @@ class AMBScenario(ScenarioHeader):
     sensors: AMBSensors = Field(default_factory=AMBSensors, description="sensors")
     actuators: AMBActuators = Field(default_factory=AMBActuators, description="DAC")
     simulation: AMBSimulation = Field(default_factory=AMBSimulation, description="integration")
+    injection: AMBInjection | None = Field(None, description="test signal for the measured "
+                                           "sensitivity (omitted: none)")
 
     @model_validator(mode="after")
     def _check(self) -> "AMBScenario":
@@ -189,6 +208,17 @@ class AMBScenario(ScenarioHeader):
             raise ScenarioProblem("controller.unbalance_rejection.speed_min", ur.speed_min,
                                   "is out of range", f"a speed < 1.05 top_speed = "
                                   f"{1.05 * p.top_speed:g} [rad/s]")
+        inj = self.injection
+        if inj is not None:
+            n = int(round(self.t_end / c.sample_time))
+            if not 2 * inj.period_samples <= n:
+                raise ScenarioProblem("injection.period_samples", inj.period_samples,
+                                      "leaves less than two periods in the run",
+                                      f"an integer <= {n // 2} (t_end / sample_time / 2) [1]")
+            if max(inj.lines) >= inj.period_samples // 2 or min(inj.lines) < 1:
+                raise ScenarioProblem("injection.lines", list(inj.lines), "is out of range",
+                                      f"integers from 1 to {inj.period_samples // 2 - 1} "
+                                      "(below the Nyquist frequency) [1]")
         h = c.sample_time / self.simulation.substeps
         m_half = p.mass * min(p.bearing_a, p.bearing_b) / (p.bearing_a + p.bearing_b)
         w_fast = max(p.amp_bandwidth, math.sqrt(p.backup_stiffness / m_half))
