@@ -137,3 +137,17 @@ def test_sincos_against_mpmath(tmp_path, scale):
             ulp = math.ulp(float(abs(want))) if want != 0 else math.ulp(0.0)
             worst = max(worst, float(abs(mpmath.mpf(float(got)) - want)) / ulp)
     assert worst <= SINCOS_ULP, f"max error {worst:.3g} ulp at scale {scale}"
+
+
+def test_one_sample_delay_and_initial_input_per_run(demo_case):
+    """With the computation delay the held and the waiting command are two buffers per run
+    (a block of one once shared them); each run starts from its own u_init."""
+    timing = dataclasses.replace(demo_case.timing, delay=True, t_end=40 * demo_case.timing.ts)
+    plants, setups, x0s = _runs(demo_case, 3)
+    setups = [dataclasses.replace(s, u_init=(0.5 * j, -0.5 * j, 0.0)) for j, s in enumerate(setups)]
+    for n in (1, 3):
+        block = simulate_batch(plants[:n], [demo_case.controller] * n, timing, setups[:n], x0s[:n])
+        for j in range(n):
+            alone = simulate(plants[j], demo_case.controller, timing, setups[j], x0s[j])
+            assert_array_equal(block.results[j].applied.data, alone.applied.data)
+            assert_array_equal(block.results[j].states.data, alone.states.data)

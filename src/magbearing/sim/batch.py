@@ -169,8 +169,8 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
             ctrl[l] = b.descriptor[0]
     u0 = np.array([s.u_init if s.u_init is not None else np.zeros(nu) for s in setups],
                   float).reshape(n, nu)
-    x = np.ascontiguousarray(X0.T)
-    u_held, u_next = np.ascontiguousarray(u0.T), np.ascontiguousarray(u0.T)
+    x = np.array(X0.T, order="C")                  # [nx][n]; own copies (no aliasing)
+    u_held, u_next = np.array(u0.T, order="C"), np.array(u0.T, order="C")
     status = np.zeros(n, np.intc)
     t_end, samples = np.zeros(n), np.zeros(n, np.int64)
     faults, peak = np.zeros(n, np.int64), np.zeros((nx, n))
