@@ -325,3 +325,11 @@ def test_unknown_channel_and_too_short_delay_are_refused():
         resolve_faults([fault("stuck", "y0"), fault("coil_open", "y0")], plant, TS, 10)
     with pytest.raises(FaultError, match=r"faults\[0\]\.delay: .* half a sample"):
         resolve_faults([fault("delay", "y0", delay=0.004)], plant, TS, 10)
+
+
+def test_spikes_with_a_period_below_the_sample_time_hit_every_sample():
+    """A period shorter than a sample is a spike at every sample of the window (and does
+    not enumerate 1e12 spike times)."""
+    rows = resolve_faults([fault("spikes", "y0", 0.05, 0.1, amplitude=2.0, period=1e-12)],
+                          clock_plant(), TS, 20)
+    np.testing.assert_array_equal(rows[0].series, np.full(5, 2.0))

@@ -122,15 +122,14 @@ def resolve_faults(specs: Sequence[Any], plant: Any, ts: float, n: int) -> tuple
             series = np.random.default_rng(int(f.seed)).standard_normal(k1 - k0) * float(f.std)
         elif kind == "spikes":
             series = np.zeros(k1 - k0)
-            if getattr(f, "period", None) is not None:
-                t_k = float(f.t_start)
-                hits = []
-                while True:
-                    k = first_sample_at(t_k, ts, n)
-                    if k >= k1:
-                        break
+            period = getattr(f, "period", None)
+            if period is not None and float(period) <= ts:
+                hits = list(range(k0, k1))           # a spike at every sample
+            elif period is not None:
+                hits, j = [], 0
+                while (k := first_sample_at(float(f.t_start) + j * float(period), ts, n)) < k1:
                     hits.append(k)
-                    t_k += float(f.period)
+                    j += 1
             else:
                 hits = [first_sample_at(float(t), ts, n) for t in f.times]
             for k in hits:
