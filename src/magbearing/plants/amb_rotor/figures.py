@@ -60,7 +60,7 @@ def unbalance_figure(curves: dict[str, dict]) -> Figure:
             ax.semilogy(w, np.maximum(a[:, j], 1e-12) * 1e6, label=f"{n} ({label})",
                         ls="-" if label == "feedback" else ":")
     ax.set_xlabel("speed [rpm]")
-    ax.set_ylabel("synchronous amplitude [um]")
+    ax.set_ylabel("synchronous amplitude [um] (floor 1e-6)")
     ax.set_title("unbalance response over speed (linear sampled loop)")
     ax.legend(fontsize=6, ncol=2)
     fig.tight_layout()
@@ -75,8 +75,14 @@ def coefficients_figure(coeffs) -> Figure:
     ak.set_ylabel("k_eq [kN/m]")
     ak.set_title("equivalent stiffness and damping per bearing axis")
     ak.legend(fontsize=7)
+    mid = [v for c in coeffs.values() for f, v in zip(c["frequency_hz"], c["c_eq_N_s_m"])
+           if f >= 10.0]
+    if mid:
+        span = max(mid) - min(mid)
+        ac.set_ylim(min(mid) - 0.1 * span, max(mid) + 0.1 * span)
     ac.set_ylabel("c_eq [N s/m]")
-    ac.set_xlabel("frequency [Hz]")
+    ac.set_xlabel("frequency [Hz] (below 10 Hz the integral action's c_eq = -k_i K_I / w^2 "
+                  "is off the scale)")
     fig.tight_layout()
     return fig
 
