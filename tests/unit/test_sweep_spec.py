@@ -115,7 +115,9 @@ def test_chunk_size_keeps_task_overhead_below_the_limit():
     run_s, overhead = 0.001, 0.003                     # 1 ms runs, 3 ms per task
     c = choose_chunk_size(100_000, run_s, overhead, workers=2)
     assert overhead / (c * run_s) <= OVERHEAD_LIMIT
-    assert choose_chunk_size(10, 1.0, 0.003, workers=2) == 2      # balance: 4 tasks a worker
+    assert choose_chunk_size(160, 1.0, 0.003, workers=2) == 1     # about 1 s of work a task
+    assert choose_chunk_size(1600, 0.01, 0.003, workers=2) == 100  # 8 tasks a worker at least
+    assert choose_chunk_size(10**6, 0.01, 0.003, workers=2) == 100  # 1 s of work a task
     assert choose_chunk_size(5, 0.1, 10.0, workers=2) == 5        # never more than the runs
 
 

@@ -27,7 +27,7 @@ from typing import Any
 
 from magbearing.scenario import ScenarioError
 from magbearing.sweep.plan import Plan, chunks
-from magbearing.sweep.runner import run_chunk, run_one
+from magbearing.sweep.runner import run_chunk, run_one, single_threaded_blas
 
 MANIFEST = "sweep.json"
 CHUNK_FOLDER = "chunks"
@@ -36,9 +36,11 @@ IN_PROCESS_BELOW_S = 8.0
 worker processes takes 2-6 s to start here)."""
 OVERHEAD_LIMIT = 0.02
 """Largest share of a task's time spent on scheduling it [1]."""
-TARGET_CHUNK_S = 2.0
+TARGET_CHUNK_S = 1.0
 """Work per chunk aimed at when the overhead limit allows less [s] (bounds the number of
-files; at least four chunks per worker are kept for balance)."""
+files); at least :data:`CHUNKS_PER_WORKER` chunks per worker are kept for balance."""
+CHUNKS_PER_WORKER = 8
+"""Fewest chunks per worker the chunk size leaves (the last chunks idle some workers)."""
 
 
 @dataclass(frozen=True)
@@ -78,8 +80,14 @@ def write_atomic(table, path: Path) -> None:
 
 def pilot(plan: Plan) -> float:
     """Run run 0 in this process (builds what is built once: the compiled libraries; the
-    first of runs 0 to 7 that simulates gives the metric columns), then time runs 1 to 3 (each with its own draws, so a design per distinct input is counted):
-    returns the mean time per run [s]."""
+    first of runs 0 to 7 that simulates gives the metric columns), then time runs 1 to 3
+    (each with its own draws, so a design per distinct input is counted), BLAS on one
+    thread as in a task: returns the mean time per run [s]."""
+    with single_threaded_blas():
+        return _pilot(plan)
+
+
+def _pilot(plan: Plan) -> float:
     for i in range(min(plan.runs, 8)):          # the first run that simulates
         row, _ = run_one(plan, i)
         if row.get("metrics"):
@@ -118,10 +126,12 @@ def check_criteria(plan: Plan) -> None:
 
 def choose_chunk_size(runs: int, run_s: float, overhead_s: float, workers: int) -> int:
     """Runs per task: scheduling at most :data:`OVERHEAD_LIMIT` of a task's time, about
-    :data:`TARGET_CHUNK_S` of work per task but at least four tasks per worker."""
+    :data:`TARGET_CHUNK_S` of work per task but at least :data:`CHUNKS_PER_WORKER` tasks
+    per worker."""
     run_s = max(run_s, 1e-6)
     floor = math.ceil(overhead_s / (OVERHEAD_LIMIT * run_s))
-    target = min(math.ceil(TARGET_CHUNK_S / run_s), math.ceil(runs / (4 * max(workers, 1))))
+    target = min(math.ceil(TARGET_CHUNK_S / run_s),
+                 math.ceil(runs / (CHUNKS_PER_WORKER * max(workers, 1))))
     return int(min(max(floor, target, 1), runs))
 
 

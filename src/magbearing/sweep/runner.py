@@ -189,7 +189,17 @@ def rows_to_table(plan: Plan, rows: list[dict[str, Any]]):
     return pa.table(cols, schema=sch)
 
 
+def single_threaded_blas():
+    """A context in which numpy's BLAS uses one thread: a run's linear algebra is on small
+    matrices, where BLAS threads only contend with each other and with the other runs
+    (Dask's worker processes set the same limit through their environment)."""
+    from threadpoolctl import threadpool_limits
+
+    return threadpool_limits(limits=1, user_api="blas")
+
+
 def run_chunk(plan: Plan, indices) -> Any:
     """Simulate the runs ``indices`` of the sweep; one Arrow table row per run, in the
     order given."""
-    return rows_to_table(plan, [run_one(plan, int(i))[0] for i in indices])
+    with single_threaded_blas():
+        return rows_to_table(plan, [run_one(plan, int(i))[0] for i in indices])
