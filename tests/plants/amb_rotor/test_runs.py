@@ -70,3 +70,22 @@ def test_measured_sensitivity_by_injection_matches_the_model():
     m = amb.measured_sensitivity_of(case, run.result)
     assert m["periods"] == 2 and len(m["measured"]) == 5
     np.testing.assert_allclose(m["measured"], m["model"], rtol=INJECTION_RTOL)
+
+
+def test_runup_reaches_top_speed_levitated_and_follows_the_linear_loop_there():
+    """The shipped run-up (centralized, cross-feedback): 99 % of top speed reached, no
+    touchdown, and the synchronous amplitude at top speed as the linear loop predicts."""
+    from magbearing.scenario import load_scenario
+
+    case = amb.build_case(load_scenario(SHIPPED / "amb_runup.toml"))
+    run = amb.run_case(case)
+    m = amb.metrics(case, run)
+    assert run.result.status == "completed"
+    assert m["time_to_99pct_top_speed_s"] is not None
+    assert max(m["peak_radial_displacement_m"].values()) < 0.1 * case.params.backup_clearance
+    w = float(run.result.states["Omega"][-1])
+    cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, w),
+                            case.form, delay=True, im_on=False)
+    pred = np.abs(linear.unbalance_response(cl, case.params, w))[:4]
+    for j, name in enumerate(amb.RADIAL):
+        assert m["synchronous_response"][name]["h1_m"] == pytest.approx(pred[j], rel=LINEAR_RTOL)
