@@ -41,7 +41,8 @@ CASES = [
     ("L 1e-12", _overrides(L=1e-12), "check", 2, ["plant.overrides.L = 1e-12"]),
     ("R 1e12", _overrides(R=1e12), "check", 2, ["plant.overrides.R"]),
     ("EMS kp 1e308", _sub(EXPLICIT, 'gains = "explicit"', 'gains = "explicit"\nkp = [1e308, 1.0, 1.0]\n'
-                          'ki = [0.0, 0.0, 0.0]\nkd = [0.0, 0.0, 0.0]'), "check", 2, ["design"]),
+                          'ki = [0.0, 0.0, 0.0]\nkd = [0.0, 0.0, 0.0]'), "check", 2,
+     ["controller.kp", "has a gain above 1e+09", "<= 1e+09"]),
     ("17 disturbances", SHORT + "[[disturbance]]\nharmonic = 1\namplitude = 0.01\n" * 17,
      "check", 2, ["disturbance", "19 entries"]),
     ("arrays 1000 deep", "x = " + "[" * 1000 + "]" * 1000 + "\n" + SHORT, "check", 2,

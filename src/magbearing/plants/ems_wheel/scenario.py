@@ -30,10 +30,18 @@ RK4_LIMIT = 1.0
 Finite = Annotated[float, Strict(), AllowInfNan(False)]
 
 
+MAX_GAIN = 1e9
+"""Largest PID gain accepted, in the gain's own SI unit (the tuned and the paper's gains
+are below 1e5; beyond this the design's matrices overflow long before 1e308)."""
+
+
 def _nonneg3(value: tuple[float, float, float]) -> tuple[float, float, float]:
     if any(v < 0.0 for v in value):
         raise ScenarioProblem("", list(value), "has a negative gain",
-                              "three numbers >= 0 for [z, phi, theta]")
+                              f"three numbers >= 0 and <= {MAX_GAIN:g} for [z, phi, theta]")
+    if any(v > MAX_GAIN for v in value):
+        raise ScenarioProblem("", list(value), f"has a gain above {MAX_GAIN:g}",
+                              f"three numbers >= 0 and <= {MAX_GAIN:g} for [z, phi, theta]")
     return value
 
 
@@ -43,7 +51,8 @@ Gains3 = Annotated[tuple[Finite, Finite, Finite], AfterValidator(_nonneg3)]
 def _gains(description: str, units: str) -> Any:
     return Field(None, description=f"{description} for [z, phi, theta] [{units}]",
                  json_schema_extra={"unit": units,
-                                    "allowed": f"three numbers >= 0 [{units}]"})
+                                    "allowed": f"three numbers >= 0 and <= {MAX_GAIN:g} "
+                                               f"[{units}]"})
 
 
 class EMSPlant(ParameterSetPlant):
