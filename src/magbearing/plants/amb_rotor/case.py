@@ -1,6 +1,7 @@
 """The AMB-rotor case: scenario -> plant (``magbearing.symbolic.build_plant`` of
-``description.py``), the design (``design.py``, checked on the sampled loop over the speed
-range), the loop; the run (with the unbalance rejection off as a companion run when the
+``description.py``), the design (``design.py`` on the ``[design]`` parameters when the
+scenario has them, else the plant's; checked on the sampled loop of the design's plant over
+the speed range), the loop with the scenario's ``[[faults]]``; the run (with the unbalance rejection off as a companion run when the
 scenario compares), its summary and a study row."""
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from magbearing.analysis.spectrum import angle_locked_amplitudes
 from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.kit import Run
+from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
 
@@ -85,6 +87,15 @@ def build_case(sc: AMBScenario) -> AMBCase:
     overrides["touchdown_armed_after"] = armed
     plant = plant_for(tuple(sorted(overrides.items())))
     x_op, u_op = (np.asarray(v, float) for v in plant.operating_point())
+    # the design's parameters ([design], default the plant's): gains, bias, tables, checks
+    pd = sc.design_params()
+    if sc.design is None:
+        d_plant, dx_op, du_op = plant, x_op, u_op
+    else:
+        values = {f.name: float(getattr(pd, f.name)) for f in dataclasses.fields(pd)}
+        values["touchdown_armed_after"] = armed
+        d_plant = plant_for(tuple(sorted(values.items())))
+        dx_op, du_op = (np.asarray(v, float) for v in d_plant.operating_point())
     names = list(plant.state_names)
     x0 = x_op.copy()
     x0[names.index("Omega")] = sc.initial.speed
@@ -105,24 +116,24 @@ def build_case(sc: AMBScenario) -> AMBCase:
             setpoints = [0.0, y_rest, 0.0, y_rest, 0.0]
             profiles = [(), ((c.lift_time, 0.0),), (), ((c.lift_time, 0.0),), ()]
         notches = [(n.frequency, n.width, n.depth) for n in c.notch]
-        form = design.make_form(p, kind=c.type, tuning=tuning_of(sc), ts=c.sample_time,
+        form = design.make_form(pd, kind=c.type, tuning=tuning_of(sc), ts=c.sample_time,
                                 notches=notches, setpoints=setpoints, profiles=profiles,
                                 speed=speed_profile(sc), current_limit=c.current_limit,
                                 current_limit_axial=c.current_limit_axial)
         speeds = np.linspace(0.0, 1.05 * p.top_speed, CHECK_POINTS)
-        checked = tuple(design.check_speeds(plant, x_op, u_op, form, speeds,
+        checked = tuple(design.check_speeds(d_plant, dx_op, du_op, form, speeds,
                                             delay=c.compute_delay, im_on=False))
         ur = c.unbalance_rejection
         if ur is not None:
             spec = design.UnbalanceRejection(harmonics=tuple(ur.harmonics), rate=ur.rate,
                                              speed_min=ur.speed_min,
                                              speed_max=1.05 * p.top_speed, points=ur.points)
-            form = design.with_unbalance_rejection(plant, x_op, u_op, form, spec,
+            form = design.with_unbalance_rejection(d_plant, dx_op, du_op, form, spec,
                                                    delay=c.compute_delay,
                                                    im_start=ur.switch_on_time)
             grid = np.array(form.im.speeds)
             mids = 0.5 * (grid[1:] + grid[:-1])
-            checked += tuple(design.check_speeds(plant, x_op, u_op, form,
+            checked += tuple(design.check_speeds(d_plant, dx_op, du_op, form,
                                                  np.sort(np.concatenate([grid, mids])),
                                                  delay=c.compute_delay, im_on=True))
         controller = GeneratedController(form)
@@ -139,7 +150,8 @@ def build_case(sc: AMBScenario) -> AMBCase:
                     delay=c.compute_delay, integrator=sc.simulation.integrator)
     setup = LoopSetup(sensors=sensors, actuators=actuators, seed=sc.seed,
                       controller_on=c.type != "off", u_init=tuple(float(v) for v in u_init),
-                      injection=injection_signal(sc, timing.n_samples))
+                      injection=injection_signal(sc, timing.n_samples),
+                      faults=check_fault_channels(sc.faults, plant, c.sample_time))
     return AMBCase(scenario=sc, plant=plant, controller=controller, timing=timing, setup=setup,
                    x0=tuple(float(v) for v in x0), params=p, form=form,
                    x_op=tuple(float(v) for v in x_op), u_op=tuple(float(v) for v in u_op),
@@ -337,6 +349,9 @@ def summarize(case: AMBCase, run: Run) -> dict[str, Any]:
         "samples": int(res.t.size),
         "controller_faults": int(res.info.get("controller_faults", 0)),
         "counters": counters, "metrics": metrics(case, run), "design": design_summary(case),
+        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
+        **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
+           else {}),
     }
 
 
