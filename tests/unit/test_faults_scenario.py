@@ -151,17 +151,10 @@ def test_faults_on_the_slice_motor_agree_between_the_engines(speed_faulted):
 
 
 # ---- every registered kit ---------------------------------------------------------------
-# kits whose case does not pass the faults on yet: a known gap, strict (it fails when fixed)
-NOT_YET = {"amb_rotor": "its build_case does not pass scenario.faults to LoopSetup yet "
-                        "(faults=check_fault_channels(sc.faults, plant, sample_time))"}
-
-
 def _kit_examples():
     from magbearing.kit import kits
 
-    return [pytest.param(m, label, marks=[pytest.mark.xfail(reason=NOT_YET[m], strict=True)]
-                         if m in NOT_YET else [])
-            for m, kit in sorted(kits().items())
+    return [(m, label) for m, kit in sorted(kits().items())
             for label in sorted(kit.example_scenarios())[:1]]
 
 
