@@ -245,3 +245,18 @@ def test_a_sweep_with_failing_runs_exits_1(tmp_path, capsys):
     assert "0 of 4 runs passed" in capsys.readouterr().err
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["failed_by"] == {"metrics.whole_run.radial_m.peak < 1e-09": 4}
+
+
+def test_a_second_sweep_into_a_folder_being_written_is_refused(grid_sweep, capsys):
+    from magbearing.outputs import _Lock
+    from magbearing.sweep import LOCK
+
+    sweep, out = grid_sweep
+    held = _Lock(out / LOCK, out)                  # as a sweep running there holds it
+    try:
+        assert main(["sweep", str(sweep), "--out", str(out), "--no-progress"]) == 3
+    finally:
+        held.release()
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "another magbearing run" in err
+    assert main(["sweep", str(sweep), "--out", str(out), "--no-progress"]) == 0

@@ -15,6 +15,9 @@ from typing import Any
 
 __all__ = ["run_sweep", "scenario_of"]
 
+LOCK = ".sweep.lock"
+"""Lock file in the output folder, held (flock) while a sweep writes there."""
+
 
 def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, progress: bool = True,
@@ -24,20 +27,40 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
 
     Raises ScenarioError (one line) for a bad sweep file, a key path the base scenario
     lacks, a criterion on a metric the summary lacks, or a folder of another sweep."""
-    from magbearing import jsonio
     from magbearing.scenario import load_scenario
     from magbearing.sweep.execute import execute
-    from magbearing.sweep.page import write_page
     from magbearing.sweep.plan import make_plan
-    from magbearing.sweep.results import kept_runs, read_rows, save_series, summarize_sweep
+    from magbearing.sweep.results import kept_runs, read_rows, save_series
     from magbearing.sweep.spec import load_sweep
+
+    from magbearing.outputs import OutputError, _Lock
 
     spec, scenario_path = load_sweep(sweep_file)
     plan = make_plan(spec, load_scenario(scenario_path))
     out = Path(out)
-    ex = execute(plan, out, scheduler=scheduler, workers=workers, progress=progress, log=log)
-    df = read_rows(plan, out, ex.chunk_size)
-    kept = save_series(plan, out, df, kept_runs(plan, df))
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"--out {out}: cannot create the folder ({exc.strerror or exc})",
+                          2 if out.exists() else 3) from None
+    lock = _Lock(out / LOCK, out)       # one sweep per folder at a time (exit 3 otherwise)
+    try:
+        ex = execute(plan, out, scheduler=scheduler, workers=workers, progress=progress,
+                     log=log)
+        df = read_rows(plan, out, ex.chunk_size)
+        kept = save_series(plan, out, df, kept_runs(plan, df))
+        summary = _finish(plan, out, ex, df, kept, log)
+    finally:
+        lock.release()
+    return summary
+
+
+def _finish(plan, out: Path, ex, df, kept, log) -> dict[str, Any]:
+    from magbearing import jsonio
+    from magbearing.sweep.page import write_page
+    from magbearing.sweep.results import summarize_sweep
+
+    spec = plan.spec
     execution = asdict(ex)
     if ex.wall_s > 0 and ex.runs_run:
         execution["runs_per_s"] = ex.runs_run / ex.wall_s
