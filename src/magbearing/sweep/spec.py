@@ -87,7 +87,7 @@ class Criterion(_Strict):
             a = float(actual)
         except (TypeError, ValueError):
             return False
-        if not math.isfinite(a) and math.isnan(a):
+        if math.isnan(a):
             return False
         v = self.value
         return {"<": a < v, "<=": a <= v, ">": a > v, ">=": a >= v, "==": a == v,
