@@ -54,9 +54,7 @@ def _load(path: str):
 def cmd_check(args) -> int:
     sc = _load(args.scenario)
     from magbearing.kit import kit_of
-    from magbearing.run import build_case
-
-    from magbearing.run import estimate_line
+    from magbearing.run import build_case, estimate_line
 
     case = build_case(sc)
     warnings = kit_of(sc).check(case)
@@ -78,9 +76,11 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     import matplotlib
 
     matplotlib.use("Agg")
+    from magbearing.outputs import check_target
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 
+    check_target(out, force=force)            # before the design: refuse a bad --out at once
     case = build_case(sc)
     if controller == "c":
         from magbearing.run import generate_code, with_generated_controller

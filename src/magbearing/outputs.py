@@ -27,7 +27,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-__all__ = ["OutputError", "RUN_FILES", "output_folder"]
+__all__ = ["OutputError", "RUN_FILES", "check_target", "output_folder"]
 
 RUN_FILES = ("summary.json", "comparison.json")
 """A folder holding one of these was written by magbearing (run, demo, compare)."""
