@@ -75,5 +75,52 @@ def arm_sizes(code) -> dict | None:
         return {"text": text, "data": data, "bss": bss}
 
 
-__all__ = ["FLOAT_RELATIVE_BOUND", "arm_sizes", "closed_loop_deviation", "compile_shared",
-           "ideal_converters", "strict_compile"]
+class CorruptedMeasurement:
+    """A generated controller whose measured signals pass through ``corrupt(t, y) -> y``
+    before its step: a sensor fault of any kind, for tests of fault tolerance. In the
+    Python engine it runs the form's twin, in the compiled engine the generated C (a cffi
+    callback that corrupts y, then calls the compiled step). ``ny``, ``nu``: the plant's
+    numbers of outputs and inputs."""
+
+    def __init__(self, inner, corrupt, ny: int, nu: int):
+        self.inner, self.corrupt = inner, corrupt
+        self.ny, self.nu = ny, nu
+        self.ts = inner.ts
+        self.implementation = f"{inner.implementation}, corrupted measurements"
+        self.errors: list[BaseException] = []
+
+    def init(self):
+        return self.inner.init()
+
+    def step(self, t, y, state):
+        return self.inner.step(t, self.corrupt(t, np.array(y, float)), state)
+
+    def counters(self, state) -> dict:
+        return self.inner.counters(state)
+
+    def c_binding(self, ffi, lib):
+        from magbearing.kit import ControllerBinding
+
+        sil = self.inner.library()
+        state, config = sil.new_instance(self.inner.form.sil_config())
+        names = tuple(self.inner.form.counter_names)
+
+        def on_error(_type, exc, _tb):
+            self.errors.append(exc)
+
+        @ffi.callback("mb_step_fn", onerror=on_error)
+        def step(_s, _c, t, y, u):
+            yc = self.corrupt(t, np.array([y[j] for j in range(self.ny)]))
+            out, flags = sil.step(state, config, t, yc, self.nu)
+            for j in range(self.nu):
+                u[j] = float(out[j])
+            return flags
+
+        ctrl = ffi.new("mb_controller *")
+        ctrl.step = step
+        return ControllerBinding(descriptor=ctrl, keepalive=(step, state, config, sil),
+                                 counters=lambda: sil.counters(state, names))
+
+
+__all__ = ["FLOAT_RELATIVE_BOUND", "CorruptedMeasurement", "arm_sizes",
+           "closed_loop_deviation", "compile_shared", "ideal_converters", "strict_compile"]

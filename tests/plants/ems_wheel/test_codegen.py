@@ -84,11 +84,11 @@ def _object_symbols(code, tmp_path) -> dict[str, tuple[str, int]]:
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm is not installed")
-@pytest.mark.parametrize("precision,want", [("double", 440), ("float", 332)])
+@pytest.mark.parametrize("precision,want", [("double", 464), ("float", 344)])
 def test_table_bytes_are_what_the_compiled_object_holds(case, tmp_path, precision, want):
     """The constant tables the README states are the read-only data objects of the compiled
     step (nm -S): the 4x3 column table in the real type, the support tables in int, and the
-    per-axis gains and references (3 x 5 reals)."""
+    per-axis gains, references and integral bounds (3 x 6 reals)."""
     from magbearing.codegen.render import render_markdown
 
     code = generate_code(case, name="tb", precision=precision)

@@ -31,6 +31,16 @@ s += Ts (u_ach - u_dem) / (K_I T_t) on a saturated axis.
 The step returns a fault (counted by the engine, and here as ``infeasible``) when the
 wanted wrench could not be produced: no nonnegative exact allocation (NNLS), or a current
 limited. A null-space shift is exact and feasible: counted as ``shifted``, not a fault.
+
+Fault tolerance. Every gap reading is checked before use: a reading that is not finite, or
+lies outside the open interval (L_s - L_e, L_s + L_e) (``gap_range``: a rotor a whole magnet
+gap below the base or at the magnets' faces; a dropout to 0 m is at its lower end), is
+replaced by the last good reading of that sensor (L_s before the first) and raises its
+fault bit (``FAULT_NONFINITE_INPUT``, ``FAULT_IMPLAUSIBLE_GAP``). Each integral is clamped
+to |K_I s| <= the wrench all magnets produce at the rest gap with the current limit
+(``integral_limits``; ``FAULT_INTEGRAL_CLAMPED``), so that no reading, however wrong, can
+wind it up beyond what the actuators can answer. ``fault_word`` of the state is the last
+step's whole word (the step's return still says only whether the wrench could be made).
 """
 
 from __future__ import annotations
@@ -49,6 +59,18 @@ FORCE_LAWS = ("measured_gap", "nominal_gap")
 DERIVATIVE_STARTS = ("first_reading", "zero")
 AXES = ("z", "phi", "theta")
 SAT_TOL = 1e-9
+
+FAULT_NONFINITE_INPUT, FAULT_NNLS, FAULT_CURRENT_LIMITED, FAULT_NONFINITE_STEP = 1, 2, 4, 8
+FAULT_IMPLAUSIBLE_GAP, FAULT_INTEGRAL_CLAMPED = 16, 32
+FAULT_REASONS = {
+    FAULT_NONFINITE_INPUT: "a gap reading was NaN or infinite: the last good reading was used",
+    FAULT_NNLS: "no exact nonnegative allocation: least-squares forces",
+    FAULT_CURRENT_LIMITED: "a coil current hit its limit",
+    FAULT_NONFINITE_STEP: "the arithmetic overflowed: the last good output was held",
+    FAULT_IMPLAUSIBLE_GAP: "a gap reading was outside its plausible range: the last good "
+                           "reading was used",
+    FAULT_INTEGRAL_CLAMPED: "an integral reached the actuators' authority and was clamped",
+}
 
 
 @dataclass(frozen=True)
@@ -95,6 +117,18 @@ class EMSControllerForm:
             raise ValueError(f"controller.nominal_gap: {self.nominal_gap!r} is out of range; "
                              f"allowed: a finite number > gap_floor = {self.gap_floor!r} [m]")
 
+    def gap_range(self) -> tuple[float, float]:
+        """Open interval of plausible gap readings [m]: (L_s - L_e, L_s + L_e)."""
+        return (self.sensor_gap_rest - self.gap_rest, self.sensor_gap_rest + self.gap_rest)
+
+    def integral_limits(self) -> tuple[float, float, float]:
+        """|s_j| bound per axis [m s, rad s]: K_I s at most the force (z) or torque (tilts)
+        of magnets at the rest gap L_e with the current limit, 4 k_mag (I_max / L_e)^2 and
+        2 k_mag (I_max / L_e)^2 W_e (no clamp where K_I = 0)."""
+        f1 = self.k_mag * (self.current_limit / self.gap_rest) ** 2
+        cap = (4.0 * f1, 2.0 * f1 * self.magnet_radius, 2.0 * f1 * self.magnet_radius)
+        return tuple(c / k if k > 0.0 else math.inf for c, k in zip(cap, self.ki))
+
     def twin(self) -> "EMSControllerTwin":
         return EMSControllerTwin(self)
 
@@ -125,6 +159,8 @@ class EMSControllerState:
     started: bool = False
     last_case: int = 0
     counts: dict = field(default_factory=lambda: {n: 0 for n in EMSControllerForm.counter_names})
+    good: tuple[float, ...] | None = None     # last good gap readings (None: L_s each)
+    fault_word: int = 0                       # the last step's FAULT_* bits
 
 
 class EMSControllerTwin:
@@ -151,9 +187,26 @@ class EMSControllerTwin:
         theta = (l1 + l4 - l2 - l3) / (4.0 * f.sensor_offset)
         return z, phi, theta
 
+    def plausible(self, y, state: EMSControllerState) -> tuple[tuple[float, ...], int]:
+        """The readings to use (implausible ones replaced by the last good) and the bits."""
+        lo, hi = self.form.gap_range()
+        good = list(state.good if state.good is not None else (self.form.sensor_gap_rest,) * 4)
+        fault = 0
+        for j in range(4):
+            v = float(y[j])
+            if not math.isfinite(v):
+                fault |= FAULT_NONFINITE_INPUT
+            elif not lo < v < hi:
+                fault |= FAULT_IMPLAUSIBLE_GAP
+            else:
+                good[j] = v
+        return tuple(good), fault
+
     def step(self, t: float, y, state: EMSControllerState):
         f = self.form
-        meas = self.pose(y)
+        good, fault = self.plausible(y, state)
+        meas = self.pose(good)
+        ilim = f.integral_limits()
         ramp = 1.0 if f.ramp_time <= 0.0 else min(1.0, t / f.ramp_time)
         aw = ANTI_WINDUP.index(f.anti_windup)
         integ, dfilt = list(state.integ), list(state.dfilt)
@@ -170,6 +223,12 @@ class EMSControllerTwin:
                 integ[j] += f.ts * (e - excess / (f.ki[j] * f.tracking_time))
             else:
                 integ[j] += f.ts * e
+            if integ[j] > ilim[j]:
+                integ[j] = ilim[j]
+                fault |= FAULT_INTEGRAL_CLAMPED
+            elif integ[j] < -ilim[j]:
+                integ[j] = -ilim[j]
+                fault |= FAULT_INTEGRAL_CLAMPED
             a = f.tf[j] / (f.tf[j] + f.ts)
             dfilt[j] = a * dfilt[j] + (xd - xprev[j]) / (f.tf[j] + f.ts)
             xprev[j] = xd
@@ -209,7 +268,8 @@ class EMSControllerTwin:
         c["clipped"] += int(clipped)
         c["gap_floor"] += int(floored)
         c["infeasible"] += int(case == NNLS or clipped)
+        fault |= (FAULT_NNLS if case == NNLS else 0) | (FAULT_CURRENT_LIMITED if clipped else 0)
         new = replace(state, integ=tuple(integ), dfilt=tuple(dfilt), xprev=tuple(xprev),
                       u_dem=tuple(u_dem), u_ach=u_ach, sat=sat, force=tuple(force),
-                      started=True, last_case=case, counts=c)
+                      started=True, last_case=case, counts=c, good=good, fault_word=fault)
         return np.array(cur), new, int(case == NNLS or clipped)
