@@ -108,7 +108,7 @@ def _scenario(run: StudyRun, base: Path, j: int):
     except ScenarioError as exc:
         raise ScenarioError(f"run[{j}].scenario: {exc}") from None
     try:
-        return scenario_from_dict(_merge(data, run.overrides))
+        return scenario_from_dict(_merge(data, run.overrides), base_dir=path.parent)
     except ScenarioError as exc:
         raise ScenarioError(f"run[{j}] ({run.label}): {exc}") from None
 

@@ -30,7 +30,8 @@ __all__ = ["dump_scenario", "load_scenario", "load_scenario_text", "scenario_fro
 # ----------------------------------------------------------------------------- loading
 def load_scenario(path: str | Path) -> ScenarioHeader:
     """Read and validate a scenario TOML file."""
-    return load_scenario_text(read_toml_text(path, "scenario file"), source=str(path))
+    return load_scenario_text(read_toml_text(path, "scenario file"), source=str(path),
+                              base_dir=Path(path).resolve().parent)
 
 
 def read_toml_text(path: str | Path, what: str = "file") -> str:
@@ -62,9 +63,15 @@ def read_toml_text(path: str | Path, what: str = "file") -> str:
                             f"allowed: a {what} (TOML text)") from None
 
 
-def load_scenario_text(text: str, source: str = "<string>") -> ScenarioHeader:
-    """Parse and validate scenario TOML text; ``source`` names it in syntax errors."""
-    return scenario_from_dict(parse_toml(text, source))
+def load_scenario_text(text: str, source: str = "<string>", *,
+                       base_dir: str | Path | None = None) -> ScenarioHeader:
+    """Parse and validate scenario TOML text; ``source`` names it in syntax errors.
+    ``base_dir``: the folder that relative paths in the scenario start from (a kit's
+    validators read it from the validation context); default the folder of ``source``
+    when that is a file, else the working directory."""
+    if base_dir is None and source != "<string>" and Path(source).is_file():
+        base_dir = Path(source).resolve().parent
+    return scenario_from_dict(parse_toml(text, source), base_dir=base_dir)
 
 
 def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
@@ -149,9 +156,11 @@ def check_limits(data: Any) -> None:
                                 f"integers from {_INT64[0]} to {_INT64[1]}")
 
 
-def scenario_from_dict(data: dict[str, Any]) -> ScenarioHeader:
+def scenario_from_dict(data: dict[str, Any], *,
+                       base_dir: str | Path | None = None) -> ScenarioHeader:
     """Validate a plain mapping (as parsed from TOML) with the schema of the plant kit that
-    its ``plant.model`` names (``magbearing.kit.DEFAULT_MODEL`` when it names none)."""
+    its ``plant.model`` names (``magbearing.kit.DEFAULT_MODEL`` when it names none).
+    ``base_dir`` (validation context ``"base_dir"``): where relative paths start."""
     from magbearing.kit import DEFAULT_MODEL, KitError, kit_for
 
     if not isinstance(data, dict):
@@ -170,7 +179,8 @@ def scenario_from_dict(data: dict[str, Any]) -> ScenarioHeader:
         raise ScenarioError(f"plant.model: {_show(model)} is not a string; allowed: the name "
                             "of an installed plant kit")
     try:
-        return schema.model_validate(data)
+        return schema.model_validate(
+            data, context={"base_dir": Path(base_dir) if base_dir is not None else None})
     except ValidationError as exc:
         raise ScenarioError(validation_error_message(exc, schema)) from None
 

@@ -19,11 +19,11 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import sys
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal
 
-from pydantic import AfterValidator, Field, PrivateAttr, field_validator, model_validator
+from pydantic import (AfterValidator, Field, PrivateAttr, ValidationInfo, field_validator,
+                      model_validator)
 
 from magbearing.params.base import ParameterError, build_params, param
 from magbearing.scenario.base import (Bits, FrozenMap, ScenarioHeader, ScenarioProblem, Section,
@@ -39,36 +39,14 @@ RK4_LIMIT = 2.5
 the negative real axis to 2.78. ``check`` warns above 1."""
 
 
-def _base_dir() -> Path:
-    """The folder of the scenario file being loaded: found on the call stack
-    (``scenario.load.load_scenario_text``'s ``source`` when it is a file, or a study's
-    scenario path), else the working directory."""
-    frame = sys._getframe(1)
-    while frame is not None:
-        mod = frame.f_globals.get("__name__", "")
-        name = frame.f_code.co_name
-        loc = frame.f_locals
-        candidate = None
-        if mod == "magbearing.scenario.load" and name in ("load_scenario_text", "load_scenario"):
-            candidate = loc.get("source") if name == "load_scenario_text" else loc.get("path")
-        elif mod == "magbearing.study" and name == "_scenario":
-            candidate = loc.get("path")
-        if candidate is not None:
-            path = Path(str(candidate))
-            if path.is_file():
-                return path.resolve().parent
-        frame = frame.f_back
-    return Path.cwd()
-
-
-def resolve_description(text: str) -> str:
-    """A description path as an absolute path (relative paths from the scenario file's
-    folder); a module name as it is."""
+def resolve_description(text: str, base_dir: Path | None = None) -> str:
+    """A description path as an absolute path (relative paths from ``base_dir``, the
+    scenario file's folder, else the working directory); a module name as it is."""
     if not (text.endswith(".py") or "/" in text or "\\" in text):
         return text
     path = Path(text).expanduser()
     if not path.is_absolute():
-        path = _base_dir() / path
+        path = (base_dir or Path.cwd()) / path
     return str(path.resolve())
 
 
@@ -136,8 +114,8 @@ class DescriptionPlant(_MachinePlant):
 
     @field_validator("description")
     @classmethod
-    def _resolve(cls, v: str) -> str:
-        return resolve_description(v)
+    def _resolve(cls, v: str, info: ValidationInfo) -> str:
+        return resolve_description(v, (info.context or {}).get("base_dir"))
 
     def _load(self) -> Description:
         from magbearing.symbolic.plant import load_description
