@@ -125,9 +125,9 @@ def test_check_runs_the_sampled_loop_at_every_table_point_and_midpoint(monkeypat
     seen = []
     real = sl.sampled_loop_poles
 
-    def spy(form, omega, *, delay=False):
+    def spy(form, omega, *, delay=False, plant_params=None):
         seen.append(omega)
-        return real(form, omega, delay=delay)
+        return real(form, omega, delay=delay, plant_params=plant_params)
 
     monkeypatch.setattr(sl, "sampled_loop_poles", spy)
     assert kit_of(case.scenario).check(case) == []
