@@ -307,8 +307,11 @@ def load_result(folder: str | Path) -> Result:
     return Result(result=_read_series(series_file), summary=summary)
 
 
-def compare(study_path: str | Path, out: str | Path) -> list[dict[str, Any]]:
-    """Run a comparison study, as ``magbearing compare STUDY --out OUT`` does.
+def compare(study_path: str | Path, out: str | Path, *, force: bool = False
+            ) -> list[dict[str, Any]]:
+    """Run a comparison study, as ``magbearing compare STUDY --out OUT`` does: into a
+    temporary folder moved into place when complete, under the lock of ``out``
+    (``magbearing.outputs``; ``force``: as ``--force``).
 
     Parameters
     ----------
@@ -316,7 +319,8 @@ def compare(study_path: str | Path, out: str | Path) -> list[dict[str, Any]]:
         The study TOML file (a base scenario and the variants to compare).
     out : str or Path
         Output folder: one run folder per variant, ``comparison.json`` and
-        ``comparison.md``.
+        ``comparison.md``. A folder of an earlier run is replaced as a whole; a folder
+        holding other files is refused unless ``force``.
 
     Returns
     -------
@@ -327,6 +331,9 @@ def compare(study_path: str | Path, out: str | Path) -> list[dict[str, Any]]:
     ------
     ScenarioError
         A bad study file or scenario.
+    magbearing.outputs.OutputError
+        ``out`` may not be written (a file, another folder without ``force``, locked by a
+        run in progress).
 
     Examples
     --------
@@ -334,10 +341,16 @@ def compare(study_path: str | Path, out: str | Path) -> list[dict[str, Any]]:
     >>> [r["status"] for r in rows]                             # doctest: +SKIP
     ['completed', 'completed', ...]
     """
+    from magbearing.outputs import output_folder
+    from magbearing.report.comparison import write_comparison
     from magbearing.study import load_study, run_study
 
     study, base = load_study(study_path)
-    return run_study(study, base, Path(out))
+    with output_folder(Path(out), force=force) as tmp:
+        rows = run_study(study, base, tmp)
+        write_comparison(tmp, rows, name=study.name, description=study.description,
+                         window=(study.analysis.t_start, study.analysis.t_end), reports=False)
+    return rows
 
 
 def generate_code(scenario, *, name: str = "mbctl", precision: str = "double"):

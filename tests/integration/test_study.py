@@ -78,3 +78,45 @@ def test_bad_override_names_the_run(tmp_path, capsys):
     assert main(["compare", str(p), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "run[1] (notch)" in err and "controller.type" in err and err.count("\n") == 1
+
+
+TINY = """
+name = "tiny"
+[analysis]
+t_start = 0.02
+t_end = 0.03
+[[run]]
+label = "baseline"
+scenario = "{s}/bsm_lvad.toml"
+[run.overrides]
+t_end = 0.03
+[run.overrides.simulation]
+settle_time = 0.02
+[run.overrides.controller]
+type = "baseline"
+"""
+
+
+def test_api_compare_writes_through_a_safe_output_folder(tmp_path):
+    """The Python API's compare writes as the command line does: a folder of an earlier
+    run replaced as a whole (no stale file survives), a foreign folder refused."""
+    import pytest
+
+    import magbearing as mb
+    from magbearing.outputs import OutputError
+
+    p = tmp_path / "t.toml"
+    p.write_text(TINY.replace("{s}", str(SCEN)))
+    out = tmp_path / "out"
+    rows = mb.compare(p, out)
+    assert [r["label"] for r in rows] == ["baseline"]
+    assert (out / "comparison.json").is_file() and (out / "comparison.md").is_file()
+    (out / "stale.png").write_bytes(b"old figure")
+    mb.compare(p, out)
+    assert not (out / "stale.png").exists()
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    with pytest.raises(OutputError, match="notes.txt|--force"):
+        mb.compare(p, foreign)
+    assert (foreign / "notes.txt").read_text() == "keep me"
