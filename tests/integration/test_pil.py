@@ -200,16 +200,17 @@ def _flag(code, what: str) -> int:
 @needs_unicorn
 def test_fault_inputs_raise_the_same_fault_flags_on_target_and_host():
     code, emu, host = _bsm_float_target()
-    nan_in, clamped, step_of = (_flag(code, k) for k in ("NONFINITE_INPUT", "SPEED_CLAMPED",
-                                                         "NONFINITE_STEP"))
+    nan_in, clamped, cur, speed = (_flag(code, k) for k in (
+        "NONFINITE_INPUT", "SPEED_CLAMPED", "IMPLAUSIBLE_CURRENT", "IMPLAUSIBLE_SPEED"))
     good = [0.1, -0.2, 0.3, 1e-5, -2e-5, 12.3, 300.0]
     cases = [
         (good, 0),
         ([0.1, -0.2, 0.3, math.nan, -2e-5, 12.3, 300.0], nan_in),      # NaN position
         ([0.1, -0.2, 0.3, 1e-5, -2e-5, 12.3, math.inf], nan_in),       # infinite speed
-        ([0.1, -0.2, 0.3, 1e-5, -2e-5, 12.3, 1e4], clamped),           # speed above the table
+        ([0.1, -0.2, 0.3, 1e-5, -2e-5, 12.3, 500.0], clamped),         # speed above the table
         ([0.1, -0.2, 0.3, 1e-5, -2e-5, 12.3, -50.0], clamped),         # below
-        ([3e38, -0.2, 0.3, 1e-5, -2e-5, 12.3, 300.0], step_of),        # absurd current: overflow
+        ([0.1, -0.2, 0.3, 1e-5, -2e-5, 12.3, 1e4], speed),             # beyond its bound
+        ([3e38, -0.2, 0.3, 1e-5, -2e-5, 12.3, 300.0], cur),            # absurd current
     ]
     for k, (y, want) in enumerate(cases):
         _u, flags_t, fault_t, _ = emu.step(k * 1e-4, y)

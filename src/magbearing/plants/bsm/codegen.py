@@ -14,7 +14,7 @@ import numpy as np
 
 from magbearing.codegen.render import (PRECISIONS, CodegenError, GeneratedCode, c_literal, check_request,
                                       template_environment)
-from magbearing.plants.bsm.controller import BSMControllerForm
+from magbearing.plants.bsm.controller import FAULT_REASONS, INPUT_BITS, BSMControllerForm
 
 PACKAGE = "magbearing.plants.bsm"
 
@@ -25,6 +25,18 @@ def _env():
 
 def _lit(v: float, precision: str) -> str:
     return c_literal(v, precision)
+
+
+# after a sensor fault of any class ends, the rotor is back within 10 % of the clearance
+# within this time (tests/plants/bsm/test_fault_tolerance.py, every class in closed loop)
+RECOVERY_TIME_S = 0.05
+
+
+def _big(v: float, precision: str) -> str:
+    """A literal, or the largest finite number of the precision for an unbounded value."""
+    if math.isfinite(v):
+        return _lit(v, precision)
+    return "3.0e38F" if precision == "float" else "1.0e308"
 
 
 def _sparse_program(form: BSMControllerForm, precision: str):
@@ -128,7 +140,7 @@ def _state_bytes(nxi: int, precision: str) -> int:
     class State(ctypes.Structure):
         _fields_ = [("xi", real * (2 * nxi)), ("sigma", real), ("last", Out),
                     ("regulator_on", ctypes.c_int), ("clamped", ctypes.c_ulong),
-                    ("rejected", ctypes.c_ulong)]
+                    ("rejected", ctypes.c_ulong), ("good", real * 7)]
 
     return ctypes.sizeof(State)
 
@@ -188,6 +200,15 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         # step (fold=False) uses the C library's, as the twin uses Python's
         "trig": c_trig(name, precision) if fold else "",
         "trig_limit": f"{LIMIT[precision]:g}",
+        "bounds": ", ".join(_big(v, precision) for v in form.plausible_bounds()),
+        "input_bits": ", ".join(f"{b}u" for b in INPUT_BITS),
+        "initial": ", ".join(_lit(v, precision) for v in form.initial_readings()),
+        "sigma_max": _big(form.sigma_limit(), precision),
+        "bound_text": dict(zip(("current", "drive", "position", "speed", "sigma"),
+                               (f"{v:.4g}" for v in (*[form.plausible_bounds()[k] for k in (0, 2, 3, 6)],
+                                                    form.sigma_limit())))),
+        "fault_reasons": sorted(FAULT_REASONS.items()),
+        "recovery_time": RECOVERY_TIME_S,
         "speed_reference": (c_trig(f"{name}_sil", "double")
                             + c_speed_reference(f"{name}_sil_reference", trig=f"{name}_sil")
                             if fold else c_speed_reference(f"{name}_sil_reference")),

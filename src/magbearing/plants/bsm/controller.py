@@ -13,6 +13,18 @@ y = [i_x, i_y, i_m, x, y, phi, omega]:
 3. voltage u = alpha(i, r, phi, v^, omega) + beta nu (linearizing feedback, derived);
 4. drive: u_m from the speed state feedback with integral action and feedforward;
 5. every voltage limited to +-voltage_limit.
+
+Fault tolerance. Every measured input is checked before use: a reading that is not finite,
+or whose magnitude is not below its plausible bound (``plausible_bounds``: coil currents
+2 voltage_limit / R, the drive current 2 voltage_limit / R_A, the positions twice the
+backup clearance, the speed twice the largest speed of the schedule and the command; the
+angle is checked for finiteness only), is replaced by the last good reading of that input
+and raises its fault bit. The speed integral is clamped to |k3 sigma| <= voltage_limit
+(``sigma_limit``), so that the integral term alone never asks for more than the supply.
+The internal-model states are not clamped: an implausible reading never reaches them, a
+plausible wrong one (a bias, a stuck or noisy sensor) drives them within their linear
+range, and the closed loop returns them after the fault (tests/plants/bsm/
+test_fault_tolerance.py). ``fault_word`` of the state is the last step's whole word.
 """
 
 from __future__ import annotations
@@ -27,6 +39,25 @@ from magbearing.controllers.speed_profile import SpeedProfile
 from magbearing.plants.bsm.params import BSMParams
 
 MAX_XI = 40
+FAULT_NONFINITE_INPUT, FAULT_SPEED_CLAMPED, FAULT_OUTPUT_LIMITED, FAULT_NONFINITE_STEP = 1, 2, 4, 8
+FAULT_IMPLAUSIBLE_CURRENT, FAULT_IMPLAUSIBLE_POSITION, FAULT_IMPLAUSIBLE_SPEED = 16, 32, 64
+FAULT_INTEGRAL_CLAMPED = 128
+FAULT_REASONS = {
+    FAULT_NONFINITE_INPUT: "an input was NaN or infinite: its last good reading was used",
+    FAULT_SPEED_CLAMPED: "the speed was outside the table: clamped",
+    FAULT_OUTPUT_LIMITED: "a voltage hit its limit",
+    FAULT_NONFINITE_STEP: "the arithmetic overflowed: the last good output was held",
+    FAULT_IMPLAUSIBLE_CURRENT: "a current reading beyond its plausible bound: its last good "
+                               "reading was used",
+    FAULT_IMPLAUSIBLE_POSITION: "a position reading beyond its plausible bound: its last good "
+                                "reading was used",
+    FAULT_IMPLAUSIBLE_SPEED: "a speed reading beyond its plausible bound: its last good "
+                             "reading was used",
+    FAULT_INTEGRAL_CLAMPED: "the speed integral reached the supply's authority: clamped",
+}
+# the bit of each measured input y = [i_x, i_y, i_m, x, y, phi, omega] (phi: finite only)
+INPUT_BITS = (FAULT_IMPLAUSIBLE_CURRENT,) * 3 + (FAULT_IMPLAUSIBLE_POSITION,) * 2 + (
+    0, FAULT_IMPLAUSIBLE_SPEED)
 
 
 @dataclass(frozen=True)
@@ -99,6 +130,25 @@ class BSMControllerForm:
         mats = [(1 - f) * M[j] + f * M[j + 1] for M in tabs]
         return (*mats, clamped)
 
+    def plausible_bounds(self) -> tuple[float, ...]:
+        """Magnitude bounds of the measured inputs [A, A, A, m, m, rad, rad/s] (inf: the
+        angle, checked for finiteness only)."""
+        p, v = self.params, self.voltage_limit
+        w = 2.0 * max(float(np.max(np.abs(self.omega_grid))),
+                      *(abs(x) for x in self.speed_profile.range()))
+        return (2.0 * v / p.R, 2.0 * v / p.R, 2.0 * v / p.R_A, 2.0 * p.clearance,
+                2.0 * p.clearance, math.inf, w)
+
+    def sigma_limit(self) -> float:
+        """|sigma| bound [rad]: voltage_limit / |k3| (inf without integral action)."""
+        k3 = abs(float(self.k_drive[2]))
+        return self.voltage_limit / k3 if k3 > 0 else math.inf
+
+    def initial_readings(self) -> tuple[float, ...]:
+        """The last good readings before the first: rotor centred and still, no current,
+        the schedule's lowest speed."""
+        return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(self.omega_grid[0]))
+
     def twin(self) -> "BSMControllerTwin":
         """The readable Python implementation of the step."""
         return BSMControllerTwin(self)
@@ -123,6 +173,8 @@ class BSMControllerState:
     xi: np.ndarray
     sigma: float = 0.0
     clamped: int = 0
+    good: tuple[float, ...] | None = None   # last good readings (None: initial_readings)
+    fault_word: int = 0                     # the last step's FAULT_* bits (but the limit)
 
 
 class BSMControllerTwin:
@@ -144,9 +196,24 @@ class BSMControllerTwin:
     def c_binding(self, ffi, lib):
         return None
 
+    def plausible(self, y, state: BSMControllerState) -> tuple[tuple[float, ...], int]:
+        """The readings to use (implausible ones replaced by the last good) and the bits."""
+        good = list(state.good if state.good is not None else self.form.initial_readings())
+        fault = 0
+        for k, (v, bound) in enumerate(zip(y, self.form.plausible_bounds())):
+            v = float(v)
+            if not math.isfinite(v):
+                fault |= FAULT_NONFINITE_INPUT
+            elif not abs(v) < bound:
+                fault |= INPUT_BITS[k]
+            else:
+                good[k] = v
+        return tuple(good), fault
+
     def step(self, t: float, y, state: BSMControllerState):
         f, p = self.form, self.form.params
-        i_x, i_y, i_m, px, py, phi, w = (float(v) for v in y)
+        good, fault = self.plausible(y, state)
+        i_x, i_y, i_m, px, py, phi, w = good
         a = self._accel(p, i_x, i_y, px, py, phi)
         Ac, Bc, Cc, Dc, clamped = f.matrices_at(w, regulator_off=t >= f.im_off_time)
         xi = state.xi.copy()
@@ -163,8 +230,14 @@ class BSMControllerTwin:
         e = w - w_ref
         k1, k2, k3 = f.k_drive
         u_m = u_ff - k1 * (i_m - i_ff) - k2 * e - k3 * state.sigma
-        new = BSMControllerState(xi=xi, sigma=state.sigma + f.ts * e,
-                                 clamped=state.clamped + int(clamped))
+        sigma = state.sigma + f.ts * e
+        smax = f.sigma_limit()
+        if abs(sigma) > smax:
+            sigma = math.copysign(smax, sigma)
+            fault |= FAULT_INTEGRAL_CLAMPED
+        fault |= FAULT_SPEED_CLAMPED if clamped else 0
+        new = BSMControllerState(xi=xi, sigma=sigma, clamped=state.clamped + int(clamped),
+                                 good=good, fault_word=fault)
         u = np.clip([al_x + beta * nu_x, al_y + beta * nu_y, u_m], -f.voltage_limit,
                     f.voltage_limit)
-        return u, new, int(clamped)
+        return u, new, int(fault != 0)
