@@ -160,3 +160,27 @@ def test_cli_with_a_failing_compiler_exits_3_with_one_line(tmp_path):
     assert proc.returncode == 3, proc.stderr
     assert proc.stderr.count("\n") == 1 and "failed (exit 1)" in proc.stderr, proc.stderr
     assert "Traceback" not in proc.stderr and not out.exists()
+
+
+def test_a_truncated_controller_library_is_rebuilt_with_one_notice(cache, capsys):
+    """The software-in-the-loop libraries of generated controllers are cached and checked
+    the same way as the core (codegen.sil.build_sil_library)."""
+    from magbearing.cli import demo_path
+    from magbearing.codegen.sil import SILLibrary, build_sil_library
+    from magbearing.run import build_case
+    from magbearing.scenario import load_scenario_text
+
+    case = build_case(load_scenario_text(demo_path().read_text()))
+    code = case.controller.form.c_source(name="mbtest", precision="double", fold=True)
+    lib = build_sil_library(code)
+    assert build.verified(lib)
+    _replace(lib, lib.read_bytes()[:1000])
+    capsys.readouterr()
+    again = build_sil_library(code)
+    err = capsys.readouterr().err
+    assert again == lib and build.verified(lib)
+    assert err.count("\n") == 1 and "rebuilding" in err
+    sil = SILLibrary(code)
+    state, config = sil.new_instance(case.controller.form.sil_config())
+    u, _ = sil.step(state, config, 0.0, [0.0] * 7, 3)
+    assert u.shape == (3,) and all(abs(float(v)) <= 24.0 for v in u)   # within +-24 V

@@ -123,6 +123,15 @@ def verified(lib: Path) -> bool:
     return True
 
 
+def install_library(built: Path, lib: Path) -> None:
+    """Move a freshly built library into its cache place with its content-hash record
+    (the record first, so that a library is never found without one)."""
+    record = built.with_name(_record_of(lib).name)
+    record.write_text(_sha256(built) + "\n", encoding="ascii")
+    os.replace(record, _record_of(lib))
+    os.replace(built, lib)
+
+
 @functools.lru_cache(maxsize=None)
 def compiler_identity(cc: str) -> tuple[str, str]:
     """(resolved path, first line of ``--version``) of the C compiler ``cc`` (part of the
@@ -192,10 +201,7 @@ def _load(tag: str, headers: dict[str, str], sources: dict[str, str]):
                 tmp_lib = tmpdir / lib_path.name
                 compile_shared([tmpdir / n for n in sources if n.endswith(".c")], tmp_lib,
                                [tmpdir])
-                record = tmpdir / _record_of(lib_path).name
-                record.write_text(_sha256(tmp_lib) + "\n", encoding="ascii")
-                os.replace(record, _record_of(lib_path))
-                os.replace(tmp_lib, lib_path)
+                install_library(tmp_lib, lib_path)
         except OSError as exc:
             raise BuildError(f"cache {target}: cannot write the library ({exc.strerror or exc})"
                              ) from None

@@ -30,7 +30,8 @@ from pathlib import Path
 import numpy as np
 from cffi import FFI
 
-from magbearing._core.build import cache_dir, compile_shared
+from magbearing._core.build import (cache_dir, compile_shared, compiler_identity, install_library,
+                                    verified)
 from magbearing.codegen.render import GeneratedCode
 from magbearing.kit import ControllerBinding
 
@@ -53,13 +54,18 @@ def write_sources(code: GeneratedCode, folder: Path) -> list[Path]:
 
 
 def build_sil_library(code: GeneratedCode, *, flags=SIL_FLAGS) -> Path:
+    """The compiled adapter of ``code``, cached like the core: keyed by the text, the
+    flags and the compiler, its content hash checked before it is used (a truncated or
+    foreign file is rebuilt with a one-line notice)."""
     h = hashlib.sha256()
     for fname, text in sorted(code.files.items()):
         h.update(fname.encode() + text.encode())
     h.update(code.sil_source.encode() + " ".join(flags).encode())
+    for part in compiler_identity(os.environ.get("CC", "gcc")):
+        h.update(b"\0" + part.encode())
     target = cache_dir() / "sil" / h.hexdigest()[:20]
     lib = target / f"lib{code.name}_sil.so"
-    if not lib.exists():
+    if not verified(lib):
         target.mkdir(parents=True, exist_ok=True)
         with tempfile.TemporaryDirectory(dir=target) as tmp:
             tmpdir = Path(tmp)
@@ -67,7 +73,7 @@ def build_sil_library(code: GeneratedCode, *, flags=SIL_FLAGS) -> Path:
             (tmpdir / f"{code.name}_sil.c").write_text(code.sil_source)
             tmp_lib = tmpdir / lib.name
             compile_shared(sources + [tmpdir / f"{code.name}_sil.c"], tmp_lib, [tmpdir], flags)
-            os.replace(tmp_lib, lib)
+            install_library(tmp_lib, lib)
     return lib
 
 
