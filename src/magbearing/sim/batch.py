@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from magbearing.sim.engine import LoopSetup, Timing
+from magbearing.sim.engine import LoopSetup, Timing, c_loop_config
 from magbearing.sim.result import SimResult, Signals
 
 STATUS_WORDS = ("completed", None, "diverged")     # 1: the plant's event_status
@@ -123,32 +123,8 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
     desc = _plant_block(ffi, lib, plants, keep)
 
     s0 = setups[0]
-    arr = {
-        "adc_bits": np.array([s.adc_bits for s in s0.sensors], np.intc),
-        "adc_lo": np.array([s.lo for s in s0.sensors], float),
-        "adc_hi": np.array([s.hi for s in s0.sensors], float),
-        "dac_bits": np.array([a.dac_bits for a in s0.actuators], np.intc),
-        "u_lo": np.array([a.lo for a in s0.actuators], float),
-        "u_hi": np.array([a.hi for a in s0.actuators], float),
-    }
-    cfg = ffi.new("mb_config *")
-    cfg.ts, cfg.substeps, cfg.delay, cfg.n_samples = timing.ts, timing.substeps, int(timing.delay), ns
-    cfg.noise = ffi.NULL
-    cfg.adc_bits = ffi.cast("int *", ffi.from_buffer(arr["adc_bits"]))
-    cfg.dac_bits = ffi.cast("int *", ffi.from_buffer(arr["dac_bits"]))
-    for name in ("adc_lo", "adc_hi", "u_lo", "u_hi"):
-        setattr(cfg, name, ffi.cast("double *", ffi.from_buffer(arr[name])))
-    cfg.controller_on = int(s0.controller_on)
-    inj = None
-    if s0.injection is not None:
-        inj = np.ascontiguousarray(s0.injection, dtype=float)
-        if inj.shape != (ns, nu):
-            raise ValueError(f"injection: shape {inj.shape}; needs ({ns}, {nu})")
-        cfg.injection = ffi.cast("double *", ffi.from_buffer(inj))
-    else:
-        cfg.injection = ffi.NULL
-    if hasattr(cfg, "n_faults"):
-        cfg.n_faults = 0
+    cfg, keep_cfg = c_loop_config(ffi, timing, s0, nu, None)   # noise: per run, below
+    keep.append(keep_cfg)
 
     noises = [s.noise(ns) for s in setups]
     noise = None

@@ -218,18 +218,11 @@ def _advance(plant, x, u, tk, ts, h, timing):
     return x, 0, 0.0
 
 
-def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimResult:
-    from magbearing._core.build import load_core
-
-    ffi, lib = load_core()
+def c_loop_config(ffi, timing: Timing, setup: LoopSetup, nu: int, noise: np.ndarray | None):
+    """The core's ``mb_config`` of a loop (timing, converters, limits, test signal, noise;
+    no faults) and the arrays it points to, which must stay alive while it is used. Shared
+    by the single-run engine and the batched core (``sim.batch``)."""
     n = timing.n_samples
-    c_plant, keep_p = plant.c_binding(ffi, lib, plant.params)
-    binding = controller.c_binding(ffi, lib) if setup.controller_on else None
-    if setup.controller_on and binding is None:
-        raise ValueError("simulation.engine: the controller has no compiled step; "
-                         "allowed: python")
-    c_ctrl = binding.descriptor if binding is not None else ffi.new("mb_controller *")
-    noise = setup.noise(n)
     arr = {
         "adc_bits": np.array([s.adc_bits for s in setup.sensors], np.intc),
         "adc_lo": np.array([s.lo for s in setup.sensors], float),
@@ -246,14 +239,29 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
     for name in ("adc_lo", "adc_hi", "u_lo", "u_hi"):
         setattr(cfg, name, ffi.cast("double *", ffi.from_buffer(arr[name])))
     cfg.controller_on = int(setup.controller_on)
-    inj = None
+    cfg.injection = ffi.NULL
     if setup.injection is not None:
-        inj = np.ascontiguousarray(setup.injection, dtype=float)
-        if inj.shape != (n, plant.nu):
-            raise ValueError(f"injection: shape {inj.shape}; needs ({n}, {plant.nu})")
-        cfg.injection = ffi.cast("double *", ffi.from_buffer(inj))
-    else:
-        cfg.injection = ffi.NULL
+        arr["injection"] = np.ascontiguousarray(setup.injection, dtype=float)
+        if arr["injection"].shape != (n, nu):
+            raise ValueError(f"injection: shape {arr['injection'].shape}; needs ({n}, {nu})")
+        cfg.injection = ffi.cast("double *", ffi.from_buffer(arr["injection"]))
+    cfg.n_faults, cfg.faults = 0, ffi.NULL
+    return cfg, (arr, noise)
+
+
+def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimResult:
+    from magbearing._core.build import load_core
+
+    ffi, lib = load_core()
+    n = timing.n_samples
+    c_plant, keep_p = plant.c_binding(ffi, lib, plant.params)
+    binding = controller.c_binding(ffi, lib) if setup.controller_on else None
+    if setup.controller_on and binding is None:
+        raise ValueError("simulation.engine: the controller has no compiled step; "
+                         "allowed: python")
+    c_ctrl = binding.descriptor if binding is not None else ffi.new("mb_controller *")
+    noise = setup.noise(n)
+    cfg, keep_cfg = c_loop_config(ffi, timing, setup, plant.nu, noise)
     fault_rows = resolve_faults(setup.faults, plant, timing.ts, n) if setup.faults else ()
     fault_table, keep_f = c_fault_table(ffi, fault_rows) if fault_rows else (ffi.NULL, [])
     cfg.n_faults, cfg.faults = len(fault_rows), fault_table
@@ -281,7 +289,7 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
         if progress is not None and time.monotonic() - t0 > 0.5:
             progress(rs.k / n)
     counters = binding.counters() if binding is not None else {}
-    del keep_p, binding, keep_f
+    del keep_p, binding, keep_f, keep_cfg
     m = int(rs.k)
     t_stop = rs.t_event if status else n * timing.ts
     info = {"engine": "compiled", "integrator": "rk4", "controller_faults": int(rs.faults),
