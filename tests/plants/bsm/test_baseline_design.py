@@ -101,12 +101,16 @@ def test_sampled_loop_poles_do_not_depend_on_speed_or_coupling():
     """The exact linearization removes c_s and the speed from the loop; in the rotor-fixed
     frame the pole moduli of the sampled-data loop are the same for all c_s and speeds,
     up to the c_s part of holding alpha(x) over a sample (below 1e-5 at 10 kHz while the
-    rotor turns)."""
+    rotor turns). The speeds stay below the controller's plausible speed bound (twice the
+    largest speed it was designed for, 2 W0 here): beyond it the fault-tolerant controller
+    rejects the reading as implausible."""
     from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 
-    ref = _moduli(sampled_loop_poles(_form(0.0, 1e-4), W0))
+    form = _form(0.0, 1e-4)
+    assert form.plausible_bounds()[6] == 2 * W0
+    ref = _moduli(sampled_loop_poles(form, W0))
     for c_s in (0.0, 0.25, 0.5):
-        for w in (0.5 * W0, W0, 2.5 * W0):
+        for w in (0.5 * W0, W0, 1.9 * W0):
             got = _moduli(sampled_loop_poles(_form(c_s, 1e-4), w))
             assert_allclose(got, ref, rtol=1e-5)
 

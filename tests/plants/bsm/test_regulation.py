@@ -85,9 +85,14 @@ def test_bad_regulator_input_exit_2(tmp_path, capsys, old, new, needle):
 
 
 def test_measured_speed_outside_the_table_is_clamped_and_counted():
-    """Speeds below, inside, above the table and absurdly high: the compiled (generated)
-    step and the twin give the same command, clamp the same three, and count them."""
+    """Speeds below, inside and above the table (plausible) and absurdly high: the compiled
+    (generated) step and the twin give the same command and fault word; the plausible ones
+    outside the table are clamped and counted; the absurd one (beyond the plausible bound,
+    twice the largest scheduled speed) is flagged as implausible and replaced by the last
+    good reading, which is above the table, so that step is clamped too."""
     from magbearing.codegen.sil import SILLibrary
+    from magbearing.plants.bsm.controller import (FAULT_IMPLAUSIBLE_SPEED,
+                                                  FAULT_SPEED_CLAMPED)
 
     case = build_case(load_scenario_text(FIG6))
     form = case.design.form
@@ -95,12 +100,18 @@ def test_measured_speed_outside_the_table_is_clamped_and_counted():
     c_state, c_config = sil.new_instance(form.sil_config())
     twin = form.twin()
     state = twin.init()
-    for w in (form.omega_grid[0] * 0.5, 300.0, form.omega_grid[-1] * 2.0, 1e6):
+    bound = form.plausible_bounds()[6]
+    words = []
+    for w in (form.omega_grid[0] * 0.5, 300.0, form.omega_grid[-1] * 1.5, 1e6):
         y = [0.1, -0.1, 1.0, 1e-5, -1e-5, 0.3, w]
-        u_c, _ = sil.step(c_state, c_config, 0.01, y, 3)
-        u_py, state, _ = twin.step(0.01, y, state)
-        assert np.all(np.isfinite(u_c))
+        u_c, f_c = sil.step(c_state, c_config, 0.01, y, 3)
+        u_py, state, f_py = twin.step(0.01, y, state)
+        assert np.all(np.isfinite(u_c)) and f_c == f_py
         np.testing.assert_allclose(u_c, u_py, rtol=1e-9, atol=1e-9)
+        words.append(state.fault_word)
+    assert form.omega_grid[-1] * 1.5 < bound < 1e6
+    assert [bool(f & FAULT_SPEED_CLAMPED) for f in words] == [True, False, True, True]
+    assert [bool(f & FAULT_IMPLAUSIBLE_SPEED) for f in words] == [False, False, False, True]
     assert sil.counters(c_state, form.counter_names)["speed_clamped_samples"] == 3
     assert twin.counters(state)["speed_clamped_samples"] == 3
 
