@@ -20,10 +20,8 @@ from typing import Sequence
 
 import numpy as np
 
-from magbearing.sim.engine import LoopSetup, Timing, c_loop_config
-from magbearing.sim.result import SimResult, Signals
-
-STATUS_WORDS = ("completed", None, "diverged")     # 1: the plant's event_status
+from magbearing.sim.engine import LoopSetup, Timing, _result, c_loop_config, status_word
+from magbearing.sim.result import SimResult
 
 
 @dataclass(frozen=True)
@@ -167,25 +165,19 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
     work = np.zeros((6 * nx + 2 * ny + 3 * nu + 3) * n + 2 * (nx + nu + ny) + 8)
     lib.mb_run_block(desc, ctrl, cfg, br, ffi.cast("double *", ffi.from_buffer(work)))
 
-    words = tuple(p0.event_status if s == 1 else STATUS_WORDS[s] for s in status)
+    words = tuple(status_word(p0, int(s)) for s in status)
     results = None
     if keep_series:
         out = []
         for l in range(n):
             m = int(samples[l])
-            counters = bindings[l].counters() if bindings else {}
-            msg = {0: "", 1: f"{p0.event_name} at t = {t_end[l]:.6g} s",
-                   2: f"state became non-finite at t = {t_end[l]:.6g} s"}[int(status[l])]
             info = {"engine": "compiled-batch", "integrator": "rk4",
-                    "controller_faults": int(faults[l]), "controller_counters": counters,
+                    "controller_faults": int(faults[l]),
+                    "controller_counters": bindings[l].counters() if bindings else {},
                     **setups[l].info}
-            out.append(SimResult(
-                t=np.arange(m) * timing.ts,
-                states=Signals(p0.state_names, p0.state_units, logs["log_x"][l, :m]),
-                measured=Signals(p0.output_names, p0.output_units, logs["log_y"][l, :m]),
-                commands=Signals(p0.input_names, p0.input_units, logs["log_u_cmd"][l, :m]),
-                applied=Signals(p0.input_names, p0.input_units, logs["log_u_app"][l, :m]),
-                status=words[l], t_end=float(t_end[l]), message=msg, info=info))
+            out.append(_result(p0, np.arange(m) * timing.ts, logs["log_x"][l, :m],
+                               logs["log_y"][l, :m], logs["log_u_cmd"][l, :m],
+                               logs["log_u_app"][l, :m], int(status[l]), float(t_end[l]), info))
         results = tuple(out)
     del keep, bindings
     return BatchRuns(status=words, t_end=t_end, samples=samples, peak=peak.T.copy(),

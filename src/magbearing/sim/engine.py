@@ -94,10 +94,15 @@ class LoopSetup:
         return np.random.default_rng(self.seed).standard_normal((n, std.size)) * std
 
 
+def status_word(plant: Plant, status: int) -> str:
+    """The word of a core status code: 0 completed, 1 the plant's event status, 2 diverged."""
+    return {0: "completed", 1: plant.event_status, 2: "diverged"}[status]
+
+
 def _result(plant: Plant, t, X, Y, U, UA, status: int, t_end: float, info) -> SimResult:
     msg = {0: "", 1: f"{plant.event_name} at t = {t_end:.6g} s",
            2: f"state became non-finite at t = {t_end:.6g} s"}[status]
-    word = {0: "completed", 1: plant.event_status, 2: "diverged"}[status]
+    word = status_word(plant, status)
     return SimResult(
         t=t, states=Signals(plant.state_names, plant.state_units, X),
         measured=Signals(plant.output_names, plant.output_units, Y),
