@@ -98,7 +98,11 @@ def design_summary(case: MachineCase) -> dict[str, Any]:
     return out
 
 
-def summarize(case: MachineCase, run: Run) -> dict[str, Any]:
+def run_summary(case, run: Run, metrics: dict[str, Any], design: dict[str, Any]
+                ) -> dict[str, Any]:
+    """The summary of a run of a case built on a description (this kit's and kits that
+    build on ``build_plant``, such as the AMB rotor): the fields every kit's summary has,
+    the controller's counters, ``metrics``, ``design`` and the scenario's faults."""
     res = run.result
     sc = case.scenario
     counters = {k: int(v) for k, v in res.info.get("controller_counters", {}).items()}
@@ -108,9 +112,13 @@ def summarize(case: MachineCase, run: Run) -> dict[str, Any]:
         "controller": sc.controller.type,
         "controller_implementation": getattr(case.controller, "implementation", "none"),
         "samples": int(res.t.size), "controller_faults": int(res.info.get("controller_faults", 0)),
-        "counters": counters, "metrics": metrics(case, run), "design": design_summary(case),
+        "counters": counters, "metrics": metrics, "design": design,
         **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
     }
+
+
+def summarize(case: MachineCase, run: Run) -> dict[str, Any]:
+    return run_summary(case, run, metrics(case, run), design_summary(case))
 
 
 def study_row(case: MachineCase, run: Run, summary: dict[str, Any],

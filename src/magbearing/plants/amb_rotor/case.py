@@ -21,6 +21,7 @@ from magbearing.kit import Run
 from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.symbolic.results import run_summary
 
 from magbearing.plants.amb_rotor import design, physics
 from magbearing.plants.amb_rotor.controller import AMBForm
@@ -338,21 +339,10 @@ def design_summary(case: AMBCase) -> dict[str, Any]:
 
 
 def summarize(case: AMBCase, run: Run) -> dict[str, Any]:
-    res = run.result
     sc = case.scenario
-    counters = {k: int(v) for k, v in res.info.get("controller_counters", {}).items()}
-    return {
-        "scenario": sc.name, "status": res.status, "t_end": float(res.t_end),
-        "message": res.message, "engine": str(res.info.get("engine", "")),
-        "controller": sc.controller.type,
-        "controller_implementation": getattr(case.controller, "implementation", "none"),
-        "samples": int(res.t.size),
-        "controller_faults": int(res.info.get("controller_faults", 0)),
-        "counters": counters, "metrics": metrics(case, run), "design": design_summary(case),
-        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
-        **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
-           else {}),
-    }
+    return {**run_summary(case, run, metrics(case, run), design_summary(case)),
+            **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
+               else {})}
 
 
 def study_row(case: AMBCase, run: Run, summary: dict[str, Any],
