@@ -40,9 +40,8 @@ class BatchRuns:
 def _same_structure(timing: Timing, setups: Sequence[LoopSetup]) -> None:
     first = setups[0]
     for j, s in enumerate(setups[1:], start=1):
-        for name in ("controller_on",):
-            if getattr(s, name) != getattr(first, name):
-                raise ValueError(f"batch run {j}: {name} differs from run 0; a block shares it")
+        if s.controller_on != first.controller_on:
+            raise ValueError(f"batch run {j}: controller_on differs from run 0; a block shares it")
         keys = [(c.adc_bits, c.lo, c.hi) for c in s.sensors]
         if keys != [(c.adc_bits, c.lo, c.hi) for c in first.sensors]:
             raise ValueError(f"batch run {j}: sensor ADC settings differ from run 0; a block "
