@@ -14,13 +14,17 @@ numpy.random.SeedSequence. Measured side by side in this process:
 * sequential    the same runs through ``simulate()`` one after another (a sample of them,
                 timed per run)
 * batch floor   bench/batch_floor.c: the same runs hand-written in vectorized C with
-                compile-time constants (built here, called through cffi); against the core
-                on one thread, interleaved, so both see the same machine load
+                compile-time constants (built here with the core's flags, called through
+                cffi); against the core on one thread, interleaved, so both see the same
+                machine load. Both get the same drawn noise: ratio_vs_batch_floor compares
+                the core's compiled calls (BatchRuns.core_s) with the floor's call;
+                ratio_vs_batch_floor_with_setup adds the blocks' Python set-up (mostly each
+                run's noise drawn with numpy) to the core's side
 
 Checks: each run of a block against the same run alone (positions, bit for bit expected),
 the floor's final states against the core's. The last line is one JSON object:
-runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor, max_deviation_vs_single_m,
-dask_overhead_fraction, and what they came from.
+runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor (and _with_setup),
+max_deviation_vs_single_m, dask_overhead_fraction, and what they came from.
 
 Usage: .venv/bin/python bench/sweep.py [--runs N] [--block B] [--rounds R] [--quick]
 """
@@ -149,6 +153,9 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     if a.quick:
         a.runs, a.rounds, a.sequential = 1024, 3, 16
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")   # idle BLAS threads would spin on the cores
     loop = build_loop()
     timing = Timing(1e-4, T_RUN, 4)
     ns = timing.n_samples
@@ -190,38 +197,42 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="mb_sweep_bench_") as tmpdir:
         ffi, lib = build_floor(loop, Path(tmpdir))
         col, x0, noise = floor_inputs(runs, ns)
-        tc, tf = [], []
+        tc, tcc, tf = [], [], []
         for _ in range(a.rounds):
             t0 = time.perf_counter()
             core = [core_block(loop, timing, runs[i:i + a.block])[0]
                     for i in range(0, len(runs), a.block)]
             tc.append(time.perf_counter() - t0)
+            tcc.append(sum(c.core_s for c in core))
             dt, f_status, f_x = floor_run(ffi, lib, col, x0, noise, ns)
             tf.append(dt)
-    t_core1, t_floor = statistics.median(tc), statistics.median(tf)
+    t_core1, t_core_c, t_floor = statistics.median(tc), statistics.median(tcc), statistics.median(tf)
     c_x = np.concatenate([c.final_state for c in core])
     ok = np.array([s == "completed" for c in core for s in c.status])
     same_status = bool(np.all((f_status == 0) == ok))
     rel = np.abs(f_x[ok] - c_x[ok]) / np.maximum(np.abs(c_x[ok]), 1e-300)
     floor_rel = float(np.max(rel)) if ok.any() else float("nan")
-    print(f"one thread: core {t_core1:.3f} s, batch floor {t_floor:.3f} s -> ratio "
-          f"{t_core1 / t_floor:.2f}; floor final states vs core: max relative {floor_rel:.2e}, "
-          f"same statuses: {same_status}")
+    print(f"one thread: core's compiled calls {t_core_c:.3f} s, batch floor {t_floor:.3f} s -> "
+          f"ratio {t_core_c / t_floor:.2f}; with the Python set-up of the blocks (each run's "
+          f"noise drawn) {t_core1:.3f} s -> {t_core1 / t_floor:.2f}; floor final states vs core: "
+          f"max relative {floor_rel:.2e}, same statuses: {same_status}")
 
     out = {
         "runs_per_s": runs_per_s,
         "ratio_vs_sequential": runs_per_s * t_seq,
-        "ratio_vs_batch_floor": t_core1 / t_floor,
+        "ratio_vs_batch_floor": t_core_c / t_floor,
+        "ratio_vs_batch_floor_with_setup": t_core1 / t_floor,
         "max_deviation_vs_single_m": dev,
         "dask_overhead_fraction": statistics.median(fracs),
         "runs": a.runs, "block": a.block, "rounds": a.rounds, "samples_per_run": ns,
-        "sequential_s_per_run": t_seq, "core_one_thread_s": t_core1, "batch_floor_s": t_floor,
+        "sequential_s_per_run": t_seq, "core_one_thread_s": t_core_c,
+        "core_one_thread_with_setup_s": t_core1, "batch_floor_s": t_floor,
         "floor_final_state_rel_deviation": floor_rel, "floor_same_statuses": same_status,
         "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
         "threads": threading.active_count(),
         "targets_met": {"runs_per_s": runs_per_s >= 1e4,
                         "ratio_vs_sequential": runs_per_s * t_seq >= 10,
-                        "ratio_vs_batch_floor": t_core1 / t_floor <= 1.5,
+                        "ratio_vs_batch_floor": t_core_c / t_floor <= 1.5,
                         "max_deviation_vs_single_m": dev <= 1e-12},
     }
     print(json.dumps(out))

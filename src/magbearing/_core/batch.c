@@ -15,6 +15,7 @@
 #include <string.h>
 #include "magbearing.h"
 #include "batch.h"
+#include "quantize.h"
 
 #define KERNEL __attribute__((optimize("no-trapping-math")))
 
@@ -87,16 +88,27 @@ static KERNEL void rk4_block(const mb_block_plant *pl, int n, double t, double h
     }
 }
 
-int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
-                 mb_block_run *br, double *work)
+/* bad[l] = 1 where a state of run l is not finite, else 0 */
+static KERNEL void finite_check(const double *x, int nx, int n, double *bad)
+{
+    int i, l;
+    for (l = 0; l < n; l++) bad[l] = 0.0;
+    for (i = 0; i < nx; i++) {
+        const double *restrict xi = x + i * n;
+        for (l = 0; l < n; l++) bad[l] = isfinite(xi[l]) ? bad[l] : 1.0;
+    }
+}
+
+KERNEL int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl,
+                        const mb_config *cfg, mb_block_run *br, double *work)
 {
     const int nx = pl->nx, nu = pl->nu, ny = pl->ny, n = br->n;
     const long ns = cfg->n_samples;
     const double h = cfg->ts / cfg->substeps;
     double *k1 = work, *k2 = k1 + nx * n, *k3 = k2 + nx * n, *k4 = k3 + nx * n;
     double *xt = k4 + nx * n, *y = xt + nx * n, *ucmd = y + ny * n, *live = ucmd + nu * n;
-    double *g_prev = live + n, *g = g_prev + n, *scratch = g + n;   /* scratch: nx+nu+ny+nx */
-    double *yl = scratch + 2 * nx + nu + ny, *ul = yl + ny;
+    double *g_prev = live + n, *g = g_prev + n, *bad = g + n, *scratch = bad + n;
+    double *yl = scratch + 2 * nx + nu + ny, *ul = yl + ny;   /* scratch: nx+nu+ny+nx */
     const int event = has_event(pl);
     long k;
     int l, i, s, n_live = 0, stopped = 0;
@@ -109,48 +121,77 @@ int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl, const mb_c
     }
     for (k = 0; k < ns && n_live > 0; k++) {
         const double tk = (double)k * cfg->ts;
+        /* sensors, channel by channel over the runs: y = ADC(output + noise) */
         output_all(pl, n, tk, br->x, br->u_held, y, scratch);
-        for (l = 0; l < n; l++) {
-            if (live[l] == 0.0) continue;
-            /* sensors */
-            for (i = 0; i < ny; i++) {
-                double v = y[i * n + l];
-                if (br->noise) v += br->noise[((long)l * ns + k) * ny + i];
-                yl[i] = mb_quantize(v, cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+        for (i = 0; i < ny; i++) {
+            double *restrict yi = y + i * n;
+            const int bits = cfg->adc_bits[i];
+            const double lo = cfg->adc_lo[i], hi = cfg->adc_hi[i];
+            if (br->noise) {
+                const double *restrict z = br->noise + k * ny + i;
+                for (l = 0; l < n; l++) yi[l] += z[(long)l * ns * ny];
             }
-            /* controller and actuators */
-            if (cfg->controller_on) {
+            if (bits > 0)
+                for (l = 0; l < n; l++) yi[l] = mb_quantize_inline(yi[l], bits, lo, hi);
+        }
+        /* controller of each live run */
+        if (cfg->controller_on) {
+            for (l = 0; l < n; l++) {
+                if (live[l] == 0.0) continue;
+                for (i = 0; i < ny; i++) yl[i] = y[i * n + l];
                 if (ctrl[l].step(ctrl[l].state, ctrl[l].config, tk, yl, ul)) br->faults[l]++;
-                for (i = 0; i < nu; i++) {
-                    double v = ul[i];
+                for (i = 0; i < nu; i++) ucmd[i * n + l] = ul[i];
+            }
+            /* actuators: NaN to zero, test signal, saturation, DAC */
+            for (i = 0; i < nu; i++) {
+                double *restrict ui = ucmd + i * n;
+                const double lo = cfg->u_lo[i], hi = cfg->u_hi[i];
+                const double inj = cfg->injection ? cfg->injection[k * nu + i] : 0.0;
+                const int bits = cfg->dac_bits[i];
+                for (l = 0; l < n; l++) {
+                    double v = ui[l];
                     if (!(v == v)) v = 0.0;
-                    if (cfg->injection) v += cfg->injection[k * nu + i];
-                    if (v < cfg->u_lo[i]) v = cfg->u_lo[i];
-                    if (v > cfg->u_hi[i]) v = cfg->u_hi[i];
-                    ul[i] = mb_quantize(v, cfg->dac_bits[i], cfg->u_lo[i], cfg->u_hi[i]);
+                    if (cfg->injection) v += inj;
+                    if (v < lo) v = lo;
+                    if (v > hi) v = hi;
+                    ui[l] = v;
+                }
+                if (bits > 0)
+                    for (l = 0; l < n; l++) ui[l] = mb_quantize_inline(ui[l], bits, lo, hi);
+            }
+        } else {
+            for (i = 0; i < nu * n; i++) ucmd[i] = br->u_held[i];
+        }
+        /* hold (and delay) the commands of the live runs */
+        for (i = 0; i < nu; i++) {
+            double *restrict held = br->u_held + i * n, *restrict next = br->u_next + i * n;
+            const double *restrict cmd = ucmd + i * n;
+            if (cfg->delay) {
+                for (l = 0; l < n; l++) {
+                    const double was = next[l];
+                    next[l] = live[l] != 0.0 ? cmd[l] : next[l];
+                    held[l] = live[l] != 0.0 ? was : held[l];
                 }
             } else {
-                for (i = 0; i < nu; i++) ul[i] = br->u_held[i * n + l];
+                for (l = 0; l < n; l++) held[l] = live[l] != 0.0 ? cmd[l] : held[l];
             }
-            for (i = 0; i < nu; i++) {
-                ucmd[i * n + l] = ul[i];
-                if (cfg->delay) {
-                    br->u_held[i * n + l] = br->u_next[i * n + l];
-                    br->u_next[i * n + l] = ul[i];
-                } else {
-                    br->u_held[i * n + l] = ul[i];
-                }
+        }
+        /* peaks and log of the sample */
+        for (i = 0; i < nx; i++) {
+            const double *restrict xi = br->x + i * n;
+            double *restrict pk = br->peak + i * n;
+            for (l = 0; l < n; l++) {
+                const double a = fabs(xi[l]);
+                pk[l] = (live[l] != 0.0 && a > pk[l]) ? a : pk[l];
             }
-            /* log and peaks of the sample */
-            for (i = 0; i < nx; i++) {
-                const double a = fabs(br->x[i * n + l]);
-                if (a > br->peak[i * n + l]) br->peak[i * n + l] = a;
-            }
+        }
+        for (l = 0; l < n; l++) {
+            if (live[l] == 0.0) continue;
             if (br->log_x) {
                 const long r = (long)l * ns + k;
                 for (i = 0; i < nx; i++) br->log_x[r * nx + i] = br->x[i * n + l];
-                for (i = 0; i < ny; i++) br->log_y[r * ny + i] = yl[i];
-                for (i = 0; i < nu; i++) br->log_u_cmd[r * nu + i] = ul[i];
+                for (i = 0; i < ny; i++) br->log_y[r * ny + i] = y[i * n + l];
+                for (i = 0; i < nu; i++) br->log_u_cmd[r * nu + i] = ucmd[i * n + l];
                 for (i = 0; i < nu; i++) br->log_u_app[r * nu + i] = br->u_held[i * n + l];
             }
             br->samples[l] = k + 1;
@@ -161,21 +202,18 @@ int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl, const mb_c
             const double ta = tk + s * h, tb = tk + (s + 1) * h;
             rk4_block(pl, n, ta, h, br->x, br->u_held, live, k1, k2, k3, k4, xt, scratch);
             if (event) event_all(pl, n, tb, br->x, g, scratch);
+            finite_check(br->x, nx, n, bad);
             for (l = 0; l < n; l++) {
-                int finite = 1;
-                if (live[l] == 0.0) continue;
-                for (i = 0; i < nx; i++) finite &= isfinite(br->x[i * n + l]) != 0;
-                if (!finite) {
+                if (live[l] == 0.0 || (bad[l] == 0.0 && !(event && g[l] <= 0.0))) continue;
+                if (bad[l] != 0.0) {
                     br->status[l] = 2; br->t_end[l] = tb;
-                } else if (event && g[l] <= 0.0) {
+                } else {
                     const double frac = (g_prev[l] > 0.0) ? g_prev[l] / (g_prev[l] - g[l]) : 0.0;
                     br->status[l] = 1; br->t_end[l] = ta + frac * h;
-                } else {
-                    if (event) g_prev[l] = g[l];
-                    continue;
                 }
                 live[l] = 0.0; n_live--; stopped++;
             }
+            if (event) for (l = 0; l < n; l++) g_prev[l] = g[l];
         }
     }
     for (l = 0; l < n; l++)

@@ -38,7 +38,8 @@ typedef struct {
 } mb_block_run;
 
 /* Runs every run of the block to cfg->n_samples or to its own stop. cfg->noise is not
- * read (noise is per run, in br). `work` holds at least (6 nx + 2 ny + 3 nu + 3) n doubles.
+ * read (noise is per run, in br). `work` holds at least
+ * (5 nx + ny + nu + 4) n + 2 (nx + ny + nu) doubles.
  * Returns the number of runs that stopped early. */
 int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
                  mb_block_run *br, double *work);

@@ -13,19 +13,16 @@
 #include <math.h>
 #include <string.h>
 #include "magbearing.h"
+#include "quantize.h"
 
 double mb_quantize(double v, int bits, double lo, double hi)
 {
-    if (bits <= 0) return v;
-    double levels = ldexp(1.0, bits);
-    double q = (hi - lo) / levels;
-    double code = floor((v - lo) / q + 0.5);
-    if (!(code >= 0.0)) code = 0.0;          /* also maps NaN to the lowest code */
-    if (code > levels - 1.0) code = levels - 1.0;
-    return lo + code * q;
+    return mb_quantize_inline(v, bits, lo, hi);
 }
 
-static void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
+/* not vectorized: the plant writes k1..k4 one double at a time, and vector loads of just
+ * stored scalars stall on store forwarding (slower than the scalar loop) */
+static __attribute__((optimize("no-tree-vectorize"))) void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
                      double *k1, double *k2, double *k3, double *k4, double *xt)
 {
     int n = pl->nx, i;
@@ -121,12 +118,12 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
             for (i = 0; i < ny; i++) if (cfg->noise) y[i] += cfg->noise[k * ny + i];
             sensor_faults(cfg, k, y, 0);
             for (i = 0; i < ny; i++)
-                y[i] = mb_quantize(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+                y[i] = mb_quantize_inline(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
             sensor_faults(cfg, k, y, 1);
         } else {
             for (i = 0; i < ny; i++) {
                 if (cfg->noise) y[i] += cfg->noise[k * ny + i];
-                y[i] = mb_quantize(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
+                y[i] = mb_quantize_inline(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
             }
         }
         /* controller and actuators */
@@ -138,7 +135,7 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
                 if (cfg->injection) v += cfg->injection[k * nu + i];
                 if (v < cfg->u_lo[i]) v = cfg->u_lo[i];
                 if (v > cfg->u_hi[i]) v = cfg->u_hi[i];
-                u[i] = mb_quantize(v, cfg->dac_bits[i], cfg->u_lo[i], cfg->u_hi[i]);
+                u[i] = mb_quantize_inline(v, cfg->dac_bits[i], cfg->u_lo[i], cfg->u_hi[i]);
             }
         } else {
             for (i = 0; i < nu; i++) u[i] = rs->u_held[i];

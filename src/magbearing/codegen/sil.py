@@ -103,6 +103,18 @@ class SILLibrary:
         self._fn["init"](state, config, vals)
         return state, config
 
+    def new_instances(self, values, n: int) -> tuple[object, object, int]:
+        """(states, config, state size): ``n`` states side by side in one buffer, each
+        initialized with the run-time ``values``, and one configuration shared by them
+        (the step only reads it)."""
+        size = int(self._fn["state_size"]())
+        states = self.ffi.new("char[]", size * n)
+        config = self.ffi.new("char[]", int(self._fn["config_size"]()))
+        vals = self.ffi.new("double[]", [float(v) for v in values] or [0.0])
+        for j in range(n):
+            self._fn["init"](states + j * size, config, vals)
+        return states, config, size
+
     def step(self, state, config, t: float, y, nu: int) -> tuple[np.ndarray, int]:
         """One step from Python (for the conformance tests): (u, flags)."""
         yb = self.ffi.new("double[]", [float(v) for v in y])
@@ -174,3 +186,21 @@ class GeneratedController:
         names = tuple(self.form.counter_names)
         return ControllerBinding(descriptor=ctrl, keepalive=(state, config, sil),
                                  counters=lambda: sil.counters(state, names))
+
+    def c_bindings(self, ffi, lib, n: int) -> list[ControllerBinding]:
+        """``n`` independent compiled instances at once (the batched core): the same as
+        ``n`` calls of :meth:`c_binding`, with the states allocated in one buffer."""
+        sil = self.library()
+        states, config, size = sil.new_instances(self.form.sil_config(), n)
+        step = ffi.cast("mb_step_fn", sil.step_address())
+        base, cfg = sil.address(states), ffi.cast("void *", sil.address(config))
+        names = tuple(self.form.counter_names)
+        keep = (states, config, sil)
+        out = []
+        for j in range(n):
+            ctrl = ffi.new("mb_controller *")
+            ctrl.step, ctrl.state, ctrl.config = step, ffi.cast("void *", base + j * size), cfg
+            out.append(ControllerBinding(
+                descriptor=ctrl, keepalive=keep,
+                counters=lambda j=j: sil.counters(states + j * size, names)))
+        return out

@@ -15,6 +15,7 @@ is what a large sweep needs.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -35,6 +36,7 @@ class BatchRuns:
     final_state: np.ndarray          # (n, nx) state at t_end
     controller_faults: np.ndarray    # samples whose controller step raised a flag
     results: tuple[SimResult, ...] | None   # the full runs (keep_series=True)
+    core_s: float = 0.0              # s spent in the compiled call (the rest is set-up)
 
 
 def _same_structure(timing: Timing, setups: Sequence[LoopSetup]) -> None:
@@ -88,6 +90,26 @@ def _plant_block(ffi, lib, plants, keep):
     return desc
 
 
+def _controller_bindings(ffi, lib, controllers) -> list:
+    """One compiled instance per run (own state); runs that share a controller object get
+    their instances at once where it can (``c_bindings``), else one ``c_binding`` each."""
+    lanes: dict[int, list[int]] = {}
+    for l, c in enumerate(controllers):
+        lanes.setdefault(id(c), []).append(l)
+    out: list = [None] * len(controllers)
+    for group in lanes.values():
+        c = controllers[group[0]]
+        many = getattr(c, "c_bindings", None)
+        got = (many(ffi, lib, len(group)) if many is not None else
+               [c.c_binding(ffi, lib) if c is not None else None for _ in group])
+        for l, b in zip(group, got):
+            if b is None:
+                raise ValueError(f"batch run {l}: the controller has no C binding; the "
+                                 "batched core needs one")
+            out[l] = b
+    return out
+
+
 def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
                    setups: Sequence[LoopSetup], x0s: Sequence[Sequence[float]], *,
                    keep_series: bool = True) -> BatchRuns:
@@ -123,22 +145,17 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
     cfg, keep_cfg = c_loop_config(ffi, timing, s0, nu, None)   # noise: per run, below
     keep.append(keep_cfg)
 
-    noises = [s.noise(ns) for s in setups]
     noise = None
-    if any(z is not None for z in noises):
-        noise = np.zeros((n, ns, ny))
-        for l, z in enumerate(noises):
-            if z is not None:
-                noise[l] = z
+    if any(c.noise_std > 0 for s in setups for c in s.sensors):
+        noise = np.empty((n, ns, ny))
+        for l, s in enumerate(setups):
+            if s.noise(ns, out=noise[l]) is None:
+                noise[l] = 0.0
     ctrl = ffi.new("mb_controller[]", n)
-    bindings = []
+    bindings: list = []
     if s0.controller_on:
-        for l, c in enumerate(controllers):
-            b = c.c_binding(ffi, lib) if c is not None else None
-            if b is None:
-                raise ValueError(f"batch run {l}: the controller has no C binding; the "
-                                 "batched core needs one")
-            bindings.append(b)
+        bindings = _controller_bindings(ffi, lib, controllers)
+        for l, b in enumerate(bindings):
             ctrl[l] = b.descriptor[0]
     u0 = np.array([s.u_init if s.u_init is not None else np.zeros(nu) for s in setups],
                   float).reshape(n, nu)
@@ -162,7 +179,9 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
     for name in ("log_x", "log_y", "log_u_cmd", "log_u_app"):
         setattr(br, name, ffi.cast("double *", ffi.from_buffer(logs[name])) if logs else ffi.NULL)
     work = np.zeros((6 * nx + 2 * ny + 3 * nu + 3) * n + 2 * (nx + nu + ny) + 8)
+    t0 = time.perf_counter()
     lib.mb_run_block(desc, ctrl, cfg, br, ffi.cast("double *", ffi.from_buffer(work)))
+    core_s = time.perf_counter() - t0
 
     words = tuple(status_word(p0, int(s)) for s in status)
     results = None
@@ -180,4 +199,5 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
         results = tuple(out)
     del keep, bindings
     return BatchRuns(status=words, t_end=t_end, samples=samples, peak=peak.T.copy(),
-                     final_state=x.T.copy(), controller_faults=faults, results=results)
+                     final_state=x.T.copy(), controller_faults=faults, results=results,
+                     core_s=core_s)

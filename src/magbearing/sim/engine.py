@@ -87,11 +87,18 @@ class LoopSetup:
     info: dict = field(default_factory=dict)
     faults: tuple = ()                        # fault specs (magbearing.sim.faults)
 
-    def noise(self, n: int) -> np.ndarray | None:
+    def noise(self, n: int, out: np.ndarray | None = None) -> np.ndarray | None:
+        """The additive sensor noise of the run, (n, sensors), or None when no sensor is
+        noisy; ``out``: an array of that shape to draw it into (the same numbers)."""
         std = np.array([s.noise_std for s in self.sensors])
         if not np.any(std > 0):
             return None
-        return np.random.default_rng(self.seed).standard_normal((n, std.size)) * std
+        rng = np.random.default_rng(self.seed)
+        if out is None:
+            return rng.standard_normal((n, std.size)) * std
+        rng.standard_normal(out=out)
+        out *= std
+        return out
 
 
 def status_word(plant: Plant, status: int) -> str:
