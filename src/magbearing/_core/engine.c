@@ -20,9 +20,7 @@ double mb_quantize(double v, int bits, double lo, double hi)
     return mb_quantize_inline(v, bits, lo, hi);
 }
 
-/* not vectorized: the plant writes k1..k4 one double at a time, and vector loads of just
- * stored scalars stall on store forwarding (slower than the scalar loop) */
-static __attribute__((optimize("no-tree-vectorize"))) void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
+static void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
                      double *k1, double *k2, double *k3, double *k4, double *xt)
 {
     int n = pl->nx, i;
