@@ -189,9 +189,7 @@ def test_tolerance_mode_designs_on_the_nominal_plant(tmp_path):
     sweep = _write(tmp_path, "tol.toml", TOLERANCE)
     spec, base_path = load_sweep(sweep)
     base = load_scenario(base_path)
-    if not has_design_section(base):
-        pytest.skip("the scenario schema has no [design] section (design.overrides) yet: the "
-                    "tolerance mode cannot design on the nominal plant")
+    assert has_design_section(base)
     from magbearing.run import build_case
     from magbearing.sweep.runner import _case
 

@@ -8,8 +8,10 @@ each value there has a ``source`` (where it comes from) or ``assumed = true``.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import difflib
+import functools
 import math
 import tomllib
 from importlib import resources
@@ -98,12 +100,11 @@ def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
 def load_parameter_set(cls: type[T], name: str, overrides: dict[str, Any] | None = None,
                        *, where: str = "plant.") -> T:
     """Load a shipped named parameter set and apply overrides (validated)."""
-    available = sorted(p.name[:-5] for p in sets_folder(cls).iterdir() if p.name.endswith(".toml"))
+    available = _set_names(cls)
     if name not in available:
-        raise ParameterError(unknown_key_message(f"{where}parameter_set=", name, available)
+        raise ParameterError(unknown_key_message(f"{where}parameter_set=", name, list(available))
                              .replace(": unknown key", ": unknown parameter set"))
-    raw = tomllib.loads(sets_folder(cls).joinpath(f"{name}.toml").read_text(encoding="utf-8"))
-    values = {k: v["value"] for k, v in raw.get("values", {}).items()}
+    values = {k: v["value"] for k, v in _set_table(cls, name).get("values", {}).items()}
     values.update(overrides or {})
     return build_params(cls, values, where=where)
 
@@ -114,10 +115,23 @@ def sets_folder(cls: type):
     return resources.files(cls.__module__.rpartition(".")[0]).joinpath("sets")
 
 
+@functools.lru_cache(maxsize=None)
+def _set_names(cls: type) -> tuple[str, ...]:
+    """The names of the shipped sets of ``cls`` (package files: read once per process)."""
+    return tuple(sorted(p.name[:-5] for p in sets_folder(cls).iterdir()
+                        if p.name.endswith(".toml")))
+
+
+@functools.lru_cache(maxsize=None)
+def _set_table(cls: type, name: str) -> dict[str, Any]:
+    """A shipped set's parsed TOML, parsed once per process (a sweep builds thousands of
+    scenarios on the same set); callers copy what they change."""
+    return tomllib.loads(sets_folder(cls).joinpath(f"{name}.toml").read_text(encoding="utf-8"))
+
+
 def parameter_set_notes(cls: type, name: str) -> dict[str, dict[str, Any]]:
     """The per-value notes (unit, source or assumed) of a shipped parameter set of ``cls``."""
-    raw = tomllib.loads(sets_folder(cls).joinpath(f"{name}.toml").read_text(encoding="utf-8"))
-    return dict(raw.get("values", {}))
+    return copy.deepcopy(dict(_set_table(cls, name).get("values", {})))
 
 
 def describe(obj: Any) -> list[dict[str, Any]]:

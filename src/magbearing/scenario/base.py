@@ -11,6 +11,7 @@ dotted key path, the offending value and the allowed range or choices.
 
 from __future__ import annotations
 
+import copy
 import math
 import re
 from typing import Annotated, Any, ClassVar
@@ -195,16 +196,25 @@ class ScenarioHeader(Section):
         """
         import tomllib
 
-        from magbearing.scenario.load import dump_scenario, scenario_from_dict
+        from magbearing.scenario.load import dump_scenario
 
-        pairs = (key, value, *more)
-        if len(pairs) % 2:
-            raise TypeError("replace: needs alternating key paths and values "
-                            f"(got {len(pairs)} arguments)")
-        data = tomllib.loads(dump_scenario(self))
-        for k, v in zip(pairs[::2], pairs[1::2]):
-            _set_dotted(data, k, v)
-        return scenario_from_dict(data)
+        return replaced_data(tomllib.loads(dump_scenario(self)), (key, value, *more))
+
+
+def replaced_data(data: dict[str, Any], pairs: tuple | list) -> "ScenarioHeader":
+    """The scenario of the table ``data`` (a scenario file as parsed TOML, not changed)
+    with the alternating key paths and values of ``pairs`` set, validated: what
+    :meth:`ScenarioHeader.replace` does on its scenario's table. A sweep parses its base
+    scenario once and calls this for every run."""
+    from magbearing.scenario.load import scenario_from_dict
+
+    if len(pairs) % 2:
+        raise TypeError("replace: needs alternating key paths and values "
+                        f"(got {len(pairs)} arguments)")
+    data = copy.deepcopy(data)
+    for k, v in zip(pairs[::2], pairs[1::2]):
+        _set_dotted(data, k, v)
+    return scenario_from_dict(data)
 
 
 def _show(value: Any) -> str:

@@ -75,10 +75,11 @@ class Plan:
     spec_hash: str
     columns: tuple[str, ...] = ()       # flattened summary columns (from the pilot run)
     _base: Any = field(default=None, repr=False, compare=False)
+    _data: Any = field(default=None, repr=False, compare=False)   # base_toml parsed
 
     def __getstate__(self) -> dict[str, Any]:
         state = dict(self.__dict__)
-        state["_base"] = None
+        state["_base"] = state["_data"] = None
         return state
 
     @property
@@ -122,17 +123,21 @@ class Plan:
             seed = int(self.base().seed)
         return values, seed
 
-    def scenario(self, i: int):
+    def scenario(self, i: int, variation: tuple[dict[str, Any], int] | None = None):
         """The validated scenario of run ``i`` (raises ScenarioError for a drawn value out
-        of the key's range)."""
-        values, seed = self.variation(i)
+        of the key's range); ``variation``: ``self.variation(i)`` when the caller has it."""
+        from magbearing.scenario.base import replaced_data
+
+        values, seed = variation if variation is not None else self.variation(i)
         changes = dict(values)
         changes[SEED_KEY] = seed
         if self.spec.design_on == "nominal":
             for d in self.spec.draw:
                 if d.key.startswith(PLANT_OVERRIDES):
                     changes[DESIGN_OVERRIDES + d.key[len(PLANT_OVERRIDES):]] = self.nominal[d.key]
-        return self.base().replace(*_pairs(changes))
+        if self._data is None:
+            self._data = tomllib.loads(self.base_toml)
+        return replaced_data(self._data, _pairs(changes))
 
 
 def draw_value(d, nominal: float, rng: np.random.Generator) -> float:

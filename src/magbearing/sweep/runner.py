@@ -114,7 +114,7 @@ def run_one(plan: Plan, i: int, *, keep_run: bool = False) -> tuple[dict[str, An
     values, seed = plan.variation(i)
     row: dict[str, Any] = {"run_index": i, **values, "seed": seed, "message": ""}
     try:
-        sc = plan.scenario(i)
+        sc = plan.scenario(i, (values, seed))
     except (ScenarioError, ParameterError) as exc:
         return {**row, "status": INVALID, "message": str(exc).splitlines()[0]}, None
     try:
