@@ -4,8 +4,9 @@
  * omega].
  *
  * Block kernels (see model.h): n runs side by side, structure-of-arrays. Per run and
- * evaluation one sin/cos of the rotor angle; cos/sin of 2 phi by the double angle and of
- * the disturbance harmonics k phi by the rotation recurrence. The Python twin evaluates
+ * evaluation at most one sin/cos of the rotor angle (the output needs none unless a
+ * measurement disturbance acts); cos/sin of 2 phi by the double angle and of the
+ * disturbance harmonics k phi by the rotation recurrence. The Python twin evaluates
  * each of them directly; the two agree to rounding (a few ulp). */
 #include <math.h>
 #include <stdlib.h>
@@ -16,27 +17,34 @@
  * selects, sqrt without errno); they change no value: the code neither tests
  * floating-point exceptions nor reads errno */
 #define KERNEL __attribute__((optimize("no-trapping-math,no-math-errno")))
-#define TILE 64     /* runs per pass through the scratch arrays */
+#define TILE 128    /* runs per pass through the scratch arrays */
 /* the kernels' bodies, inlined into the block entry points (n at run time, loops over the
  * runs vectorized) and into the single-run ones (n = 1 known to the compiler, the loops
  * fold away): one source, two compilations */
 #define BODY static inline __attribute__((always_inline))
 
-/* Sum of the active disturbances at each location for runs l0 .. l0+m-1 (m <= TILE):
- * d[loc][0/1][l]. `c1, s1` are cos, sin of phi per run. `only` >= 0 restricts to one
- * location. */
+/* Whether disturbance j acts at time t (the same for every run of the block). */
+BODY int acting(const bsm_plant_params *restrict p, int j, double t)
+{
+    return !(t < p->dist_t_on[j] || t >= p->dist_t_off[j]);
+}
+
+/* Sum of the active disturbances at the locations in `where_mask` (bit loc) for runs
+ * l0 .. l0+m-1 (m <= TILE): d[loc][0/1][l], zero where none acts; the other locations are
+ * left untouched. `c1, s1` are cos, sin of phi per run. Summed in the order of |harmonic|,
+ * then of the index. */
 BODY void disturbances(const bsm_plant_params *restrict p, double t, int l0, int m,
-                                const double *restrict c1, const double *restrict s1,
-                                const double *restrict w, int only,
-                                double d[3][2][TILE])
+                       const double *restrict c1, const double *restrict s1,
+                       const double *restrict w, int where_mask, double d[3][2][TILE])
 {
     double ck[TILE], sk[TILE];
     int j, l, k, kmax = 0, loc;
     for (loc = 0; loc < 3; loc++)
-        for (l = 0; l < m; l++) { d[loc][0][l] = 0.0; d[loc][1][l] = 0.0; }
+        if (where_mask >> loc & 1)
+            for (l = 0; l < m; l++) { d[loc][0][l] = 0.0; d[loc][1][l] = 0.0; }
     for (j = 0; j < p->n_dist; j++) {
         int h = abs(p->dist_harmonic[j]);
-        if (h > kmax) kmax = h;
+        if (h > kmax && (where_mask >> p->dist_location[j] & 1) && acting(p, j, t)) kmax = h;
     }
     for (l = 0; l < m; l++) { ck[l] = 1.0; sk[l] = 0.0; }
     for (k = 0; k <= kmax; k++) {
@@ -50,8 +58,7 @@ BODY void disturbances(const bsm_plant_params *restrict p, double t, int l0, int
         for (j = 0; j < p->n_dist; j++) {
             const int h = p->dist_harmonic[j], where = p->dist_location[j];
             const double sign = h < 0 ? -1.0 : 1.0;
-            if (abs(h) != k || (only >= 0 && where != only)) continue;
-            if (t < p->dist_t_on[j] || t >= p->dist_t_off[j]) continue;
+            if (abs(h) != k || !(where_mask >> where & 1) || !acting(p, j, t)) continue;
             {
                 const double *restrict amp = p->dist_amplitude[j] + l0;
                 const double *restrict cp = p->dist_cos_phase[j] + l0;
@@ -72,88 +79,209 @@ BODY void disturbances(const bsm_plant_params *restrict p, double t, int l0, int
     }
 }
 
-BODY void rhs_kernel(int n, double t, const double *restrict x, const double *restrict u,
-                      const void *pv, double *restrict dx)
+/* The disturbances acting at time t at the locations in `where_mask`: how many, and (when
+ * there is exactly one) which. */
+BODY int acting_at(const bsm_plant_params *restrict p, double t, int where_mask, int *one)
 {
-    const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
-    double c1[TILE], s1[TILE], d[3][2][TILE];
-    int l0, l;
-    for (l0 = 0; l0 < n; l0 += TILE) {
-        const int m = n - l0 < TILE ? n - l0 : TILE;
-        const double *restrict phi = x + 5 * n + l0, *restrict w = x + 8 * n + l0;
-        for (l = 0; l < m; l++) mb_sincos(phi[l], &s1[l], &c1[l]);
-        disturbances(p, t, l0, m, c1, s1, w, -1, d);
-        {
-            const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
-            const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
-            const double *restrict py = x + 4 * n + l0, *restrict v_x = x + 6 * n + l0;
-            const double *restrict v_y = x + 7 * n + l0;
-            const double *restrict u_x = u + l0, *restrict u_y = u + n + l0;
-            const double *restrict u_m = u + 2 * n + l0;
-            const double *restrict R = p->R + l0, *restrict L = p->L + l0;
-            const double *restrict ki = p->k_i + l0, *restrict ks = p->k_s + l0;
-            const double *restrict cs = p->c_s + l0, *restrict mass = p->mass + l0;
-            const double *restrict R_A = p->R_A + l0, *restrict L_A = p->L_A + l0;
-            const double *restrict k_emf = p->k_emf + l0, *restrict k_t = p->k_torque + l0;
-            const double *restrict k_load = p->k_load + l0, *restrict J = p->inertia + l0;
-            double *restrict d0 = dx + l0, *restrict d1 = dx + n + l0, *restrict d2 = dx + 2 * n + l0;
-            double *restrict d3 = dx + 3 * n + l0, *restrict d4 = dx + 4 * n + l0;
-            double *restrict d5 = dx + 5 * n + l0, *restrict d6 = dx + 6 * n + l0;
-            double *restrict d7 = dx + 7 * n + l0, *restrict d8 = dx + 8 * n + l0;
+    int j, count = 0;
+    *one = -1;
+    for (j = 0; j < p->n_dist; j++)
+        if ((where_mask >> p->dist_location[j] & 1) && acting(p, j, t)) { count++; *one = j; }
+    return count;
+}
+
+/* The vector of disturbance j of harmonic +-1 for one run l, as disturbances() sums it
+ * alone: (c_1, s_1) by one rotation of (1, 0), added to zero. */
+BODY void first_harmonic(const bsm_plant_params *restrict p, int j, int sq, int l, double c1,
+                         double s1, double w, double *vx, double *vy)
+{
+    const double sign = p->dist_harmonic[j] < 0 ? -1.0 : 1.0;
+    const double ck = 1.0 * c1 - 0.0 * s1, sk = 0.0 * c1 + 1.0 * s1;
+    const double amp = p->dist_amplitude[j][l], cp = p->dist_cos_phase[j][l];
+    const double sp = p->dist_sin_phase[j][l];
+    const double a = sq ? amp * ((w / p->dist_omega_ref[j][l]) * (w / p->dist_omega_ref[j][l]))
+                        : amp;
+    const double s = sign * sk;
+    *vx = 0.0 + a * (ck * cp - s * sp);
+    *vy = 0.0 + a * (s * cp + ck * sp);
+}
+
+/* The right-hand side of runs l0 .. l0+m-1 in one pass, with the sin/cos of phi per run.
+ * `dist` (known to the compiler at each call) is 0 when no disturbance acts on the
+ * currents or the force, else the location + 1 of the single one acting, j, of harmonic
+ * +-1 (speed squared or not: `sq`); any other case is rhs_tile's. */
+BODY void rhs_fused(int n, int l0, int m, const double *restrict x, const double *restrict u,
+                    const bsm_plant_params *restrict p, int dist, int sq, int j,
+                    double *restrict dx)
+{
+    const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
+    const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
+    const double *restrict py = x + 4 * n + l0, *restrict phi = x + 5 * n + l0;
+    const double *restrict v_x = x + 6 * n + l0, *restrict v_y = x + 7 * n + l0;
+    const double *restrict w = x + 8 * n + l0;
+    const double *restrict u_x = u + l0, *restrict u_y = u + n + l0;
+    const double *restrict u_m = u + 2 * n + l0;
+    const double *restrict R = p->R + l0, *restrict L = p->L + l0;
+    const double *restrict ki = p->k_i + l0, *restrict ks = p->k_s + l0;
+    const double *restrict cs = p->c_s + l0, *restrict mass = p->mass + l0;
+    const double *restrict R_A = p->R_A + l0, *restrict L_A = p->L_A + l0;
+    const double *restrict k_emf = p->k_emf + l0, *restrict k_t = p->k_torque + l0;
+    const double *restrict k_load = p->k_load + l0, *restrict J = p->inertia + l0;
+    double *restrict d0 = dx + l0, *restrict d1 = dx + n + l0, *restrict d2 = dx + 2 * n + l0;
+    double *restrict d3 = dx + 3 * n + l0, *restrict d4 = dx + 4 * n + l0;
+    double *restrict d5 = dx + 5 * n + l0, *restrict d6 = dx + 6 * n + l0;
+    double *restrict d7 = dx + 7 * n + l0, *restrict d8 = dx + 8 * n + l0;
+    int l;
 #pragma GCC ivdep
-            for (l = 0; l < m; l++) {
-                const double c2 = c1[l] * c1[l] - s1[l] * s1[l], s2 = 2.0 * s1[l] * c1[l];
-                const double om = w[l];
-                d0[l] = (u_x[l] - R[l] * i_x[l] - ki[l] * v_x[l]) / L[l];
-                d1[l] = (u_y[l] - R[l] * i_y[l] - ki[l] * v_y[l]) / L[l];
-                d2[l] = (u_m[l] - R_A[l] * i_m[l] - k_emf[l] * om) / L_A[l];
-                d3[l] = v_x[l];
-                d4[l] = v_y[l];
-                d5[l] = om;
-                d6[l] = (ki[l] * (i_x[l] + d[1][0][l])
-                         + ks[l] * ((1.0 + cs[l] * c2) * px[l] + cs[l] * s2 * py[l])
-                         + d[0][0][l]) / mass[l];
-                d7[l] = (ki[l] * (i_y[l] + d[1][1][l])
-                         + ks[l] * (cs[l] * s2 * px[l] + (1.0 - cs[l] * c2) * py[l])
-                         + d[0][1][l]) / mass[l];
-                d8[l] = (k_t[l] * i_m[l] - k_load[l] * om * fabs(om)) / J[l];
-            }
+    for (l = 0; l < m; l++) {
+        double c1, s1, f_x = 0.0, f_y = 0.0, e_x = 0.0, e_y = 0.0;
+        mb_sincos(phi[l], &s1, &c1);
+        const double c2 = c1 * c1 - s1 * s1, s2 = 2.0 * s1 * c1;
+        const double om = w[l];
+        if (dist == 1) first_harmonic(p, j, sq, l0 + l, c1, s1, om, &f_x, &f_y);
+        if (dist == 2) first_harmonic(p, j, sq, l0 + l, c1, s1, om, &e_x, &e_y);
+        d0[l] = (u_x[l] - R[l] * i_x[l] - ki[l] * v_x[l]) / L[l];
+        d1[l] = (u_y[l] - R[l] * i_y[l] - ki[l] * v_y[l]) / L[l];
+        d2[l] = (u_m[l] - R_A[l] * i_m[l] - k_emf[l] * om) / L_A[l];
+        d3[l] = v_x[l];
+        d4[l] = v_y[l];
+        d5[l] = om;
+        d6[l] = (ki[l] * (i_x[l] + e_x)
+                 + ks[l] * ((1.0 + cs[l] * c2) * px[l] + cs[l] * s2 * py[l])
+                 + f_x) / mass[l];
+        d7[l] = (ki[l] * (i_y[l] + e_y)
+                 + ks[l] * (cs[l] * s2 * px[l] + (1.0 - cs[l] * c2) * py[l])
+                 + f_y) / mass[l];
+        d8[l] = (k_t[l] * i_m[l] - k_load[l] * om * fabs(om)) / J[l];
+    }
+}
+
+/* The right-hand side of runs l0 .. l0+m-1 (m <= TILE) with any disturbances: sin/cos of
+ * phi, then the disturbance sums, then the rest, in three passes. */
+BODY void rhs_tile(int n, double t, int l0, int m, const double *restrict x,
+                   const double *restrict u, const bsm_plant_params *restrict p,
+                   double *restrict dx)
+{
+    double c1[TILE], s1[TILE], d[3][2][TILE];
+    const double *restrict phi = x + 5 * n + l0, *restrict w = x + 8 * n + l0;
+    int l;
+    for (l = 0; l < m; l++) mb_sincos(phi[l], &s1[l], &c1[l]);
+    disturbances(p, t, l0, m, c1, s1, w, 3, d);   /* force and current ones */
+    {
+        const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
+        const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
+        const double *restrict py = x + 4 * n + l0, *restrict v_x = x + 6 * n + l0;
+        const double *restrict v_y = x + 7 * n + l0;
+        const double *restrict u_x = u + l0, *restrict u_y = u + n + l0;
+        const double *restrict u_m = u + 2 * n + l0;
+        const double *restrict R = p->R + l0, *restrict L = p->L + l0;
+        const double *restrict ki = p->k_i + l0, *restrict ks = p->k_s + l0;
+        const double *restrict cs = p->c_s + l0, *restrict mass = p->mass + l0;
+        const double *restrict R_A = p->R_A + l0, *restrict L_A = p->L_A + l0;
+        const double *restrict k_emf = p->k_emf + l0, *restrict k_t = p->k_torque + l0;
+        const double *restrict k_load = p->k_load + l0, *restrict J = p->inertia + l0;
+        double *restrict d0 = dx + l0, *restrict d1 = dx + n + l0, *restrict d2 = dx + 2 * n + l0;
+        double *restrict d3 = dx + 3 * n + l0, *restrict d4 = dx + 4 * n + l0;
+        double *restrict d5 = dx + 5 * n + l0, *restrict d6 = dx + 6 * n + l0;
+        double *restrict d7 = dx + 7 * n + l0, *restrict d8 = dx + 8 * n + l0;
+#pragma GCC ivdep
+        for (l = 0; l < m; l++) {
+            const double c2 = c1[l] * c1[l] - s1[l] * s1[l], s2 = 2.0 * s1[l] * c1[l];
+            const double om = w[l];
+            d0[l] = (u_x[l] - R[l] * i_x[l] - ki[l] * v_x[l]) / L[l];
+            d1[l] = (u_y[l] - R[l] * i_y[l] - ki[l] * v_y[l]) / L[l];
+            d2[l] = (u_m[l] - R_A[l] * i_m[l] - k_emf[l] * om) / L_A[l];
+            d3[l] = v_x[l];
+            d4[l] = v_y[l];
+            d5[l] = om;
+            d6[l] = (ki[l] * (i_x[l] + d[1][0][l])
+                     + ks[l] * ((1.0 + cs[l] * c2) * px[l] + cs[l] * s2 * py[l])
+                     + d[0][0][l]) / mass[l];
+            d7[l] = (ki[l] * (i_y[l] + d[1][1][l])
+                     + ks[l] * (cs[l] * s2 * px[l] + (1.0 - cs[l] * c2) * py[l])
+                     + d[0][1][l]) / mass[l];
+            d8[l] = (k_t[l] * i_m[l] - k_load[l] * om * fabs(om)) / J[l];
         }
     }
 }
 
-BODY void output_kernel(int n, double t, const double *restrict x, const double *restrict u,
-                         const void *pv, double *restrict y)
+/* Which disturbances act is decided once per call (t is the block's); the common cases
+ * (none, or a single one of harmonic +-1) take one pass over the runs. */
+BODY void rhs_kernel(int n, double t, const double *restrict x, const double *restrict u,
+                     const void *pv, double *restrict dx)
 {
     const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
-    const double two_pi = 6.283185307179586;
-    double c1[TILE], s1[TILE], d[3][2][TILE];
-    int l0, l;
-    (void)u;
-    for (l0 = 0; l0 < n; l0 += TILE) {
-        const int m = n - l0 < TILE ? n - l0 : TILE;
-        const double *restrict phi = x + 5 * n + l0, *restrict w = x + 8 * n + l0;
-        for (l = 0; l < m; l++) mb_sincos(phi[l], &s1[l], &c1[l]);
-        disturbances(p, t, l0, m, c1, s1, w, 2, d);   /* the sensors see measurement ones */
-        {
-            double *restrict y0 = y + l0, *restrict y1 = y + n + l0, *restrict y2 = y + 2 * n + l0;
-            double *restrict y3 = y + 3 * n + l0, *restrict y4 = y + 4 * n + l0;
-            double *restrict y5 = y + 5 * n + l0, *restrict y6 = y + 6 * n + l0;
-            const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
-            const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
-            const double *restrict py = x + 4 * n + l0;
-#pragma GCC ivdep
-            for (l = 0; l < m; l++) {
-                y0[l] = i_x[l];
-                y1[l] = i_y[l];
-                y2[l] = i_m[l];
-                y3[l] = px[l] + d[2][0][l];
-                y4[l] = py[l] + d[2][1][l];
-                y5[l] = phi[l] - two_pi * floor(phi[l] / two_pi);
-                y6[l] = w[l];
-            }
+    int j, l0;
+    const int count = acting_at(p, t, 3, &j);
+    if (count == 0) rhs_fused(n, 0, n, x, u, p, 0, 0, 0, dx);
+    else if (count == 1 && abs(p->dist_harmonic[j]) == 1) {
+        const int where = p->dist_location[j] + 1;
+        if (p->dist_speed_squared[j]) {
+            if (where == 1) rhs_fused(n, 0, n, x, u, p, 1, 1, j, dx);
+            else rhs_fused(n, 0, n, x, u, p, 2, 1, j, dx);
+        } else {
+            if (where == 1) rhs_fused(n, 0, n, x, u, p, 1, 0, j, dx);
+            else rhs_fused(n, 0, n, x, u, p, 2, 0, j, dx);
         }
+    } else
+        for (l0 = 0; l0 < n; l0 += TILE)
+            rhs_tile(n, t, l0, n - l0 < TILE ? n - l0 : TILE, x, u, p, dx);
+}
+
+/* The measured values of runs l0 .. l0+m-1. `dist`: 0 when no measurement disturbance
+ * acts (no sin/cos needed), 1 for a single one, j, of harmonic +-1 (speed squared or not:
+ * `sq`), 2 for any other case (three passes through the scratch arrays, m <= TILE). */
+BODY void output_part(int n, double t, int l0, int m, const double *restrict x,
+                      const bsm_plant_params *restrict p, int dist, int sq, int j,
+                      double *restrict y)
+{
+    const double two_pi = 6.283185307179586;
+    double c1[TILE], s1[TILE], d[3][2][TILE];   /* for dist == 2 only */
+    double *restrict y0 = y + l0, *restrict y1 = y + n + l0, *restrict y2 = y + 2 * n + l0;
+    double *restrict y3 = y + 3 * n + l0, *restrict y4 = y + 4 * n + l0;
+    double *restrict y5 = y + 5 * n + l0, *restrict y6 = y + 6 * n + l0;
+    const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
+    const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
+    const double *restrict py = x + 4 * n + l0;
+    const double *restrict phi = x + 5 * n + l0, *restrict w = x + 8 * n + l0;
+    int l;
+    if (dist == 2) {
+        for (l = 0; l < m; l++) mb_sincos(phi[l], &s1[l], &c1[l]);
+        disturbances(p, t, l0, m, c1, s1, w, 4, d);   /* the sensors see measurement ones */
     }
+#pragma GCC ivdep
+    for (l = 0; l < m; l++) {
+        double e_x = 0.0, e_y = 0.0;
+        if (dist == 1) {
+            double c, s;
+            mb_sincos(phi[l], &s, &c);
+            first_harmonic(p, j, sq, l0 + l, c, s, w[l], &e_x, &e_y);
+        }
+        if (dist == 2) { e_x = d[2][0][l]; e_y = d[2][1][l]; }
+        y0[l] = i_x[l];
+        y1[l] = i_y[l];
+        y2[l] = i_m[l];
+        y3[l] = px[l] + e_x;
+        y4[l] = py[l] + e_y;
+        y5[l] = phi[l] - two_pi * floor(phi[l] / two_pi);
+        y6[l] = w[l];
+    }
+}
+
+BODY void output_kernel(int n, double t, const double *restrict x, const double *restrict u,
+                        const void *pv, double *restrict y)
+{
+    const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
+    int j, l0;
+    const int count = acting_at(p, t, 4, &j);
+    (void)u;
+    if (count == 0) output_part(n, t, 0, n, x, p, 0, 0, 0, y);
+    else if (count == 1 && abs(p->dist_harmonic[j]) == 1) {
+        if (p->dist_speed_squared[j]) output_part(n, t, 0, n, x, p, 1, 1, j, y);
+        else output_part(n, t, 0, n, x, p, 1, 0, j, y);
+    } else
+        for (l0 = 0; l0 < n; l0 += TILE)
+            output_part(n, t, l0, n - l0 < TILE ? n - l0 : TILE, x, p, 2, 0, 0, y);
 }
 
 BODY void event_kernel(int n, double t, const double *restrict x, const void *pv,
