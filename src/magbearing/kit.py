@@ -152,6 +152,20 @@ class Run:
     companions: Mapping[str, Any] = field(default_factory=dict)
 
 
+def run_simulations(sims: Mapping[str, Any], engine: str,
+                    progress: Callable[[float], None] | None = None) -> Run:
+    """The :class:`Run` of a kit's ``simulations(case)`` (name -> case; ``""`` the main
+    run, the others its companions), each simulated with its own plant, controller,
+    timing, setup and initial state on ``engine``; ``progress`` follows the main run."""
+    from magbearing.sim.engine import simulate
+
+    def sim(c, **kw):
+        return simulate(c.plant, c.controller, c.timing, c.setup, c.x0, engine=engine, **kw)
+
+    return Run(result=sim(sims[""], progress=progress),
+               companions={name: sim(c) for name, c in sims.items() if name})
+
+
 @dataclass(frozen=True)
 class ReportInput:
     """What a kit's report sections may use: the run folder's summary, the scenario (None
@@ -199,6 +213,11 @@ class PlantKit(Protocol):
     Optional: ``to_control(case)`` -> the design as named python-control systems (at least
     ``"plant"``, ``"controller"`` and ``"loop"``), what :meth:`magbearing.api.Design.to_control`
     returns; a kit without it is refused there with one line naming the kit.
+
+    Optional: ``simulations(case)`` -> name -> case, the loops ``run_case`` simulates
+    (``""`` the main run, the others the companions of its :class:`Run`); a kit that has it
+    runs ``run_case`` as :func:`run_simulations` of it, and a sweep runs the loops of many
+    cases through the batched core (``magbearing.run.run_cases``).
     """
 
     model: str

@@ -204,3 +204,28 @@ def with_generated_controller(case, code):
 
     form = kit_of(case.scenario).controller_form(case)
     return replace(case, controller=GeneratedController(form, code))
+
+
+def run_cases(cases) -> list[Run]:
+    """The :class:`Run` of each case, as :func:`run_case` gives it, in the order given: the
+    loops of the cases whose kit lists them (``simulations``) and whose engine is the
+    compiled one go through the batched core together (``sim.batch.simulate_many``: runs of
+    one structure in one call, each equal to the run alone); the others run one by one."""
+    from magbearing.sim.batch import simulate_many
+
+    loops, where = [], []
+    out: list = [None] * len(cases)
+    for j, case in enumerate(cases):
+        sims = getattr(kit_of(case.scenario), "simulations", None)
+        if sims is None or case.scenario.simulation.engine != "compiled":
+            out[j] = run_case(case)
+            continue
+        for name, c in sims(case).items():
+            loops.append((c.plant, c.controller, c.timing, c.setup, c.x0))
+            where.append((j, name))
+    parts: dict[int, dict] = {}
+    for (j, name), result in zip(where, simulate_many(loops)):
+        parts.setdefault(j, {})[name] = result
+    for j, named in parts.items():
+        out[j] = Run(result=named.pop(""), companions=named)
+    return out

@@ -201,3 +201,54 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
     return BatchRuns(status=words, t_end=t_end, samples=samples, peak=peak.T.copy(),
                      final_state=x.T.copy(), controller_faults=faults, results=results,
                      core_s=core_s)
+
+
+BLOCK_RUNS = 128
+"""Runs per call of the batched core in :func:`simulate_many`."""
+
+
+def block_key(plant, controller, timing: Timing, setup: LoopSetup):
+    """What runs must share to go into one block (None: this run goes alone): the plant's
+    kind, the timing, the converters, limits and switches of the loop, and that the
+    controller has a compiled step; no faults (the batched core has none) and RK4."""
+    if (timing.integrator != "rk4" or setup.faults or getattr(plant, "c_binding", None) is None
+            or (setup.controller_on and getattr(controller, "c_binding", None) is None)):
+        return None
+    injection = None if setup.injection is None else np.asarray(setup.injection).tobytes()
+    return (plant.name, plant.nx, plant.nu, plant.ny, timing, setup.controller_on,
+            tuple((c.adc_bits, c.lo, c.hi) for c in setup.sensors),
+            tuple((a.dac_bits, a.lo, a.hi) for a in setup.actuators), injection)
+
+
+def simulate_many(loops: Sequence[tuple], *, block: int = BLOCK_RUNS) -> list[SimResult]:
+    """The result of each loop ``(plant, controller, timing, setup, x0)``, as
+    ``simulate(..., engine="compiled")`` gives it, in the order given. Loops of one
+    structure (:func:`block_key`) run together through the batched core, ``block`` at a
+    time (each run of a block equals the run alone: tests/unit/test_batch_engine.py and the
+    batch conformance test); the others, and a block that would hold one run, run alone."""
+    from magbearing.sim.engine import simulate
+
+    groups: dict = {}
+    alone: list[int] = []
+    for j, (plant, ctrl, timing, setup, _x0) in enumerate(loops):
+        key = block_key(plant, ctrl, timing, setup)
+        if key is None:
+            alone.append(j)
+        else:
+            groups.setdefault(key, []).append(j)
+    out: list = [None] * len(loops)
+    for members in groups.values():
+        for i in range(0, len(members), block):
+            part = members[i:i + block]
+            if len(part) == 1:
+                alone.extend(part)
+                continue
+            got = simulate_batch([loops[j][0] for j in part], [loops[j][1] for j in part],
+                                 loops[part[0]][2], [loops[j][3] for j in part],
+                                 [loops[j][4] for j in part])
+            for j, res in zip(part, got.results):
+                out[j] = res
+    for j in alone:
+        plant, ctrl, timing, setup, x0 = loops[j]
+        out[j] = simulate(plant, ctrl, timing, setup, x0, engine="compiled")
+    return out

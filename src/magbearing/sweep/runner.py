@@ -1,7 +1,7 @@
 """One chunk of runs: ``run_chunk(plan, indices) -> pyarrow.Table``, one row per run.
 
-This is the only function the executor calls on a worker, so a batched core can replace it
-for the runs it supports. A row holds the run index, the varied values, the noise seed, the
+This is the only function the executor calls on a worker; the chunk's loops of one
+structure run through the batched core together (``magbearing.run.run_cases``). A row holds the run index, the varied values, the noise seed, the
 status, a message, the flattened summary metrics (float, NaN where a run has none) and
 whether the run passed.
 
@@ -103,11 +103,10 @@ def _case(plan: Plan, sc, values: dict[str, Any]):
     return replace(case, scenario=sc, setup=replace(case.setup, seed=sc.seed))
 
 
-def run_one(plan: Plan, i: int, *, keep_run: bool = False) -> tuple[dict[str, Any], Any]:
-    """Simulate run ``i``: its row (without ``passed``) and, with ``keep_run``, the
-    ``(case, Run)`` for time series (else None)."""
+def _prepare(plan: Plan, i: int) -> tuple[dict[str, Any], Any]:
+    """Run ``i``'s row so far and its case (None where the run cannot be simulated: the
+    row then has its status and message)."""
     from magbearing.params.base import ParameterError
-    from magbearing.run import run_case, summarize
     from magbearing.scenario import ScenarioError
     from magbearing.synthesis.place import DesignError
 
@@ -118,14 +117,32 @@ def run_one(plan: Plan, i: int, *, keep_run: bool = False) -> tuple[dict[str, An
     except (ScenarioError, ParameterError) as exc:
         return {**row, "status": INVALID, "message": str(exc).splitlines()[0]}, None
     try:
-        case = _case(plan, sc, values)
+        return row, _case(plan, sc, values)
     except DesignError as exc:
         return {**row, "status": DESIGN_FAILED, "message": str(exc).splitlines()[0]}, None
-    run = run_case(case)
+
+
+def _finish(row: dict[str, Any], case, run) -> dict[str, Any]:
+    """Complete the row from the run's summary; returns the summary."""
+    from magbearing.run import summarize
+
     summary = summarize(case, run)
     row["status"] = str(summary.get("status", run.result.status))
     row["message"] = str(summary.get("message") or "")
     row["metrics"] = flatten(summary)
+    return summary
+
+
+def run_one(plan: Plan, i: int, *, keep_run: bool = False) -> tuple[dict[str, Any], Any]:
+    """Simulate run ``i``: its row (without ``passed``) and, with ``keep_run``, the
+    ``(case, Run, summary)`` for time series (else None)."""
+    from magbearing.run import run_case
+
+    row, case = _prepare(plan, i)
+    if case is None:
+        return row, None
+    run = run_case(case)
+    summary = _finish(row, case, run)
     return row, ((case, run, summary) if keep_run else None)
 
 
@@ -200,6 +217,13 @@ def single_threaded_blas():
 
 def run_chunk(plan: Plan, indices) -> Any:
     """Simulate the runs ``indices`` of the sweep; one Arrow table row per run, in the
-    order given."""
+    order given. The chunk's loops go through the batched core together where they share
+    a structure (``magbearing.run.run_cases``); every row is what :func:`run_one` gives."""
+    from magbearing.run import run_cases
+
     with single_threaded_blas():
-        return rows_to_table(plan, [run_one(plan, int(i))[0] for i in indices])
+        prepared = [_prepare(plan, int(i)) for i in indices]
+        live = [(row, case) for row, case in prepared if case is not None]
+        for (row, case), run in zip(live, run_cases([case for _, case in live])):
+            _finish(row, case, run)
+        return rows_to_table(plan, [row for row, _ in prepared])

@@ -29,10 +29,10 @@ from scipy.linalg import expm
 
 from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.pid import PIDChannel, PIDForm
-from magbearing.kit import Run
+from magbearing.kit import Run, run_simulations
 from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.sim.engine import LoopSetup, Timing
 from magbearing.symbolic.description import Description, SymbolicError
 from magbearing.symbolic.plant import SymbolicPlant, build_plant
 from magbearing.synthesis.place import DesignError
@@ -266,11 +266,15 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
                        closed_loop=loop, design=(form, loops, loop))
 
 
+def simulations(case: MachineCase) -> dict[str, MachineCase]:
+    """The loops of a run: the case alone."""
+    return {"": case}
+
+
 def run_case(case: MachineCase, *, engine: str | None = None,
              progress: Callable[[float], None] | None = None) -> Run:
-    result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
-                      engine=engine or case.scenario.simulation.engine, progress=progress)
-    return Run(result=result)
+    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
+                           progress)
 
 
 def setpoint(case: MachineCase, lp: LoopSpec, t) -> np.ndarray:

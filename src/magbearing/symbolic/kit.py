@@ -100,6 +100,9 @@ class MachineKit:
                  progress: Callable[[float], None] | None = None) -> Run:
         return _case.run_case(case, engine=engine, progress=progress)
 
+    def simulations(self, case) -> dict[str, Any]:
+        return _case.simulations(case)
+
     def summarize(self, case, run: Run) -> dict[str, Any]:
         out = _results.summarize(case, run)
         if self._hooks["summary"] is not None:

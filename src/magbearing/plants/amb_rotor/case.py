@@ -17,10 +17,10 @@ import numpy as np
 from magbearing.analysis.spectrum import angle_locked_amplitudes
 from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.kit import Run
+from magbearing.kit import Run, run_simulations
 from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.sim.engine import LoopSetup, Timing
 from magbearing.symbolic.results import run_summary
 
 from magbearing.plants.amb_rotor import design, physics
@@ -216,19 +216,22 @@ def measured_sensitivity_of(case: AMBCase, res) -> dict[str, Any] | None:
             "speed_rad_s": speed, "periods": int(m // per)}
 
 
-def run_case(case: AMBCase, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> Run:
-    eng = engine or case.scenario.simulation.engine
-    result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
-                      engine=eng, progress=progress)
-    companions = {}
+def simulations(case: AMBCase) -> dict[str, AMBCase]:
+    """The loops of a run: the case, and with ``compare_rejection`` the same case with the
+    unbalance rejection off (companion ``"rejection_off"``)."""
+    sims = {"": case}
     if case.scenario.simulation.compare_rejection and case.form is not None and \
             case.form.im is not None:
         off = dataclasses.replace(case.form, im=None, im_start=math.inf)
-        other = dataclasses.replace(case, form=off, controller=GeneratedController(off))
-        companions["rejection_off"] = simulate(other.plant, other.controller, other.timing,
-                                               other.setup, other.x0, engine=eng)
-    return Run(result=result, companions=companions)
+        sims["rejection_off"] = dataclasses.replace(case, form=off,
+                                                    controller=GeneratedController(off))
+    return sims
+
+
+def run_case(case: AMBCase, *, engine: str | None = None,
+             progress: Callable[[float], None] | None = None) -> Run:
+    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
+                           progress)
 
 
 def _f(v) -> float | None:

@@ -60,6 +60,9 @@ class AMBRotorKit:
                  progress: Callable[[float], None] | None = None) -> Run:
         return _case.run_case(case, engine=engine, progress=progress)
 
+    def simulations(self, case) -> dict[str, Any]:
+        return _case.simulations(case)
+
     def summarize(self, case, run: Run) -> dict[str, Any]:
         return _case.summarize(case, run)
 

@@ -12,7 +12,7 @@ import numpy as np
 
 from magbearing.codegen.sil import GeneratedController
 from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.kit import Run
+from magbearing.kit import Run, run_simulations
 from magbearing.plants.bsm.baseline_design import BSMBaselineDesign, design_bsm_baseline
 from magbearing.plants.bsm.internal_model_design import (BSMInternalModelDesign,
                                                          design_bsm_internal_model)
@@ -20,7 +20,7 @@ from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, 
 from magbearing.plants.bsm.scenario import BSMScenario
 from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.sim.engine import LoopSetup, Timing
 from magbearing.sim.plant import PlantModel
 
 RPM = 2.0 * math.pi / 60.0
@@ -125,19 +125,20 @@ def reference_case(case: Case) -> Case:
                    controller=GeneratedController(form, case.controller.code))
 
 
+def simulations(case: Case) -> dict[str, Case]:
+    """The loops of a run: the case, and for an internal-model case with windows its
+    reference (regulator off), the companion ``"reference"``."""
+    sims = {"": case}
+    if case.scenario.controller.type in ("internal_model", "notch") and case.scenario.window:
+        sims["reference"] = reference_case(case)
+    return sims
+
+
 def run_case(case: Case, *, engine: str | None = None,
              progress: Callable[[float], None] | None = None) -> Run:
-    """Simulate; an internal-model case with windows also runs its reference (regulator
-    off), the companion ``"reference"`` of the returned run."""
-    eng = engine or case.scenario.simulation.engine
-    result = simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
-                      engine=eng, progress=progress)
-    companions = {}
-    if case.scenario.controller.type in ("internal_model", "notch") and case.scenario.window:
-        ref = reference_case(case)
-        companions["reference"] = simulate(ref.plant, ref.controller, ref.timing, ref.setup,
-                                           ref.x0, engine=eng)
-    return Run(result=result, companions=companions)
+    """Simulate the loops of :func:`simulations`."""
+    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
+                           progress)
 
 
 def summarize(case: Case, run: Run) -> dict[str, Any]:

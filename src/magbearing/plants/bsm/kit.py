@@ -22,6 +22,7 @@ class SliceMotorKit:
     build_case = staticmethod(bsm_case.build_case)
     to_control = staticmethod(bsm_control.to_control)
     run_case = staticmethod(bsm_case.run_case)
+    simulations = staticmethod(bsm_case.simulations)
     summarize = staticmethod(bsm_case.summarize)
     figures = staticmethod(bsm_case.figures)
     design_summary = staticmethod(bsm_case.design_summary)

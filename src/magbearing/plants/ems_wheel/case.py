@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from magbearing.codegen.sil import GeneratedController
-from magbearing.kit import Run
+from magbearing.kit import Run, run_simulations
 from magbearing.plants.ems_wheel.controller import EMSControllerForm
 from magbearing.plants.ems_wheel.loops import (LOOPS, LoopModel, alternative_models, analyze,
                                               loop_models, tune_loops)
@@ -28,7 +28,7 @@ from magbearing.plants.ems_wheel.model import (RIM_NODES, EMSPlantInputs, Levita
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing, simulate
+from magbearing.sim.engine import LoopSetup, Timing
 from magbearing.sim.plant import PlantModel
 
 
@@ -141,11 +141,15 @@ def build_case(sc: EMSScenario) -> Case:
                 timing=timing, setup=setup, x0=tuple(float(v) for v in x0))
 
 
+def simulations(case: Case) -> dict[str, Case]:
+    """The loops of a run: the case alone."""
+    return {"": case}
+
+
 def run_case(case: Case, *, engine: str | None = None,
              progress: Callable[[float], None] | None = None) -> Run:
-    return Run(result=simulate(case.plant, case.controller, case.timing, case.setup, case.x0,
-                               engine=engine or case.scenario.simulation.engine,
-                               progress=progress))
+    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
+                           progress)
 
 
 def _overall_loop_verdict(analysis: dict[str, dict]) -> str:

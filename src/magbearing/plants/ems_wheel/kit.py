@@ -23,6 +23,7 @@ class WheelSuspensionKit:
     build_case = staticmethod(ems_case.build_case)
     to_control = staticmethod(ems_control.to_control)
     run_case = staticmethod(ems_case.run_case)
+    simulations = staticmethod(ems_case.simulations)
     @staticmethod
     def summarize(case, run: Run) -> dict:
         """The case's summary (``plants.ems_wheel.case.summarize``) with ``after_settle``
