@@ -20,6 +20,7 @@ This module is the slow, readable twin of ``model.c`` (declared in ``model.h``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -141,6 +142,7 @@ PARAMETER_FIELDS = ("mass", "k_s", "c_s", "k_i", "R", "L", "R_A", "L_A", "k_torq
                     "inertia", "k_load", "clearance")
 
 
+@functools.lru_cache(maxsize=1)
 def _kit_library():
     from magbearing._core.build import load_kit_library
     from magbearing._core.block import core_text
@@ -165,26 +167,27 @@ def c_block_params(kffi, runs: "list[BSMPlantInputs]"):
                              "disturbances; allowed: only amplitude, phase, omega_ref differ")
     cp = kffi.new("bsm_plant_params *")
     cp.n = n
-    keep = [cp]
+    cols = np.empty((len(PARAMETER_FIELDS) + 4 * len(first), n))   # one row per array
+    keep = [cp, cols]
 
-    def column(values):
-        arr = kffi.new("double[]", [float(v) for v in values])
-        keep.append(arr)
-        return arr
+    def column(row: int, values):
+        cols[row] = [float(v) for v in values]
+        return kffi.cast("double *", kffi.from_buffer(cols[row]))
 
-    for name in PARAMETER_FIELDS:
-        setattr(cp, name, column(getattr(r.params, name) for r in runs))
+    for i, name in enumerate(PARAMETER_FIELDS):
+        setattr(cp, name, column(i, (getattr(r.params, name) for r in runs)))
     cp.n_dist = len(first)
     for j, d in enumerate(first):
+        row = len(PARAMETER_FIELDS) + 4 * j
         cp.dist_location[j] = LOCATIONS.index(d.location)
         cp.dist_harmonic[j] = d.harmonic
         cp.dist_speed_squared[j] = int(d.speed_squared)
         cp.dist_t_on[j] = d.t_on
         cp.dist_t_off[j] = d.t_off
-        cp.dist_amplitude[j] = column(r.disturbances[j].amplitude for r in runs)
-        cp.dist_cos_phase[j] = column(math.cos(r.disturbances[j].phase) for r in runs)
-        cp.dist_sin_phase[j] = column(math.sin(r.disturbances[j].phase) for r in runs)
-        cp.dist_omega_ref[j] = column(r.disturbances[j].omega_ref for r in runs)
+        cp.dist_amplitude[j] = column(row, (r.disturbances[j].amplitude for r in runs))
+        cp.dist_cos_phase[j] = column(row + 1, (math.cos(r.disturbances[j].phase) for r in runs))
+        cp.dist_sin_phase[j] = column(row + 2, (math.sin(r.disturbances[j].phase) for r in runs))
+        cp.dist_omega_ref[j] = column(row + 3, (r.disturbances[j].omega_ref for r in runs))
     return cp, keep
 
 
