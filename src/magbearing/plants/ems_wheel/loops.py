@@ -57,6 +57,7 @@ PM_MIN_DEG = 30.0
 GM_MIN_DB = 6.0
 CONFIRM_TOL = 1e-6     # relative: |L| = 1 resp. Im L = 0 at a reported crossing
 REFINE_SPAN = 0.01     # relative: search span around a crossing a method placed inaccurately
+CHECK_POINTS = 400     # log-spaced frequencies on which the crossings of L are counted
 FRD_POINTS = 20000     # grid of python-control's frequency-response fallback
 UNITS = {"z": {"kp": "N/m", "ki": "N/(m s)", "kd": "N s/m"},
          "phi": {"kp": "N m/rad", "ki": "N m/(rad s)", "kd": "N m s/rad"},
@@ -348,9 +349,18 @@ def margins_control(loop: LoopModel, g: PIDGains) -> LoopMargins:
         return pms, gms, missed
 
     # The polynomial method can return spurious roots when L has poles close together
-    # near z = 1 (the integrator and the plant's pole at 1): keep only the crossings that
-    # the transfer function itself confirms.
+    # near z = 1 (the integrator and the plant's pole at 1), or lose one (which it does
+    # depends on the machine's LAPACK): keep only the crossings that the transfer function
+    # itself confirms, and fall back when a grid of L shows more crossings than it kept.
     pms, gms, missed = crossings(L, "poly")
+    grid = np.geomspace(1e-2, w_nyq * (1 - 1e-9), CHECK_POINTS)
+    resp = np.asarray(L(np.exp(1j * grid * loop.ts)), dtype=complex)
+    gain_sign = np.sign(np.abs(resp) - 1.0)
+    phase_sign = np.sign(resp.imag)
+    n_gain = int(np.count_nonzero(gain_sign[1:] * gain_sign[:-1] < 0))
+    n_phase = int(np.count_nonzero((phase_sign[1:] * phase_sign[:-1] < 0)
+                                   & (resp.real[1:] + resp.real[:-1] < 0)))
+    missed = missed or n_gain > len(pms) or n_phase > len(gms)
     if missed:
         omega = np.geomspace(1e-2, w_nyq * (1 - 1e-9), FRD_POINTS)
         pms, gms, _ = crossings(control.frd(L, omega), "frd")
