@@ -106,14 +106,16 @@ BODY void first_harmonic(const bsm_plant_params *restrict p, int j, int sq, int 
     *vy = 0.0 + a * (s * cp + ck * sp);
 }
 
-/* The right-hand side of runs l0 .. l0+m-1 in one pass, with the sin/cos of phi per run.
- * `dist` (known to the compiler at each call) is 0 when no disturbance acts on the
- * currents or the force, else the location + 1 of the single one acting, j, of harmonic
- * +-1 (speed squared or not: `sq`); any other case is rhs_tile's. */
-BODY void rhs_fused(int n, int l0, int m, const double *restrict x, const double *restrict u,
-                    const bsm_plant_params *restrict p, int dist, int sq, int j,
-                    double *restrict dx)
+/* The right-hand side of runs l0 .. l0+m-1. `dist` (known to the compiler at each call):
+ * 0 when no disturbance acts on the currents or the force, 1 (force) or 2 (currents) for a
+ * single one, j, of harmonic +-1 (speed squared or not: `sq`) -- one pass with the sin/cos
+ * of phi inside; 3 for any other case (sin/cos of phi, the disturbance sums, then the
+ * rest: three passes through the scratch arrays, m <= TILE). */
+BODY void rhs_part(int n, double t, int l0, int m, const double *restrict x,
+                   const double *restrict u, const bsm_plant_params *restrict p, int dist,
+                   int sq, int j, double *restrict dx)
 {
+    double c1a[TILE], s1a[TILE], d[3][2][TILE];   /* for dist == 3 only */
     const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
     const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
     const double *restrict py = x + 4 * n + l0, *restrict phi = x + 5 * n + l0;
@@ -132,10 +134,19 @@ BODY void rhs_fused(int n, int l0, int m, const double *restrict x, const double
     double *restrict d5 = dx + 5 * n + l0, *restrict d6 = dx + 6 * n + l0;
     double *restrict d7 = dx + 7 * n + l0, *restrict d8 = dx + 8 * n + l0;
     int l;
+    if (dist == 3) {
+        for (l = 0; l < m; l++) mb_sincos(phi[l], &s1a[l], &c1a[l]);
+        disturbances(p, t, l0, m, c1a, s1a, w, 3, d);   /* force and current ones */
+    }
 #pragma GCC ivdep
     for (l = 0; l < m; l++) {
         double c1, s1, f_x = 0.0, f_y = 0.0, e_x = 0.0, e_y = 0.0;
-        mb_sincos(phi[l], &s1, &c1);
+        if (dist == 3) {
+            c1 = c1a[l]; s1 = s1a[l];
+            f_x = d[0][0][l]; f_y = d[0][1][l]; e_x = d[1][0][l]; e_y = d[1][1][l];
+        } else {
+            mb_sincos(phi[l], &s1, &c1);
+        }
         const double c2 = c1 * c1 - s1 * s1, s2 = 2.0 * s1 * c1;
         const double om = w[l];
         if (dist == 1) first_harmonic(p, j, sq, l0 + l, c1, s1, om, &f_x, &f_y);
@@ -156,55 +167,6 @@ BODY void rhs_fused(int n, int l0, int m, const double *restrict x, const double
     }
 }
 
-/* The right-hand side of runs l0 .. l0+m-1 (m <= TILE) with any disturbances: sin/cos of
- * phi, then the disturbance sums, then the rest, in three passes. */
-BODY void rhs_tile(int n, double t, int l0, int m, const double *restrict x,
-                   const double *restrict u, const bsm_plant_params *restrict p,
-                   double *restrict dx)
-{
-    double c1[TILE], s1[TILE], d[3][2][TILE];
-    const double *restrict phi = x + 5 * n + l0, *restrict w = x + 8 * n + l0;
-    int l;
-    for (l = 0; l < m; l++) mb_sincos(phi[l], &s1[l], &c1[l]);
-    disturbances(p, t, l0, m, c1, s1, w, 3, d);   /* force and current ones */
-    {
-        const double *restrict i_x = x + l0, *restrict i_y = x + n + l0;
-        const double *restrict i_m = x + 2 * n + l0, *restrict px = x + 3 * n + l0;
-        const double *restrict py = x + 4 * n + l0, *restrict v_x = x + 6 * n + l0;
-        const double *restrict v_y = x + 7 * n + l0;
-        const double *restrict u_x = u + l0, *restrict u_y = u + n + l0;
-        const double *restrict u_m = u + 2 * n + l0;
-        const double *restrict R = p->R + l0, *restrict L = p->L + l0;
-        const double *restrict ki = p->k_i + l0, *restrict ks = p->k_s + l0;
-        const double *restrict cs = p->c_s + l0, *restrict mass = p->mass + l0;
-        const double *restrict R_A = p->R_A + l0, *restrict L_A = p->L_A + l0;
-        const double *restrict k_emf = p->k_emf + l0, *restrict k_t = p->k_torque + l0;
-        const double *restrict k_load = p->k_load + l0, *restrict J = p->inertia + l0;
-        double *restrict d0 = dx + l0, *restrict d1 = dx + n + l0, *restrict d2 = dx + 2 * n + l0;
-        double *restrict d3 = dx + 3 * n + l0, *restrict d4 = dx + 4 * n + l0;
-        double *restrict d5 = dx + 5 * n + l0, *restrict d6 = dx + 6 * n + l0;
-        double *restrict d7 = dx + 7 * n + l0, *restrict d8 = dx + 8 * n + l0;
-#pragma GCC ivdep
-        for (l = 0; l < m; l++) {
-            const double c2 = c1[l] * c1[l] - s1[l] * s1[l], s2 = 2.0 * s1[l] * c1[l];
-            const double om = w[l];
-            d0[l] = (u_x[l] - R[l] * i_x[l] - ki[l] * v_x[l]) / L[l];
-            d1[l] = (u_y[l] - R[l] * i_y[l] - ki[l] * v_y[l]) / L[l];
-            d2[l] = (u_m[l] - R_A[l] * i_m[l] - k_emf[l] * om) / L_A[l];
-            d3[l] = v_x[l];
-            d4[l] = v_y[l];
-            d5[l] = om;
-            d6[l] = (ki[l] * (i_x[l] + d[1][0][l])
-                     + ks[l] * ((1.0 + cs[l] * c2) * px[l] + cs[l] * s2 * py[l])
-                     + d[0][0][l]) / mass[l];
-            d7[l] = (ki[l] * (i_y[l] + d[1][1][l])
-                     + ks[l] * (cs[l] * s2 * px[l] + (1.0 - cs[l] * c2) * py[l])
-                     + d[0][1][l]) / mass[l];
-            d8[l] = (k_t[l] * i_m[l] - k_load[l] * om * fabs(om)) / J[l];
-        }
-    }
-}
-
 /* Which disturbances act is decided once per call (t is the block's); the common cases
  * (none, or a single one of harmonic +-1) take one pass over the runs. */
 BODY void rhs_kernel(int n, double t, const double *restrict x, const double *restrict u,
@@ -213,19 +175,19 @@ BODY void rhs_kernel(int n, double t, const double *restrict x, const double *re
     const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
     int j, l0;
     const int count = acting_at(p, t, 3, &j);
-    if (count == 0) rhs_fused(n, 0, n, x, u, p, 0, 0, 0, dx);
+    if (count == 0) rhs_part(n, t, 0, n, x, u, p, 0, 0, 0, dx);
     else if (count == 1 && abs(p->dist_harmonic[j]) == 1) {
         const int where = p->dist_location[j] + 1;
         if (p->dist_speed_squared[j]) {
-            if (where == 1) rhs_fused(n, 0, n, x, u, p, 1, 1, j, dx);
-            else rhs_fused(n, 0, n, x, u, p, 2, 1, j, dx);
+            if (where == 1) rhs_part(n, t, 0, n, x, u, p, 1, 1, j, dx);
+            else rhs_part(n, t, 0, n, x, u, p, 2, 1, j, dx);
         } else {
-            if (where == 1) rhs_fused(n, 0, n, x, u, p, 1, 0, j, dx);
-            else rhs_fused(n, 0, n, x, u, p, 2, 0, j, dx);
+            if (where == 1) rhs_part(n, t, 0, n, x, u, p, 1, 0, j, dx);
+            else rhs_part(n, t, 0, n, x, u, p, 2, 0, j, dx);
         }
     } else
         for (l0 = 0; l0 < n; l0 += TILE)
-            rhs_tile(n, t, l0, n - l0 < TILE ? n - l0 : TILE, x, u, p, dx);
+            rhs_part(n, t, l0, n - l0 < TILE ? n - l0 : TILE, x, u, p, 3, 0, 0, dx);
 }
 
 /* The measured values of runs l0 .. l0+m-1. `dist`: 0 when no measurement disturbance
