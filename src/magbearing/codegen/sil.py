@@ -97,10 +97,7 @@ class SILLibrary:
 
     def new_instance(self, values) -> tuple[object, object]:
         """(state, config) buffers initialized with the run-time ``values``."""
-        state = self.ffi.new("char[]", int(self._fn["state_size"]()))
-        config = self.ffi.new("char[]", int(self._fn["config_size"]()))
-        vals = self.ffi.new("double[]", [float(v) for v in values] or [0.0])
-        self._fn["init"](state, config, vals)
+        state, config, _size = self.new_instances(values, 1)
         return state, config
 
     def new_instances(self, values, n: int) -> tuple[object, object, int]:
@@ -177,19 +174,11 @@ class GeneratedController:
         return self._library
 
     def c_binding(self, ffi, lib) -> ControllerBinding:
-        sil = self.library()
-        state, config = sil.new_instance(self.form.sil_config())
-        ctrl = ffi.new("mb_controller *")
-        ctrl.step = ffi.cast("mb_step_fn", sil.step_address())
-        ctrl.state = ffi.cast("void *", sil.address(state))
-        ctrl.config = ffi.cast("void *", sil.address(config))
-        names = tuple(self.form.counter_names)
-        return ControllerBinding(descriptor=ctrl, keepalive=(state, config, sil),
-                                 counters=lambda: sil.counters(state, names))
+        return self.c_bindings(ffi, lib, 1)[0]
 
     def c_bindings(self, ffi, lib, n: int) -> list[ControllerBinding]:
-        """``n`` independent compiled instances at once (the batched core): the same as
-        ``n`` calls of :meth:`c_binding`, with the states allocated in one buffer."""
+        """``n`` independent compiled instances at once (the batched core), their states
+        in one buffer: each what :meth:`c_binding` gives."""
         sil = self.library()
         states, config, size = sil.new_instances(self.form.sil_config(), n)
         step = ffi.cast("mb_step_fn", sil.step_address())
