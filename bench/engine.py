@@ -14,6 +14,8 @@ sampled at 10 kHz, +-24 V saturation, RK4 with 4 substeps per sample, 1.0 s simu
 * C floor       bench/c_floor.c: the same loop hand-written in one C function with
                  compile-time constants (it times itself with CLOCK_MONOTONIC); engine and
                  floor runs are interleaved so that both see the same machine load
+                 (each round: 3 engine runs, 3 floor runs; each side's round time is the
+                 median of its 3)
 
 Accuracy: the engine's positions against the oracle (the engine's Python path with
 DOP853 at rtol 1e-13 per sample), and the C floor's final state against the engine's.
@@ -198,15 +200,20 @@ def run_c_floor(exe: Path, loop, repeats: int) -> dict:
             "max_abs_x": float(vals["max_abs_x"][0])}
 
 
+PER_ROUND = 3   # runs of each side per round; the round's time is their median
+
+
 def engine_vs_floor(loop, rounds: int, tmp: Path, substeps: int = SUBSTEPS, defines=()):
-    """Interleaved rounds (one engine run, one floor process of 3 runs) so that both see
-    the same load on a shared machine. Returns (engine median, floor median of the
-    per-round medians, last engine result, last floor report)."""
+    """Interleaved rounds (PER_ROUND engine runs, one floor process of PER_ROUND runs) so
+    that both see the same load on a shared machine, and both sides' round time is the
+    median of PER_ROUND runs: a burst of load from outside that hits one run of a round is
+    filtered alike on both sides. Returns (median over the rounds of the engine's and of
+    the floor's round times, last engine result, last floor report)."""
     exe = build_c_floor(loop, tmp, substeps, defines)
     te, tf = [], []
     for _ in range(rounds):
-        t, _, res = median_time(lambda: engine_run(loop, substeps=substeps), 1)
-        fl = run_c_floor(exe, loop, 3)
+        t, _, res = median_time(lambda: engine_run(loop, substeps=substeps), PER_ROUND)
+        fl = run_c_floor(exe, loop, PER_ROUND)
         te.append(t)
         tf.append(fl["median_s"])
     return statistics.median(te), statistics.median(tf), res, fl
@@ -251,6 +258,9 @@ def main(argv=None) -> int:
     n = int(round(T_END / TS))
     print(f"BSM closed loop: Ts = {TS * 1e6:.0f} us, {n} samples ({T_END} s), RK4 x{SUBSTEPS}; "
           f"peers simulate {peer_t} s" + (f", times x{scale:.0f}" if a.quick else ""))
+    from threadpoolctl import threadpool_limits
+
+    threadpool_limits(limits=1, user_api="blas")   # idle BLAS threads would spin on the cores
     loop = build_loop()
     load_start = os.getloadavg()[0]
 
@@ -258,8 +268,10 @@ def main(argv=None) -> int:
     with tempfile.TemporaryDirectory(prefix="mb_bench_") as tmpdir:
         tmp = Path(tmpdir)
         t_eng, t_floor, res, fl = engine_vs_floor(loop, fast, tmp)
-        print(f"engine (compiled core)      {t_eng * 1e3:10.3f} ms  (median of {fast})")
-        print(f"C floor (c_floor.c)         {t_floor * 1e3:10.3f} ms  (median of {fast} x 3, "
+        print(f"engine (compiled core)      {t_eng * 1e3:10.3f} ms  (median of {fast} x "
+              f"{PER_ROUND})")
+        print(f"C floor (c_floor.c)         {t_floor * 1e3:10.3f} ms  (median of {fast} x "
+              f"{PER_ROUND}, "
               f"gcc {' '.join(CFLAGS[:3])})")
         breakdown = run_breakdown(loop, fast, tmp) if a.breakdown else {}
     # the floor's final state x(t_N) is the state the engine logs at sample N of a longer run
