@@ -208,7 +208,9 @@ def engine_vs_floor(loop, rounds: int, tmp: Path, substeps: int = SUBSTEPS, defi
     that both see the same load on a shared machine, and both sides' round time is the
     median of PER_ROUND runs: a burst of load from outside that hits one run of a round is
     filtered alike on both sides. Returns (median over the rounds of the engine's and of
-    the floor's round times, last engine result, last floor report)."""
+    the floor's round times, last engine result, last floor report, median over the rounds
+    of the round's engine time / floor time: each ratio pairs the two sides in the same
+    state of the machine)."""
     exe = build_c_floor(loop, tmp, substeps, defines)
     te, tf = [], []
     for _ in range(rounds):
@@ -216,7 +218,8 @@ def engine_vs_floor(loop, rounds: int, tmp: Path, substeps: int = SUBSTEPS, defi
         fl = run_c_floor(exe, loop, PER_ROUND)
         te.append(t)
         tf.append(fl["median_s"])
-    return statistics.median(te), statistics.median(tf), res, fl
+    ratio = statistics.median(e / f for e, f in zip(te, tf))
+    return statistics.median(te), statistics.median(tf), res, fl, ratio
 
 
 def run_breakdown(loop, fast: int, tmp: Path) -> dict:
@@ -267,12 +270,14 @@ def main(argv=None) -> int:
     engine_run(loop)                                   # warm-up: builds/loads the C core
     with tempfile.TemporaryDirectory(prefix="mb_bench_") as tmpdir:
         tmp = Path(tmpdir)
-        t_eng, t_floor, res, fl = engine_vs_floor(loop, fast, tmp)
+        t_eng, t_floor, res, fl, r_floor = engine_vs_floor(loop, fast, tmp)
         print(f"engine (compiled core)      {t_eng * 1e3:10.3f} ms  (median of {fast} x "
               f"{PER_ROUND})")
         print(f"C floor (c_floor.c)         {t_floor * 1e3:10.3f} ms  (median of {fast} x "
               f"{PER_ROUND}, "
               f"gcc {' '.join(CFLAGS[:3])})")
+        print(f"engine / C floor            {r_floor:10.3f}     (median of the {fast} rounds' "
+              f"ratios)")
         breakdown = run_breakdown(loop, fast, tmp) if a.breakdown else {}
     # the floor's final state x(t_N) is the state the engine logs at sample N of a longer run
     x_end = engine_run(loop, t_end=(n + 1) * TS).states.data[n]
@@ -311,7 +316,7 @@ def main(argv=None) -> int:
     out = {
         "ratio_vs_python_control": t_pc / t_eng,
         "ratio_vs_solve_ivp": t_ivp / t_eng,
-        "ratio_vs_c_floor": t_eng / t_floor,
+        "ratio_vs_c_floor": r_floor,
         "max_position_deviation_m": dev,
         "engine_s": t_eng, "python_control_s": t_pc, "solve_ivp_s": t_ivp,
         "c_floor_s": t_floor, "oracle_s": t_or,
@@ -323,7 +328,7 @@ def main(argv=None) -> int:
         "c_floor_final_state_rel_deviation": floor_rel,
         "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
         "targets_met": {"ratio_vs_python_control": t_pc / t_eng >= 300,
-                        "ratio_vs_c_floor": t_eng / t_floor <= 1.5,
+                        "ratio_vs_c_floor": r_floor <= 1.5,
                         "max_position_deviation_m": dev <= 1e-9},
     }
     if breakdown:

@@ -20,7 +20,10 @@ double mb_quantize(double v, int bits, double lo, double hi)
     return mb_quantize_inline(v, bits, lo, hi);
 }
 
-static void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
+/* Scalar on purpose: vector loads of k1..k4 right after the plant's scalar stores of them
+ * cannot be forwarded from the store buffer and stall; for the few states of a plant the
+ * scalar loops are faster (the same values: element-wise, no reassociation). */
+static __attribute__((optimize("no-tree-vectorize"))) void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
                      double *k1, double *k2, double *k3, double *k4, double *xt)
 {
     int n = pl->nx, i;
