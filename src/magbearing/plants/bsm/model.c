@@ -275,18 +275,21 @@ KERNEL void bsm_event_block(int n, double t, const double *x, const void *p, dou
     event_kernel(n, t, x, p, g);
 }
 
-/* the single-run engine's entry points: the block of one */
-KERNEL void bsm_rhs(double t, const double *x, const double *u, const void *p, double *dx)
+/* the single-run engine's entry points: the block of one, scalar (the engine stores the
+ * state one value at a time just before; a vector load of two of them cannot be forwarded
+ * from the store buffer and stalls) */
+#define SINGLE __attribute__((optimize("no-trapping-math,no-math-errno,no-tree-slp-vectorize")))
+SINGLE void bsm_rhs(double t, const double *x, const double *u, const void *p, double *dx)
 {
     rhs_kernel(1, t, x, u, p, dx);
 }
 
-KERNEL void bsm_output(double t, const double *x, const double *u, const void *p, double *y)
+SINGLE void bsm_output(double t, const double *x, const double *u, const void *p, double *y)
 {
     output_kernel(1, t, x, u, p, y);
 }
 
-KERNEL double bsm_event(double t, const double *x, const void *p)
+SINGLE double bsm_event(double t, const double *x, const void *p)
 {
     double g;
     event_kernel(1, t, x, p, &g);
