@@ -69,11 +69,18 @@ def check_value(where: str, value: Any, meta: dict) -> float | int:
     return int(v) if meta["integer"] else v
 
 
+@functools.lru_cache(maxsize=None)
+def _fields(cls: type) -> tuple[tuple[str, dict[str, Any]], ...]:
+    """(name, metadata) of each field of a parameter dataclass, read once per class (a sweep
+    builds thousands of parameter objects); the metadata dicts are not to be changed."""
+    return tuple((f.name, dict(f.metadata)) for f in dataclasses.fields(cls))
+
+
 def validate_dataclass(obj: Any, prefix: str = "") -> None:
     """Check every field of a parameter dataclass against its declared range."""
-    for f in dataclasses.fields(obj):
-        if "unit" in f.metadata:
-            check_value(f"{prefix}{f.name}", getattr(obj, f.name), dict(f.metadata))
+    for name, meta in _fields(type(obj)):
+        if "unit" in meta:
+            check_value(f"{prefix}{name}", getattr(obj, name), meta)
 
 
 def unknown_key_message(where: str, key: str, known: list[str]) -> str:
@@ -85,15 +92,16 @@ def unknown_key_message(where: str, key: str, known: list[str]) -> str:
 
 def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
     """Build a frozen params dataclass from a mapping, validating names and ranges."""
-    known = [f.name for f in dataclasses.fields(cls)]  # type: ignore[arg-type]
+    fields = _fields(cls)
+    known = [name for name, _ in fields]
     for key in values:
         if key not in known:
             raise ParameterError(unknown_key_message(where, key, known))
     out = {}
-    for f in dataclasses.fields(cls):  # type: ignore[arg-type]
-        if f.name not in values:
-            raise ParameterError(f"{where}{f.name}: missing; allowed: {allowed_range(dict(f.metadata))}")
-        out[f.name] = check_value(f"{where}{f.name}", values[f.name], dict(f.metadata))
+    for name, meta in fields:
+        if name not in values:
+            raise ParameterError(f"{where}{name}: missing; allowed: {allowed_range(meta)}")
+        out[name] = check_value(f"{where}{name}", values[name], meta)
     return cls(**out)
 
 
