@@ -23,8 +23,9 @@ double mb_quantize(double v, int bits, double lo, double hi)
 /* Scalar on purpose: vector loads of k1..k4 right after the plant's scalar stores of them
  * cannot be forwarded from the store buffer and stall; for the few states of a plant the
  * scalar loops are faster (the same values: element-wise, no reassociation). */
-static __attribute__((optimize("no-tree-vectorize"))) void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
-                     double *k1, double *k2, double *k3, double *k4, double *xt)
+static __attribute__((optimize("no-tree-vectorize")))
+void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
+              double *k1, double *k2, double *k3, double *k4, double *xt)
 {
     int n = pl->nx, i;
     pl->rhs(t, x, u, pl->params, k1);
