@@ -126,11 +126,19 @@ def test_the_lock_refuses_a_second_writer(tmp_path, capsys):
         pass
 
 
+def _default_sigint() -> None:
+    # a test run started in the background of a non-interactive shell inherits SIGINT
+    # ignored, and so would the run under test (Python keeps an ignored SIGINT ignored);
+    # the run starts as it does from a terminal
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _start_slow_run(tmp_path: Path, out: Path) -> subprocess.Popen:
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen([sys.executable, "-m", "magbearing", "run",
                              _write(tmp_path, SLOW, "slow.toml"), "--out", str(out)],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                            preexec_fn=_default_sigint)
 
 
 def _wait_for_progress(proc: subprocess.Popen) -> bytes:
