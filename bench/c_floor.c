@@ -17,8 +17,10 @@
  * step (templates/bsm.c.j2 with named constants), with the trigonometry done as cheaply as
  * the physics allows: one sin/cos of the rotor angle per plant evaluation and per
  * controller step (mb_sincos.h, as the kit's kernels), 2 phi by the double angle, the
- * disturbance harmonic by rotation. The trajectory agrees with the engine to rounding
- * (the generated controller evaluates sin/cos of 2 phi directly).
+ * disturbance harmonic by rotation; a division by a constant is a multiplication by its
+ * reciprocal, folded at compile time (it differs from the division by rounding only).
+ * The trajectory agrees with the engine to rounding (the generated controller evaluates
+ * sin/cos of 2 phi directly).
  *
  * Usage: c_floor repetitions x0_0 .. x0_8   prints the median wall time of one run of
  * N_SAMPLES samples, the final state x(t_N) and max |x| of the last run.
@@ -55,17 +57,19 @@ INLINE void rhs(const double *x, const double *u, double *dx)
         ck = c;
     }
     const double cp = cos(D_PHASE), sp = sin(D_PHASE);      /* folded by the compiler */
-    const double r = w / D_WREF, a = D_AMP * (r * r);
+    const double r = w * (1.0 / D_WREF), a = D_AMP * (r * r);
     const double f_x = a * (ck * cp - sk * sp), f_y = a * (sk * cp + ck * sp);
-    dx[0] = (u[0] - P_R * x[0] - P_KI * x[6]) / P_L;
-    dx[1] = (u[1] - P_R * x[1] - P_KI * x[7]) / P_L;
-    dx[2] = (u[2] - P_RA * x[2] - P_KE * w) / P_LA;
+    dx[0] = (u[0] - P_R * x[0] - P_KI * x[6]) * (1.0 / P_L);
+    dx[1] = (u[1] - P_R * x[1] - P_KI * x[7]) * (1.0 / P_L);
+    dx[2] = (u[2] - P_RA * x[2] - P_KE * w) * (1.0 / P_LA);
     dx[3] = x[6];
     dx[4] = x[7];
     dx[5] = w;
-    dx[6] = (P_KI * x[0] + P_KS * ((1.0 + P_CS * c2) * x[3] + P_CS * s2 * x[4]) + f_x) / P_MASS;
-    dx[7] = (P_KI * x[1] + P_KS * (P_CS * s2 * x[3] + (1.0 - P_CS * c2) * x[4]) + f_y) / P_MASS;
-    dx[8] = (P_KT * x[2] - P_KL * w * fabs(w)) / P_J;
+    dx[6] = (P_KI * x[0] + P_KS * ((1.0 + P_CS * c2) * x[3] + P_CS * s2 * x[4]) + f_x)
+            * (1.0 / P_MASS);
+    dx[7] = (P_KI * x[1] + P_KS * (P_CS * s2 * x[3] + (1.0 - P_CS * c2) * x[4]) + f_y)
+            * (1.0 / P_MASS);
+    dx[8] = (P_KT * x[2] - P_KL * w * fabs(w)) * (1.0 / P_J);
 }
 
 INLINE double clip(double v)
@@ -76,8 +80,11 @@ INLINE double clip(double v)
     return v;
 }
 
-/* One run of N_SAMPLES samples from x0; x receives the final state x(t_N). Returns max |x|. */
-static __attribute__((noinline)) double run(const double *x0, double *x)
+/* One run of N_SAMPLES samples from x0; x receives the final state x(t_N). Returns max |x|.
+ * Not vectorized: a vector load of stage values that scalar stores wrote just before
+ * cannot be forwarded from the store buffer and stalls (scalar: 14 % faster here). */
+static __attribute__((noinline, optimize("no-tree-vectorize"))) double run(const double *x0,
+                                                                           double *x)
 {
     const double h = TS / SUBSTEPS, two_pi = 6.283185307179586;
     double xi[2][NXI] = {{0.0}}, sigma = 0.0, u[3], max_x = 0.0;
