@@ -16,7 +16,8 @@
 /* no-trapping-math and no-math-errno let the loops over runs vectorize (branch-free
  * selects, sqrt without errno); they change no value: the code neither tests
  * floating-point exceptions nor reads errno */
-#define KERNEL __attribute__((optimize("no-trapping-math,no-math-errno")))
+#define KERNEL_FLAGS "no-trapping-math,no-math-errno"
+#define KERNEL __attribute__((optimize(KERNEL_FLAGS)))
 #define TILE 128    /* runs per pass through the scratch arrays */
 /* the kernels' bodies, inlined into the block entry points (n at run time, loops over the
  * runs vectorized) and into the single-run ones (n = 1 known to the compiler, the loops
@@ -278,7 +279,7 @@ KERNEL void bsm_event_block(int n, double t, const double *x, const void *p, dou
 /* the single-run engine's entry points: the block of one, scalar (the engine stores the
  * state one value at a time just before; a vector load of two of them cannot be forwarded
  * from the store buffer and stalls) */
-#define SINGLE __attribute__((optimize("no-trapping-math,no-math-errno,no-tree-slp-vectorize")))
+#define SINGLE __attribute__((optimize(KERNEL_FLAGS, "no-tree-slp-vectorize")))
 SINGLE void bsm_rhs(double t, const double *x, const double *u, const void *p, double *dx)
 {
     rhs_kernel(1, t, x, u, p, dx);

@@ -245,6 +245,11 @@ def closed_loop_poles(loop: LoopModel, g: PIDGains) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- margins
+def _log_grid(loop: LoopModel, points: int) -> np.ndarray:
+    """``points`` log-spaced frequencies (rad/s) from 0.01 rad/s to just below Nyquist."""
+    return np.geomspace(1e-2, math.pi / loop.ts * (1 - 1e-9), points)
+
+
 def _crossings(fun, w: np.ndarray) -> list[float]:
     v = fun(w)
     idx = np.where(np.sign(v[:-1]) * np.sign(v[1:]) < 0)[0]
@@ -255,7 +260,7 @@ def _crossings(fun, w: np.ndarray) -> list[float]:
 def margins_dense(loop: LoopModel, g: PIDGains, *, n: int = 4000) -> LoopMargins:
     """Margins from the frequency response on a dense log grid, crossings refined by
     Brent's method (independent of python-control)."""
-    w = np.geomspace(1e-2, math.pi / loop.ts * (1 - 1e-9), n)
+    w = _log_grid(loop, n)
 
     def L(x):
         return pid_response(g, loop.ts, x) * loop.response(x)
@@ -353,7 +358,7 @@ def margins_control(loop: LoopModel, g: PIDGains) -> LoopMargins:
     # depends on the machine's LAPACK): keep only the crossings that the transfer function
     # itself confirms, and fall back when a grid of L shows more crossings than it kept.
     pms, gms, missed = crossings(L, "poly")
-    grid = np.geomspace(1e-2, w_nyq * (1 - 1e-9), CHECK_POINTS)
+    grid = _log_grid(loop, CHECK_POINTS)
     resp = np.asarray(L(np.exp(1j * grid * loop.ts)), dtype=complex)
     gain_sign = np.sign(np.abs(resp) - 1.0)
     phase_sign = np.sign(resp.imag)
@@ -362,8 +367,7 @@ def margins_control(loop: LoopModel, g: PIDGains) -> LoopMargins:
                                    & (resp.real[1:] + resp.real[:-1] < 0)))
     missed = missed or n_gain > len(pms) or n_phase > len(gms)
     if missed:
-        omega = np.geomspace(1e-2, w_nyq * (1 - 1e-9), FRD_POINTS)
-        pms, gms, _ = crossings(control.frd(L, omega), "frd")
+        pms, gms, _ = crossings(control.frd(L, _log_grid(loop, FRD_POINTS)), "frd")
     return _assemble(pms, gms, closed_loop_poles(loop, g))
 
 
