@@ -13,7 +13,7 @@ import functools
 from importlib import resources
 
 BATCH_HEADERS = ("magbearing.h", "batch.h")
-BATCH_SOURCES = ("engine.c", "batch.c", "quantize.h")
+BATCH_SOURCES = ("engine.c", "batch.c", "quantize.h", "mb_advance.h")
 
 
 def core_text(name: str) -> str:

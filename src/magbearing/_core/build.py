@@ -33,7 +33,7 @@ from pathlib import Path
 
 from cffi import FFI
 
-CORE_SOURCES = ("engine.c", "quantize.h")   # .h: written beside the sources, not compiled
+CORE_SOURCES = ("engine.c", "quantize.h", "mb_advance.h")   # .h: beside the sources
 CORE_HEADER = "magbearing.h"
 # -ffp-contract=off: no fused multiply-add, so the compiled code rounds as its Python twin.
 # On x86-64, -mprefer-vector-width=256: some -march=native tunings (AMD Zen 1) default to
@@ -245,7 +245,8 @@ def load_kit_library(package: str, headers: tuple[str, ...], sources: tuple[str,
 def plant_descriptor(ffi, kit_ffi, kit_lib, *, prefix: str, params, nx: int, nu: int, ny: int,
                      event: bool = True):
     """The core's ``mb_plant`` pointing at a kit library's ``PREFIX_rhs``, ``PREFIX_output``
-    and (``event``) ``PREFIX_event``, with ``params`` (a struct of the kit's ffi)."""
+    and (``event``) ``PREFIX_event``, with ``params`` (a struct of the kit's ffi); also at
+    ``PREFIX_advance`` where the kit has one (the fused loop of ``mb_advance.h``)."""
 
     def address(obj) -> int:
         return int(kit_ffi.cast("uintptr_t", obj))
@@ -257,4 +258,6 @@ def plant_descriptor(ffi, kit_ffi, kit_lib, *, prefix: str, params, nx: int, nu:
     plant.event = (ffi.cast("mb_event_fn", address(getattr(kit_lib, f"{prefix}_event")))
                    if event else ffi.NULL)
     plant.params = ffi.cast("void *", address(params))
+    if hasattr(kit_lib, f"{prefix}_advance"):
+        plant.advance = ffi.cast("mb_advance_fn", address(getattr(kit_lib, f"{prefix}_advance")))
     return plant

@@ -5,8 +5,9 @@
  *   quantized by the ADC. The controller maps y_k to a command, which is saturated and
  *   quantized by the DAC, and held (zero-order hold) from t_k (delay 0) or from t_k + ts
  *   (delay 1). The plant is integrated from t_k to t_k+1 by `substeps` classical RK4
- *   steps. The event function is checked after each RK4 step; at a sign change the event
- *   time is interpolated linearly and the run stops. A non-finite state stops the run as
+ *   steps (mb_advance.h: through the plant's pointers, or the plant's fused `advance`).
+ *   The event function is checked after each RK4 step; at a sign change the event time is
+ *   interpolated linearly and the run stops. A non-finite state stops the run as
  *   diverged. Faults (cfg->faults, magbearing.sim.faults) change the readings before and
  *   after the ADC and the input applied to the plant.
  * The engine knows no specific plant or controller: it calls them through pointers. */
@@ -14,28 +15,23 @@
 #include <string.h>
 #include "magbearing.h"
 #include "quantize.h"
+#include "mb_advance.h"
 
 double mb_quantize(double v, int bits, double lo, double hi)
 {
     return mb_quantize_inline(v, bits, lo, hi);
 }
 
-/* Scalar on purpose: vector loads of k1..k4 right after the plant's scalar stores of them
- * cannot be forwarded from the store buffer and stall; for the few states of a plant the
- * scalar loops are faster (the same values: element-wise, no reassociation). */
-static __attribute__((optimize("no-tree-vectorize")))
-void rk4_step(const mb_plant *pl, double t, double h, double *x, const double *u,
-              double *k1, double *k2, double *k3, double *k4, double *xt)
+/* The plant through its pointers (a kit without a fused `advance`). Scalar on purpose:
+ * vector loads of k1..k4 right after the plant's scalar stores of them cannot be forwarded
+ * from the store buffer and stall; for the few states of a plant the scalar loops are
+ * faster (the same values: element-wise, no reassociation). */
+static __attribute__((noinline, optimize("no-tree-vectorize")))
+int advance_generic(const mb_plant *pl, double tk, double h, int substeps, double *x,
+                    const double *u, double *work, double *t_x, double *t_event)
 {
-    int n = pl->nx, i;
-    pl->rhs(t, x, u, pl->params, k1);
-    for (i = 0; i < n; i++) xt[i] = x[i] + 0.5 * h * k1[i];
-    pl->rhs(t + 0.5 * h, xt, u, pl->params, k2);
-    for (i = 0; i < n; i++) xt[i] = x[i] + 0.5 * h * k2[i];
-    pl->rhs(t + 0.5 * h, xt, u, pl->params, k3);
-    for (i = 0; i < n; i++) xt[i] = x[i] + h * k3[i];
-    pl->rhs(t + h, xt, u, pl->params, k4);
-    for (i = 0; i < n; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+    return mb_advance_inline(pl->rhs, pl->event, pl->params, pl->nx, tk, h, substeps, x, u,
+                             work, t_x, t_event);
 }
 
 /* Sensor faults of sample k on the readings y, in table order: every kind but STUCK
@@ -105,11 +101,10 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
            mb_run_state *rs, mb_log *log, long k_stop, double *work)
 {
     const int nx = pl->nx, nu = pl->nu, ny = pl->ny;
-    double *k1 = work, *k2 = k1 + nx, *k3 = k2 + nx, *k4 = k3 + nx, *xt = k4 + nx;
-    double *y = xt + nx, *u = y + ny;
+    double *stages = work, *y = stages + 5 * nx, *u = y + ny;   /* stages: mb_advance.h */
     const double h = cfg->ts / cfg->substeps;
     long k;
-    int i, s;
+    int i;
     if (k_stop > cfg->n_samples) k_stop = cfg->n_samples;
     for (k = rs->k; k < k_stop; k++) {
         const double tk = (double)k * cfg->ts;
@@ -162,25 +157,12 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
         rs->k = k + 1;
         /* plant between samples */
         {
-            double g_prev = pl->event ? pl->event(tk, rs->x, pl->params) : 1.0;
-            for (s = 0; s < cfg->substeps; s++) {
-                double ta = tk + s * h;
-                rk4_step(pl, ta, h, rs->x, u_in, k1, k2, k3, k4, xt);
-                rs->t = tk + (s + 1) * h;
-                for (i = 0; i < nx; i++) {
-                    if (!isfinite(rs->x[i])) { rs->status = 2; rs->t_event = rs->t; return 2; }
-                }
-                if (pl->event) {
-                    double g = pl->event(rs->t, rs->x, pl->params);
-                    if (g <= 0.0) {
-                        double frac = (g_prev > 0.0) ? g_prev / (g_prev - g) : 0.0;
-                        rs->status = 1;
-                        rs->t_event = ta + frac * h;
-                        return 1;
-                    }
-                    g_prev = g;
-                }
-            }
+            const int st = pl->advance
+                ? pl->advance(tk, h, cfg->substeps, rs->x, u_in, pl->params, stages, &rs->t,
+                              &rs->t_event)
+                : advance_generic(pl, tk, h, cfg->substeps, rs->x, u_in, stages, &rs->t,
+                                  &rs->t_event);
+            if (st) { rs->status = st; return st; }
             rs->t = (double)(k + 1) * cfg->ts;
         }
     }

@@ -8,6 +8,9 @@
 typedef void (*mb_rhs_fn)(double t, const double *x, const double *u, const void *p, double *dx);
 typedef void (*mb_output_fn)(double t, const double *x, const double *u, const void *p, double *y);
 typedef double (*mb_event_fn)(double t, const double *x, const void *p);
+/* the plant over one sample in one call (mb_advance.h; t: t_k, work: 5 nx doubles) */
+typedef int (*mb_advance_fn)(double t, double h, int substeps, double *x, const double *u,
+                             const void *p, double *work, double *t_x, double *t_event);
 typedef int (*mb_step_fn)(void *state, const void *config, double t, const double *y, double *u);
 
 typedef struct {
@@ -16,6 +19,8 @@ typedef struct {
     mb_output_fn output;
     mb_event_fn event;      /* event function g(t, x); the run stops when g <= 0 (may be NULL) */
     const void *params;
+    mb_advance_fn advance;  /* the kit's fused form of the same loop (mb_advance.h), or NULL:
+                               the engine runs it through rhs and event */
 } mb_plant;
 
 typedef struct {

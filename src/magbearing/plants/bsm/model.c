@@ -6,12 +6,15 @@
  * Block kernels (see model.h): n runs side by side, structure-of-arrays. Per run and
  * evaluation at most one sin/cos of the rotor angle (the output needs none unless a
  * measurement disturbance acts); cos/sin of 2 phi by the double angle and of the
- * disturbance harmonics k phi by the rotation recurrence. The Python twin evaluates
- * each of them directly; the two agree to rounding (a few ulp). */
+ * disturbance harmonics k phi by the rotation recurrence; a multiplication by the
+ * reciprocal of the mass, the inductances, the inertia and omega_ref (once per run, in the
+ * parameters) where the physics divides. The Python twin evaluates each of them directly
+ * and divides; the two agree to rounding (a few ulp). */
 #include <math.h>
 #include <stdlib.h>
 #include "model.h"
 #include "mb_sincos.h"
+#include "mb_advance.h"
 
 /* no-trapping-math and no-math-errno let the loops over runs vectorize (branch-free
  * selects, sqrt without errno); they change no value: the code neither tests
@@ -64,12 +67,12 @@ BODY void disturbances(const bsm_plant_params *restrict p, double t, int l0, int
                 const double *restrict amp = p->dist_amplitude[j] + l0;
                 const double *restrict cp = p->dist_cos_phase[j] + l0;
                 const double *restrict sp = p->dist_sin_phase[j] + l0;
-                const double *restrict wref = p->dist_omega_ref[j] + l0;
+                const double *restrict inv_wref = p->dist_inv_omega_ref[j] + l0;
                 double *restrict dx = d[where][0], *restrict dy = d[where][1];
                 const int sq = p->dist_speed_squared[j];
 #pragma GCC ivdep
                 for (l = 0; l < m; l++) {
-                    const double r = w[l] / wref[l];
+                    const double r = w[l] * inv_wref[l];
                     const double a = sq ? amp[l] * (r * r) : amp[l];
                     const double s = sign * sk[l];   /* sin(h phi) for h < 0 too */
                     dx[l] += a * (ck[l] * cp[l] - s * sp[l]);
@@ -91,20 +94,17 @@ BODY int acting_at(const bsm_plant_params *restrict p, double t, int where_mask,
     return count;
 }
 
-/* The vector of disturbance j of harmonic +-1 for one run l, as disturbances() sums it
- * alone: (c_1, s_1) by one rotation of (1, 0), added to zero. */
+/* The vector of disturbance j of harmonic +-1 for one run l: the value disturbances()
+ * sums alone (its rotation of (1, 0) by phi gives (c1, s1); zero plus a value is the value). */
 BODY void first_harmonic(const bsm_plant_params *restrict p, int j, int sq, int l, double c1,
                          double s1, double w, double *vx, double *vy)
 {
-    const double sign = p->dist_harmonic[j] < 0 ? -1.0 : 1.0;
-    const double ck = 1.0 * c1 - 0.0 * s1, sk = 0.0 * c1 + 1.0 * s1;
     const double amp = p->dist_amplitude[j][l], cp = p->dist_cos_phase[j][l];
-    const double sp = p->dist_sin_phase[j][l];
-    const double a = sq ? amp * ((w / p->dist_omega_ref[j][l]) * (w / p->dist_omega_ref[j][l]))
-                        : amp;
-    const double s = sign * sk;
-    *vx = 0.0 + a * (ck * cp - s * sp);
-    *vy = 0.0 + a * (s * cp + ck * sp);
+    const double sp = p->dist_sin_phase[j][l], r = w * p->dist_inv_omega_ref[j][l];
+    const double a = sq ? amp * (r * r) : amp;
+    const double s = p->dist_harmonic[j] < 0 ? -s1 : s1;   /* sin(h phi) for h = -1 too */
+    *vx = a * (c1 * cp - s * sp);
+    *vy = a * (s * cp + c1 * sp);
 }
 
 /* The right-hand side of runs l0 .. l0+m-1. `dist` (known to the compiler at each call):
@@ -124,12 +124,12 @@ BODY void rhs_part(int n, double t, int l0, int m, const double *restrict x,
     const double *restrict w = x + 8 * n + l0;
     const double *restrict u_x = u + l0, *restrict u_y = u + n + l0;
     const double *restrict u_m = u + 2 * n + l0;
-    const double *restrict R = p->R + l0, *restrict L = p->L + l0;
+    const double *restrict R = p->R + l0, *restrict inv_L = p->inv_L + l0;
     const double *restrict ki = p->k_i + l0, *restrict ks = p->k_s + l0;
-    const double *restrict cs = p->c_s + l0, *restrict mass = p->mass + l0;
-    const double *restrict R_A = p->R_A + l0, *restrict L_A = p->L_A + l0;
+    const double *restrict cs = p->c_s + l0, *restrict inv_mass = p->inv_mass + l0;
+    const double *restrict R_A = p->R_A + l0, *restrict inv_L_A = p->inv_L_A + l0;
     const double *restrict k_emf = p->k_emf + l0, *restrict k_t = p->k_torque + l0;
-    const double *restrict k_load = p->k_load + l0, *restrict J = p->inertia + l0;
+    const double *restrict k_load = p->k_load + l0, *restrict inv_J = p->inv_inertia + l0;
     double *restrict d0 = dx + l0, *restrict d1 = dx + n + l0, *restrict d2 = dx + 2 * n + l0;
     double *restrict d3 = dx + 3 * n + l0, *restrict d4 = dx + 4 * n + l0;
     double *restrict d5 = dx + 5 * n + l0, *restrict d6 = dx + 6 * n + l0;
@@ -152,19 +152,22 @@ BODY void rhs_part(int n, double t, int l0, int m, const double *restrict x,
         const double om = w[l];
         if (dist == 1) first_harmonic(p, j, sq, l0 + l, c1, s1, om, &f_x, &f_y);
         if (dist == 2) first_harmonic(p, j, sq, l0 + l, c1, s1, om, &e_x, &e_y);
-        d0[l] = (u_x[l] - R[l] * i_x[l] - ki[l] * v_x[l]) / L[l];
-        d1[l] = (u_y[l] - R[l] * i_y[l] - ki[l] * v_y[l]) / L[l];
-        d2[l] = (u_m[l] - R_A[l] * i_m[l] - k_emf[l] * om) / L_A[l];
+        /* a disturbance is added only where one acts (else: zero plus a value, the value) */
+        const double j_x = dist >= 2 ? i_x[l] + e_x : i_x[l];
+        const double j_y = dist >= 2 ? i_y[l] + e_y : i_y[l];
+        const double g_x = ki[l] * j_x
+                           + ks[l] * ((1.0 + cs[l] * c2) * px[l] + cs[l] * s2 * py[l]);
+        const double g_y = ki[l] * j_y
+                           + ks[l] * (cs[l] * s2 * px[l] + (1.0 - cs[l] * c2) * py[l]);
+        d0[l] = (u_x[l] - R[l] * i_x[l] - ki[l] * v_x[l]) * inv_L[l];
+        d1[l] = (u_y[l] - R[l] * i_y[l] - ki[l] * v_y[l]) * inv_L[l];
+        d2[l] = (u_m[l] - R_A[l] * i_m[l] - k_emf[l] * om) * inv_L_A[l];
         d3[l] = v_x[l];
         d4[l] = v_y[l];
         d5[l] = om;
-        d6[l] = (ki[l] * (i_x[l] + e_x)
-                 + ks[l] * ((1.0 + cs[l] * c2) * px[l] + cs[l] * s2 * py[l])
-                 + f_x) / mass[l];
-        d7[l] = (ki[l] * (i_y[l] + e_y)
-                 + ks[l] * (cs[l] * s2 * px[l] + (1.0 - cs[l] * c2) * py[l])
-                 + f_y) / mass[l];
-        d8[l] = (k_t[l] * i_m[l] - k_load[l] * om * fabs(om)) / J[l];
+        d6[l] = (dist % 2 ? g_x + f_x : g_x) * inv_mass[l];     /* force: dist 1 or 3 */
+        d7[l] = (dist % 2 ? g_y + f_y : g_y) * inv_mass[l];
+        d8[l] = (k_t[l] * i_m[l] - k_load[l] * om * fabs(om)) * inv_J[l];
     }
 }
 
@@ -224,8 +227,8 @@ BODY void output_part(int n, double t, int l0, int m, const double *restrict x,
         y0[l] = i_x[l];
         y1[l] = i_y[l];
         y2[l] = i_m[l];
-        y3[l] = px[l] + e_x;
-        y4[l] = py[l] + e_y;
+        y3[l] = dist ? px[l] + e_x : px[l];
+        y4[l] = dist ? py[l] + e_y : py[l];
         y5[l] = phi[l] - two_pi * floor(phi[l] / two_pi);
         y6[l] = w[l];
     }
@@ -295,4 +298,74 @@ SINGLE double bsm_event(double t, const double *x, const void *p)
     double g;
     event_kernel(1, t, x, p, &g);
     return g;
+}
+
+/* ---- the single-run engine's fused entry point: bsm_advance ---------------------------
+ * The plant over one sample (mb_advance.h) with the kernels above inlined (n = 1). Which
+ * force and current disturbances act is decided once per sample when no switching time
+ * falls inside it, so each stage runs the one-pass kernel of that case directly; a sample
+ * with a switching time inside, or with another case, takes rhs_kernel's decision at every
+ * stage. The same operations either way: bsm_rhs and bsm_event through the engine's
+ * pointers give the same numbers (tests/plants/bsm/test_model.py). */
+typedef struct { const bsm_plant_params *p; int j; } sample_case;   /* j: the one acting */
+
+#define CASE_RHS(name, dist, sq) \
+    BODY void name(double t, const double *x, const double *u, const void *c, double *dx) \
+    { \
+        const sample_case *sc = (const sample_case *)c; \
+        rhs_part(1, t, 0, 1, x, u, sc->p, dist, sq, sc->j, dx); \
+    }
+CASE_RHS(rhs_none, 0, 0)
+CASE_RHS(rhs_force, 1, 0)
+CASE_RHS(rhs_force_squared, 1, 1)
+CASE_RHS(rhs_current, 2, 0)
+CASE_RHS(rhs_current_squared, 2, 1)
+
+BODY void rhs_any(double t, const double *x, const double *u, const void *c, double *dx)
+{
+    rhs_kernel(1, t, x, u, ((const sample_case *)c)->p, dx);
+}
+
+BODY double event_one(double t, const double *x, const void *c)
+{
+    double g;
+    event_kernel(1, t, x, ((const sample_case *)c)->p, &g);
+    return g;
+}
+
+/* The case of the sample from t_k: 0 no force or current disturbance acts, 1 + 2 location
+ * + speed_squared for one of harmonic +-1 (c->j), -1 otherwise or when a switching time
+ * lies in (t_k, t_far] (t_far beyond every stage time of the sample). */
+BODY int sample_case_at(const bsm_plant_params *restrict p, double t, double t_far,
+                        sample_case *c)
+{
+    int j, count = 0;
+    c->j = -1;
+    for (j = 0; j < p->n_dist; j++) {
+        if (p->dist_location[j] > 1) continue;          /* measurement: the output's */
+        if ((p->dist_t_on[j] > t && p->dist_t_on[j] <= t_far)
+            || (p->dist_t_off[j] > t && p->dist_t_off[j] <= t_far)) return -1;
+        if (acting(p, j, t)) { count++; c->j = j; }
+    }
+    if (count == 0) return 0;
+    if (count > 1 || abs(p->dist_harmonic[c->j]) != 1) return -1;
+    return 1 + 2 * p->dist_location[c->j] + (p->dist_speed_squared[c->j] != 0);
+}
+
+SINGLE int bsm_advance(double t, double h, int substeps, double *x, const double *u,
+                       const void *p, double *work, double *t_x, double *t_event)
+{
+    sample_case c;
+    c.p = (const bsm_plant_params *)p;
+    switch (sample_case_at(c.p, t, t + 2.0 * substeps * h, &c)) {
+#define ADVANCE(rhs) mb_advance_inline(rhs, event_one, &c, 9, t, h, substeps, x, u, work, t_x, \
+                                       t_event)
+    case 0: return ADVANCE(rhs_none);
+    case 1: return ADVANCE(rhs_force);
+    case 2: return ADVANCE(rhs_force_squared);
+    case 3: return ADVANCE(rhs_current);
+    case 4: return ADVANCE(rhs_current_squared);
+    default: return ADVANCE(rhs_any);
+#undef ADVANCE
+    }
 }

@@ -56,6 +56,9 @@ class AngleLockedDisturbance:
     def __post_init__(self) -> None:
         if self.location not in LOCATIONS:
             raise ValueError(f"disturbance.location: {self.location!r}; allowed: {LOCATIONS}")
+        if not (self.omega_ref > 0 and math.isfinite(self.omega_ref)):
+            raise ValueError(f"disturbance.omega_ref: {self.omega_ref!r} rad/s; allowed: finite, "
+                             "> 0")
 
     def vector(self, t: float, phi: float, omega: float, lib=math) -> tuple[float, float]:
         if t < self.t_on or t >= self.t_off:
@@ -138,8 +141,13 @@ def open_loop_stiffness_eigenvalues(p: BSMParams) -> np.ndarray:
     return np.concatenate([lam, -lam])
 
 
-PARAMETER_FIELDS = ("mass", "k_s", "c_s", "k_i", "R", "L", "R_A", "L_A", "k_torque", "k_emf",
-                    "inertia", "k_load", "clearance")
+# the C parameters (bsm_plant_params) in order: (C field, BSMParams field, reciprocal?)
+PARAMETER_FIELDS = (("inv_mass", "mass", True), ("k_s", "k_s", False), ("c_s", "c_s", False),
+                    ("k_i", "k_i", False), ("R", "R", False), ("inv_L", "L", True),
+                    ("R_A", "R_A", False), ("inv_L_A", "L_A", True),
+                    ("k_torque", "k_torque", False), ("k_emf", "k_emf", False),
+                    ("inv_inertia", "inertia", True), ("k_load", "k_load", False),
+                    ("clearance", "clearance", False))
 
 
 @functools.lru_cache(maxsize=1)
@@ -148,7 +156,7 @@ def _kit_library():
     from magbearing._core.block import core_text
 
     return load_kit_library("magbearing.plants.bsm", ("model.h",), ("model.c",),
-                            (("mb_sincos.h", core_text("mb_sincos.h")),))
+                            tuple((n, core_text(n)) for n in ("mb_sincos.h", "mb_advance.h")))
 
 
 def c_block_params(kffi, runs: "list[BSMPlantInputs]"):
@@ -174,8 +182,9 @@ def c_block_params(kffi, runs: "list[BSMPlantInputs]"):
         cols[row] = [float(v) for v in values]
         return kffi.cast("double *", kffi.from_buffer(cols[row]))
 
-    for i, name in enumerate(PARAMETER_FIELDS):
-        setattr(cp, name, column(i, (getattr(r.params, name) for r in runs)))
+    for i, (field, name, reciprocal) in enumerate(PARAMETER_FIELDS):
+        values = (float(getattr(r.params, name)) for r in runs)
+        setattr(cp, field, column(i, ((1.0 / v if reciprocal else v) for v in values)))
     cp.n_dist = len(first)
     for j, d in enumerate(first):
         row = len(PARAMETER_FIELDS) + 4 * j
@@ -187,7 +196,8 @@ def c_block_params(kffi, runs: "list[BSMPlantInputs]"):
         cp.dist_amplitude[j] = column(row, (r.disturbances[j].amplitude for r in runs))
         cp.dist_cos_phase[j] = column(row + 1, (math.cos(r.disturbances[j].phase) for r in runs))
         cp.dist_sin_phase[j] = column(row + 2, (math.sin(r.disturbances[j].phase) for r in runs))
-        cp.dist_omega_ref[j] = column(row + 3, (r.disturbances[j].omega_ref for r in runs))
+        cp.dist_inv_omega_ref[j] = column(row + 3, (1.0 / r.disturbances[j].omega_ref
+                                                    for r in runs))
     return cp, keep
 
 
