@@ -83,8 +83,9 @@ def _sympy_block(assignments, params, precision: str, fold: bool,
     and cos are the generated code's own ``NAME_sin``/``NAME_cos`` (the same bits on the
     host and the target, :mod:`magbearing.codegen.cmath`). Otherwise
     they are read from the model-constant struct ``c`` and cos/sin(2 phi) from ``c2``,
-    ``s2``, computed once per step: the same expressions, printed the same way, as the
-    twin's arithmetic, so that the double build rounds as the built-in step always did."""
+    ``s2``, computed once per step with the generated ``NAME_cos``/``NAME_sin``: the same
+    expressions, printed the same way, as the twin's arithmetic, so that the double build
+    rounds as the twin does but for those two values (about an ulp from Python's)."""
     import sympy as sp
     from sympy.codegen.ast import float32, float64, real
 
@@ -196,9 +197,9 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         "state_bytes": _state_bytes(nxi, precision),
         "accuracy": "", "target_sizes": "", "fold": fold,
         "model": {n: repr(float(getattr(p, n))) for n in ("mass", "k_s", "c_s", "k_i", "R", "L")},
-        # firmware carries its own sin/cos (the same bits on host and target); the built-in
-        # step (fold=False) uses the C library's, as the twin uses Python's
-        "trig": c_trig(name, precision) if fold else "",
+        # the generated code carries its own sin/cos (the same bits on host and target),
+        # the built-in step (fold=False) too: the C library's cost several times as much
+        "trig": c_trig(name, precision),
         "trig_limit": f"{LIMIT[precision]:g}",
         "bounds": ", ".join(_big(v, precision) for v in form.plausible_bounds()),
         "input_bits": ", ".join(f"{b}u" for b in INPUT_BITS),
