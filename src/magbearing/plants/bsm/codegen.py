@@ -185,6 +185,7 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         "u_max": _lit(voltage_limit, precision), "u_max_text": f"{voltage_limit:g}",
         "accel": accel, "alpha": alpha,
         "fabs": "fabsf" if precision == "float" else "fabs",
+        "real_max": "FLT_MAX" if precision == "float" else "DBL_MAX",
         "k_load": _lit(p.k_load, precision), "inertia": _lit(p.inertia, precision),
         "k_torque": _lit(p.k_torque, precision), "R_A": _lit(p.R_A, precision),
         "k_emf": _lit(p.k_emf, precision), "k1": _lit(k1, precision), "k2": _lit(k2, precision),
