@@ -137,8 +137,9 @@ class GeneratedController:
 
     Without ``code`` the compiled step is the form's own C rendered with named constants
     in double (``fold=False``), which rounds as the twin does (sines and cosines: the
-    generated code's own, about an ulp from the twin's): the built-in compiled controller. With ``code`` (what ``magbearing codegen`` wrote, folded, float or double)
-    it is that code in the loop, and the Python engine is refused, since the twin is not
+    generated code's own, about an ulp from the twin's): the built-in compiled controller.
+    With ``code`` (what ``magbearing codegen`` wrote, folded, float or double) it is that
+    code in the loop, and the Python engine is refused, since the twin is not
     what would run.
     """
 

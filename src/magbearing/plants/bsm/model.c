@@ -171,6 +171,17 @@ BODY void rhs_part(int n, double t, int l0, int m, const double *restrict x,
     }
 }
 
+/* The case of the right-hand side at time t: 0 when no force or current disturbance acts,
+ * 1 + 2 location + speed_squared for a single one of harmonic +-1 (*j: which; rhs_part's
+ * dist 1 force, 2 current, with sq), -1 for any other. */
+BODY int rhs_case(const bsm_plant_params *restrict p, double t, int *j)
+{
+    const int count = acting_at(p, t, 3, j);
+    if (count == 0) return 0;
+    if (count > 1 || abs(p->dist_harmonic[*j]) != 1) return -1;
+    return 1 + 2 * p->dist_location[*j] + (p->dist_speed_squared[*j] != 0);
+}
+
 /* Which disturbances act is decided once per call (t is the block's); the common cases
  * (none, or a single one of harmonic +-1) take one pass over the runs. */
 BODY void rhs_kernel(int n, double t, const double *restrict x, const double *restrict u,
@@ -178,20 +189,16 @@ BODY void rhs_kernel(int n, double t, const double *restrict x, const double *re
 {
     const bsm_plant_params *restrict p = (const bsm_plant_params *)pv;
     int j, l0;
-    const int count = acting_at(p, t, 3, &j);
-    if (count == 0) rhs_part(n, t, 0, n, x, u, p, 0, 0, 0, dx);
-    else if (count == 1 && abs(p->dist_harmonic[j]) == 1) {
-        const int where = p->dist_location[j] + 1;
-        if (p->dist_speed_squared[j]) {
-            if (where == 1) rhs_part(n, t, 0, n, x, u, p, 1, 1, j, dx);
-            else rhs_part(n, t, 0, n, x, u, p, 2, 1, j, dx);
-        } else {
-            if (where == 1) rhs_part(n, t, 0, n, x, u, p, 1, 0, j, dx);
-            else rhs_part(n, t, 0, n, x, u, p, 2, 0, j, dx);
-        }
-    } else
+    switch (rhs_case(p, t, &j)) {
+    case 0: rhs_part(n, t, 0, n, x, u, p, 0, 0, 0, dx); break;
+    case 1: rhs_part(n, t, 0, n, x, u, p, 1, 0, j, dx); break;
+    case 2: rhs_part(n, t, 0, n, x, u, p, 1, 1, j, dx); break;
+    case 3: rhs_part(n, t, 0, n, x, u, p, 2, 0, j, dx); break;
+    case 4: rhs_part(n, t, 0, n, x, u, p, 2, 1, j, dx); break;
+    default:
         for (l0 = 0; l0 < n; l0 += TILE)
             rhs_part(n, t, l0, n - l0 < TILE ? n - l0 : TILE, x, u, p, 3, 0, 0, dx);
+    }
 }
 
 /* The measured values of runs l0 .. l0+m-1. `dist`: 0 when no measurement disturbance
@@ -306,7 +313,7 @@ SINGLE double bsm_event(double t, const double *x, const void *p)
  * falls inside it, so each stage runs the one-pass kernel of that case directly; a sample
  * with a switching time inside, or with another case, takes rhs_kernel's decision at every
  * stage. The same operations either way: bsm_rhs and bsm_event through the engine's
- * pointers give the same numbers (tests/plants/bsm/test_model.py). */
+ * pointers give the same numbers (tests/plants/bsm/test_fused_advance.py). */
 typedef struct { const bsm_plant_params *p; int j; } sample_case;   /* j: the one acting */
 
 #define CASE_RHS(name, dist, sq) \
@@ -333,23 +340,19 @@ BODY double event_one(double t, const double *x, const void *c)
     return g;
 }
 
-/* The case of the sample from t_k: 0 no force or current disturbance acts, 1 + 2 location
- * + speed_squared for one of harmonic +-1 (c->j), -1 otherwise or when a switching time
- * lies in (t_k, t_far] (t_far beyond every stage time of the sample). */
+/* The case of the sample from t_k (rhs_case's, c->j the one acting), or -1 when a
+ * switching time of a force or current disturbance lies in (t_k, t_far] (t_far beyond
+ * every stage time of the sample): then each stage decides again. */
 BODY int sample_case_at(const bsm_plant_params *restrict p, double t, double t_far,
                         sample_case *c)
 {
-    int j, count = 0;
-    c->j = -1;
+    int j;
     for (j = 0; j < p->n_dist; j++) {
         if (p->dist_location[j] > 1) continue;          /* measurement: the output's */
         if ((p->dist_t_on[j] > t && p->dist_t_on[j] <= t_far)
             || (p->dist_t_off[j] > t && p->dist_t_off[j] <= t_far)) return -1;
-        if (acting(p, j, t)) { count++; c->j = j; }
     }
-    if (count == 0) return 0;
-    if (count > 1 || abs(p->dist_harmonic[c->j]) != 1) return -1;
-    return 1 + 2 * p->dist_location[c->j] + (p->dist_speed_squared[c->j] != 0);
+    return rhs_case(p, t, &c->j);
 }
 
 SINGLE int bsm_advance(double t, double h, int substeps, double *x, const double *u,
