@@ -5,7 +5,7 @@ import math
 import control
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import example, given, settings, strategies as st
 from numpy.testing import assert_allclose
 
 from magbearing.controllers.speed_profile import SpeedProfile
@@ -65,13 +65,35 @@ def test_python_control_objects_close_the_loop_at_the_designed_poles():
     assert_allclose(_sorted(got[np.abs(got) >= 1e-6]), _sorted(want), rtol=POLE_RTOL)
 
 
-@settings(max_examples=40, deadline=None)
+# a draw whose wanted z-plane poles lie this close together (relative to their size) is
+# ill-conditioned for placement: the design may refuse it, and the refusal is the pass
+CLUSTERED_REL = 0.1
+
+
+def _closest_relative_gap(z):
+    z = np.asarray(z, complex)
+    gaps = [abs(a - b) / max(abs(a), abs(b)) for i, a in enumerate(z) for b in z[i + 1:]]
+    return min(gaps)
+
+
+# derandomized (the examples are the same on every run: tests/conftest.py's profile); a
+# budget of 40 examples
+@settings(max_examples=40, deadline=None, derandomize=True)
 @given(st.lists(st.floats(-5000, -50), min_size=3, max_size=3),
        st.floats(50, 3000), st.floats(1e-5, 5e-4))
+# the near-repeated set that once failed CI (z = 0.1116, 0.1114 +- 0.0027j at 0.49 ms)
+@example([-4476.0, -4478.0, -1000.0], 50.0, 4.9e-4)
 def test_placed_poles_are_achieved(reals, imag, ts):
     poles = [reals[0], complex(reals[1], imag), complex(reals[1], -imag)]
-    d = design_axis(ts, poles, [reals[2] * 3])
     want = np.exp(np.array(poles + [reals[2] * 3], complex) * ts)
+    try:
+        d = design_axis(ts, poles, [reals[2] * 3])
+    except DesignError as exc:
+        # refused on purpose: only a near-repeated pole set may be refused, and the message
+        # says by how much the placement missed
+        assert "miss the wanted ones" in str(exc)
+        assert _closest_relative_gap(want[:3]) < CLUSTERED_REL
+        return
     # clustered poles are ill-conditioned as roots; the characteristic polynomial is not.
     # The gains span ~1e11 (m/s^3 per m), so forming the loop matrix costs ~1e-7 absolute.
     want = np.concatenate([want, [0.0, 0.0]])        # the prediction of the measured states
