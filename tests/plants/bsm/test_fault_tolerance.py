@@ -16,12 +16,16 @@ from magbearing.plants.bsm.codegen import RECOVERY_TIME_S
 from magbearing.run import build_case, generate_code, run_case
 from magbearing.scenario import load_scenario
 from magbearing.sim.engine import simulate
+from twin_and_c import TwinAndC
 
 SCEN = resources.files("magbearing").joinpath("scenarios")
 T_END = 0.2                    # s
 WINDOW = (0.08, 0.1)           # s, the fault is active in [t0, t1)
 RECOVERED = 0.1                # |r - r_fault_free| / clearance after the recovery time
 TWIN_RTOL = 1e-9               # of the voltage limit (the double C folds constants)
+EDGE = 1e-9                    # relative step just inside / beyond a plausible bound
+CLAMP_SAMPLE = 300             # the speed-bias test reaches the clamp after this sample
+LINEAR_RTOL = 1e-12            # the integral's growth against k Ts e (rounding of k sums)
 
 
 @pytest.fixture(scope="module")
@@ -30,14 +34,85 @@ def case():
         "window", [], "t_end", T_END))
 
 
-def test_bounds_follow_the_scenario(case):
-    f = case.design.form
-    p = f.params
-    b = f.plausible_bounds()
-    assert b[:3] == (2 * f.voltage_limit / p.R, 2 * f.voltage_limit / p.R, 2 * f.voltage_limit / p.R_A)
-    assert b[3] == b[4] == 2 * p.clearance and b[5] == math.inf
-    assert b[6] == 2 * max(abs(f.omega_grid[-1]), *map(abs, f.speed_profile.range()))
-    assert f.sigma_limit() * abs(f.k_drive[2]) == pytest.approx(f.voltage_limit, rel=1e-15)
+def _stated_bounds(form):
+    """The plausible magnitude of each reading y = [i_x, i_y, i_m, x, y, phi, omega] as the
+    controller's documentation states it, from the physical parameters: twice the steady
+    current the supply drives through a bearing coil (V / R) and through the drive winding
+    (V / R_A), twice the backup clearance, twice the fastest speed of the schedule and of
+    the command; the angle has none (finiteness only)."""
+    p, v = form.params, form.voltage_limit
+    fastest = max(max(abs(w) for w in form.omega_grid), *map(abs, form.speed_profile.range()))
+    return (2 * v / p.R, 2 * v / p.R, 2 * v / p.R_A, 2 * p.clearance, 2 * p.clearance,
+            math.inf, 2 * fastest)
+
+
+@pytest.fixture(scope="module")
+def twin_and_c(case):
+    return TwinAndC(case.design.form, generate_code(case, name="be", precision="double"), nu=3)
+
+
+def _quiet_reading(form, t):
+    """Rotor centred and still, no current, the commanded speed: nothing implausible."""
+    return np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, form.speed_profile.omega_and_rate(t)[0]])
+
+
+PLAUSIBILITY = ctl.FAULT_IMPLAUSIBLE_CURRENT | ctl.FAULT_IMPLAUSIBLE_POSITION | \
+    ctl.FAULT_IMPLAUSIBLE_SPEED | ctl.FAULT_NONFINITE_INPUT
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+@pytest.mark.parametrize("k", [0, 1, 2, 3, 4, 6])
+def test_a_reading_just_beyond_its_bound_raises_its_bit_one_just_inside_does_not(
+        twin_and_c, k, sign):
+    """A reading (1 - EDGE) of its stated bound is used and raises nothing; at the bound
+    and (1 + EDGE) beyond it raises its input's bit (and only that) and the last good
+    reading is used instead; the twin and the generated C alike."""
+    form = twin_and_c.form
+    bound = _stated_bounds(form)[k]
+    bit = ctl.INPUT_BITS[k]
+    t0 = 0.01
+    for scale, want in ((1.0 - EDGE, 0), (1.0, bit), (1.0 + EDGE, bit)):
+        y = _quiet_reading(form, t0)
+        y[k] = sign * scale * bound
+        (st, word_twin, word_c), = twin_and_c.run([t0], [y])
+        assert (word_twin & PLAUSIBILITY, word_c & PLAUSIBILITY) == (want, want), (k, scale)
+        used = st.good[k]
+        assert used == (y[k] if want == 0 else form.initial_readings()[k]), (k, scale)
+
+
+def test_the_angle_is_checked_for_finiteness_only(twin_and_c):
+    form = twin_and_c.form
+    for angle, want in ((1e300, 0), (-1e300, 0), (math.nan, ctl.FAULT_NONFINITE_INPUT),
+                        (math.inf, ctl.FAULT_NONFINITE_INPUT)):
+        y = _quiet_reading(form, 0.01)
+        y[5] = angle
+        (_st, word_twin, word_c), = twin_and_c.run([0.01], [y])
+        assert (word_twin & PLAUSIBILITY, word_c & PLAUSIBILITY) == (want, want), angle
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_speed_bias_drives_the_integral_to_the_clamp_and_no_further(twin_and_c, sign):
+    """A constant speed error e winds the speed integral up by Ts e per sample until the
+    integral term alone asks for the whole supply, |k3 sigma| = voltage_limit, and holds it
+    there (the clamp's bit from that sample on, not before), in the twin and in the C. The
+    bias is chosen so that the clamp falls half-way between two samples."""
+    form = twin_and_c.form
+    k3 = float(form.k_drive[2])
+    clamp = form.voltage_limit / abs(k3)                  # rad: the stated |sigma| bound
+    bias = sign * clamp / ((CLAMP_SAMPLE + 0.5) * form.ts)
+    t = np.arange(2 * CLAMP_SAMPLE) * form.ts
+    Y = [_quiet_reading(form, tk) + np.array([0, 0, 0, 0, 0, 0, bias]) for tk in t]
+    assert abs(bias) < _stated_bounds(form)[6] / 4        # the readings stay plausible
+    steps = twin_and_c.run(t, Y)
+    for k, (st, word_twin, word_c) in enumerate(steps, start=1):
+        clamped = k > CLAMP_SAMPLE
+        assert bool(word_twin & ctl.FAULT_INTEGRAL_CLAMPED) == clamped, k
+        assert bool(word_c & ctl.FAULT_INTEGRAL_CLAMPED) == clamped, k
+        if clamped:
+            assert st.sigma == sign * clamp
+            assert abs(k3 * st.sigma) == pytest.approx(form.voltage_limit, rel=1e-15)
+        else:
+            assert st.sigma == pytest.approx(k * form.ts * bias, rel=LINEAR_RTOL)
 
 
 @pytest.mark.parametrize("name", ["demo", "bsm_fig6", "bsm_fig7", "bsm_lvad"])

@@ -13,15 +13,22 @@ from magbearing.codegen.harness import CorruptedMeasurement
 from magbearing.codegen.sil import GeneratedController, SILLibrary
 from magbearing.plants.ems_wheel import controller as ctl
 from magbearing.plants.ems_wheel.codegen import RECOVERY_TIME_S
+from magbearing.plants.ems_wheel.model import magnet_force, sensor_gaps
 from magbearing.run import build_case, generate_code, run_case
 from magbearing.scenario import load_scenario
 from magbearing.sim.engine import simulate
+from twin_and_c import TwinAndC
 
 SCEN = resources.files("magbearing").joinpath("scenarios")
 T_END = 4.0                    # s
 WINDOW = (1.5, 1.8)            # s, the fault is active in [t0, t1)
 RECOVERED = 0.05               # |z - z_ref| / z_ref after the recovery time
 TWIN_RTOL = 1e-12
+EDGE = 1e-9                    # relative step (of the range) just inside / beyond its ends
+CLAMP_SAMPLE = (1000, 800, 800)  # a bias test reaches the clamp after this sample (z, phi, theta)
+LINEAR_RTOL = 1e-12            # the integral's growth against k Ts e (rounding of k sums)
+POSE_ROUNDING_ATOL = 1e-16     # unbiased axes' integrals [m s, rad s]: the pose's rounding
+                               # (eps L_s / W_s = 4e-18 rad) summed over 2000 samples of 1 ms
 
 
 @pytest.fixture(scope="module")
@@ -30,13 +37,80 @@ def case():
         "t_end", T_END))
 
 
-def test_plausible_range_and_integral_bounds_follow_the_geometry(case):
-    f = case.form
-    lo, hi = f.gap_range()
-    assert (lo, hi) == (f.sensor_gap_rest - f.gap_rest, f.sensor_gap_rest + f.gap_rest)
-    authority_z = 4 * f.k_mag * (f.current_limit / f.gap_rest) ** 2       # N at the rest gap
-    assert math.isclose(f.integral_limits()[0] * f.ki[0], authority_z, rel_tol=1e-14)
-    assert authority_z > 5 * f.mass * f.gravity     # the bound leaves room to levitate
+@pytest.fixture(scope="module")
+def without_anti_windup(case):
+    """The controller without anti-windup: nothing but the clamp stops an integral."""
+    form = replace(case.form, anti_windup="none")
+    return TwinAndC(form, form.c_source(name="fe", precision="double"), nu=4)
+
+
+def _readings(case, z, phi=0.0, theta=0.0):
+    """The four sensor gaps of the plant model at the pose (z, phi, theta) [m]."""
+    return np.array(sensor_gaps(case.scenario.params(), z, phi, theta))
+
+
+def test_the_plausible_range_is_the_rotors_travel(case, without_anti_windup):
+    """A reading is plausible strictly between the gaps the sensor sees with the rotor at
+    the magnets' faces (risen by a whole magnet gap L_e) and a whole magnet gap below its
+    rest on the base: a reading EDGE inside either end is used and raises nothing, one at
+    or beyond it raises the bit and the last good reading is used; twin and C alike."""
+    p = case.scenario.params()
+    lo = sensor_gaps(p, p.gap_rest, 0.0, 0.0)[0]          # rotor at the magnets' faces
+    hi = sensor_gaps(p, -p.gap_rest, 0.0, 0.0)[0]         # a magnet gap below its rest
+    span = hi - lo
+    nominal = _readings(case, case.form.ref[0])
+    probes = ((lo + EDGE * span, 0), (lo, ctl.FAULT_IMPLAUSIBLE_GAP),
+              (lo - EDGE * span, ctl.FAULT_IMPLAUSIBLE_GAP), (hi - EDGE * span, 0),
+              (hi, ctl.FAULT_IMPLAUSIBLE_GAP), (hi + EDGE * span, ctl.FAULT_IMPLAUSIBLE_GAP))
+    for j in range(4):
+        for value, want in probes:
+            y = nominal.copy()
+            y[j] = value
+            (st, word_twin, word_c), = without_anti_windup.run([1.0], [y])
+            got = (word_twin & ctl.FAULT_IMPLAUSIBLE_GAP, word_c & ctl.FAULT_IMPLAUSIBLE_GAP)
+            assert got == (want, want), (j, value)
+            assert st.good[j] == (value if want == 0 else p.sensor_gap_rest), (j, value)
+
+
+def _authority(case, axis):
+    """What the magnets can be asked for at the rest gap L_e with the current limit, by the
+    plant's force law: the force of all four (z, N) and, as the controller states for the
+    tilts, twice one magnet's force at the magnet radius (N m)."""
+    p = case.scenario.params()
+    one = magnet_force(p.k_mag, p.current_limit, p.gap_rest)
+    return 4.0 * one if axis == 0 else 2.0 * one * p.magnet_radius
+
+
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+@pytest.mark.parametrize("axis", [0, 1, 2])
+def test_a_bias_drives_the_integral_to_the_stated_clamp_and_no_further(
+        case, without_anti_windup, axis, sign):
+    """A pose reading off the reference by a constant e winds the axis' integral up by Ts e
+    per sample until K_I s reaches the authority of the magnets and holds it there (the
+    clamp's bit from that sample on, not before), in the twin and in the C; the other axes'
+    integrals stay at zero. The bias puts the clamp half-way between two samples."""
+    form = without_anti_windup.form
+    ki = form.ki[axis]
+    clamp = _authority(case, axis) / ki
+    n = CLAMP_SAMPLE[axis]
+    error = sign * clamp / ((n + 0.5) * form.ts)
+    pose = list(form.ref)
+    pose[axis] -= error                                   # e = ref - reading
+    y = _readings(case, *pose)
+    lo, hi = form.gap_range()
+    assert np.all((y > lo) & (y < hi))                    # plausible: the clamp is tested
+    t = 1.0 + np.arange(2 * n) * form.ts                  # after the reference ramp
+    for k, (st, word_twin, word_c) in enumerate(without_anti_windup.run(t, [y] * t.size), 1):
+        clamped = k > n
+        assert bool(word_twin & ctl.FAULT_INTEGRAL_CLAMPED) == clamped, k
+        assert bool(word_c & ctl.FAULT_INTEGRAL_CLAMPED) == clamped, k
+        if clamped:
+            assert ki * st.integ[axis] == pytest.approx(sign * _authority(case, axis),
+                                                        rel=1e-15)
+        else:
+            assert st.integ[axis] == pytest.approx(k * form.ts * error, rel=LINEAR_RTOL)
+        others = [st.integ[j] for j in range(3) if j != axis]
+        assert np.all(np.abs(others) <= POSE_ROUNDING_ATOL), (k, others)
 
 
 def test_nominal_run_never_meets_a_limit(case):
