@@ -27,11 +27,25 @@ def _P(s):
 
 @pytest.mark.parametrize("n", range(1, 9))
 @pytest.mark.parametrize("omega", SPEEDS)
-def test_regulator_residual_small_for_n_up_to_8(n, omega):
-    S = harmonic_exosystem(omega, range(1, n + 1))
-    sol = solve_regulator_equations(CHAIN_A, CHAIN_B, CHAIN_C, _P(2 * n + 1),
-                                    np.zeros((1, 2 * n + 1)), S)
-    assert sol.relative_residual < RESIDUAL_RTOL
+def test_regulator_equations_hold_for_n_up_to_8(n, omega):
+    """Pi S = A Pi + B Gamma + P and C Pi + Q = 0, recomputed here from the returned Pi and
+    Gamma: each column's residual against the size of that column's terms (the columns of
+    the k-th harmonic scale with (k omega)^3); S has the eigenvalues +-j k omega and 0."""
+    ks = range(1, n + 1)
+    S = harmonic_exosystem(omega, ks)
+    want = sorted([0.0] + [s * k * omega for k in ks for s in (1, -1)])
+    assert_allclose(sorted(np.linalg.eigvals(S).imag), want, rtol=1e-14, atol=1e-9)
+    assert_allclose(np.linalg.eigvals(S).real, 0.0, atol=1e-9)
+    A, B, C, P, Q = CHAIN_A, CHAIN_B, CHAIN_C, _P(2 * n + 1), np.zeros((1, 2 * n + 1))
+    sol = solve_regulator_equations(A, B, C, P, Q, S)
+    Pi, Gamma = sol.Pi, sol.Gamma
+    first = Pi @ S - A @ Pi - B @ Gamma - P
+    second = C @ Pi + Q
+    for j in range(S.shape[0]):
+        terms = sum(np.linalg.norm(T[:, j]) for T in (Pi @ S, A @ Pi, B @ Gamma, P))
+        assert np.linalg.norm(first[:, j]) <= RESIDUAL_RTOL * terms, j
+        assert np.linalg.norm(second[:, j]) <= RESIDUAL_RTOL * np.linalg.norm(C) * \
+            np.linalg.norm(Pi[:, j]) + 1e-300, j
 
 
 def test_n1_equals_the_papers_pi_and_gamma():

@@ -22,7 +22,7 @@ from magbearing.plants.bsm.axis_model import CHAIN_A, CHAIN_B, CHAIN_C
 from magbearing.plants.bsm.linearize import derive_bsm_linearization
 from magbearing.plants.bsm.model import (BSMPlantInputs, bearing_acceleration,
                                          bearing_current_rates, open_loop_stiffness_eigenvalues,
-                                         output, rhs)
+                                         output, rhs, STATE_NAMES)
 from magbearing.plants.bsm.params import default_bsm_params
 
 NUM_RTOL = 1e-12          # model evaluated twice, same arithmetic up to rounding
@@ -284,24 +284,40 @@ def test_eq_6_drive_channel_alpha_m_zero():
         assert abs(omega_dd(s2, um)[0] - got) > 1e3
 
 
+def _bearing_relative_degree(out) -> int:
+    """How often the output ``out`` is differentiated along the bearing model before a
+    bearing voltage appears (sympy)."""
+    e = out
+    for r in range(1, 5):
+        e = _along(e, u_x, u_y)
+        if not (_zero(sp.diff(e, u_x)) and _zero(sp.diff(e, u_y))):
+            return r
+    raise AssertionError(f"{out}: no voltage within 4 derivatives")
+
+
 def test_relative_degree_333_no_zero_dynamics():
     """Sect. 2.2: vector relative degree {3, 3, 3}, no zero dynamics: x'' and y'' do not
     contain u, the decoupling matrix of (x''', y''', phi''') is diag(k_i/(m L), k_i/(m L),
-    k_T/(J L_A)) (nonsingular), and 3 + 3 + 3 = 9 = dim x."""
+    k_T/(J L_A)) (nonsingular), and the relative degrees add up to the model's order."""
     a_x, a_y = bearing_acceleration(SYM_P, i_x, i_y, x, y, phi, lib=sp)
     for acc in (a_x, a_y):
         assert sp.diff(acc, u_x) == 0 and sp.diff(acc, u_y) == 0
     jx, jy = _along(a_x, u_x, u_y), _along(a_y, u_x, u_y)
     D = sp.Matrix([[sp.diff(jx, u_x), sp.diff(jx, u_y)], [sp.diff(jy, u_x), sp.diff(jy, u_y)]])
     assert all(_zero(e) for e in D - k_i / (m * L) * sp.eye(2))
-    s = np.zeros(9)
+    r_x, r_y = _bearing_relative_degree(x), _bearing_relative_degree(y)
+    # the drive, numerically from the model: phi' = omega and omega' do not contain u_m,
+    # omega'' does (through i_m) with gain k_T / (J L_A)
+    s = np.zeros(len(STATE_NAMES))
     d0 = rhs(0.0, s, np.zeros(3), INPUTS)
     d1 = rhs(0.0, s, [0.0, 0.0, 1.0], INPUTS)
-    # omega' does not contain u_m; omega'' does, with gain k_T / (J L_A)
-    assert d1[8] == d0[8]
-    assert P.k_torque * (d1[2] - d0[2]) / P.inertia == pytest.approx(
-        P.k_torque / (P.inertia * P.L_A), rel=NUM_RTOL)
-    assert 3 + 3 + 3 == len(s)
+    k_phi, k_omega, k_im = (STATE_NAMES.index(n) for n in ("phi", "omega", "i_m"))
+    free_of_u = [d1[k_phi] == d0[k_phi], d1[k_omega] == d0[k_omega]]
+    gain = P.k_torque * (d1[k_im] - d0[k_im]) / P.inertia
+    assert gain == pytest.approx(P.k_torque / (P.inertia * P.L_A), rel=NUM_RTOL)
+    r_phi = len(free_of_u) + 1 if all(free_of_u) else None
+    assert (r_x, r_y, r_phi) == (3, 3, 3)
+    assert r_x + r_y + r_phi == len(STATE_NAMES) == d0.size       # no zero dynamics
 
 
 # ----------------------------------------------------------------------------- (7)-(11)

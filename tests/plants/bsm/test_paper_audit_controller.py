@@ -39,6 +39,8 @@ STATE_POLES = (-1000.0, -700.0 + 700.0j, -700.0 - 700.0j)
 OBS_POLES = (-1500.0, -2000.0, -2500.0, -3000.0)    # rad/s, reduced observer (4 = 2 + 2n)
 MEASURED, UNMEASURED = [0, 1], [2, 3, 4, 5]         # [p, a] and [v, w_c, w_s, w_0]
 TAU = 1e-3                                          # s, time unit of the (17)-(21) checks
+SETTLE_SAMPLES = 2000       # 0.2 s at 10 kHz: the state poles (>= 1000 1/s) decay 1e-80
+PERIOD_SAMPLES = 200        # one period of the first harmonic (50 Hz) at 10 kHz
 
 
 def P_paper(s: int) -> np.ndarray:
@@ -357,11 +359,37 @@ def test_sec43_observer_error_matrix():
 
 
 def test_sec43_extended_state_feedback_k_imp():
-    """Sect. 4.3 K_imp = [K, Gamma - K Pi]: the tool's discrete design has this form."""
+    """Sect. 4.3 K_imp = [K, Gamma - K Pi], tested by what it must do on the tool's discrete
+    design model [z; w]+ = Phi [z; w] + Gamma_in u: under u = K_imp [z; w] the eigenvalues
+    are those of the plant under K and of the exosystem; from any initial state the state
+    settles on the manifold z = Pi w, where the position error is zero, although w keeps
+    oscillating at both harmonics; the same K without its feedforward part leaves an error
+    of the size of the disturbance's response."""
     d = design_im_axis(1e-4, OMEGA, [1, 2], constant=True, state_poles=STATE_POLES,
                        observer_poles=default_observer_poles([1, 2], OMEGA))
-    assert_allclose(d.K_imp, np.hstack([d.K, d.Gamma_reg - d.K @ d.Pi]), rtol=NUM_RTOL)
-    assert d.regulator_residual < NUM_RTOL
+    n = 3
+    Sd = d.Phi[n:, n:]
+    closed = d.Phi + d.Gamma_in @ d.K_imp
+    plant_poles = np.linalg.eigvals(d.Phi[:n, :n] + d.Gamma_in[:n] @ d.K)
+    assert_allclose(sorted_c(np.linalg.eigvals(closed)),
+                    sorted_c(np.concatenate([plant_poles, np.linalg.eigvals(Sd)])),
+                    rtol=EIG_RTOL, atol=EIG_RTOL)
+    assert_allclose(sorted_c(plant_poles), sorted_c(np.exp(np.array(STATE_POLES) * d.ts)),
+                    rtol=EIG_RTOL)
+    x0 = np.array([2e-5, -0.3, 1e-3, 1.0, -0.5, 0.7, 0.4, 0.2])      # [p, a, v; w]
+    K_no_ff = np.hstack([d.K, np.zeros((1, Sd.shape[0]))])
+    errors = {}
+    for label, K in (("K_imp", d.K_imp), ("K only", K_no_ff)):
+        x, err = x0.copy(), []
+        for _ in range(SETTLE_SAMPLES):
+            x = (d.Phi + d.Gamma_in @ K) @ x
+            err.append(abs(x[POSITION]))
+        errors[label] = (max(err[-PERIOD_SAMPLES:]), x)
+    late, x_end = errors["K_imp"]
+    assert late < REG_ATOL * errors["K only"][0]
+    assert_allclose(x_end[:n], d.Pi @ x_end[n:], rtol=0, atol=REG_ATOL * np.abs(d.Pi).max())
+    assert np.abs(x_end[n:]).max() > 0.5                              # w still oscillates
+    assert errors["K only"][0] > 1e-3 * np.abs(x0[n:]).max() / (2 * OMEGA) ** 2
 
 
 def test_sec43_controller_matrices():

@@ -1,0 +1,287 @@
+"""Mutation testing of the physics-critical Python, module by module, with mutmut.
+
+    .venv/bin/python scripts/mutation.py --list
+    .venv/bin/python scripts/mutation.py [MODULE ...] [--max-children 1] [--budget 1800]
+    .venv/bin/python scripts/mutation.py --report          # the table of docs/testing.md
+
+Each module (a key of ``MODULES``, e.g. ``sim/integrators.py``; none given: all) is mutated
+alone, in a copy of the working tree (the committed and the new files), against only the
+tests mapped to it: mutmut (``[tool.mutmut]`` of pyproject.toml, narrowed here to the
+module and its tests) first runs those tests once to learn which test reaches which
+function, then runs each mutant against the tests that reach its function, stopping at
+the first failure, within a CPU-time limit per mutant (``timeout_multiplier`` and
+``timeout_constant``). The whole module run has a wall-clock budget (``--budget``);
+mutants it did not reach are counted as "not checked".
+
+For every module the result goes to ``build/mutation/<module>.json``: each mutant's status
+and, for every one not killed, its diff. A surviving mutant that
+``scripts/mutation_equivalents.toml`` argues to be equivalent (same module, function and
+changed line) is counted apart. Score = (killed + timeout) / (mutants - equivalent).
+
+Module-level constants are not mutated by mutmut (it mutates function bodies only); the
+constants that matter, and the C and template sources, are mutated by hand in
+``scripts/mutation_sources.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "build" / "mutation"
+EQUIVALENTS = Path(__file__).resolve().parent / "mutation_equivalents.toml"
+PKG = "src/magbearing/"
+
+MODULES: dict[str, list[str]] = {
+    "sim/integrators.py": ["tests/unit/test_integrators.py", "tests/unit/test_engine_contract.py",
+                           "tests/integration/test_control_interop.py"],
+    "analysis/sensitivity.py": ["tests/unit/test_iso_zones.py", "tests/unit/test_freq_response.py",
+                                "tests/plants/bsm/test_sensitivity.py"],
+    "plants/bsm/model.py": ["tests/plants/bsm/test_model.py",
+                            "tests/plants/bsm/test_engine_on_slice_motor.py",
+                            "tests/plants/bsm/test_fused_advance.py",
+                            "tests/plants/bsm/test_symbolic_equivalence.py",
+                            "tests/plants/bsm/test_paper_audit.py"],
+    "plants/bsm/linearize.py": ["tests/plants/bsm/test_linearization.py",
+                                "tests/plants/bsm/test_paper_audit.py",
+                                "tests/plants/bsm/test_closed_loop_twins.py"],
+    "plants/bsm/controller.py": ["tests/plants/bsm/test_fault_tolerance.py",
+                                 "tests/plants/bsm/test_closed_loop_twins.py",
+                                 "tests/plants/bsm/test_regulation.py",
+                                 "tests/plants/bsm/test_linearization.py"],
+    "plants/ems_wheel/model.py": ["tests/plants/ems_wheel/test_model.py",
+                                  "tests/plants/ems_wheel/test_twins.py",
+                                  "tests/plants/ems_wheel/test_paper_audit.py"],
+    "plants/ems_wheel/allocation.py": ["tests/plants/ems_wheel/test_allocation.py",
+                                       "tests/plants/ems_wheel/test_paper_audit.py"],
+    "plants/ems_wheel/controller.py": ["tests/plants/ems_wheel/test_controller.py",
+                                       "tests/plants/ems_wheel/test_fault_tolerance.py",
+                                       "tests/plants/ems_wheel/test_allocation.py"],
+    "plants/amb_rotor/physics.py": ["tests/plants/amb_rotor/test_physics.py",
+                                    "tests/plants/amb_rotor/test_model.py",
+                                    "tests/plants/amb_rotor/test_interchange.py"],
+    "plants/amb_rotor/linear.py": ["tests/plants/amb_rotor/test_model.py",
+                                   "tests/plants/amb_rotor/test_controller.py",
+                                   "tests/plants/amb_rotor/test_interchange.py"],
+    "plants/amb_rotor/controller.py": ["tests/plants/amb_rotor/test_controller.py",
+                                       "tests/plants/amb_rotor/test_runs.py"],
+    "synthesis/discretize.py": ["tests/plants/bsm/test_baseline_design.py",
+                                "tests/unit/test_regulator_scaling.py"],
+    "synthesis/place.py": ["tests/plants/bsm/test_baseline_design.py",
+                           "tests/plants/bsm/test_internal_model.py",
+                           "tests/unit/test_regulator_scaling.py"],
+    "synthesis/observer.py": ["tests/plants/bsm/test_baseline_design.py",
+                              "tests/plants/bsm/test_internal_model.py",
+                              "tests/plants/bsm/test_paper_audit_controller.py"],
+    "synthesis/regulator.py": ["tests/plants/bsm/test_internal_model.py",
+                               "tests/unit/test_regulator_scaling.py",
+                               "tests/plants/bsm/test_paper_audit_controller.py"],
+    "synthesis/pid.py": ["tests/unit/test_pid_form.py", "tests/plants/ems_wheel/test_loops.py"],
+    "synthesis/sampled_loop.py": ["tests/plants/bsm/test_baseline_design.py",
+                                  "tests/plants/bsm/test_design_checks.py"],
+}
+"""Module (under src/magbearing) -> the test files that check it."""
+
+STATUSES = ("killed", "timeout", "survived", "no tests", "suspicious", "segfault",
+            "not checked", "skipped", "caught by type check")
+
+
+def _files_of_the_tree() -> list[str]:
+    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
+                         cwd=ROOT, capture_output=True, check=True).stdout
+    return [f for f in out.decode().split("\0") if f and (ROOT / f).exists()]
+
+
+def _copy_tree(work: Path) -> None:
+    for rel in _files_of_the_tree():
+        src, dst = ROOT / rel, work / rel
+        dst.parent.mkdir(parents=True, exist_ok=True)
+        if src.is_symlink():
+            dst.symlink_to(os.readlink(src))
+        else:
+            shutil.copy2(src, dst)
+
+
+def _narrowed_config(work: Path, module: str, tests: list[str]) -> None:
+    """pyproject.toml of the copy: [tool.mutmut] with only this module and its tests."""
+    text = (work / "pyproject.toml").read_text()
+    config = tomllib.loads(text)["tool"]["mutmut"]
+    config["only_mutate"] = [PKG + module]
+    config["pytest_add_cli_args_test_selection"] = list(tests)
+    head = text[:text.index("[tool.mutmut]")]
+    tail = text[text.index("[tool.mutmut]"):].split("\n[", 1)
+    rest = ("\n[" + tail[1]) if len(tail) > 1 else ""
+    lines = ["[tool.mutmut]"] + [f"{k} = {json.dumps(v)}" for k, v in config.items()]
+    (work / "pyproject.toml").write_text(head + "\n".join(lines) + "\n" + rest)
+
+
+def _mutmut(work: Path, *args: str, timeout: float | None = None) -> subprocess.CompletedProcess:
+    exe = Path(sys.executable).parent / "mutmut"
+    return subprocess.run([str(exe), *args], cwd=work, capture_output=True, text=True,
+                          timeout=timeout, check=False)
+
+
+def _results(work: Path) -> dict[str, str]:
+    out = _mutmut(work, "results", "--all", "true").stdout
+    found = {}
+    for line in out.splitlines():
+        name, sep, status = line.strip().rpartition(": ")
+        if sep and "__mutmut_" in name:
+            found[name] = status
+    return found
+
+
+def _changed_lines(diff: str) -> tuple[str, str]:
+    """The removed and the added lines of a mutant's diff, whitespace collapsed."""
+    rem = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
+    add = [ln[1:] for ln in diff.splitlines() if ln.startswith("+") and not ln.startswith("+++")]
+    return " ".join(" ".join(rem).split()), " ".join(" ".join(add).split())
+
+
+def function_of(mutant: str) -> str:
+    """'magbearing.sim.integrators.xǁRK4ǁstep__mutmut_3' -> 'RK4.step'."""
+    name = mutant.rsplit(".", 1)[-1].split("__mutmut_")[0]
+    if name.startswith("xǁ"):
+        return ".".join(p for p in name[2:].split("ǁ") if p)
+    return name[2:] if name.startswith("x_") else name
+
+
+def load_equivalents() -> list[dict]:
+    if not EQUIVALENTS.exists():
+        return []
+    return tomllib.loads(EQUIVALENTS.read_text()).get("equivalent", [])
+
+
+def is_equivalent(module: str, function: str, before: str, after: str,
+                  equivalents: list[dict]) -> str | None:
+    """The argument of the equivalents file for this mutant, or None."""
+    for e in equivalents:
+        if (e["module"] == module and e["function"] == function
+                and " ".join(e["before"].split()) == before
+                and " ".join(e["after"].split()) == after):
+            return e["why"]
+    return None
+
+
+def run_module(module: str, *, max_children: int, budget: float) -> dict:
+    """Mutate one module in a copy of the tree; its result (also written to OUT)."""
+    tests = MODULES[module]
+    t0 = time.monotonic()
+    with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
+        work = Path(tmp)
+        _copy_tree(work)
+        _narrowed_config(work, module, tests)
+        try:
+            proc = _mutmut(work, "run", "--max-children", str(max_children), timeout=budget)
+            log = proc.stdout[-3000:] + proc.stderr[-3000:]
+            finished = proc.returncode == 0
+        except subprocess.TimeoutExpired as exc:
+            log = f"budget of {budget:.0f} s exceeded\n" + str(exc.stdout or "")[-2000:]
+            finished = False
+        statuses = _results(work)
+        equivalents = load_equivalents()
+        mutants = []
+        for name, status in sorted(statuses.items()):
+            entry = {"name": name, "function": function_of(name), "status": status}
+            if status != "killed":
+                diff = _mutmut(work, "show", name).stdout
+                before, after = _changed_lines(diff)
+                entry.update(before=before, after=after)
+                why = is_equivalent(module, entry["function"], before, after, equivalents)
+                if why is not None and status == "survived":
+                    entry["status"] = "equivalent"
+                    entry["why"] = why
+            mutants.append(entry)
+    result = {"module": module, "tests": tests, "finished": finished,
+              "seconds": round(time.monotonic() - t0, 1), "mutants": mutants,
+              "log": log if not finished else ""}
+    result["counts"] = counts(mutants)
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / (module.replace("/", "__") + ".json")).write_text(json.dumps(result, indent=1))
+    return result
+
+
+def counts(mutants: list[dict]) -> dict:
+    c = {s: 0 for s in STATUSES + ("equivalent",)}
+    for m in mutants:
+        c[m["status"]] = c.get(m["status"], 0) + 1
+    total = len(mutants)
+    detected = c["killed"] + c["timeout"]
+    c["total"] = total
+    c["score"] = detected / (total - c["equivalent"]) if total > c["equivalent"] else 1.0
+    return c
+
+
+def report() -> str:
+    """The markdown table of every module's last result (and the survivors)."""
+    rows = ["| module | mutants | killed | timeout | equivalent | survived | no tests | "
+            "not checked | score |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    survivors = []
+    tot = {"total": 0, "killed": 0, "timeout": 0, "equivalent": 0}
+    for module in MODULES:
+        path = OUT / (module.replace("/", "__") + ".json")
+        if not path.exists():
+            rows.append(f"| `{module}` | not run | | | | | | | |")
+            continue
+        r = json.loads(path.read_text())
+        c = counts(r["mutants"])
+        for k in tot:
+            tot[k] += c[k]
+        rows.append(f"| `{module}` | {c['total']} | {c['killed']} | {c['timeout']} | "
+                    f"{c['equivalent']} | {c['survived']} | {c['no tests']} | "
+                    f"{c['not checked']} | {100 * c['score']:.1f} % |")
+        survivors += [(module, m) for m in r["mutants"]
+                      if m["status"] in ("survived", "no tests", "not checked", "suspicious")]
+    denominator = tot["total"] - tot["equivalent"]
+    score = (tot["killed"] + tot["timeout"]) / denominator if denominator else 1.0
+    rows.append(f"| all | {tot['total']} | {tot['killed']} | {tot['timeout']} | "
+                f"{tot['equivalent']} | | | | {100 * score:.1f} % |")
+    lines = rows + ["", f"{len(survivors)} mutants not killed and not argued equivalent:", ""]
+    for module, m in survivors:
+        lines.append(f"- `{module}` `{m['function']}` ({m['status']}): `{m['before']}` -> "
+                     f"`{m['after']}`")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("modules", nargs="*", help="keys of MODULES (default: all)")
+    ap.add_argument("--list", action="store_true", help="print the modules and their tests")
+    ap.add_argument("--report", action="store_true", help="print the table of the last results")
+    ap.add_argument("--max-children", type=int, default=1, help="mutants run at once")
+    ap.add_argument("--budget", type=float, default=1800.0,
+                    help="wall-clock seconds per module (default 1800)")
+    a = ap.parse_args(argv)
+    if a.list:
+        for module, tests in MODULES.items():
+            print(module, "<-", " ".join(tests))
+        return 0
+    if a.report:
+        print(report())
+        return 0
+    unknown = [m for m in a.modules if m not in MODULES]
+    if unknown:
+        print(f"error: unknown module(s) {unknown}; known: {list(MODULES)}", file=sys.stderr)
+        return 2
+    for module in a.modules or list(MODULES):
+        r = run_module(module, max_children=a.max_children, budget=a.budget)
+        c = r["counts"]
+        print(f"{module}: {c['total']} mutants, {c['killed']} killed, {c['timeout']} timeout, "
+              f"{c['equivalent']} equivalent, {c['survived']} survived, {c['no tests']} no "
+              f"tests, {c['not checked']} not checked: score {100 * c['score']:.1f} % "
+              f"({r['seconds']:.0f} s{'' if r['finished'] else ', unfinished'})", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
