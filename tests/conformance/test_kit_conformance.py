@@ -8,12 +8,13 @@ machine.
 (c) the controller form's twin equals its generated C (double, constants folded and
     named) step by step on measurements recorded from a compiled run;
 (d) the compiled engine (RK4) follows the solve_ivp oracle of the Python engine;
-(e) the summary has the generic keys with their types and is strict JSON;
+(e) the summary has the generic keys with their types, states its run, and is finite
+    strict JSON;
 (f) ``magbearing run ... --report`` writes a report with each of the kit's sections;
 (g) the generated C compiles with -std=c99 -Wall -Wextra -Werror -pedantic.
 
 A kit passes by implementing the protocols of ``magbearing.kit``; nothing here names a
-machine (the shipped kits only appear in the rule for non-finite summary values, see (e)).
+machine.
 Runs are kept short: the conformance runs cut the examples to at most ``N_SHORT`` samples.
 """
 
@@ -55,7 +56,6 @@ ORACLE_FLOOR = 1e-10
 RK4_ESTIMATE_CEILING = 1e-3
 REQUIRED_SUMMARY = {"scenario": str, "status": str, "t_end": (int, float), "message": str,
                     "engine": str, "controller_implementation": str, "samples": int}
-SHIPPED_PREFIX = "magbearing."           # kits shipped inside the magbearing package
 
 CASES = [pytest.param(name, label, id=f"{name}-{label}")
          for name, kit in sorted(KITS.items()) for label in sorted(kit.example_scenarios())]
@@ -265,6 +265,8 @@ def test_compiled_engine_follows_the_oracle(name, label):
 # ----------------------------------------------------------------------------- (e)
 @pytest.mark.parametrize("name,label", CASES)
 def test_summary_schema(name, label):
+    """The generic keys with their types, stating the run they summarize (status, message,
+    end time and sample count of the result), and every value finite strict JSON."""
     kit = KITS[name]
     case = _case(name, label)
     run = kit.run_case(case)
@@ -273,12 +275,12 @@ def test_summary_schema(name, label):
         assert key in summary, f"summary: {key} missing"
         assert isinstance(summary[key], kind) and not isinstance(summary[key], bool), (
             f"summary.{key}: {summary[key]!r} is not {kind}")
-    assert summary["samples"] == run.result.t.size
-    assert math.isfinite(summary["t_end"]) and summary["engine"] in ("compiled", "python")
+    result = run.result
+    assert summary["samples"] == result.t.size
+    assert (summary["status"], summary["message"]) == (result.status, result.message)
+    assert summary["t_end"] == pytest.approx(result.t_end, rel=1e-15)
+    assert summary["engine"] in ("compiled", "python")
     bad = _bad_json(summary)
-    if bad and all("(not finite)" in b for b in bad) and \
-            type(kit).__module__.startswith(SHIPPED_PREFIX):
-        pytest.xfail(f"shipped kit {name}: non-finite summary values: {'; '.join(bad[:4])}")
     assert not bad, "; ".join(bad[:6])
     json.dumps(summary, allow_nan=False)
 
