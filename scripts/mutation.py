@@ -16,7 +16,8 @@ mutants it did not reach are counted as "not checked".
 For every module the result goes to ``build/mutation/<module>.json``: each mutant's status
 and, for every one not killed, its diff. A surviving mutant that
 ``scripts/mutation_equivalents.toml`` argues to be equivalent (same module, function and
-changed line) is counted apart. Score = (killed + timeout) / (mutants - equivalent).
+changed line) is counted apart. Score = (killed + timeout + segfault) / (mutants -
+equivalent): a mutant that makes a test time out or crash is detected.
 
 Module-level constants are not mutated by mutmut (it mutates function bodies only); the
 constants that matter, and the C and template sources, are mutated by hand in
@@ -51,7 +52,8 @@ MODULES: dict[str, list[str]] = {
                             "tests/plants/bsm/test_engine_on_slice_motor.py",
                             "tests/plants/bsm/test_fused_advance.py",
                             "tests/plants/bsm/test_symbolic_equivalence.py",
-                            "tests/plants/bsm/test_paper_audit.py"],
+                            "tests/plants/bsm/test_paper_audit.py",
+                            "tests/unit/test_batch_engine.py"],
     "plants/bsm/linearize.py": ["tests/plants/bsm/test_linearization.py",
                                 "tests/plants/bsm/test_paper_audit.py",
                                 "tests/plants/bsm/test_closed_loop_twins.py"],
@@ -216,7 +218,7 @@ def counts(mutants: list[dict]) -> dict:
     for m in mutants:
         c[m["status"]] = c.get(m["status"], 0) + 1
     total = len(mutants)
-    detected = c["killed"] + c["timeout"]
+    detected = c["killed"] + c["timeout"] + c["segfault"]
     c["total"] = total
     c["score"] = detected / (total - c["equivalent"]) if total > c["equivalent"] else 1.0
     return c
@@ -224,10 +226,10 @@ def counts(mutants: list[dict]) -> dict:
 
 def report() -> str:
     """The markdown table of every module's last result (and the survivors)."""
-    rows = ["| module | mutants | killed | timeout | equivalent | survived | no tests | "
+    rows = ["| module | mutants | killed | timeout or crash | equivalent | survived | no tests | "
             "not checked | score |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     survivors = []
-    tot = {"total": 0, "killed": 0, "timeout": 0, "equivalent": 0}
+    tot = {"total": 0, "killed": 0, "timeout": 0, "segfault": 0, "equivalent": 0}
     for module in MODULES:
         path = OUT / (module.replace("/", "__") + ".json")
         if not path.exists():
@@ -237,14 +239,16 @@ def report() -> str:
         c = counts(r["mutants"])
         for k in tot:
             tot[k] += c[k]
-        rows.append(f"| `{module}` | {c['total']} | {c['killed']} | {c['timeout']} | "
+        crashed = c["timeout"] + c["segfault"]
+        rows.append(f"| `{module}` | {c['total']} | {c['killed']} | {crashed} | "
                     f"{c['equivalent']} | {c['survived']} | {c['no tests']} | "
                     f"{c['not checked']} | {100 * c['score']:.1f} % |")
         survivors += [(module, m) for m in r["mutants"]
                       if m["status"] in ("survived", "no tests", "not checked", "suspicious")]
     denominator = tot["total"] - tot["equivalent"]
-    score = (tot["killed"] + tot["timeout"]) / denominator if denominator else 1.0
-    rows.append(f"| all | {tot['total']} | {tot['killed']} | {tot['timeout']} | "
+    crashed = tot["timeout"] + tot["segfault"]
+    score = (tot["killed"] + crashed) / denominator if denominator else 1.0
+    rows.append(f"| all | {tot['total']} | {tot['killed']} | {crashed} | "
                 f"{tot['equivalent']} | | | | {100 * score:.1f} % |")
     lines = rows + ["", f"{len(survivors)} mutants not killed and not argued equivalent:", ""]
     for module, m in survivors:

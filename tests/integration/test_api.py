@@ -14,10 +14,14 @@ import pytest
 import magbearing as mb
 from magbearing.cli import main, parser
 from magbearing.scenario import ScenarioError
+from bsm_linear import force_response
 
 SAMPLE_TIME = 5e-5          # s, the changed control sample time
 T_END = 0.06                # s, shortened run (the demo's settle time is 0.05 s)
-FINAL_RADIAL_BOUND = 2e-5   # m, radial position at the end of the run (initial 0.22 mm)
+UNBALANCE_N = 0.05          # N, the demo's unbalance force at its 3000 rpm
+REVOLUTION_S = 0.02         # s, one revolution at 3000 rpm: the window of the orbit fit
+ORBIT_RTOL = 0.05           # the first harmonic against the linear loop: sensor noise over
+                            # one revolution (about 1 % each), the rotating anisotropy c_s
 INITIAL_RADIAL = float(np.hypot(2e-4, -1e-4))    # m, the demo's initial offset
 EXACT = 0.0                 # the round trip through a file keeps every sample bit for bit
 
@@ -41,7 +45,16 @@ def test_notebook_flow_replace_and_simulate(demo, short):
     assert res.summary["samples"] == round(T_END / SAMPLE_TIME) == res.t.size
     radial = np.hypot(res.states["x"], res.states["y"])
     assert radial[0] == pytest.approx(INITIAL_RADIAL, rel=1e-12)
-    assert radial[-1] < FINAL_RADIAL_BOUND
+    # after the lift-off the rotor runs on the unbalance orbit of the linear loop
+    from magbearing.analysis.spectrum import angle_locked_amplitudes
+    from magbearing.run import build_case
+
+    last = res.t >= T_END - REVOLUTION_S
+    case = build_case(short)
+    want = force_response(case.design.form, case.speed_profile.values[0], 1)[0] * UNBALANCE_N
+    for axis in ("x", "y"):
+        got = angle_locked_amplitudes(res.states[axis][last], res.states["phi"][last], [1])[1]
+        assert got == pytest.approx(want, rel=ORBIT_RTOL), axis
     assert res.t[1] - res.t[0] == pytest.approx(SAMPLE_TIME, rel=1e-12)
     assert res.states.unit("x") == "m"
     # the original is unchanged

@@ -29,6 +29,9 @@ SCEN = resources.files("magbearing").joinpath("scenarios")
 ARTIFACTS = Path(os.environ.get("MAGBEARING_TEST_ARTIFACTS",
                                 Path(__file__).resolve().parents[2] / "test-artifacts"))
 RPM = 2 * math.pi / 60
+ORBIT_M = 5e-6              # m, the synthetic record's orbit radius
+HANN_ON_BIN_RTOL = 1e-5     # symmetric Hann and the negative-frequency image (2.5e-6 here)
+HANN_SCALLOP_RTOL = 1e-3    # the continuous window's scalloping against 1500 samples (3.5e-4)
 
 
 def _bsm_result(n=2000, ts=1e-4, rpm=3000.0, status="completed", lift=110e-6, noise=0.0):
@@ -163,9 +166,23 @@ def test_orbit_and_spectrum_figures():
     fig = orbit_figure(r, 250e-6, 0.05)
     circle = next(line for line in fig.axes[0].get_lines() if line.get_label() == "clearance")
     assert np.allclose(np.hypot(circle.get_xdata(), circle.get_ydata()), 250.0)
-    f, amps = displacement_spectrum(r, 0.05)
+    # the 5 um orbit at 50 Hz alone: on a bin (1600 samples after 0.04 s: 6.25 Hz bins) the
+    # amplitude-corrected Hann spectrum gives the amplitude; half-way between two bins
+    # (1500 samples: 6.67 Hz) the nearest bin shows the Hann window's scalloping,
+    # sinc(1/2) / (1 - 1/4) = 0.849 of it
+    orbit = _bsm_result(lift=0.0)
+    f, amps = displacement_spectrum(orbit, 0.04)
     k = int(np.argmax(amps["x"]))
-    assert abs(f[k] - 50.0) <= f[1] and amps["x"][k] == pytest.approx(5e-6, rel=0.5)  # 1 bin
+    assert f[k] == pytest.approx(50.0, rel=1e-12)
+    for axis in ("x", "y"):
+        assert amps[axis][k] == pytest.approx(ORBIT_M, rel=HANN_ON_BIN_RTOL)
+    f, amps = displacement_spectrum(orbit, 0.05)
+    k = int(np.argmax(amps["x"]))
+    offset = 50.0 / f[1] - k
+    assert offset == pytest.approx(0.5, abs=1e-9)
+    for axis in ("x", "y"):
+        assert amps[axis][k] == pytest.approx(
+            ORBIT_M * np.sinc(offset) / (1 - offset ** 2), rel=HANN_SCALLOP_RTOL)
     ax = spectrum_figure(r, 0.05).axes[0]
     assert ax.get_yscale() == "log" and ax.get_xlabel() == "f [Hz]"
 

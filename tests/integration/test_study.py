@@ -1,14 +1,31 @@
 """Comparison studies: the shipped study validates; a short study runs and tabulates."""
 
 import json
+import math
 from importlib import resources
 
+import numpy as np
+import pytest
+from bsm_linear import force_response
 
 from magbearing.cli import main
 from magbearing.study import load_study
 
 SCEN = resources.files("magbearing").joinpath("scenarios")
 STUDIES = resources.files("magbearing").joinpath("studies")
+T_START, T_END = 0.2, 0.3      # s, the short study's analysis window
+HARMONICS = (1, 2, 3, 4)       # the LVAD scenario's force harmonics
+UNBALANCE_N = 0.05             # N, its unbalance at the reference speed
+OMEGA_REF = 3000 * math.pi / 30   # rad/s, the reference speed of the unbalance
+SPEED_STRIDE = 20              # every 20th sample of the window for the prediction
+LINEAR_LOOP_RTOL = 0.02        # baseline harmonics against the linear loop (0.35 % seen:
+                               # sensor noise, the rotating anisotropy c_s)
+COPPER_LOSS_RTOL = 0.15        # baseline bearing loss against the linear loop (+7.7 % seen:
+                               # c_s = 0.3 is not in the axis model, +3 % on the first
+                               # harmonic's current, and the current noise)
+NOTCH_RTOL = 0.05              # notch harmonics against F / (m (k omega)^2 + k_s) (3.9 %
+                               # seen on the 4th: the c_s coupling leaves some current)
+NOISE_FLOOR_M = 2e-8           # m, the position sensor's noise: the internal model's residual
 
 SHORT = """
 name = "short"
@@ -52,22 +69,71 @@ def test_shipped_study_loads():
     assert len(study.run) == 7
 
 
+def _window(folder):
+    """The analysis window's samples of a run folder: (result, selection)."""
+    from magbearing import load_result
+
+    res = load_result(folder).result
+    return res, (res.t >= T_START) & (res.t < T_END)
+
+
+def _force_n(harmonic, omega):
+    """The LVAD scenario's force of each harmonic [N] at the speed omega [rad/s]."""
+    if harmonic == 1:
+        return UNBALANCE_N * (omega / OMEGA_REF) ** 2
+    return {2: 0.02, 3: 0.01, 4: 0.005}[harmonic]
+
+
 def test_short_study_tabulates_the_trade_off(tmp_path, capsys):
+    """The comparison table against the physics of each controller, over the analysis
+    window, the speed following the heartbeat: the baseline's position harmonics and
+    bearing copper loss are what its linear loop predicts at the speed of each sample;
+    with the notch the bearing current leaves the harmonics alone, so the rotor answers
+    each force by its mass against the negative stiffness, F / (m (k omega)^2 + k_s); the
+    internal model takes them out of the position (to the noise floor). The table's
+    losses are R mean(i_x^2 + i_y^2) of the runs' time series, its attenuations
+    20 log10 of the residual ratios."""
+    from magbearing.analysis.sensitivity import iso_zone
+    from magbearing.run import build_case
+    from magbearing.scenario import load_scenario
+
     p = tmp_path / "s.toml"
     p.write_text(SHORT.replace("{s}", str(SCEN)))
     out = tmp_path / "out"
     assert main(["compare", str(p), "--out", str(out)]) == 0
     rows = {r["label"]: r for r in json.loads((out / "comparison.json").read_text())}
     base, notch, im = rows["baseline"], rows["notch"], rows["internal model"]
-    # the internal model takes the harmonics out of the position ...
-    assert im["x_h1_m"] < base["x_h1_m"] / 50 and im["x_h2_m"] < base["x_h2_m"] / 50
-    # ... the notch out of the bearing current, leaving them in the position
-    assert notch["bearing_copper_loss_W"] < base["bearing_copper_loss_W"] / 10
-    assert notch["x_h1_m"] > base["x_h1_m"]
-    for r in (base, notch, im):
-        assert r["sensitivity_zone"] in "ABCD" and r["sensitivity_peak"] > 1.0
+    base_case = build_case(load_scenario(out / base["folder"] / "scenario.toml"))
+    form = base_case.design.form
+    mass, k_s, R = form.params.mass, form.params.k_s, form.params.R
+    res, sel = _window(out / base["folder"])
+    speeds = res.states["omega"][sel][::SPEED_STRIDE]
+    loss = 0.0
+    for k in HARMONICS:
+        response = np.array([force_response(form, w, k) for w in speeds]) * \
+            np.array([_force_n(k, w) for w in speeds])[:, None]
+        rms_position, rms_current = np.sqrt(np.mean(response ** 2, axis=0))
+        assert base[f"x_h{k}_m"] == pytest.approx(rms_position, rel=LINEAR_LOOP_RTOL), k
+        loss += R * rms_current ** 2              # both axes: 2 x amplitude^2 / 2 each
+        notch_res, notch_sel = _window(out / notch["folder"])
+        w = notch_res.states["omega"][notch_sel]
+        free = np.sqrt(np.mean((_force_n(k, w) / (mass * (k * w) ** 2 + k_s)) ** 2))
+        assert notch[f"x_h{k}_m"] == pytest.approx(free, rel=NOTCH_RTOL), k
+        assert im[f"x_h{k}_m"] < NOISE_FLOOR_M
+    assert base["bearing_copper_loss_W"] == pytest.approx(loss, rel=COPPER_LOSS_RTOL)
+    for row in (base, notch, im):
+        r, s = _window(out / row["folder"])
+        i2 = r.states["i_x"][s] ** 2 + r.states["i_y"][s] ** 2
+        assert row["bearing_copper_loss_W"] == pytest.approx(R * np.mean(i2), rel=1e-12)
+        assert row["sensitivity_zone"] == iso_zone(row["sensitivity_peak"])
+        summary = json.loads((out / row["folder"] / "summary.json").read_text())
+        assert row["sensitivity_peak"] == summary["sensitivity_iso14839_3"]["worst_peak"]
+    for row in (notch, im):
+        for k in (1, 2):
+            assert row[f"attenuation_h{k}_db"] == pytest.approx(
+                20 * math.log10(base[f"x_h{k}_m"] / row[f"x_h{k}_m"]), rel=1e-12)
+    assert base["attenuation_h1_db"] == 0.0
     assert rows["ems paper"]["sensitivity_zone"] == "unstable loop"
-    assert im["attenuation_h1_db"] > 30 and base["attenuation_h1_db"] == 0.0
     assert (out / "comparison.md").read_text().count("\n") == 6
     assert (out / "baseline" / "summary.json").exists()
 
