@@ -1,7 +1,6 @@
 """The Sphinx documentation builds without a warning, with the API and scenario references."""
 
 import html
-import importlib.util
 import re
 import subprocess
 import sys
@@ -14,9 +13,7 @@ from magbearing.kit import kits
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 
-pytestmark = pytest.mark.skipif(
-    importlib.util.find_spec("sphinx") is None or importlib.util.find_spec("myst_parser") is None,
-    reason="sphinx and myst-parser are not installed (pip install -e '.[docs]')")
+pytestmark = pytest.mark.needs("sphinx")
 
 
 def _text(path):

@@ -1,77 +1,88 @@
-"""Every shipped scenario and study reproduces its golden summary.
+"""Every shipped scenario and study reproduces its golden summary, and every golden file
+is the one its change report records.
 
-The golden files (``tests/golden/summaries``, made by ``tests/golden/regenerate.py``) were
-recorded on the machine described in ``tests/golden/machine.json``. What a summary holds
-to the last bit depends on that machine, not only on the code: the BLAS kernels chosen for
-the CPU and numpy's vectorized functions round differently from one CPU to another
-(design values move by about 1e-13 relative, quantities that are zero by construction by
-1e-16 absolute), and a run with sensor noise and converters turns such a difference into
-another trajectory in its details (a reading one ADC step apart, a peak 1 % away).
+The golden files (``tests/golden/summaries``) are written by ``tests/golden/regenerate.py``
+together with the change report ``tests/golden/CHANGES.json`` (each file's SHA-256, whether
+its run is noise-free, and each field changed against the previous recording, old and new
+value). A golden file that is not the one the report records fails: a change of a golden
+value needs its report.
 
-So the comparison has two strengths:
+What a summary holds to the last bit depends on the machine, not only on the code: the
+BLAS kernels chosen for the CPU and numpy's vectorized functions round the design
+differently from one CPU to another (about 1e-13 relative). So the comparison has three
+strengths:
 
-* on the recording machine (same fingerprint), every number within
-  EXACT_RELATIVE_TOLERANCE and every string and key equal: behaviour is unchanged;
-* on another machine, every string, key and list length equal, design values within
-  CROSS_MACHINE_DESIGN (relative, plus an absolute floor for values that are zero by
-  construction), every other number within CROSS_MACHINE_RELATIVE or, for a quantity
-  near zero, the absolute floor of its unit (UNIT_FLOOR, read off the key's unit suffix).
-  The recording before this one (an AVX-512 machine with OpenBLAS "SkylakeX" kernels)
-  agreed with this one (AMD Zen, "Haswell" kernels) within these tolerances in all 57
-  files; the largest departures were 25 % on a 2 nm residual at the noise floor
-  (within the 10 nm floor of metres) and 3.6 % on a 52 dB attenuation.
+* on the recording machine (same fingerprint, ``tests/golden/machine.json``): every number
+  within EXACT_RELATIVE_TOLERANCE, every string, key and length equal;
+* a noise-free run (no sensor noise, no noise fault, ideal converters; the report's
+  ``noise_free``) on any machine: every number within NOISE_FREE_RELATIVE of itself, or
+  for an entry of an array of the largest magnitude in that array (an entry zero by
+  construction comes out as a rounding residue of the array's scale); such a run carries
+  the design's rounding on continuously;
+* a run with noise on another machine: every string, key and list length equal, each
+  number within the cross-machine tolerance of its metric class
+  (``tests/golden/tolerances.py``, measured by ``tests/golden/rounding_spread.py``).
 """
 
 from __future__ import annotations
 
+import copy
 import importlib.util
 import json
 import math
-import re
+import shutil
 from pathlib import Path
 
 import pytest
 
 GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 EXACT_RELATIVE_TOLERANCE = 1e-12
+NOISE_FREE_RELATIVE = 1e-9
 ABSOLUTE_FLOOR = 1e-300          # numbers this small compare as equal to zero
-CROSS_MACHINE_DESIGN = (1e-6, 1e-9)     # (relative, absolute) for keys under "design"
-CROSS_MACHINE_RELATIVE = 5e-2
-UNIT_FLOOR = {"m": 1e-8, "db": 0.1, "A": 1e-3, "V": 1e-2, "W": 1e-4, "s": 1e-3, "rad": 1e-6}
-"""Absolute floor per unit suffix of a key [the unit]: below it a difference across
-machines is rounding carried through noise and converters (10 nm is a third of the slice
-motor's position ADC step, 0.1 dB a tenth of the resolution of the attenuation plots)."""
-DEFAULT_FLOOR = 1e-9             # keys without a unit suffix (counts, ratios, margins)
-_UNIT = re.compile(r"_(m|db|A|V|W|s|rad)(?=_|$)")   # x_rms_m, attenuation_db_per_harmonic
+MOVED = 1e-6                     # relative move that must fail on any machine (noise-free)
 
 
-def _load_regenerate():
-    spec = importlib.util.spec_from_file_location("regenerate", GOLDEN / "regenerate.py")
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, GOLDEN / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
 
 
+regenerate = _load("regenerate")
+tolerances = _load("tolerances")
+REPORT = json.loads((GOLDEN / "CHANGES.json").read_text())
+
+
 def same_machine() -> bool:
     """Whether this machine is the one the golden files were recorded on."""
     recorded = json.loads((GOLDEN / "machine.json").read_text())
-    return _load_regenerate().fingerprint() == recorded
+    return regenerate.fingerprint() == recorded
 
 
-def cross_machine_tolerance(path: str) -> tuple[float, float]:
-    """(relative, absolute) tolerance of the number at dotted ``path`` across machines."""
-    parts = path.split(".")
-    if parts[0] == "design":
-        return CROSS_MACHINE_DESIGN
-    for part in reversed(parts):
-        units = _UNIT.findall(part)
-        if units:
-            return CROSS_MACHINE_RELATIVE, UNIT_FLOOR[units[-1]]
-    return CROSS_MACHINE_RELATIVE, DEFAULT_FLOOR
+def _scale(tree) -> float:
+    if isinstance(tree, list):
+        return max((_scale(v) for v in tree), default=0.0)
+    if isinstance(tree, (int, float)) and not isinstance(tree, bool) and math.isfinite(tree):
+        return abs(float(tree))
+    return 0.0
 
 
-def differences(want, got, path: str = "", *, exact: bool = True) -> list[str]:
-    """Where ``got`` departs from ``want`` (dotted paths with both values)."""
+def _within(want, got, path: str, mode: str, scale: float) -> bool:
+    if mode == "exact":
+        return abs(got - want) <= max(EXACT_RELATIVE_TOLERANCE * abs(want), ABSOLUTE_FLOOR)
+    if mode == "noise_free":
+        return abs(got - want) <= max(NOISE_FREE_RELATIVE * max(abs(want), scale),
+                                      ABSOLUTE_FLOOR)
+    rtol, atol = tolerances.CROSS_MACHINE[tolerances.metric_class(path, want)]
+    return abs(got - want) <= rtol * abs(want) + atol
+
+
+def differences(want, got, path: str = "", *, mode: str = "exact",
+                scale: float = 0.0) -> list[str]:
+    """Where ``got`` departs from ``want`` (dotted paths with both values); ``mode`` is
+    "exact", "noise_free" or "cross_machine"; ``scale``: the largest magnitude of the
+    outermost array holding the value (noise-free mode)."""
     if isinstance(want, dict) and isinstance(got, dict):
         out = []
         for k in sorted(set(want) | set(got)):
@@ -79,13 +90,14 @@ def differences(want, got, path: str = "", *, exact: bool = True) -> list[str]:
             if k not in want or k not in got:
                 out.append(f"{sub}: {'missing' if k not in got else 'new'}")
                 continue
-            out += differences(want[k], got[k], sub, exact=exact)
+            out += differences(want[k], got[k], sub, mode=mode)
         return out
     if isinstance(want, list) and isinstance(got, list):
         if len(want) != len(got):
             return [f"{path}: length {len(got)}, golden {len(want)}"]
+        s = scale or _scale(want)
         return [d for i, (a, b) in enumerate(zip(want, got))
-                for d in differences(a, b, f"{path}.{i}", exact=exact)]
+                for d in differences(a, b, f"{path}.{i}", mode=mode, scale=s)]
     if got is None and isinstance(want, float) and not math.isfinite(want):
         return []          # strict JSON writes unbounded or undefined values as null (jsonio)
     if isinstance(want, bool) or isinstance(got, bool) or not (
@@ -93,41 +105,121 @@ def differences(want, got, path: str = "", *, exact: bool = True) -> list[str]:
         return [] if want == got else [f"{path}: {got!r}, golden {want!r}"]
     if math.isnan(want) and math.isnan(got):
         return []
-    if exact:
-        within = abs(got - want) <= max(EXACT_RELATIVE_TOLERANCE * abs(want), ABSOLUTE_FLOOR)
-    else:
-        rtol, atol = cross_machine_tolerance(path)
-        within = abs(got - want) <= rtol * abs(want) + atol
-    if want == got or within:
+    if want == got or _within(want, got, path, mode, scale):
         return []
     return [f"{path}: {got!r}, golden {want!r}"]
 
 
+def _mode(golden: str, exact: bool) -> str:
+    if exact:
+        return "exact"
+    return "noise_free" if REPORT["files"][golden]["noise_free"] else "cross_machine"
+
+
+# ----------------------------------------------------------------------------- the rules
 def test_differences_finds_a_change_beyond_the_tolerance():
     assert differences({"a": 1.0}, {"a": 1.0 + 1e-14}) == []
     assert differences({"a": 1.0}, {"a": 1.0 + 1e-10}) != []
     assert differences({"a": "completed"}, {"a": "touchdown"}) != []
     assert differences({"a": [1, 2]}, {"a": [1]}) != []
     assert differences({"a": 1}, {"b": 1}) != []
-    # across machines: 1 % on a position passes, 10 % does not; a design value moves by
-    # rounding only; a status never changes
-    assert differences({"peak_m": 2e-6}, {"peak_m": 2.02e-6}, exact=False) == []
-    assert differences({"peak_m": 2e-6}, {"peak_m": 2.2e-6}, exact=False) != []
-    assert differences({"peak_m": 2e-9}, {"peak_m": 2.5e-9}, exact=False) == []
+    # noise-free: 1e-10 passes, 1e-8 does not; an entry of an array against its scale
+    assert differences({"x_m": 2e-6}, {"x_m": 2e-6 * (1 + 1e-10)}, mode="noise_free") == []
+    assert differences({"x_m": 2e-6}, {"x_m": 2e-6 * (1 + 1e-8)}, mode="noise_free") != []
+    assert differences({"Pi": [[1.0, 1e-21]]}, {"Pi": [[1.0, -3e-17]]}, mode="noise_free") == []
+    assert differences({"Pi": [[1.0, 1e-21]]}, {"Pi": [[1.0, 1e-8]]}, mode="noise_free") != []
+    # across machines, a run with noise: the metric's class decides; a status never moves
+    rtol, atol = tolerances.CROSS_MACHINE["rms"]
+    ok, bad = 2e-6 * (1 + 0.5 * rtol), 2e-6 * (1 + 2 * rtol) + 2 * atol
+    assert differences({"x_rms_m": 2e-6}, {"x_rms_m": ok}, mode="cross_machine") == []
+    assert differences({"x_rms_m": 2e-6}, {"x_rms_m": bad}, mode="cross_machine") != []
     assert differences({"design": {"k": 3.0}}, {"design": {"k": 3.0 * (1 + 1e-13)}},
-                       exact=False) == []
-    assert differences({"design": {"k": 3.0}}, {"design": {"k": 3.0001}}, exact=False) != []
-    assert differences({"status": "completed"}, {"status": "touchdown"}, exact=False) != []
+                       mode="cross_machine") == []
+    assert differences({"design": {"k": 3.0}}, {"design": {"k": 3.0001}},
+                       mode="cross_machine") != []
+    assert differences({"status": "completed"}, {"status": "touchdown"},
+                       mode="cross_machine") != []
+
+
+@pytest.mark.parametrize("golden", sorted(n for n, e in REPORT["files"].items() if e["noise_free"]))
+@pytest.mark.parametrize("exact", [True, False], ids=["recording machine", "another machine"])
+def test_a_noise_free_value_moved_by_1e_6_fails_on_any_machine(golden, exact):
+    want = json.loads((GOLDEN / "summaries" / f"{golden}.json").read_text())
+    for path in ("metrics.after_settle.position_x_m.rms", "metrics.whole_run.radial_m.peak",
+                 "metrics.after_settle.peak_voltage_V.u_x"):
+        got = copy.deepcopy(want)
+        node = got
+        for part in path.split(".")[:-1]:
+            node = node[part]
+        node[path.rsplit(".", 1)[1]] *= 1 + MOVED
+        assert differences(want, got, mode=_mode(golden, exact)) == [
+            f"{path}: {regenerate._at(got, path)!r}, golden {regenerate._at(want, path)!r}"]
 
 
 def test_the_recording_machine_is_described():
     recorded = json.loads((GOLDEN / "machine.json").read_text())
-    assert set(recorded) == set(_load_regenerate().fingerprint())
+    assert set(recorded) == set(regenerate.fingerprint())
 
 
+# ----------------------------------------------------------------------------- the gate
+def test_the_golden_files_are_those_their_change_report_records():
+    assert regenerate.gate_problems(GOLDEN) == []
+    assert REPORT["reason"].strip()
+
+
+def _copy_golden(tmp_path) -> Path:
+    folder = tmp_path / "golden"
+    shutil.copytree(GOLDEN / "summaries", folder / "summaries")
+    for name in ("machine.json", "CHANGES.json"):
+        shutil.copyfile(GOLDEN / name, folder / name)
+    return folder
+
+
+def test_a_golden_value_edited_without_a_report_fails(tmp_path):
+    folder = _copy_golden(tmp_path)
+    path = folder / "summaries" / "bsm_fig6.json"
+    data = json.loads(path.read_text())
+    data["metrics"]["after_settle"]["position_x_m"]["rms"] *= 1.01
+    path.write_text(json.dumps(data, indent=1))
+    problems = regenerate.gate_problems(folder)
+    assert len(problems) == 1 and problems[0].startswith("bsm_fig6.json: changed since")
+    (folder / "summaries" / "extra.json").write_text("{}")
+    assert any("extra.json: not in the change report" in p
+               for p in regenerate.gate_problems(folder))
+
+
+def test_a_regeneration_reports_each_changed_field(tmp_path):
+    """regenerate.record over a recording in which one value moved: the report lists that
+    field with its old and new value and relative change, and the gate accepts it."""
+    folder = _copy_golden(tmp_path)
+    runs = tmp_path / "runs"
+    made = {}
+    for name in REPORT["files"]:
+        run = runs / name
+        run.mkdir(parents=True)
+        data = json.loads((GOLDEN / "summaries" / f"{name}.json").read_text())
+        if name == "demo":
+            data["metrics"]["after_settle"]["peak_voltage_V"]["u_x"] *= 1.024
+        (run / "summary.json").write_text(json.dumps(data, indent=1))
+        (run / "scenario.toml").write_text("" if REPORT["files"][name]["noise_free"] else
+                                           "[sensors.position]\nnoise_std = 1e-7\n")
+        made[name] = run / "summary.json"
+    machine = json.loads((GOLDEN / "machine.json").read_text())
+    report = regenerate.record(made, folder, reason="a test", machine=machine)
+    (change,) = report["files"]["demo"]["changes"]
+    old = regenerate._at(json.loads((GOLDEN / "summaries" / "demo.json").read_text()),
+                         change["field"])
+    assert change["field"] == "metrics.after_settle.peak_voltage_V.u_x"
+    assert (change["old"], change["new"]) == (old, old * 1.024)
+    assert change["relative_change"] == pytest.approx(0.024 / 1.024, rel=1e-12)
+    assert all(not e["changes"] for n, e in report["files"].items() if n != "demo")
+    assert regenerate.gate_problems(folder) == []
+
+
+# ----------------------------------------------------------------------------- the runs
 @pytest.fixture(scope="module")
 def produced(tmp_path_factory):
-    return _load_regenerate().produce(tmp_path_factory.mktemp("golden_runs"))
+    return regenerate.produce(tmp_path_factory.mktemp("golden_runs"))
 
 
 @pytest.fixture(scope="module")
@@ -140,11 +232,16 @@ def test_every_golden_file_is_produced(produced):
     assert names == set(produced)
 
 
+def test_the_noise_free_runs_are_those_of_the_report(produced):
+    noise = regenerate.run_noise(produced)
+    assert {n: not v for n, v in noise.items()} == {
+        n: e["noise_free"] for n, e in REPORT["files"].items()}
+
+
 @pytest.mark.parametrize("golden", sorted(p.stem for p in (GOLDEN / "summaries").glob("*.json")))
 def test_summary_matches_golden(golden, produced, exact):
     want = json.loads((GOLDEN / "summaries" / f"{golden}.json").read_text())
     got = json.loads(produced[golden].read_text())
-    diffs = differences(want, got, exact=exact)
-    mode = "the recording machine, exact" if exact else "another machine, cross-machine tolerance"
-    assert not diffs, (f"{golden} ({mode}): {len(diffs)} differences, first: "
-                       + "; ".join(diffs[:8]))
+    mode = _mode(golden, exact)
+    diffs = differences(want, got, mode=mode)
+    assert not diffs, f"{golden} ({mode}): {len(diffs)} differences, first: " + "; ".join(diffs[:8])

@@ -12,6 +12,7 @@ import pytest
 
 import magbearing as mb
 from magbearing.run import build_case, run_case, summarize
+from ci_tools import require
 
 ROOT = Path(__file__).resolve().parents[2]
 TARGET_DB = 60.0                      # the requirement, not a fitted number
@@ -98,7 +99,7 @@ def test_ems_wheel_designs_on_the_design_parameters():
 
 
 def test_outside_kit_honours_the_design_section():
-    pytest.importorskip("magbearing_ball")
+    require("magbearing_ball")
     from magbearing_ball import case as ball_case
 
     sc = mb.load_scenario(str(ROOT / "tests/outside_kit/magbearing_ball/scenarios/"

@@ -1,6 +1,5 @@
 """The example notebooks of docs/notebooks run top to bottom without an error."""
 
-import importlib.util
 import os
 import subprocess
 import sys
@@ -10,9 +9,7 @@ import pytest
 
 NOTEBOOKS = Path(__file__).resolve().parents[2] / "docs" / "notebooks"
 
-pytestmark = pytest.mark.skipif(
-    any(importlib.util.find_spec(m) is None for m in ("nbclient", "nbformat", "ipykernel")),
-    reason="nbclient, nbformat and ipykernel are not installed (pip install -e '.[docs]')")
+pytestmark = pytest.mark.needs("nbclient")
 
 
 @pytest.fixture(scope="module")

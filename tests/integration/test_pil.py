@@ -8,7 +8,6 @@ Short on purpose (a few hundred samples of replay); the full replays: bench/pil_
 import json
 import math
 import re
-import shutil
 import subprocess
 from importlib import resources
 
@@ -22,21 +21,10 @@ REPLAY = 300                 # samples of the open-loop replay
 CLOSED_LOOP_S = {"bsm_fig6": 0.01, "ems_levitation": 0.05}   # s
 DOUBLE_CLEARANCE_FRACTION = 1e-9
 
-try:
-    import unicorn  # noqa: F401
-    HAVE_UNICORN = True
-except ImportError:
-    HAVE_UNICORN = False
-
-needs_cross = pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
-                                 reason="gcc-arm-none-eabi is not installed: the target build "
-                                        "is skipped")
-needs_unicorn = pytest.mark.skipif(not HAVE_UNICORN, reason="the emulator unicorn is not "
-                                   "installed (pip install unicorn): PIL runs are skipped")
-needs_qemu = pytest.mark.skipif(shutil.which("qemu-system-arm") is None,
-                                reason="qemu-system-arm is not installed: the cross-check is "
-                                       "skipped")
-
+# tools the CI promises (tests/support/ci_tools.py): skipped without, failed under CI=true
+needs_cross = pytest.mark.needs("arm-none-eabi-gcc")
+needs_unicorn = pytest.mark.needs("unicorn")
+needs_qemu = pytest.mark.needs("qemu-system-arm")
 
 
 def _clearance(case) -> float:

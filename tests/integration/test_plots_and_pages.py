@@ -24,6 +24,7 @@ from magbearing.report.html import _warnings
 from magbearing.run import build_case, figures, run_case, summarize
 from magbearing.scenario import scenario_from_dict
 from magbearing.sim.result import Signals, SimResult
+from ci_tools import require
 
 SCEN = resources.files("magbearing").joinpath("scenarios")
 ARTIFACTS = Path(os.environ.get("MAGBEARING_TEST_ARTIFACTS",
@@ -283,12 +284,11 @@ def test_overlay_figures_read_the_run_folders(study_out, monkeypatch):
     assert "baseline: timeseries.npz not readable" in html
 
 
+@pytest.mark.needs("chromium")
 def test_comparison_page_renders_in_headless_chromium(study_out, tmp_path):
     from matplotlib.image import imread
 
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        pytest.skip("headless Chromium not available (no chromium or chromium-browser on PATH)")
+    exe = require("chromium")
     shot = tmp_path / "comparison_screenshot.png"
     cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
            f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,2400",

@@ -15,6 +15,7 @@ import pytest
 from magbearing.cli import main
 from magbearing.report.html import write_comparison_table, write_report
 from magbearing.scenario import dump_scenario, scenario_from_dict
+from ci_tools import require
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "src" / "magbearing" / "scenarios"
 ARTIFACTS = Path(os.environ.get("MAGBEARING_TEST_ARTIFACTS",
@@ -58,16 +59,6 @@ def bsm_run(tmp_path_factory):
     return out, write_report(out)
 
 
-def _chromium() -> str | None:
-    for name in ("chromium", "chromium-browser"):
-        if shutil.which(name):
-            return shutil.which(name)
-    if hasattr(os, "geteuid") and os.geteuid() == 0 and shutil.which("apt-get"):
-        subprocess.run(["apt-get", "install", "-y", "chromium"], capture_output=True,
-                       timeout=900, check=False)
-    return shutil.which("chromium") or shutil.which("chromium-browser")
-
-
 def test_report_is_self_contained_and_embeds_every_figure(bsm_run):
     out, report = bsm_run
     assert report == out / "report.html"
@@ -91,14 +82,12 @@ def test_report_is_self_contained_and_embeds_every_figure(bsm_run):
     assert "No warnings." in text
 
 
+@pytest.mark.needs("chromium")
 def test_report_renders_in_headless_chromium(bsm_run, tmp_path):
     from matplotlib.image import imread
 
     out, report = bsm_run
-    exe = _chromium()
-    if exe is None:
-        pytest.skip("headless Chromium not available: no chromium or chromium-browser on PATH "
-                    "and apt-get install chromium was not possible")
+    exe = require("chromium")
     shot = tmp_path / "report_screenshot.png"
     cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
            f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,3000",

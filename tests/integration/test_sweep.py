@@ -19,6 +19,7 @@ from magbearing.scenario import load_scenario
 from magbearing.sweep.plan import has_design_section, make_plan
 from magbearing.sweep.runner import run_chunk
 from magbearing.sweep.spec import load_sweep
+from ci_tools import require
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "scenarios" / "demo.toml"
@@ -216,13 +217,12 @@ def test_tolerance_mode_designs_on_the_nominal_plant(tmp_path):
     assert df["plant.overrides.k_s"].nunique() == 12
 
 
+@pytest.mark.needs("chromium")
 def test_sweep_page_renders_in_headless_chromium(grid_sweep, tmp_path):
     from matplotlib.image import imread
 
     _, out = grid_sweep
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        pytest.skip("headless Chromium not available (no chromium or chromium-browser on PATH)")
+    exe = require("chromium")
     shot = tmp_path / "sweep_screenshot.png"
     cmd = [exe, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
            f"--user-data-dir={tmp_path / 'profile'}", "--window-size=1200,2400",

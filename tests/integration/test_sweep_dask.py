@@ -6,10 +6,10 @@ its rows equal those of the same sweep run on a Dask scheduler started separatel
 from __future__ import annotations
 
 import importlib.util
-import shutil
 from pathlib import Path
 
 import pytest
+from ci_tools import require
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "scenarios" / "demo.toml"
@@ -46,9 +46,7 @@ def _campaign():
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
-    if shutil.which("dask") is None and not (Path(__import__("sys").executable).parent
-                                             / "dask").exists():
-        pytest.skip("the dask command line (dask scheduler, dask worker) is not installed")
+    require("dask")
     return _campaign(), tmp_path_factory.mktemp("campaign")
 
 

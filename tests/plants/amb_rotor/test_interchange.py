@@ -10,6 +10,7 @@ import pytest
 
 from magbearing.plants.amb_rotor import analysis, case as amb, linear, physics
 from magbearing.scenario import load_scenario_text
+from ci_tools import require
 
 SCENARIO = '''name = "interchange"
 t_end = 0.01
@@ -56,7 +57,7 @@ def test_tables_written_read_back(tmp_path):
 
 
 def test_ross_bearing_element_from_the_table():
-    pytest.importorskip("ross", reason="optional extra 'ross' not installed")
+    require("ross")
     c = analysis.bearing_coefficients(_case(), F_HZ)
     b = analysis.ross_bearing(c, "A", node=0)
     w = 2 * math.pi * 100.0

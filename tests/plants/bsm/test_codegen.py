@@ -2,7 +2,6 @@
 in the loop against the built-in controller."""
 
 import json
-import shutil
 import subprocess
 from importlib import resources
 from pathlib import Path
@@ -92,8 +91,7 @@ def test_run_with_the_generated_controller_says_so(tmp_path):
     assert s["controller_implementation"] == "generated C" and s["status"] == "completed"
 
 
-@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
-                    reason="gcc-arm-none-eabi is not installed: the Cortex-M4F build is skipped")
+@pytest.mark.needs("arm-none-eabi-gcc")
 def test_float_code_builds_for_cortex_m4(cases):
     from magbearing.codegen.harness import arm_sizes
 

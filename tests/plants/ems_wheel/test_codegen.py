@@ -125,8 +125,7 @@ def test_state_bytes_are_the_size_of_the_compiled_state(case, precision):
     assert int(lib.sb_sil_firmware_state_size()) == code.info["state_bytes"]
 
 
-@pytest.mark.skipif(shutil.which("arm-none-eabi-gcc") is None,
-                    reason="gcc-arm-none-eabi is not installed: the Cortex-M4F build is skipped")
+@pytest.mark.needs("arm-none-eabi-gcc")
 def test_ems_float_code_builds_for_cortex_m4(case):
     from magbearing.codegen.harness import arm_sizes
 
