@@ -28,15 +28,14 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import re
-import shutil
 import subprocess
 import sys
 import tempfile
 import time
 import tomllib
 from pathlib import Path
+
+from mutation_sources import copy_tree
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "build" / "mutation"
@@ -96,22 +95,6 @@ MODULES: dict[str, list[str]] = {
 
 STATUSES = ("killed", "timeout", "survived", "no tests", "suspicious", "segfault",
             "not checked", "skipped", "caught by type check")
-
-
-def _files_of_the_tree() -> list[str]:
-    out = subprocess.run(["git", "ls-files", "--cached", "--others", "--exclude-standard", "-z"],
-                         cwd=ROOT, capture_output=True, check=True).stdout
-    return [f for f in out.decode().split("\0") if f and (ROOT / f).exists()]
-
-
-def _copy_tree(work: Path) -> None:
-    for rel in _files_of_the_tree():
-        src, dst = ROOT / rel, work / rel
-        dst.parent.mkdir(parents=True, exist_ok=True)
-        if src.is_symlink():
-            dst.symlink_to(os.readlink(src))
-        else:
-            shutil.copy2(src, dst)
 
 
 def _narrowed_config(work: Path, module: str, tests: list[str]) -> None:
@@ -181,7 +164,7 @@ def run_module(module: str, *, max_children: int, budget: float) -> dict:
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
         work = Path(tmp)
-        _copy_tree(work)
+        copy_tree(work)
         _narrowed_config(work, module, tests)
         try:
             proc = _mutmut(work, "run", "--max-children", str(max_children), timeout=budget)
