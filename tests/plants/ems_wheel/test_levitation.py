@@ -20,6 +20,28 @@ Z_REF = 3e-4
 RUN_SECONDS_MAX = 5.0       # a 30 s run (30,000 samples, 20 RK4 substeps) in the C engine
 GIMBAL_RAD = math.radians(0.12)     # paper, Table 1
 KICK_RTOL = 0.01            # first current vs the closed form (noise 0.5 um, 12-bit DAC)
+ADC_STEP_M = 2e-3 / 4096    # m, the 12-bit gap reading over [0, 2 mm]
+STEADY_STATE_ATOL = 0.1 * ADC_STEP_M   # mean over the last 2 s: 11 nm noise std of the mean
+PUSH_LINEAR_RTOL = 0.1      # the push's peak against the linear z loop (4.6 % seen: the rim
+                            # touches the cover, a contact the linear loop does not have)
+
+
+def _linear_push_peak(case) -> float:
+    """Peak |z - z_ref| [m] under the scenario's push in the z loop's linear model (the
+    discrete plant and PID of ``plants.ems_wheel.control``): the push force enters where
+    the PID's force does, sampled at the loop's rate."""
+    import control
+    import numpy as np
+
+    from magbearing.plants.ems_wheel.control import to_control
+
+    loop = to_control(case)["loops"]["z"]
+    push = case.scenario.push[0]
+    t = np.arange(0.0, push.duration + 1.0, loop["plant"].dt)
+    force = np.where(t < push.duration, push.peak * np.sin(np.pi * t / push.duration), 0.0)
+    _, dz = control.forced_response(control.feedback(loop["plant"], loop["controller"]), t,
+                                    force)
+    return float(np.max(np.abs(dz)))
 
 
 @pytest.fixture(scope="module")
@@ -43,11 +65,16 @@ def test_tuned_rotor_lifts_off_settles_survives_the_push_and_recovers(levitation
     assert s["status"] == "completed" and s["loops_verdict"] == "stable"
     assert s["levitation"]["lifted_off"] and s["levitation"]["levitating_at_end"]
     st = s["z_step"]
+    # the lift-off saturates the currents (not a linear response): the scenario's
+    # requirements; then the integral action leaves no mean error beyond the statistics of
+    # the noise-dithered 12-bit reading
     assert st["rise_time_s"] < 0.05 and st["settling_time_2pct_s"] < 0.5
-    assert abs(st["steady_state_error_m"]) < 0.01 * Z_REF
+    assert abs(st["steady_state_error_m"]) < STEADY_STATE_ATOL
     assert s["levitated_before_push"]["z_rms_deviation_m"] < 0.01 * Z_REF
+    # the push against the z loop's linear model: the half-sine force at the plant input
     push = s["push"][0]
-    assert 0.1 * Z_REF < push["peak_z_deviation_m"] < Z_REF
+    assert push["peak_z_deviation_m"] == pytest.approx(_linear_push_peak(case),
+                                                       rel=PUSH_LINEAR_RTOL)
     assert push["recovery_time_s"] is not None and push["recovery_time_s"] < 1.0
     # the push tilts the rotor beyond the paper's gimbal range: the rim touches the cover,
     # only during the push (none before it), and the rotor recovers
