@@ -11,16 +11,21 @@ into another trajectory in its details (a reading one ADC step apart). This scri
 emulates that: every shipped scenario (and with it every study) is run again with the
 rotor mass scaled by 1 + delta, which moves the design and the plant by rounding-sized
 amounts, and each golden number of the runs with noise is compared with its recording.
-It prints, per tolerance class of ``tolerances.py``, the largest relative and absolute
-departure seen and the tolerance, and writes every field's departure with ``--json``.
+It prints, per kind of run (continuous: no converter quantizes; quantized; chaotic: the
+runs of ``tolerances.ROUNDING_CHAOTIC``) and tolerance class (a model value, or the unit of
+a measured number), the largest absolute departure, the largest relative one beyond the
+unit's floor, the tolerance and how many numbers exceed it; ``--json`` writes every
+field's departure.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib.util
 import json
 import math
+import os
 import shutil
 import sys
 import tempfile
@@ -59,7 +64,8 @@ def produce_from(root: Path, work: Path) -> dict[str, Path]:
     original = regen.shipped
     regen.shipped = lambda kind: folders[kind]
     try:
-        return regen.produce(work)
+        with open(os.devnull, "w") as quiet, contextlib.redirect_stdout(quiet):
+            return regen.produce(work)
     finally:
         regen.shipped = original
 
@@ -85,40 +91,46 @@ def main(argv=None) -> int:
     tol = _load("tolerances")
     golden = HERE / "summaries"
     report = json.loads((HERE / "CHANGES.json").read_text())
-    noisy = {n for n, e in report["files"].items() if not e["noise_free"]}
-    worst: dict[str, list] = {}
     fields: dict[str, dict] = {}
     for delta in a.delta or [1e-13, -1e-13, 3e-13]:
         with tempfile.TemporaryDirectory() as tmp:
             perturbed_tree(Path(tmp) / "tree", delta)
             made = produce_from(Path(tmp) / "tree", Path(tmp) / "runs")
-            for name in sorted(noisy & set(made)):
+            for name in sorted(set(report["files"]) & set(made)):
                 want = dict(numbers(json.loads((golden / f"{name}.json").read_text())))
                 got = dict(numbers(json.loads(made[name].read_text())))
                 for path, w in want.items():
                     g = got.get(path)
                     if g is None or not (math.isfinite(w) and math.isfinite(g)):
                         continue
-                    cls = tol.metric_class(path)
-                    dev = abs(g - w)
-                    rel = dev / abs(w) if w else (math.inf if dev else 0.0)
                     key = f"{name}:{path}"
-                    fields[key] = {"class": cls, "abs": max(dev, fields.get(key, {}).get("abs", 0)),
-                                   "rel": max(rel, fields.get(key, {}).get("rel", 0))}
-                    rtol, atol = tol.CROSS_MACHINE[cls]
-                    w_list = worst.setdefault(cls, [0.0, 0.0, "", 0])
-                    if dev > atol and rel > w_list[0]:
-                        w_list[0], w_list[2] = rel, key
-                    w_list[1] = max(w_list[1], dev)
-                    w_list[3] += int(dev > rtol * abs(w) + atol)
+                    old = fields.get(key, {"abs": 0.0})
+                    fields[key] = {"golden": w, "abs": max(old["abs"], abs(g - w))}
         print(f"delta {delta:g}: done", file=sys.stderr, flush=True)
-    print("| class | largest relative departure above its floor | largest absolute | "
-          "tolerance (relative, absolute) | beyond it |")
-    print("|---|---|---|---|---:|")
-    for cls in tol.CROSS_MACHINE:
-        rel, dev, key, beyond = worst.get(cls, [0.0, 0.0, "", 0])
-        rtol, atol = tol.CROSS_MACHINE[cls]
-        print(f"| {cls} | {rel:.3g} ({key}) | {dev:.3g} | {rtol:g}, {atol:g} | {beyond} |")
+    rows: dict[tuple, list] = {}
+    for key, f in fields.items():
+        name, path = key.split(":", 1)
+        e = report["files"][name]
+        kind = ("continuous" if not any("adc_bits" in n or "dac_bits" in n for n in e["noise"])
+                else "chaotic" if name in tol.ROUNDING_CHAOTIC else "quantized")
+        cls = tol.metric_class(path)
+        rtol, atol = tol.tolerance(path)
+        r = rows.setdefault((kind, cls), [0.0, "", 0.0, "", 0, 0])
+        rel = f["abs"] / abs(f["golden"]) if f["golden"] else (math.inf if f["abs"] else 0.0)
+        if f["abs"] > r[0]:
+            r[0], r[1] = f["abs"], key
+        if f["abs"] > atol and rel > r[2]:
+            r[2], r[3] = rel, key
+        r[4] += int(f["abs"] > rtol * abs(f["golden"]) + atol)
+        r[5] += 1
+    print("| runs | class | largest absolute departure | largest relative beyond the floor "
+          "| tolerance (relative, floor) | numbers beyond it / compared |")
+    print("|---|---|---|---|---|---|")
+    for (kind, cls), (dev, where, rel, rwhere, beyond, n) in sorted(rows.items()):
+        rtol, atol = tol.MODEL if cls == "model" else (tol.MEASURED_RELATIVE,
+                                                       tol.UNIT_FLOOR.get(cls, tol.DEFAULT_FLOOR))
+        print(f"| {kind} | {cls or 'no unit'} | {dev:.3g} ({where}) | "
+              f"{rel:.3g} ({rwhere or '-'}) | {rtol:g}, {atol:g} | {beyond} / {n} |")
     if a.json:
         a.json.write_text(json.dumps(fields, indent=1))
     return 0

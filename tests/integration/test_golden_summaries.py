@@ -2,26 +2,31 @@
 is the one its change report records.
 
 The golden files (``tests/golden/summaries``) are written by ``tests/golden/regenerate.py``
-together with the change report ``tests/golden/CHANGES.json`` (each file's SHA-256, whether
-its run is noise-free, and each field changed against the previous recording, old and new
-value). A golden file that is not the one the report records fails: a change of a golden
-value needs its report.
+together with the change report ``tests/golden/CHANGES.json`` (each file's SHA-256, the
+noise sources and converters of its run, and each field changed against the previous
+recording, old and new value). A golden file that is not the one the report records
+fails: a change of a golden value needs its report.
 
 What a summary holds to the last bit depends on the machine, not only on the code: the
 BLAS kernels chosen for the CPU and numpy's vectorized functions round the design
-differently from one CPU to another (about 1e-13 relative). So the comparison has three
-strengths:
+differently from one CPU to another (about 1e-13 relative). The comparison:
 
 * on the recording machine (same fingerprint, ``tests/golden/machine.json``): every number
   within EXACT_RELATIVE_TOLERANCE, every string, key and length equal;
-* a noise-free run (no sensor noise, no noise fault, ideal converters; the report's
-  ``noise_free``) on any machine: every number within NOISE_FREE_RELATIVE of itself, or
-  for an entry of an array of the largest magnitude in that array (an entry zero by
-  construction comes out as a rounding residue of the array's scale); such a run carries
-  the design's rounding on continuously;
-* a run with noise on another machine: every string, key and list length equal, each
-  number within the cross-machine tolerance of its metric class
-  (``tests/golden/tolerances.py``, measured by ``tests/golden/rounding_spread.py``).
+* a continuous run (no ADC or DAC quantizes its signals; its noise, if any, is the seeded
+  generator's sequence, the same on every machine), the noise-free runs among them, on any
+  machine: every number within NOISE_FREE_RELATIVE of itself, or for an entry of an array
+  of the largest magnitude in that array (an entry zero by construction comes out as a
+  rounding residue of the array's scale). Such a run carries the design's rounding on
+  continuously (measured: at most 4e-12 under a rounding-sized change of the design);
+* a quantized run whose model values (design, margins, sensitivity) equal the recording's
+  within EXACT_RELATIVE_TOLERANCE of their array's scale: its trajectory is the
+  recording's (the compiled core rounds alike everywhere), every number within
+  NOISE_FREE_RELATIVE as above;
+* a quantized run whose design rounds differently here: model values within
+  ``tolerances.MODEL``, measured numbers within ``tolerances.tolerance`` (measured by
+  ``tests/golden/rounding_spread.py``), and in the runs of ``tolerances.ROUNDING_CHAOTIC``
+  (their contacts with the stops move) only model values, strings, keys and lengths.
 """
 
 from __future__ import annotations
@@ -71,18 +76,21 @@ def _scale(tree) -> float:
 def _within(want, got, path: str, mode: str, scale: float) -> bool:
     if mode == "exact":
         return abs(got - want) <= max(EXACT_RELATIVE_TOLERANCE * abs(want), ABSOLUTE_FLOOR)
-    if mode == "noise_free":
-        return abs(got - want) <= max(NOISE_FREE_RELATIVE * max(abs(want), scale),
-                                      ABSOLUTE_FLOOR)
-    rtol, atol = tolerances.CROSS_MACHINE[tolerances.metric_class(path, want)]
+    if mode in ("noise_free", "design_match"):
+        rtol = NOISE_FREE_RELATIVE if mode == "noise_free" else EXACT_RELATIVE_TOLERANCE
+        return abs(got - want) <= max(rtol * max(abs(want), scale), ABSOLUTE_FLOOR)
+    if mode == "structure" and tolerances.metric_class(path) != "model":
+        return True
+    rtol, atol = tolerances.tolerance(path)
     return abs(got - want) <= rtol * abs(want) + atol
 
 
 def differences(want, got, path: str = "", *, mode: str = "exact",
                 scale: float = 0.0) -> list[str]:
     """Where ``got`` departs from ``want`` (dotted paths with both values); ``mode`` is
-    "exact", "noise_free" or "cross_machine"; ``scale``: the largest magnitude of the
-    outermost array holding the value (noise-free mode)."""
+    "exact", "noise_free", "design_match" (1e-12 of the array's scale), "cross_machine"
+    or "structure"; ``scale``: the largest magnitude of the outermost array holding the
+    value."""
     if isinstance(want, dict) and isinstance(got, dict):
         out = []
         for k in sorted(set(want) | set(got)):
@@ -110,10 +118,33 @@ def differences(want, got, path: str = "", *, mode: str = "exact",
     return [f"{path}: {got!r}, golden {want!r}"]
 
 
-def _mode(golden: str, exact: bool) -> str:
+def model_values(tree, path: str = ""):
+    """The summary's model values alone (design, margins, sensitivity, geometry)."""
+    if isinstance(tree, dict):
+        out = {}
+        for k, v in tree.items():
+            sub = f"{path}.{k}" if path else str(k)
+            kept = model_values(v, sub)
+            if kept is not None:
+                out[k] = kept
+        return out or None
+    return tree if tolerances.metric_class(path) == "model" else None
+
+
+def continuous(golden: str) -> bool:
+    """No converter quantizes the run's signals (its noise, if any, is additive)."""
+    return not any("adc_bits" in n or "dac_bits" in n for n in REPORT["files"][golden]["noise"])
+
+
+def _mode(golden: str, exact: bool, want=None, got=None) -> str:
     if exact:
         return "exact"
-    return "noise_free" if REPORT["files"][golden]["noise_free"] else "cross_machine"
+    if REPORT["files"][golden]["noise_free"] or continuous(golden):
+        return "noise_free"
+    if want is not None and not differences(model_values(want), model_values(got),
+                                            mode="design_match"):
+        return "noise_free"              # the recording's design: the recording's trajectory
+    return "structure" if golden in tolerances.ROUNDING_CHAOTIC else "cross_machine"
 
 
 # ----------------------------------------------------------------------------- the rules
@@ -129,10 +160,16 @@ def test_differences_finds_a_change_beyond_the_tolerance():
     assert differences({"Pi": [[1.0, 1e-21]]}, {"Pi": [[1.0, -3e-17]]}, mode="noise_free") == []
     assert differences({"Pi": [[1.0, 1e-21]]}, {"Pi": [[1.0, 1e-8]]}, mode="noise_free") != []
     # across machines, a run with noise: the metric's class decides; a status never moves
-    rtol, atol = tolerances.CROSS_MACHINE["rms"]
+    rtol, atol = tolerances.tolerance("x_rms_m")
     ok, bad = 2e-6 * (1 + 0.5 * rtol), 2e-6 * (1 + 2 * rtol) + 2 * atol
     assert differences({"x_rms_m": 2e-6}, {"x_rms_m": ok}, mode="cross_machine") == []
     assert differences({"x_rms_m": 2e-6}, {"x_rms_m": bad}, mode="cross_machine") != []
+    # a run whose contacts move: only model values and structure
+    assert differences({"x_m": 1.0, "design": {"k": 3.0}}, {"x_m": 2.0, "design": {"k": 3.0}},
+                       mode="structure") == []
+    assert differences({"design": {"k": 3.0}}, {"design": {"k": 3.1}}, mode="structure") != []
+    assert differences({"status": "completed"}, {"status": "touchdown"},
+                       mode="structure") != []
     assert differences({"design": {"k": 3.0}}, {"design": {"k": 3.0 * (1 + 1e-13)}},
                        mode="cross_machine") == []
     assert differences({"design": {"k": 3.0}}, {"design": {"k": 3.0001}},
@@ -154,6 +191,23 @@ def test_a_noise_free_value_moved_by_1e_6_fails_on_any_machine(golden, exact):
         node[path.rsplit(".", 1)[1]] *= 1 + MOVED
         assert differences(want, got, mode=_mode(golden, exact)) == [
             f"{path}: {regenerate._at(got, path)!r}, golden {regenerate._at(want, path)!r}"]
+
+
+def test_the_rounding_chaotic_runs_are_golden_files():
+    assert tolerances.ROUNDING_CHAOTIC <= set(REPORT["files"])
+
+
+def test_a_quantized_run_with_the_recordings_design_is_compared_as_its_recording():
+    """Off the recording machine, a quantized run whose model values are the recording's
+    is compared within 1e-9; with a design that rounds otherwise, per metric."""
+    want = json.loads((GOLDEN / "summaries" / "demo.json").read_text())
+    assert not continuous("demo") and continuous("bsm_lvad") and continuous("bsm_fig6")
+    assert _mode("demo", False, want, copy.deepcopy(want)) == "noise_free"
+    other = copy.deepcopy(want)
+    other["design"]["state_gain_K"][0] *= 1 + 1e-10
+    assert _mode("demo", False, want, other) == "cross_machine"
+    assert _mode("ems_paper_gains", False, {"design": {"k": 1.0}},
+                 {"design": {"k": 1.0 + 1e-9}}) == "structure"
 
 
 def test_the_recording_machine_is_described():
@@ -232,8 +286,9 @@ def test_every_golden_file_is_produced(produced):
     assert names == set(produced)
 
 
-def test_the_noise_free_runs_are_those_of_the_report(produced):
+def test_the_noise_sources_are_those_of_the_report(produced):
     noise = regenerate.run_noise(produced)
+    assert noise == {n: e["noise"] for n, e in REPORT["files"].items()}
     assert {n: not v for n, v in noise.items()} == {
         n: e["noise_free"] for n, e in REPORT["files"].items()}
 
@@ -242,6 +297,6 @@ def test_the_noise_free_runs_are_those_of_the_report(produced):
 def test_summary_matches_golden(golden, produced, exact):
     want = json.loads((GOLDEN / "summaries" / f"{golden}.json").read_text())
     got = json.loads(produced[golden].read_text())
-    mode = _mode(golden, exact)
+    mode = _mode(golden, exact, want, got)
     diffs = differences(want, got, mode=mode)
     assert not diffs, f"{golden} ({mode}): {len(diffs)} differences, first: " + "; ".join(diffs[:8])
