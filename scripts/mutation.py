@@ -126,6 +126,31 @@ def _results(work: Path) -> dict[str, str]:
     return found
 
 
+_DIFFS = """
+import json, sys
+from mutmut.mutation.diff_apply import get_diff_for_mutant
+out = {}
+for name in json.load(sys.stdin):
+    try:
+        out[name] = get_diff_for_mutant(name)
+    except Exception as exc:            # noqa: BLE001 - reported as the diff
+        out[name] = f"(no diff: {exc})"
+print(json.dumps(out))
+"""
+
+
+def _diffs(work: Path, names: list[str]) -> dict[str, str]:
+    """Each mutant's diff (``mutmut show``), all in one process."""
+    if not names:
+        return {}
+    proc = subprocess.run([sys.executable, "-c", _DIFFS], cwd=work, input=json.dumps(names),
+                          capture_output=True, text=True, check=False)
+    try:
+        return json.loads(proc.stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        return {n: _mutmut(work, "show", n).stdout for n in names}
+
+
 def _changed_lines(diff: str) -> tuple[str, str]:
     """The removed and the added lines of a mutant's diff, whitespace collapsed."""
     rem = [ln[1:] for ln in diff.splitlines() if ln.startswith("-") and not ln.startswith("---")]
@@ -147,6 +172,14 @@ def load_equivalents() -> list[dict]:
     return tomllib.loads(EQUIVALENTS.read_text()).get("equivalent", [])
 
 
+def load_unreachable() -> dict[tuple[str, str], str]:
+    """(module, function) -> why no test can reach it (no caller in the package)."""
+    if not EQUIVALENTS.exists():
+        return {}
+    return {(e["module"], e["function"]): e["why"]
+            for e in tomllib.loads(EQUIVALENTS.read_text()).get("unreachable", [])}
+
+
 def is_equivalent(module: str, function: str, before: str, after: str,
                   equivalents: list[dict]) -> str | None:
     """The argument of the equivalents file for this mutant, or None."""
@@ -158,81 +191,118 @@ def is_equivalent(module: str, function: str, before: str, after: str,
     return None
 
 
-def run_module(module: str, *, max_children: int, budget: float) -> dict:
-    """Mutate one module in a copy of the tree; its result (also written to OUT)."""
+def classify(module: str, entry: dict, equivalents: list[dict],
+             unreachable: dict[tuple[str, str], str]) -> dict:
+    """The entry with its status from mutmut's (``mutmut``), or "equivalent" /
+    "unreachable" where scripts/mutation_equivalents.toml argues so."""
+    entry = {k: v for k, v in entry.items() if k != "why"}
+    status = entry["status"] = entry["mutmut"]
+    if status == "survived":
+        why = is_equivalent(module, entry["function"], entry.get("before", ""),
+                            entry.get("after", ""), equivalents)
+        if why is not None:
+            entry.update(status="equivalent", why=why)
+    if status == "no tests" and (module, entry["function"]) in unreachable:
+        entry.update(status="unreachable", why=unreachable[(module, entry["function"])])
+    return entry
+
+
+def _path(module: str) -> Path:
+    return OUT / (module.replace("/", "__") + ".json")
+
+
+def run_module(module: str, *, max_children: int, budget: float,
+               survivors: bool = False) -> dict:
+    """Mutate one module in a copy of the tree; its result (also written to OUT). With
+    ``survivors`` only the mutants the last result did not kill are run again."""
     tests = MODULES[module]
+    previous = json.loads(_path(module).read_text()) if survivors and _path(module).exists() \
+        else None
+    if previous:
+        for m in previous["mutants"]:
+            m.setdefault("mutmut", "survived" if m["status"] == "equivalent" else m["status"])
+    names = [m["name"] for m in previous["mutants"] if m["mutmut"] != "killed"] \
+        if previous else []
+    if previous and not names:
+        return previous
     t0 = time.monotonic()
     with tempfile.TemporaryDirectory(prefix="mutation-") as tmp:
         work = Path(tmp)
         copy_tree(work)
         _narrowed_config(work, module, tests)
         try:
-            proc = _mutmut(work, "run", "--max-children", str(max_children), timeout=budget)
+            proc = _mutmut(work, "run", "--max-children", str(max_children), *names,
+                           timeout=budget)
             log = proc.stdout[-3000:] + proc.stderr[-3000:]
             finished = proc.returncode == 0
         except subprocess.TimeoutExpired as exc:
             log = f"budget of {budget:.0f} s exceeded\n" + str(exc.stdout or "")[-2000:]
             finished = False
         statuses = _results(work)
-        equivalents = load_equivalents()
-        mutants = []
-        for name, status in sorted(statuses.items()):
-            entry = {"name": name, "function": function_of(name), "status": status}
-            if status != "killed":
-                diff = _mutmut(work, "show", name).stdout
-                before, after = _changed_lines(diff)
-                entry.update(before=before, after=after)
-                why = is_equivalent(module, entry["function"], before, after, equivalents)
-                if why is not None and status == "survived":
-                    entry["status"] = "equivalent"
-                    entry["why"] = why
-            mutants.append(entry)
+        if previous:
+            old = {m["name"]: m["mutmut"] for m in previous["mutants"]}
+            statuses = {n: (statuses.get(n, "not checked") if n in names else st)
+                        for n, st in old.items()}
+        diffs = _diffs(work, [n for n, st in statuses.items() if st != "killed"])
+    equivalents, unreachable = load_equivalents(), load_unreachable()
+    mutants = []
+    for name, status in sorted(statuses.items()):
+        entry = {"name": name, "function": function_of(name), "mutmut": status}
+        if status != "killed":
+            entry["before"], entry["after"] = _changed_lines(diffs.get(name, ""))
+        mutants.append(classify(module, entry, equivalents, unreachable))
     result = {"module": module, "tests": tests, "finished": finished,
               "seconds": round(time.monotonic() - t0, 1), "mutants": mutants,
               "log": log if not finished else ""}
     result["counts"] = counts(mutants)
     OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / (module.replace("/", "__") + ".json")).write_text(json.dumps(result, indent=1))
+    _path(module).write_text(json.dumps(result, indent=1))
     return result
 
 
 def counts(mutants: list[dict]) -> dict:
-    c = {s: 0 for s in STATUSES + ("equivalent",)}
+    c = {s: 0 for s in STATUSES + ("equivalent", "unreachable")}
     for m in mutants:
         c[m["status"]] = c.get(m["status"], 0) + 1
     total = len(mutants)
     detected = c["killed"] + c["timeout"] + c["segfault"]
     c["total"] = total
-    c["score"] = detected / (total - c["equivalent"]) if total > c["equivalent"] else 1.0
+    counted = total - c["equivalent"] - c["unreachable"]
+    c["score"] = detected / counted if counted > 0 else 1.0
     return c
 
 
 def report() -> str:
     """The markdown table of every module's last result (and the survivors)."""
-    rows = ["| module | mutants | killed | timeout or crash | equivalent | survived | no tests | "
-            "not checked | score |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    rows = ["| module | mutants | killed | timeout or crash | equivalent | unreachable | "
+            "survived | no tests | not checked | score |",
+            "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     survivors = []
-    tot = {"total": 0, "killed": 0, "timeout": 0, "segfault": 0, "equivalent": 0}
+    equivalents, unreachable = load_equivalents(), load_unreachable()
+    tot = {"total": 0, "killed": 0, "timeout": 0, "segfault": 0, "equivalent": 0,
+           "unreachable": 0}
     for module in MODULES:
         path = OUT / (module.replace("/", "__") + ".json")
         if not path.exists():
-            rows.append(f"| `{module}` | not run | | | | | | | |")
+            rows.append(f"| `{module}` | not run | | | | | | | | |")
             continue
         r = json.loads(path.read_text())
+        r["mutants"] = [classify(module, dict(m, mutmut=m.get("mutmut", m["status"])),
+                                 equivalents, unreachable) for m in r["mutants"]]
         c = counts(r["mutants"])
         for k in tot:
             tot[k] += c[k]
         crashed = c["timeout"] + c["segfault"]
         rows.append(f"| `{module}` | {c['total']} | {c['killed']} | {crashed} | "
-                    f"{c['equivalent']} | {c['survived']} | {c['no tests']} | "
-                    f"{c['not checked']} | {100 * c['score']:.1f} % |")
+                    f"{c['equivalent']} | {c['unreachable']} | {c['survived']} | "
+                    f"{c['no tests']} | {c['not checked']} | {100 * c['score']:.1f} % |")
         survivors += [(module, m) for m in r["mutants"]
                       if m["status"] in ("survived", "no tests", "not checked", "suspicious")]
-    denominator = tot["total"] - tot["equivalent"]
+    denominator = tot["total"] - tot["equivalent"] - tot["unreachable"]
     crashed = tot["timeout"] + tot["segfault"]
     score = (tot["killed"] + crashed) / denominator if denominator else 1.0
     rows.append(f"| all | {tot['total']} | {tot['killed']} | {crashed} | "
-                f"{tot['equivalent']} | | | | {100 * score:.1f} % |")
+                f"{tot['equivalent']} | {tot['unreachable']} | | | | {100 * score:.1f} % |")
     lines = rows + ["", f"{len(survivors)} mutants not killed and not argued equivalent:", ""]
     for module, m in survivors:
         lines.append(f"- `{module}` `{m['function']}` ({m['status']}): `{m['before']}` -> "
@@ -246,6 +316,8 @@ def main(argv=None) -> int:
     ap.add_argument("--list", action="store_true", help="print the modules and their tests")
     ap.add_argument("--report", action="store_true", help="print the table of the last results")
     ap.add_argument("--max-children", type=int, default=1, help="mutants run at once")
+    ap.add_argument("--survivors", action="store_true",
+                    help="run again only the mutants the last result did not kill")
     ap.add_argument("--budget", type=float, default=1800.0,
                     help="wall-clock seconds per module (default 1800)")
     a = ap.parse_args(argv)
@@ -261,7 +333,8 @@ def main(argv=None) -> int:
         print(f"error: unknown module(s) {unknown}; known: {list(MODULES)}", file=sys.stderr)
         return 2
     for module in a.modules or list(MODULES):
-        r = run_module(module, max_children=a.max_children, budget=a.budget)
+        r = run_module(module, max_children=a.max_children, budget=a.budget,
+                       survivors=a.survivors)
         c = r["counts"]
         print(f"{module}: {c['total']} mutants, {c['killed']} killed, {c['timeout']} timeout, "
               f"{c['equivalent']} equivalent, {c['survived']} survived, {c['no tests']} no "

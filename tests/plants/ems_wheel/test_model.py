@@ -249,3 +249,106 @@ def test_c_plant_equals_python(core, amplifier):
         assert cplant.event(t, xb, cplant.params) == pytest.approx(model.event(t, x, inputs),
                                                                    rel=1e-15)
     del keep
+
+
+# ----------------------------------------------------------------------------- and more
+def test_c_plant_equals_python_with_another_mass_inertia_and_every_push(core):
+    """The shipped set has m = 1 kg, where F / m and F m agree: a heavier rotor, another
+    inertia and gravity, the most pushes the C parameter block holds (8), both twins."""
+    from magbearing.plants.ems_wheel.model import MAX_PUSHES
+
+    ffi, lib = core
+    p = default_ems_params(mass=2.5, inertia=3e-3, gravity=9.7)
+    pushes = tuple(Push(0.01 * j, 0.05, (-1) ** j * (j + 1.0), 0.01 * j, -0.005 * j)
+                   for j in range(MAX_PUSHES))
+    inputs = EMSPlantInputs(p, "lag", pushes)
+    model = ems_plant_model(inputs)
+    cplant, keep = model.c_binding(ffi, lib, model.params)
+    assert (cplant.nx, cplant.nu, cplant.ny) == (model.nx, 4, 4) == (12, 4, 4)
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        x = np.zeros(model.nx)
+        x[0], x[1:3] = rng.uniform(0, 5e-4), rng.uniform(-3e-3, 3e-3, 2)
+        x[3:10] = rng.normal(size=7) * [0.01, 0.3, 0.3, 1, 1, 1, 1]
+        u, t = rng.uniform(0, 3, 4), rng.uniform(0.0, 0.12)
+        dx = ffi.new("double[]", model.nx)
+        cplant.rhs(t, ffi.new("double[]", list(x)), ffi.new("double[4]", list(u)),
+                   cplant.params, dx)
+        assert_allclose(list(dx), rhs(t, x, u, inputs), rtol=1e-13, atol=1e-9)
+    assert rhs(0.0, levitated_state(inputs, Z_REF), np.zeros(4), inputs)[3] == pytest.approx(
+        -p.gravity + sum(magnet_force(p.k_mag, levitation_point(p, Z_REF).current,
+                                      p.gap_rest - Z_REF) for _ in range(4)) / p.mass)
+    with pytest.raises(ValueError, match="at most 8"):
+        EMSPlantInputs(p, "lag", pushes + pushes[:1])
+    del keep
+
+
+def test_the_contact_modes_are_those_of_the_plants_contacts():
+    """The closed forms of ``contact_modes`` against the stiffness the plant's rhs shows
+    (central differences): resting level, d z''/d z = -k/m and d phi''/d phi = -k R^2/(2 I);
+    touching at the lowest rim node only, the node's rise has k_n (1/m + R^2/I)."""
+    p = default_ems_params(mass=1.7, inertia=2e-3)
+    inputs = EMSPlantInputs(p, "ideal")
+    modes = contact_modes(p)
+    h = 1e-9
+
+    def stiffness(x, j, out):
+        e = np.zeros_like(x)
+        e[j] = h
+        return -(rhs(0.0, x + e, np.zeros(4), inputs)[out]
+                 - rhs(0.0, x - e, np.zeros(4), inputs)[out]) / (2 * h)
+
+    rest = rest_state(inputs)
+    assert modes["level_bounce"] ** 2 == pytest.approx(stiffness(rest, 0, 3), rel=1e-6)
+    assert modes["level_rocking"] ** 2 == pytest.approx(stiffness(rest, 1, 4), rel=1e-6)
+    tilt = 1e-3                                    # rad: only node 0 reaches the base
+    one = np.zeros(8)
+    one[1], one[0] = tilt, p.contact_radius * tilt - 1e-7
+    (x0, y0), = rim_nodes(p, tilt, 0.0)[:1]
+    k_node = stiffness(one, 0, 3) + y0 * stiffness(one, 0, 4) - x0 * stiffness(one, 0, 5)
+    assert modes["one_node"] ** 2 == pytest.approx(k_node, rel=1e-6)
+    assert set(modes) == {"level_bounce", "level_rocking", "one_node"}
+
+
+def test_the_rim_table_is_the_exact_circle():
+    from magbearing.plants.ems_wheel.model import _rim_table
+
+    for n in (8, 24, 48):
+        c, s = _rim_table(n)
+        j = np.arange(n)
+        assert_allclose(c, np.cos(2 * np.pi * j / n), rtol=0, atol=1e-15)   # the angle rounds
+        assert_allclose(s, np.sin(2 * np.pi * j / n), rtol=0, atol=1e-15)
+        assert (c[0], s[0], c[n // 4], s[n // 4]) == (1.0, 0.0, 0.0, 1.0)
+        assert all(c[k] == -c[k + n // 2] and s[k] == -s[k + n // 2] for k in range(n // 2))
+
+
+def test_the_symbolic_force_law_is_the_numeric_one():
+    k, i, gap = P.k_mag, 1.3, 4e-4
+    assert magnet_force(k, i, gap, lib=None) == pytest.approx(k * i * i / (gap * gap),
+                                                             rel=1e-15)
+    assert magnet_force(k, i, gap) == magnet_force(k, i, gap, lib=None)
+    assert magnet_force(k, i, 1e-9) == magnet_force(k, i, 1e-5)        # floored at GAP_FLOOR
+
+
+def test_a_push_is_on_from_its_start_until_its_end():
+    q = Push(0.5, 0.2, -4.0)
+    assert q.force(0.5) == 0.0 and q.force(0.7) == 0.0 and q.force(0.4) == 0.0
+    assert q.force(0.6) == pytest.approx(-4.0, rel=1e-15)
+    assert q.force(math.nextafter(0.7, 0.0)) != 0.0
+
+
+def test_the_plant_declares_its_signals_and_starts_from_zero_impulse():
+    for amplifier, coils in (("lag", ["i_1", "i_2", "i_3", "i_4"]), ("ideal", [])):
+        inputs = EMSPlantInputs(P, amplifier)
+        m = ems_plant_model(inputs)
+        assert m.name == "ems_wheel"
+        assert dict(zip(m.state_names, m.state_units)) == {
+            "z": "m", "phi": "rad", "theta": "rad", "v_z": "m/s", "w_phi": "rad/s",
+            "w_theta": "rad/s", **{c: "A" for c in coils}, "p_base": "N s", "p_cover": "N s"}
+        assert list(m.state_names)[6:-2] == coils
+        assert dict(zip(m.input_names, m.input_units)) == {f"i_cmd_{j}": "A" for j in (1, 2, 3, 4)}
+        assert dict(zip(m.output_names, m.output_units)) == {f"l_s{j}": "m" for j in (1, 2, 3, 4)}
+        x = levitated_state(inputs, Z_REF)
+        assert x[0] == Z_REF and list(x[-2:]) == [0.0, 0.0]       # no impulse yet
+        assert list(x[6:-2]) == [levitation_point(P, Z_REF).current] * len(coils)
+    assert levitation_point(P, Z_REF).z_ref == Z_REF
