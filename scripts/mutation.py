@@ -35,7 +35,7 @@ import time
 import tomllib
 from pathlib import Path
 
-from mutation_sources import copy_tree
+from mutation_sources import copy_tree, write_into_doc
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "build" / "mutation"
@@ -277,7 +277,7 @@ def report() -> str:
     rows = ["| module | mutants | killed | timeout or crash | equivalent | unreachable | "
             "survived | no tests | not checked | score |",
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-    survivors = []
+    survivors, argued, dead = [], [], []
     equivalents, unreachable = load_equivalents(), load_unreachable()
     tot = {"total": 0, "killed": 0, "timeout": 0, "segfault": 0, "equivalent": 0,
            "unreachable": 0}
@@ -298,15 +298,27 @@ def report() -> str:
                     f"{c['no tests']} | {c['not checked']} | {100 * c['score']:.1f} % |")
         survivors += [(module, m) for m in r["mutants"]
                       if m["status"] in ("survived", "no tests", "not checked", "suspicious")]
+        argued += [(module, m) for m in r["mutants"] if m["status"] == "equivalent"]
+        dead += sorted({(module, m["function"], m["why"]) for m in r["mutants"]
+                        if m["status"] == "unreachable"})
     denominator = tot["total"] - tot["equivalent"] - tot["unreachable"]
     crashed = tot["timeout"] + tot["segfault"]
     score = (tot["killed"] + crashed) / denominator if denominator else 1.0
     rows.append(f"| all | {tot['total']} | {tot['killed']} | {crashed} | "
                 f"{tot['equivalent']} | {tot['unreachable']} | | | | {100 * score:.1f} % |")
-    lines = rows + ["", f"{len(survivors)} mutants not killed and not argued equivalent:", ""]
+    lines = rows + ["", f"{len(survivors)} mutants neither killed nor argued equivalent"
+                    + (":" if survivors else "."), ""]
     for module, m in survivors:
         lines.append(f"- `{module}` `{m['function']}` ({m['status']}): `{m['before']}` -> "
                      f"`{m['after']}`")
+    lines += ["", f"{len(argued)} surviving mutants argued equivalent "
+              "(scripts/mutation_equivalents.toml):", ""]
+    for module, m in argued:
+        lines.append(f"- `{module}` `{m['function']}`: `{m['before']}` -> `{m['after']}`: "
+                     + " ".join(m["why"].split()))
+    if dead:
+        lines += ["", "Functions no code of the package calls (their mutants unreachable):", ""]
+        lines += [f"- `{module}` `{function}`: {why}" for module, function, why in dead]
     return "\n".join(lines)
 
 
@@ -315,6 +327,8 @@ def main(argv=None) -> int:
     ap.add_argument("modules", nargs="*", help="keys of MODULES (default: all)")
     ap.add_argument("--list", action="store_true", help="print the modules and their tests")
     ap.add_argument("--report", action="store_true", help="print the table of the last results")
+    ap.add_argument("--doc", action="store_true", help="with --report: write it into "
+                    "docs/testing.md")
     ap.add_argument("--max-children", type=int, default=1, help="mutants run at once")
     ap.add_argument("--survivors", action="store_true",
                     help="run again only the mutants the last result did not kill")
@@ -326,7 +340,10 @@ def main(argv=None) -> int:
             print(module, "<-", " ".join(tests))
         return 0
     if a.report:
-        print(report())
+        text = report()
+        if a.doc:
+            write_into_doc("mutation", text)
+        print(text)
         return 0
     unknown = [m for m in a.modules if m not in MODULES]
     if unknown:

@@ -283,6 +283,18 @@ def run(ids, *, timeout: float, clean: bool, tests_of: dict | None = None,
     return results
 
 
+DOC = ROOT / "docs" / "testing.md"
+
+
+def write_into_doc(marker: str, text: str, doc: Path = DOC) -> None:
+    """Replace what docs/testing.md holds between ``<!-- MARKER:begin -->`` and
+    ``<!-- MARKER:end -->`` by ``text``."""
+    begin, end = f"<!-- {marker}:begin -->", f"<!-- {marker}:end -->"
+    content = doc.read_text()
+    head, rest = content.split(begin, 1)
+    doc.write_text(head + begin + "\n" + text.strip() + "\n" + end + rest.split(end, 1)[1])
+
+
 def report(results: list[dict]) -> str:
     rows = ["| mutant | source | kind | verdict | seconds |", "|---|---|---|---|---:|"]
     for r in results:
@@ -298,6 +310,8 @@ def main(argv=None) -> int:
     ap.add_argument("ids", nargs="*", help="mutant ids (default: all)")
     ap.add_argument("--list", action="store_true")
     ap.add_argument("--report", action="store_true", help="the table of the last run")
+    ap.add_argument("--doc", action="store_true", help="with --report: write it into "
+                    "docs/testing.md")
     ap.add_argument("--timeout", type=float, default=600.0, help="seconds per mutant")
     ap.add_argument("--no-clean", action="store_true", help="skip the unmutated run")
     a = ap.parse_args(argv)
@@ -306,7 +320,10 @@ def main(argv=None) -> int:
             print(f"{m.id}: {m.path} ({m.kind}) <- {' '.join(m.tests)}")
         return 0
     if a.report:
-        print(report(json.loads(OUT.read_text())))
+        text = report(json.loads(OUT.read_text()))
+        if a.doc:
+            write_into_doc("source-mutants", text)
+        print(text)
         return 0
     unknown = sorted(set(a.ids) - {m.id for m in MUTANTS})
     if unknown:
