@@ -184,9 +184,10 @@ def is_equivalent(module: str, function: str, before: str, after: str,
                   equivalents: list[dict]) -> str | None:
     """The argument of the equivalents file for this mutant, or None."""
     for e in equivalents:
+        afters = e["after"] if isinstance(e["after"], list) else [e["after"]]
         if (e["module"] == module and e["function"] == function
                 and " ".join(e["before"].split()) == before
-                and " ".join(e["after"].split()) == after):
+                and any(" ".join(a.split()) == after for a in afters)):
             return e["why"]
     return None
 

@@ -28,4 +28,4 @@ def test_no_property_test_overrides_the_profile_and_each_states_its_budget():
         given = len(re.findall(r"^@given\(", text, re.M))
         budgeted = len(re.findall(r"^@settings\([^)]*\)\s*\n@given\(", text, re.M))
         assert given == budgeted, f"{path.relative_to(TESTS)}: a @given without @settings"
-    assert found >= 8         # 1 slice-motor design, 2 EMS kinematics, 5 EMS allocation
+    assert found >= 9         # 1 slice-motor design, 2 EMS kinematics, 6 EMS allocation

@@ -148,3 +148,32 @@ def test_c_allocation_equals_python(c_allocate, b, w):
     fp, cp = allocate(b, w)
     assert case == cp
     assert list(f) == fp
+
+
+NNLS_UNIQUE_RTOL = 1e-9     # the NNLS minimizer against scipy's (unique: see the test)
+
+
+@settings(max_examples=300, deadline=None)
+@given(demand, w_e)
+def test_nnls_fallback_is_the_unique_minimizer(b, w):
+    """Outside the cone of nonnegative wrenches the projection lies on a face spanned by
+    two adjacent columns (c_1 + c_3 = c_2 + c_4 makes the cone a square pyramid), so the
+    scaled NNLS problem has one minimizer: the allocation's forces are scipy's."""
+    f, case = allocate(b, w)
+    if case != NNLS:
+        return
+    S = np.diag([1.0, 1.0 / w, 1.0 / w])
+    f_ref, _ = nnls(S @ allocation_matrix(w), S @ np.asarray(b))
+    assert_allclose(f, f_ref, rtol=NNLS_UNIQUE_RTOL, atol=NNLS_UNIQUE_RTOL * _scale(b, w))
+
+
+def test_on_the_cone_boundary_the_one_exact_solution_is_shifted():
+    """b_1 = (|T_x| + |T_y|) / W exactly: one nonnegative exact solution (a single magnet
+    makes the torque), found by the null-space shift, not by NNLS."""
+    for b, want in (((1.0, 0.05, 0.0), [0.0, 1.0, 0.0, 0.0]),
+                    ((1.0, -0.05, 0.0), [0.0, 0.0, 0.0, 1.0]),
+                    ((1.0, 0.0, 0.05), [0.0, 0.0, 1.0, 0.0])):
+        assert nonnegative_exists(b, W)
+        f, case = allocate(b, W)
+        assert case == SHIFTED and f == want, (b, f, case)
+    assert not nonnegative_exists((1.0 - 1e-12, 0.05, 0.0), W)
