@@ -39,6 +39,13 @@ ROUNDING_CHAOTIC = frozenset(
        "study_bsm_lvad__comparison", "study_fault_campaign__comparison"])
 """Golden files whose contact events move under a rounding-sized change of the design."""
 
+NOISE_FREE_FLOOR = {"m": 1e-18, "db": 1e-3}
+"""Absolute floor of the 1e-9 comparison of continuous runs [the unit]: numbers at the
+rounding floor (harmonic amplitudes of 1e-17 m that an exact cancellation leaves, the
+decibels computed from them) move by more than 1e-9 relative under a rounding-sized change
+of the design (measured: 7e-22 m, 1.9e-4 dB); an attometre and a thousandth of a decibel
+lie far below any number that means something."""
+
 _MODEL = re.compile(r"^(design|gains|loops|loop_model|stops|sensitivity_iso14839_3)\b|"
                     r"(^|\.)(sensitivity|design)[._]")
 _UNIT = re.compile(r"_(m|db|A|V|W|s|rad|percent|N_s)(?=_|\.|$)")
@@ -50,6 +57,21 @@ def metric_class(path: str) -> str:
         return "model"
     units = _UNIT.findall(path)
     return units[-1] if units else ""
+
+
+ERROR_FLOOR = 1e-9
+"""Absolute floor of the 1e-9 comparison of a design's accuracy diagnostics (keys naming an
+error or a residual: dimensionless, relative): they are rounding themselves (a pole error
+of 6e-13 moves by 2e-12, a regulator residual of 7e-17 by 1e-16); a design is refused far
+above this."""
+
+
+def noise_free_floor(path: str) -> float:
+    """The absolute floor of the number at ``path`` in the 1e-9 comparison."""
+    last = path.rsplit(".", 1)[-1]
+    if "error" in last or "residual" in last:
+        return ERROR_FLOOR
+    return NOISE_FREE_FLOOR.get(metric_class(path), 0.0)
 
 
 def tolerance(path: str) -> tuple[float, float]:

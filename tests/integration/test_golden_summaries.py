@@ -17,8 +17,11 @@ differently from one CPU to another (about 1e-13 relative). The comparison:
   generator's sequence, the same on every machine), the noise-free runs among them, on any
   machine: every number within NOISE_FREE_RELATIVE of itself, or for an entry of an array
   of the largest magnitude in that array (an entry zero by construction comes out as a
-  rounding residue of the array's scale). Such a run carries the design's rounding on
-  continuously (measured: at most 4e-12 under a rounding-sized change of the design);
+  rounding residue of the array's scale), and no closer than ``tolerances.NOISE_FREE_FLOOR``
+  (an attometre, a thousandth of a decibel: amplitudes an exact cancellation leaves at the
+  rounding floor). Such a run carries the design's rounding on continuously (measured:
+  every number beyond those floors within 1.3e-10 under a rounding-sized change of the
+  design, rounding_spread.py);
 * a quantized run whose model values (design, margins, sensitivity) equal the recording's
   within EXACT_RELATIVE_TOLERANCE of their array's scale: its trajectory is the
   recording's (the compiled core rounds alike everywhere), every number within
@@ -76,9 +79,12 @@ def _scale(tree) -> float:
 def _within(want, got, path: str, mode: str, scale: float) -> bool:
     if mode == "exact":
         return abs(got - want) <= max(EXACT_RELATIVE_TOLERANCE * abs(want), ABSOLUTE_FLOOR)
-    if mode in ("noise_free", "design_match"):
-        rtol = NOISE_FREE_RELATIVE if mode == "noise_free" else EXACT_RELATIVE_TOLERANCE
-        return abs(got - want) <= max(rtol * max(abs(want), scale), ABSOLUTE_FLOOR)
+    if mode == "noise_free":
+        return abs(got - want) <= max(NOISE_FREE_RELATIVE * max(abs(want), scale),
+                                      tolerances.noise_free_floor(path), ABSOLUTE_FLOOR)
+    if mode == "design_match":
+        return abs(got - want) <= max(EXACT_RELATIVE_TOLERANCE * max(abs(want), scale),
+                                      ABSOLUTE_FLOOR)
     if mode == "structure" and tolerances.metric_class(path) != "model":
         return True
     rtol, atol = tolerances.tolerance(path)
