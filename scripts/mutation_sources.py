@@ -182,7 +182,8 @@ MUTANTS: tuple[SourceMutant, ...] = (
     M("ems-saturation-tolerance", "plants/ems_wheel/controller.py", "SAT_TOL = 1e-9",
       "SAT_TOL = 1e-3", EMS_CTRL, "constant"),
     M("ems-gap-floor", "plants/ems_wheel/model.py", "GAP_FLOOR = 1.0e-5", "GAP_FLOOR = 1.0e-4",
-      EMS_PLANT + ("tests/plants/ems_wheel/test_controller.py",), "constant"),
+      ("tests/plants/ems_wheel/test_model.py", "tests/plants/ems_wheel/test_controller.py"),
+      "constant"),
 )
 """The hand-written mutants (ids are stable: docs/testing.md refers to them)."""
 

@@ -56,6 +56,10 @@ def _quiet_reading(form, t):
     return np.array([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, form.speed_profile.omega_and_rate(t)[0]])
 
 
+STATED_BITS = {0: ctl.FAULT_IMPLAUSIBLE_CURRENT, 1: ctl.FAULT_IMPLAUSIBLE_CURRENT,
+               2: ctl.FAULT_IMPLAUSIBLE_CURRENT, 3: ctl.FAULT_IMPLAUSIBLE_POSITION,
+               4: ctl.FAULT_IMPLAUSIBLE_POSITION, 6: ctl.FAULT_IMPLAUSIBLE_SPEED}
+"""The bit of each reading of y = [i_x, i_y, i_m, x, y, phi, omega] (NAME.md's table)."""
 PLAUSIBILITY = ctl.FAULT_IMPLAUSIBLE_CURRENT | ctl.FAULT_IMPLAUSIBLE_POSITION | \
     ctl.FAULT_IMPLAUSIBLE_SPEED | ctl.FAULT_NONFINITE_INPUT
 
@@ -69,7 +73,7 @@ def test_a_reading_just_beyond_its_bound_raises_its_bit_one_just_inside_does_not
     reading is used instead; the twin and the generated C alike."""
     form = twin_and_c.form
     bound = _stated_bounds(form)[k]
-    bit = ctl.INPUT_BITS[k]
+    bit = STATED_BITS[k]
     t0 = 0.01
     for scale, want in ((1.0 - EDGE, 0), (1.0, bit), (1.0 + EDGE, bit)):
         y = _quiet_reading(form, t0)

@@ -197,3 +197,28 @@ def test_a_block_refuses_runs_whose_disturbances_differ_in_structure(odd, change
         runs[odd] = BSMPlantInputs(p, (dataclasses.replace(d, **other[change]),))
     with pytest.raises(ValueError, match="differ"):
         c_block_params(kffi, runs)
+
+
+def test_the_compiled_twin_switches_a_disturbance_at_the_same_instants():
+    """At t_on, just before t_off and at t_off exactly the C plant adds the disturbances
+    as the Python one does (on over [t_on, t_off))."""
+    p = default_bsm_params()
+    d = (AngleLockedDisturbance("force", 1, 0.05, 0.3, False, 300.0, 0.01, 0.02),
+         AngleLockedDisturbance("current", 2, 0.1, 0.0, False, 300.0, 0.01, 0.02),
+         AngleLockedDisturbance("measurement", 1, 1e-6, 0.0, False, 300.0, 0.01, 0.02))
+    x = np.array([0.1, -0.2, 0.3, 1e-5, -2e-5, 0.7, 0.01, -0.02, 320.0])
+    u = [1.0, -2.0, 3.0]
+    ffi, lib = load_core()
+    for one in d:
+        inputs = BSMPlantInputs(p, (one,))
+        plant, keep = c_plant_binding(ffi, lib, inputs)
+        for t in (math.nextafter(0.01, 0.0), 0.01, math.nextafter(0.02, 0.0), 0.02):
+            dx_c, y_c = ffi.new("double[9]"), ffi.new("double[7]")
+            plant.rhs(t, list(x), u, plant.params, dx_c)
+            plant.output(t, list(x), u, plant.params, y_c)
+            assert_allclose(list(dx_c), rhs(t, x, u, inputs), rtol=TWIN_RTOL, atol=1e-12)
+            assert_allclose(list(y_c), output(t, x, u, inputs), rtol=TWIN_RTOL, atol=1e-15)
+        on, off = (rhs(t, x, u, inputs) for t in (0.01, 0.02))
+        none = rhs(0.02, x, u, BSMPlantInputs(p))
+        assert np.any(on != none) or one.location == "measurement"
+        assert_allclose(off, none, rtol=0, atol=0)

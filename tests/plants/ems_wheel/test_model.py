@@ -327,7 +327,10 @@ def test_the_symbolic_force_law_is_the_numeric_one():
     assert magnet_force(k, i, gap, lib=None) == pytest.approx(k * i * i / (gap * gap),
                                                              rel=1e-15)
     assert magnet_force(k, i, gap) == magnet_force(k, i, gap, lib=None)
-    assert magnet_force(k, i, 1e-9) == magnet_force(k, i, 1e-5)        # floored at GAP_FLOOR
+    floor = 1e-5                                     # m, the documented 10 um floor
+    assert magnet_force(k, i, 1e-9) == magnet_force(k, i, floor) == k * i * i / floor ** 2
+    assert magnet_force(k, i, 2 * floor) == pytest.approx(k * i * i / (2 * floor) ** 2,
+                                                          rel=1e-15)
 
 
 def test_a_push_is_on_from_its_start_until_its_end():
