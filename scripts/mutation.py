@@ -82,7 +82,7 @@ MODULES: dict[str, list[str]] = {
     "synthesis/place.py": ["tests/unit/test_place.py", "tests/plants/bsm/test_baseline_design.py",
                            "tests/plants/bsm/test_internal_model.py",
                            "tests/unit/test_regulator_scaling.py"],
-    "synthesis/observer.py": ["tests/plants/bsm/test_baseline_design.py",
+    "synthesis/observer.py": ["tests/unit/test_observer.py", "tests/plants/bsm/test_baseline_design.py",
                               "tests/plants/bsm/test_internal_model.py",
                               "tests/plants/bsm/test_paper_audit_controller.py"],
     "synthesis/regulator.py": ["tests/unit/test_regulator.py", "tests/plants/bsm/test_internal_model.py",
