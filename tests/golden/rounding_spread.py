@@ -70,6 +70,14 @@ def produce_from(root: Path, work: Path) -> dict[str, Path]:
         regen.shipped = original
 
 
+def write_into_doc(text: str) -> None:
+    """The table into docs/testing.md, between its rounding-spread markers."""
+    doc = HERE.parents[1] / "docs" / "testing.md"
+    begin, end = "<!-- rounding-spread:begin -->", "<!-- rounding-spread:end -->"
+    head, rest = doc.read_text().split(begin, 1)
+    doc.write_text(head + begin + "\n" + text + "\n" + end + rest.split(end, 1)[1])
+
+
 def numbers(tree, path: str = ""):
     if isinstance(tree, dict):
         for k, v in tree.items():
@@ -87,6 +95,7 @@ def main(argv=None) -> int:
     ap.add_argument("--delta", type=float, action="append",
                     help="relative change of the rotor mass (default 1e-13, -1e-13, 3e-13)")
     ap.add_argument("--json", type=Path, help="write every field's departure here")
+    ap.add_argument("--doc", action="store_true", help="write the table into docs/testing.md")
     a = ap.parse_args(argv)
     tol = _load("tolerances")
     golden = HERE / "summaries"
@@ -123,14 +132,17 @@ def main(argv=None) -> int:
             r[2], r[3] = rel, key
         r[4] += int(f["abs"] > rtol * abs(f["golden"]) + atol)
         r[5] += 1
-    print("| runs | class | largest absolute departure | largest relative beyond the floor "
-          "| tolerance (relative, floor) | numbers beyond it / compared |")
-    print("|---|---|---|---|---|---|")
+    lines = ["| runs | class | largest absolute departure | largest relative beyond the "
+             "floor | tolerance (relative, floor) | numbers beyond it / compared |",
+             "|---|---|---|---|---|---|"]
     for (kind, cls), (dev, where, rel, rwhere, beyond, n) in sorted(rows.items()):
         rtol, atol = tol.MODEL if cls == "model" else (tol.MEASURED_RELATIVE,
                                                        tol.UNIT_FLOOR.get(cls, tol.DEFAULT_FLOOR))
-        print(f"| {kind} | {cls or 'no unit'} | {dev:.3g} ({where}) | "
-              f"{rel:.3g} ({rwhere or '-'}) | {rtol:g}, {atol:g} | {beyond} / {n} |")
+        lines.append(f"| {kind} | {cls or 'no unit'} | {dev:.3g} (`{where}`) | "
+                     f"{rel:.3g} (`{rwhere or '-'}`) | {rtol:g}, {atol:g} | {beyond} / {n} |")
+    print("\n".join(lines))
+    if a.doc:
+        write_into_doc("\n".join(lines))
     if a.json:
         a.json.write_text(json.dumps(fields, indent=1))
     return 0
