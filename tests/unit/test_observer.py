@@ -20,6 +20,7 @@ K = -place(PHI, GAM, np.exp(np.array([-1000.0, -700 + 700j, -700 - 700j]) * TS),
            z_plane=True).K
 OBS_Z = np.exp(np.array([-3000.0]) * TS)
 EIG_ATOL = 1e-9
+ORIGIN_ATOL = 1e-8         # poles at and near z = 0 placed to 2.3e-9 here (2.3e-8 of 0.1)
 
 
 def _sorted(v):
@@ -98,3 +99,10 @@ def test_deadbeat_poles_are_placed_and_a_failure_names_the_poles():
     assert G1[0, 1] == 0.0 and G1[0, 0] != 0.0
     with pytest.raises(DesignError, match=r"^observer_poles: 2 poles given"):
         observer_gain(PHI, MEASURED, [], UNMEASURED, [0.1, 0.2])
+
+
+def test_observer_poles_at_the_origin_compare_absolutely():
+    """Two estimated states with poles at z = 0 and z = 0.001: placed to rounding, which
+    relative to |z| = 0 would be a miss; in the z-plane it is taken relative to 0.1."""
+    G, achieved = observer_gain(PHI, [0], [], [1, 2], [0.0, 1e-3])
+    assert_allclose(_sorted(achieved), _sorted([0.0, 1e-3]), rtol=0, atol=ORIGIN_ATOL)

@@ -115,3 +115,24 @@ def test_equilibration_brings_each_row_and_column_near_one_by_powers_of_two():
     assert r[2] == 1.0
     assert np.all((rows >= 0.5) & (rows <= 2.0)) and np.all(scaled.max(axis=0) <= 2.0)
     assert np.all(scaled.max(axis=0) >= 0.25)
+
+
+def test_the_harmonic_sets_at_their_limits():
+    from magbearing.synthesis.regulator import check_harmonics
+
+    assert check_harmonics([1]) == (1,) and check_harmonics([32]) == (32,)
+    assert check_harmonics(range(1, 9)) == tuple(range(1, 9))          # 8 harmonics
+    for bad, msg in (([0], "1 to 32"), ([33], "1 to 32"), (list(range(1, 10)), "1 to 8"),
+                     ([], "1 to 8")):
+        with pytest.raises(DesignError, match=rf"^controller.harmonics: .*{msg}"):
+            check_harmonics(bad)
+    with pytest.raises(DesignError, match=r"^schedule.harmonics: "):
+        check_harmonics([], where="schedule.harmonics")
+
+
+def test_equilibration_leaves_a_zero_column_alone():
+    M = np.array([[1e6, 0.0, 2.0], [3e-4, 0.0, 1e-9]])
+    r, c = equilibrate(M)
+    assert c[1] == 1.0
+    scaled = np.abs(M) * r[:, None] * c[None, :]
+    assert np.all((scaled[:, [0, 2]].max(axis=0) >= 0.25) & (scaled.max(axis=1) <= 2.0))
