@@ -13,6 +13,15 @@ from magbearing.plants.bsm.params import default_bsm_params
 TWIN_RTOL = 1e-12
 
 
+@pytest.fixture(autouse=True)
+def fresh_derivation():
+    """Each test derives the linearization itself (the derivation is cached per process:
+    a cached result would hide a change of the derivation from the test)."""
+    derive_bsm_linearization.cache_clear()
+    python_linearization.cache_clear()
+    yield
+
+
 def test_alpha_equals_corrected_paper_formula():
     """Paper (6) with its typos fixed: R/i_x -> R i_x; beta = m L / k_i carries the gain."""
     d = derive_bsm_linearization()
