@@ -88,7 +88,8 @@ MODULES: dict[str, list[str]] = {
     "synthesis/regulator.py": ["tests/unit/test_regulator.py", "tests/plants/bsm/test_internal_model.py",
                                "tests/unit/test_regulator_scaling.py",
                                "tests/plants/bsm/test_paper_audit_controller.py"],
-    "synthesis/pid.py": ["tests/unit/test_pid_form.py", "tests/plants/ems_wheel/test_loops.py"],
+    "synthesis/pid.py": ["tests/unit/test_pid_tuning.py", "tests/unit/test_pid_form.py",
+                         "tests/plants/ems_wheel/test_loops.py"],
     "synthesis/sampled_loop.py": ["tests/plants/bsm/test_baseline_design.py",
                                   "tests/plants/bsm/test_design_checks.py"],
 }

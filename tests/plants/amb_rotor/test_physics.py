@@ -64,3 +64,49 @@ def test_plane_matrix_moves_a_tilted_axis():
     x_a, y_a, x_b, y_b = T @ q
     assert x_a == pytest.approx(1e-5 + (-0.1) * (-4e-4))
     assert y_b == pytest.approx(-2e-5 - 0.2 * 3e-4)
+
+
+@pytest.mark.parametrize("load", [34.0, -36.0, 39.0, 31.0])
+def test_static_control_current_carries_a_load_near_the_switching_force(load):
+    """Both coils conduct up to the switching force 4 k i0^2 / g0^2 (32 N here), one coil
+    beyond: loads just either side are carried, with a bias current other than 1 A."""
+    k, g0 = 2.0e-6, 5e-4
+    for i0 in (1.0, 1.5):
+        scaled = load * i0 ** 2
+        ic = physics.static_control_current(k, i0, g0, scaled)
+        assert physics.pair_force(k, i0, ic, g0, 0.0) == pytest.approx(scaled, rel=1e-12)
+
+
+@pytest.mark.parametrize("x", [-2e-4, 1e-4, 3e-4])
+@pytest.mark.parametrize("ic", [0.0, 0.4, -1.3])
+def test_pair_force_off_centre(x, ic):
+    """Coil 1 on the +x side (gap g0 - x), coil 2 opposite (g0 + x), each pulling
+    k i^2 / gap^2 with its current i0 +- ic (none below zero)."""
+    k, i0, g0 = 2.0e-6, 1.0, 5e-4
+    i1, i2 = max(0.0, i0 + ic), max(0.0, i0 - ic)
+    want = k * i1 ** 2 / (g0 - x) ** 2 - k * i2 ** 2 / (g0 + x) ** 2
+    assert physics.pair_force(k, i0, ic, g0, x) == pytest.approx(want, rel=1e-14)
+
+
+def test_equivalent_coefficients_with_amplifier_and_sensor_gains():
+    """The force of the axis under i_c = -g C(jw) x is -(k_s + k_i g C) x: k_eq its real
+    part, c_eq its imaginary part over w (w other than 1, gains other than 1)."""
+    ks, ki, C, w = -4000.0, 5.0, complex(900.0, 300.0), 250.0
+    k_eq, c_eq = physics.equivalent_coefficients(ks, ki, C, w, amplifier_gain=0.8,
+                                                 sensor_gain=1.25e3 / 1e3 * 2)
+    g = 0.8 * 2.5
+    dynamic = ks + ki * g * C                   # -F / x
+    assert (k_eq, c_eq) == pytest.approx((dynamic.real, dynamic.imag / w), rel=1e-15)
+
+
+def test_the_magnet_constants():
+    from magbearing.plants.amb_rotor.params import default_params
+
+    mu0 = 4e-7 * np.pi
+    assert physics.magnet_constant(200, 1e-4) == pytest.approx(mu0 * 200 ** 2 * 1e-4 / 4,
+                                                               rel=1e-15)
+    assert physics.magnet_constant(200, 1e-4, 0.3) == pytest.approx(
+        mu0 * 200 ** 2 * 1e-4 * np.cos(0.3) / 4, rel=1e-15)
+    p = default_params()
+    assert physics.axial_constant(p) == pytest.approx(
+        mu0 * p.turns_axial ** 2 * p.pole_area_axial / 4, rel=1e-15)
