@@ -90,7 +90,8 @@ MODULES: dict[str, list[str]] = {
                                "tests/plants/bsm/test_paper_audit_controller.py"],
     "synthesis/pid.py": ["tests/unit/test_pid_tuning.py", "tests/unit/test_pid_form.py",
                          "tests/plants/ems_wheel/test_loops.py"],
-    "synthesis/sampled_loop.py": ["tests/plants/bsm/test_baseline_design.py",
+    "synthesis/sampled_loop.py": ["tests/unit/test_sampled_loop.py",
+                                  "tests/plants/bsm/test_baseline_design.py",
                                   "tests/plants/bsm/test_design_checks.py"],
 }
 """Module (under src/magbearing) -> the test files that check it."""
