@@ -95,6 +95,10 @@ MODULES: dict[str, list[str]] = {
                                   "tests/plants/bsm/test_design_checks.py"],
 }
 """Module (under src/magbearing) -> the test files that check it."""
+NOTES = {"plants/bsm/linearize.py": "its two functions are cached (functools.lru_cache) and "
+                                    "mutmut leaves decorated functions alone: 0 mutants; "
+                                    "scripts/mutation_sources.py mutates them by hand"}
+"""What the table says about a module besides its numbers."""
 
 STATUSES = ("killed", "timeout", "survived", "no tests", "suspicious", "segfault",
             "not checked", "skipped", "caught by type check")
@@ -310,7 +314,8 @@ def report() -> str:
     score = (tot["killed"] + crashed) / denominator if denominator else 1.0
     rows.append(f"| all | {tot['total']} | {tot['killed']} | {crashed} | "
                 f"{tot['equivalent']} | {tot['unreachable']} | | | | {100 * score:.1f} % |")
-    lines = rows + ["", f"{len(survivors)} mutants neither killed nor argued equivalent"
+    notes = [f"`{m}`: {text}." for m, text in NOTES.items()]
+    lines = rows + [""] + notes + ["", f"{len(survivors)} mutants neither killed nor argued equivalent"
                     + (":" if survivors else "."), ""]
     for module, m in survivors:
         lines.append(f"- `{module}` `{m['function']}` ({m['status']}): `{m['before']}` -> "

@@ -57,6 +57,7 @@ EMS_ALLOC = ("tests/plants/ems_wheel/test_allocation.py",)
 PID = ("tests/unit/test_pid_form.py",)
 AMB_CTRL = ("tests/conformance/test_kit_conformance.py::test_controller_twin_equals_generated_c",)
 ISO = ("tests/unit/test_iso_zones.py",)
+LINEARIZE = ("tests/plants/bsm/test_linearization.py", "tests/plants/bsm/test_paper_audit.py")
 
 M = SourceMutant
 MUTANTS: tuple[SourceMutant, ...] = (
@@ -160,6 +161,22 @@ MUTANTS: tuple[SourceMutant, ...] = (
     M("amb-c-im-rotation", "plants/amb_rotor/templates/amb.c.j2",
       "xi[{{ 8 * hm.j }} + 2 * i + 1] = sn * p0 + cs * p1;",
       "xi[{{ 8 * hm.j }} + 2 * i + 1] = sn * p0 - cs * p1;", AMB_CTRL, "sign"),
+    # --- the slice motor's linearization (its functions are cached: mutmut skips them)
+    M("lin-alpha-sign", "plants/bsm/linearize.py",
+      'out[f"alpha_{name}"] = sp.expand(-drift / gain)',
+      'out[f"alpha_{name}"] = sp.expand(drift / gain)', LINEARIZE, "sign"),
+    M("lin-beta-factor", "plants/bsm/linearize.py", 'out[f"beta_{name}"] = sp.factor(1 / gain)',
+      'out[f"beta_{name}"] = sp.factor(2 / gain)', LINEARIZE, "factor"),
+    M("lin-current-rates-swapped", "plants/bsm/linearize.py",
+      "rates = {i_x: di_x, i_y: di_y, x: v_x, y: v_y, phi: omega}",
+      "rates = {i_x: di_y, i_y: di_x, x: v_x, y: v_y, phi: omega}", LINEARIZE, "index"),
+    M("lin-angle-rate-missing", "plants/bsm/linearize.py",
+      "rates = {i_x: di_x, i_y: di_y, x: v_x, y: v_y, phi: omega}",
+      "rates = {i_x: di_x, i_y: di_y, x: v_x, y: v_y}", LINEARIZE, "sign"),
+    M("lin-twin-axes-swapped", "plants/bsm/linearize.py",
+      'f_acc = sp.lambdify((*pars, *st[:5]), (d["a_x"], d["a_y"]), modules="math")',
+      'f_acc = sp.lambdify((*pars, *st[:5]), (d["a_y"], d["a_x"]), modules="math")', LINEARIZE,
+      "index"),
     # --- Python module-level constants and bounds (not reached by mutmut)
     M("iso-zone-b-c-limit", "analysis/sensitivity.py",
       'ZONE_LIMITS = ((3.0, "A"), (4.0, "B"), (5.0, "C"))',
