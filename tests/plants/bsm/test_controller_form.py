@@ -1,0 +1,84 @@
+"""The slice-motor controller form's own rules (``plants.bsm.controller``): the tables it
+takes and refuses, the speed it schedules on (clamped, NaN to the lowest), the linear
+interpolation between two table speeds, the tables with the internal model off, the clamp
+of a speed integral without integral action, the readings before the first."""
+
+import math
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+
+from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.plants.bsm.controller import MAX_XI, BSMControllerForm
+from magbearing.plants.bsm.params import default_bsm_params
+
+GRID = np.array([200.0, 300.0, 400.0])          # rad/s
+
+
+def _form(n=3, nxi=2, k3=5.0, **kw):
+    rng = np.random.default_rng(1)
+    tabs = dict(Ac=rng.normal(size=(n, nxi, nxi)), Bc=rng.normal(size=(n, nxi, 2)),
+                Cc=rng.normal(size=(n, 2, nxi)), Dc=rng.normal(size=(n, 2, 2)))
+    tabs.update(kw)
+    return BSMControllerForm(params=default_bsm_params(), ts=1e-4, omega_grid=GRID[:n],
+                             k_drive=np.array([0.1, 0.2, k3]),
+                             speed_profile=SpeedProfile("constant", (300.0,)),
+                             voltage_limit=24.0, **tabs)
+
+
+def test_the_schedule_interpolates_linearly_and_clamps_the_speed():
+    f = _form()
+    for j, w in enumerate(GRID):
+        *mats, clamped = f.matrices_at(w)
+        assert not clamped
+        for M, T in zip(mats, (f.Ac, f.Bc, f.Cc, f.Dc)):
+            assert_allclose(M, T[j], rtol=1e-15)
+    *mats, clamped = f.matrices_at(275.0)                 # 3/4 of the way from 200 to 300
+    for M, T in zip(mats, (f.Ac, f.Bc, f.Cc, f.Dc)):
+        assert_allclose(M, 0.25 * T[0] + 0.75 * T[1], rtol=1e-14)
+    for w, j in ((150.0, 0), (450.0, 2), (math.nan, 0)):
+        *mats, clamped = f.matrices_at(w)
+        assert clamped and f.clamp_speed(w) == GRID[j]
+        assert_allclose(mats[0], f.Ac[j], rtol=1e-15)
+    assert f.clamp_speed(200.0) == 200.0 and f.clamp_speed(400.0) == 400.0
+
+
+def test_a_single_speed_table_is_used_at_every_speed():
+    f = _form(n=1)
+    for w in (10.0, 200.0, 1e4, math.nan):
+        *mats, clamped = f.matrices_at(w)
+        assert not clamped
+        assert_allclose(mats[0], f.Ac[0])
+        assert f.clamp_speed(w) == w or (math.isnan(w) and math.isnan(f.clamp_speed(w)))
+
+
+def test_the_tables_with_the_internal_model_off():
+    f = _form()
+    assert all(a is b for a, b in zip(f.tables(True), (f.Ac, f.Bc, f.Cc, f.Dc)))
+    off = _form(Ac_off=np.zeros((3, 2, 2)))
+    tabs = off.tables(True)
+    assert tabs[0] is off.Ac_off and tabs[1] is off.Bc
+    assert_allclose(off.matrices_at(250.0, regulator_off=True)[0], 0.0)
+
+
+@pytest.mark.parametrize("name,shape", [("Bc", (3, 2, 3)), ("Cc", (3, 3, 2)), ("Dc", (3, 2, 1)),
+                                        ("Ac", (3, 2, 3))])
+def test_tables_of_the_wrong_shape_are_refused(name, shape):
+    with pytest.raises(ValueError, match=rf"controller form: {name} has shape"):
+        _form(**{name: np.zeros(shape)})
+
+
+def test_the_order_and_the_off_tables_are_checked():
+    with pytest.raises(ValueError, match=f"exceeds {MAX_XI}"):
+        _form(nxi=MAX_XI + 1)
+    _form(nxi=MAX_XI)
+    with pytest.raises(ValueError, match="Cc_off has shape"):
+        _form(Cc_off=np.zeros((3, 2, 5)))
+
+
+def test_the_speed_integral_and_the_first_readings():
+    assert _form(k3=-8.0).sigma_limit() == pytest.approx(24.0 / 8.0, rel=1e-15)
+    assert _form(k3=0.0).sigma_limit() == math.inf           # no integral action: no clamp
+    assert _form().initial_readings() == (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 200.0)
+    assert _form().nxi == 2
