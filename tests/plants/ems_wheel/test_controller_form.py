@@ -1,0 +1,76 @@
+"""The EMS controller form's own rules (``plants.ems_wheel.controller``): the options it
+refuses naming the field, the integral bound without integral action, the pose from the
+four gaps, the counters of a step."""
+
+import math
+
+import numpy as np
+import pytest
+
+from magbearing.plants.ems_wheel.controller import EMSControllerForm
+from magbearing.plants.ems_wheel.model import pose_from_sensor_gaps, sensor_gaps
+from magbearing.plants.ems_wheel.params import default_ems_params
+
+P = default_ems_params()
+
+
+def _form(**kw):
+    base = dict(ts=1e-3, mass=P.mass, gravity=P.gravity, k_mag=P.k_mag,
+                magnet_radius=P.magnet_radius, sensor_offset=P.sensor_offset,
+                gap_rest=P.gap_rest, sensor_gap_rest=P.sensor_gap_rest,
+                current_limit=P.current_limit, ref=(3e-4, 0.0, 0.0), ramp_time=0.0,
+                kp=(2e4, 30.0, 30.0), ki=(4e5, 0.0, 500.0), kd=(300.0, 0.4, 0.4),
+                tf=(3e-4, 3e-4, 3e-4))
+    base.update(kw)
+    return EMSControllerForm(**base)
+
+
+@pytest.mark.parametrize("field,value", [("anti_windup", "clip"), ("force_law", "gap"),
+                                         ("derivative_start", "kick")])
+def test_an_unknown_option_is_refused_naming_the_field(field, value):
+    with pytest.raises(ValueError, match=rf"^controller.{field}: '{value}'; allowed"):
+        _form(**{field: value})
+
+
+@pytest.mark.parametrize("gap,ok", [(2e-5, True), (1e-5, False), (0.0, False),
+                                    (math.nan, False), (math.inf, False)])
+def test_the_nominal_gap_must_lie_above_the_gap_floor(gap, ok):
+    if ok:
+        assert _form(force_law="nominal_gap", nominal_gap=gap).nominal_gap == gap
+    else:
+        with pytest.raises(ValueError, match=r"^controller.nominal_gap: .* > gap_floor"):
+            _form(force_law="nominal_gap", nominal_gap=gap)
+    _form(force_law="measured_gap", nominal_gap=math.nan)     # not used: not checked
+
+
+def test_an_axis_without_integral_action_has_no_integral_bound():
+    lim = _form().integral_limits()
+    assert lim[1] == math.inf and math.isfinite(lim[0]) and math.isfinite(lim[2])
+
+
+def test_the_pose_is_the_plants_inverse_of_the_sensor_gaps():
+    twin = _form().twin()
+    for pose in ((3e-4, 1e-3, -2e-3), (-1e-4, 0.0, 4e-3)):
+        gaps = sensor_gaps(P, *pose)
+        assert twin.pose(gaps) == pytest.approx(pose_from_sensor_gaps(P, *gaps), rel=1e-15,
+                                                abs=1e-18)
+        assert twin.pose(gaps) == pytest.approx(pose, rel=1e-9, abs=1e-15)
+
+
+def test_a_step_counts_its_samples_and_its_cases():
+    """A level rotor at the reference: an exact allocation (no case counted); a tilt that
+    asks for more torque than the magnets can give with the weight: an NNLS step, counted
+    as infeasible."""
+    twin = _form().twin()
+    st = twin.init()
+    level = np.array(sensor_gaps(P, 3e-4, 0.0, 0.0))
+    for k in range(3):
+        _u, st, flag = twin.step(k * 1e-3, level, st)
+        assert flag == 0
+    assert twin.counters(st) == {"samples": 3, "shifted": 0, "nnls": 0, "clipped": 0,
+                                 "gap_floor": 0, "infeasible": 0}
+    stiff = _form(kp=(2e4, 3e3, 3e3)).twin()              # 3000 N m/rad on the tilts
+    tilted = np.array(sensor_gaps(P, 3e-4, 5e-3, 0.0))   # 15 N m asked: 300 N at W_e
+    _u, st, flag = stiff.step(0.0, tilted, stiff.init())
+    c = stiff.counters(st)
+    assert flag == 1 and c["nnls"] == 1 and c["infeasible"] == 1 and c["samples"] == 1
