@@ -34,16 +34,35 @@ def case():
         "window", [], "t_end", T_END))
 
 
+def _steady_current(form, k_current: int, k_input: int) -> float:
+    """The current the plant model settles to with the full supply voltage on input
+    ``k_input`` and the rotor still [A] (the rate of state ``k_current`` is affine in it)."""
+    from magbearing.plants.bsm.model import BSMPlantInputs, rhs
+
+    inputs = BSMPlantInputs(form.params)
+    u = np.zeros(3)
+    u[k_input] = form.voltage_limit
+
+    def rate(i):
+        x = np.zeros(9)
+        x[k_current] = i
+        return rhs(0.0, x, u, inputs)[k_current]
+
+    return -rate(0.0) / (rate(1.0) - rate(0.0))
+
+
 def _stated_bounds(form):
     """The plausible magnitude of each reading y = [i_x, i_y, i_m, x, y, phi, omega] as the
-    controller's documentation states it, from the physical parameters: twice the steady
-    current the supply drives through a bearing coil (V / R) and through the drive winding
-    (V / R_A), twice the backup clearance, twice the fastest speed of the schedule and of
-    the command; the angle has none (finiteness only)."""
-    p, v = form.params, form.voltage_limit
+    controller's documentation states it, from the plant model: twice the steady current
+    the supply drives through a bearing coil and through the drive winding, twice the
+    backup clearance (where the plant's touchdown event fires), twice the fastest speed of
+    the schedule and of the command; the angle has none (finiteness only)."""
+    from magbearing.plants.bsm.model import BSMPlantInputs, touchdown_margin
+
+    coil, drive = _steady_current(form, 0, 0), _steady_current(form, 2, 2)
+    clearance = touchdown_margin(0.0, np.zeros(9), BSMPlantInputs(form.params))
     fastest = max(max(abs(w) for w in form.omega_grid), *map(abs, form.speed_profile.range()))
-    return (2 * v / p.R, 2 * v / p.R, 2 * v / p.R_A, 2 * p.clearance, 2 * p.clearance,
-            math.inf, 2 * fastest)
+    return (2 * coil, 2 * coil, 2 * drive, 2 * clearance, 2 * clearance, math.inf, 2 * fastest)
 
 
 @pytest.fixture(scope="module")
@@ -69,19 +88,21 @@ PLAUSIBILITY = ctl.FAULT_IMPLAUSIBLE_CURRENT | ctl.FAULT_IMPLAUSIBLE_POSITION | 
 def test_a_reading_just_beyond_its_bound_raises_its_bit_one_just_inside_does_not(
         twin_and_c, k, sign):
     """A reading (1 - EDGE) of its stated bound is used and raises nothing; at the bound
-    and (1 + EDGE) beyond it raises its input's bit (and only that) and the last good
-    reading is used instead; the twin and the generated C alike."""
+    (strictly below is plausible) and (1 + EDGE) beyond it raises its input's bit (and only
+    that) and the last good reading is used instead; the twin and the generated C alike."""
     form = twin_and_c.form
     bound = _stated_bounds(form)[k]
+    used_bound = form.plausible_bounds()[k]          # the same, to rounding
+    assert used_bound == pytest.approx(bound, rel=1e-12)
     bit = STATED_BITS[k]
     t0 = 0.01
-    for scale, want in ((1.0 - EDGE, 0), (1.0, bit), (1.0 + EDGE, bit)):
+    for value, want in ((bound * (1.0 - EDGE), 0), (used_bound, bit), (bound * (1.0 + EDGE), bit)):
         y = _quiet_reading(form, t0)
-        y[k] = sign * scale * bound
+        y[k] = sign * value
         (st, word_twin, word_c), = twin_and_c.run([t0], [y])
-        assert (word_twin & PLAUSIBILITY, word_c & PLAUSIBILITY) == (want, want), (k, scale)
+        assert (word_twin & PLAUSIBILITY, word_c & PLAUSIBILITY) == (want, want), (k, value)
         used = st.good[k]
-        assert used == (y[k] if want == 0 else form.initial_readings()[k]), (k, scale)
+        assert used == (y[k] if want == 0 else form.initial_readings()[k]), (k, value)
 
 
 def test_the_angle_is_checked_for_finiteness_only(twin_and_c):
