@@ -146,3 +146,55 @@ def test_an_unreachable_phase_margin_names_the_best_candidate():
 def test_the_gains_as_a_dictionary():
     assert PIDGains(1.0, 2.0, 3.0, 0.4).as_dict() == {"kp": 1.0, "ki": 2.0, "kd": 3.0,
                                                       "tf_s": 0.4}
+
+
+def _candidates(ratios=(10.0, 10.0), n_grid=48,
+                leads=(1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0)):
+    """The documented candidates: the series shape at every crossover of the logarithmic
+    grid 0.005 .. 0.5 of Nyquist and every lead ratio, scaled to unit loop gain there."""
+    w_nyq = math.pi / TS
+    out = []
+    for wc in np.geomspace(0.005 * w_nyq, 0.5 * w_nyq, n_grid):
+        for alpha in leads:
+            shape = series_to_parallel(1.0, ratios[0] / wc, alpha / wc, 1.0 / (ratios[1] * wc))
+            lw = abs(complex(pid_response(shape, TS, [wc])[0]) * _plant_response(wc)[0])
+            out.append((float(wc), alpha, _evaluate(shape.scaled(1.0 / lw))))
+    return out
+
+
+@pytest.fixture(scope="module")
+def candidates():
+    return _candidates()
+
+
+@pytest.mark.parametrize("pm,gm", [(40.0, 6.0), (30.0, 12.0), (50.0, 3.0), (20.0, 15.0)])
+def test_the_choice_is_the_documented_rule_over_the_candidates(candidates, pm, gm):
+    """Of the stable candidates whose gain margins reach gm both ways and whose phase
+    margin reaches pm, the one whose slowest closed-loop pole decays fastest."""
+    ok = [(m.max_pole_modulus, wc, a) for wc, a, m in candidates
+          if m.stable and m.gain_margin_db >= gm and m.gain_margin_lower_db <= -gm
+          and m.phase_margin_deg >= pm]
+    t = tune_pid(_plant_response, _evaluate, ts=TS, name="z", phase_margin_deg=pm,
+                 gain_margin_db=gm)
+    _, wc, alpha = min(ok)
+    assert (t.crossover_rad_s, t.lead_ratio) == pytest.approx((wc, alpha), rel=1e-12)
+
+
+def test_the_refusal_quotes_the_best_reachable_margin_and_its_crossover(candidates):
+    gm = 6.0
+    valid = [(m.phase_margin_deg, wc) for wc, a, m in candidates
+             if m.stable and m.gain_margin_db >= gm and m.gain_margin_lower_db <= -gm]
+    best_pm, best_wc = max(valid)
+    with pytest.raises(DesignError) as info:
+        tune_pid(_plant_response, _evaluate, ts=TS, name="z", phase_margin_deg=best_pm + 1.0,
+                 gain_margin_db=gm)
+    assert str(info.value).endswith(f"at best {best_pm:.1f} deg (crossover "
+                                    f"{best_wc / (2 * math.pi):.3g} Hz)")
+
+
+def test_a_slow_crossover_below_one_rad_per_second_is_in_range():
+    with pytest.raises(DesignError, match="phase_margin_deg") as info:
+        tune_pid(_plant_response, lambda g: dataclasses.replace(
+            _evaluate(PIDGains(1.0, 0.0, 0.0)), stable=False), ts=TS, name="z",
+            phase_margin_deg=30.0, gain_margin_db=3.0, crossover_rad_s=0.5)
+    assert "crossover_hz" not in str(info.value)
