@@ -82,3 +82,60 @@ def test_the_speed_integral_and_the_first_readings():
     assert _form(k3=0.0).sigma_limit() == math.inf           # no integral action: no clamp
     assert _form().initial_readings() == (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 200.0)
     assert _form().nxi == 2
+
+
+def test_the_schedule_between_the_last_two_speeds():
+    f = _form()
+    for w in (350.0, 399.0):
+        *mats, clamped = f.matrices_at(w)
+        assert not clamped and f.clamp_speed(w) == w
+        a = (w - 300.0) / 100.0
+        assert_allclose(mats[0], (1 - a) * f.Ac[1] + a * f.Ac[2], rtol=1e-14)
+    assert not f.matrices_at(275.0)[-1]
+    on = _form(Ac_off=np.zeros((3, 2, 2)))
+    assert_allclose(on.matrices_at(250.0)[0], 0.5 * (on.Ac[0] + on.Ac[1]), rtol=1e-14)
+
+
+def _twin_form(im_off_time=math.inf):
+    """A one-speed form whose linear part outputs nu = 1 (on) or 0 (off) from its state."""
+    p = default_bsm_params()
+    one = dict(Ac=np.eye(1)[None], Bc=np.zeros((1, 1, 2)), Cc=np.array([[[1.0], [0.0]]]),
+               Dc=np.zeros((1, 2, 2)))
+    return BSMControllerForm(params=p, ts=1e-4, omega_grid=np.array([300.0]),
+                             k_drive=np.array([0.1, 0.2, 5.0]),
+                             speed_profile=SpeedProfile("constant", (300.0,)),
+                             voltage_limit=1e6, im_off_time=im_off_time,
+                             Cc_off=np.zeros((1, 2, 1)), **one)
+
+
+def test_the_internal_model_is_off_from_its_switching_time():
+    """With the state xi = 1, nu is 1 before im_off_time and 0 from it on (the off tables)."""
+    f = _twin_form(im_off_time=0.01)
+    twin = f.twin()
+    st = twin.init()
+    assert st.xi.shape == (2, 1)
+    st = type(st)(xi=np.ones((2, 1)))
+    y = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 300.0]
+    u_nu0 = twin.step(0.0, y, twin.init())[0][0]                # nu = 0: alpha alone
+    u_on = twin.step(math.nextafter(0.01, 0.0), y, st)[0][0]
+    u_off = twin.step(0.01, y, st)[0][0]
+    assert u_off == pytest.approx(u_nu0, abs=1e-12)
+    assert u_on != pytest.approx(u_nu0, abs=1e-9)
+
+
+def test_every_fault_of_a_step_is_in_its_word():
+    """A non-finite reading, an implausible one and the integral's clamp in the same step:
+    all three bits (none overwrites another)."""
+    from magbearing.plants.bsm import controller as ctl
+
+    f = _twin_form()
+    twin = f.twin()
+    st = type(twin.init())(xi=np.zeros((2, 1)), sigma=f.sigma_limit())   # at its clamp
+    y = [1e9, 0.0, 0.0, math.nan, 0.0, 0.0, 300.0 + 50.0]               # current, NaN, bias
+    _u, new, flag = twin.step(0.0, y, st)
+    want = ctl.FAULT_IMPLAUSIBLE_CURRENT | ctl.FAULT_NONFINITE_INPUT | ctl.FAULT_INTEGRAL_CLAMPED
+    assert new.fault_word & want == want and flag == 1
+    y = [math.nan, math.nan, 0.0, 0.0, 5.0, 0.0, 300.0]                 # NaN then implausible
+    _u, new, _ = twin.step(0.0, y, twin.init())
+    assert new.fault_word & (ctl.FAULT_NONFINITE_INPUT | ctl.FAULT_IMPLAUSIBLE_POSITION) == (
+        ctl.FAULT_NONFINITE_INPUT | ctl.FAULT_IMPLAUSIBLE_POSITION)
