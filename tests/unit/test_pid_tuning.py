@@ -138,7 +138,7 @@ def test_an_unreachable_phase_margin_names_the_best_candidate():
     f_best = float(text.split("(crossover ")[1].split(" Hz")[0])
     assert 40.0 < best < 89.0 and 0.0 < f_best < 250.0
     unstable = dataclasses.replace(_evaluate(PIDGains(1.0, 0.0, 0.0)), stable=False)
-    with pytest.raises(DesignError, match="no stable candidate"):
+    with pytest.raises(DesignError, match=r": no stable candidate$"):
         tune_pid(_plant_response, lambda g: unstable, ts=TS, name="z",
                  phase_margin_deg=30.0, gain_margin_db=6.0)
 
@@ -167,7 +167,8 @@ def candidates():
     return _candidates()
 
 
-@pytest.mark.parametrize("pm,gm", [(40.0, 6.0), (30.0, 12.0), (50.0, 3.0), (20.0, 15.0)])
+@pytest.mark.parametrize("pm,gm", [(40.0, 6.0), (30.0, 12.0), (50.0, 3.0), (30.0, 20.0),
+                                   (20.0, 25.0)])   # from 20 dB the lower margin binds
 def test_the_choice_is_the_documented_rule_over_the_candidates(candidates, pm, gm):
     """Of the stable candidates whose gain margins reach gm both ways and whose phase
     margin reaches pm, the one whose slowest closed-loop pole decays fastest."""
