@@ -139,3 +139,35 @@ def test_every_fault_of_a_step_is_in_its_word():
     _u, new, _ = twin.step(0.0, y, twin.init())
     assert new.fault_word & (ctl.FAULT_NONFINITE_INPUT | ctl.FAULT_IMPLAUSIBLE_POSITION) == (
         ctl.FAULT_NONFINITE_INPUT | ctl.FAULT_IMPLAUSIBLE_POSITION)
+
+
+def test_the_bounds_follow_the_plant_with_other_resistances():
+    """With R = 2.5 ohm and R_A = 3 ohm (the shipped set has R_A = 1, where V R_A = V/R_A),
+    twice the steady currents of the plant model at the full supply."""
+    from magbearing.plants.bsm.model import BSMPlantInputs, rhs
+
+    p = default_bsm_params(R=2.5, R_A=3.0)
+    f = BSMControllerForm(params=p, ts=1e-4, omega_grid=GRID, k_drive=np.array([0.1, 0.2, 0.5]),
+                          speed_profile=SpeedProfile("constant", (300.0,)), voltage_limit=24.0,
+                          Ac=np.zeros((3, 1, 1)), Bc=np.zeros((3, 1, 2)), Cc=np.zeros((3, 2, 1)),
+                          Dc=np.zeros((3, 2, 2)))
+    steady = []
+    for k in (0, 2):                               # bearing coil x, drive winding
+        u = np.zeros(3)
+        u[k] = 24.0
+        rate = [rhs(0.0, np.eye(9)[k] * i, u, BSMPlantInputs(p))[k] for i in (0.0, 1.0)]
+        steady.append(-rate[0] / (rate[1] - rate[0]))
+    b = f.plausible_bounds()
+    assert (b[0], b[2]) == pytest.approx((2 * steady[0], 2 * steady[1]), rel=1e-12)
+    assert f.sigma_limit() == pytest.approx(24.0 / 0.5, rel=1e-15)    # 0 < k3 < 1 clamps too
+    assert f.twin().ts == f.ts == 1e-4
+
+
+def test_the_generated_step_is_double_and_folded_by_default():
+    f = _twin_form()
+    folded = f.c_source(name="dq").files["dq.c"]
+    named = f.c_source(name="dq", fold=False).files["dq.c"]
+    single = f.c_source(name="dq", precision="float").files["dq.h"]
+    assert "dq_model" not in folded and "dq_model" in named
+    assert "typedef double dq_real" in f.c_source(name="dq").files["dq.h"]
+    assert "typedef float dq_real" in single
