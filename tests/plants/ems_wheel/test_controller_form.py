@@ -3,6 +3,7 @@ refuses naming the field, the integral bound without integral action, the pose f
 four gaps, the counters of a step."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -74,3 +75,48 @@ def test_a_step_counts_its_samples_and_its_cases():
     _u, st, flag = stiff.step(0.0, tilted, stiff.init())
     c = stiff.counters(st)
     assert flag == 1 and c["nnls"] == 1 and c["infeasible"] == 1 and c["samples"] == 1
+
+
+def test_every_fault_of_a_step_is_in_its_word():
+    """A NaN reading, an implausible one and an integral at its clamp in one step: all
+    three bits."""
+    from magbearing.plants.ems_wheel import controller as ctl
+
+    f = _form(anti_windup="none")
+    twin = f.twin()
+    lim = f.integral_limits()
+    st = replace(twin.init(), integ=(lim[0], 0.0, 0.0))
+    y = np.array(sensor_gaps(P, 0.0, 0.0, 0.0))           # z below the reference: e > 0
+    y[0], y[1] = math.nan, 5e-3
+    _u, new, _ = twin.step(1.0, y, st)
+    want = ctl.FAULT_NONFINITE_INPUT | ctl.FAULT_IMPLAUSIBLE_GAP | ctl.FAULT_INTEGRAL_CLAMPED
+    assert new.fault_word & want == want
+    assert twin.ts == f.ts == 1e-3
+
+
+@pytest.mark.parametrize("ki", [(0.5, 0.0, 500.0), (4e5, 0.0, 0.8)])
+def test_back_calculation_with_small_or_no_integral_gains_matches_the_c_step(ki):
+    """Saturating wrenches (large tilts) with back-calculation on axes of integral gain
+    below 1 and zero: the twin and the generated C agree, finite."""
+    from magbearing.codegen.sil import SILLibrary
+
+    f = _form(anti_windup="back_calculation", ki=ki, kp=(2e4, 3e3, 3e3))
+    lib = SILLibrary(f.c_source(name="bk", precision="double"))
+    state, config = lib.new_instance(f.sil_config())
+    twin = f.twin()
+    st = twin.init()
+    for k in range(200):
+        tilt = 4e-3 * math.sin(0.05 * k)
+        y = np.array(sensor_gaps(P, 3e-4, tilt, -0.5 * tilt))
+        u_c, _ = lib.step(state, config, k * 1e-3, y, 4)
+        u_t, st, _ = twin.step(k * 1e-3, y, st)
+        assert np.all(np.isfinite(u_t))
+        assert list(u_c) == pytest.approx(list(u_t), rel=1e-12, abs=1e-15), k
+    assert any(st.sat) or twin.counters(st)["clipped"] + twin.counters(st)["nnls"] > 0
+
+
+def test_the_generated_step_is_double_by_default_and_takes_the_precision():
+    f = _form()
+    assert "typedef double gq_real" in f.c_source(name="gq").files["gq.h"]
+    assert "typedef float gq_real" in f.c_source(name="gq", precision="float").files["gq.h"]
+    assert f.c_source(name="gq").files == f.c_source(name="gq", fold=False).files
