@@ -1,0 +1,6 @@
+"""The FMI tests' shared helpers (this folder's modules) are importable by name."""
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
