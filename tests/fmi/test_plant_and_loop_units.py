@@ -14,6 +14,8 @@
 from __future__ import annotations
 
 import argparse
+import subprocess
+import zipfile
 from dataclasses import replace
 
 import numpy as np
@@ -97,6 +99,20 @@ def test_loop_unit_equals_magbearing_run(model, tmp_path):
     metres = [j for j, u in enumerate(p.state_units) if u == "m"]
     gap = np.abs(x[:, metres] - builtin.states.data[:, metres]).max()
     assert gap <= LOOP_TOLERANCE * clearance(case), f"{gap:.3g} m"
+    assert_strict_compile(info, tmp_path)
+
+
+def assert_strict_compile(info, folder):
+    """The unit's sources (wrapper, plant, controller) compile under strict warnings."""
+    with zipfile.ZipFile(info.path) as z:
+        z.extractall(folder / "unit")
+    src = folder / "unit" / "sources"
+    files = [str(f) for f in sorted(src.glob("*.c"))]
+    proc = subprocess.run(["gcc", "-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wshadow",
+                           "-Werror", "-O2", "-ffp-contract=off", "-fPIC", "-shared",
+                           f"-I{src}", *files, "-o", str(folder / "strict.so"), "-lm"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr[:2000]
 
 
 def test_plant_without_c_export_is_refused_in_one_line(tmp_path):
