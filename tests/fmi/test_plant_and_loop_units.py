@@ -136,3 +136,21 @@ def test_fmu_subcommand_writes_a_valid_unit(tmp_path, capsys):
     assert args.func(args) == 0
     assert validate_fmu(str(out)) == []
     assert "loop unit amb_loop" in capsys.readouterr().out
+
+
+def test_plant_unit_off_the_sample_grid_integrates_the_same_motion(tmp_path):
+    """Communication steps of half a sample take the other path (equal RK4 steps no longer
+    than sample_time / substeps): at the common times the states agree with the grid's to
+    STATE_TOLERANCE (the same step size; only the times of the stages round otherwise)."""
+    import fmpy
+
+    case = replace(machine_case("amb_rotor"), setup=replace(machine_case("amb_rotor").setup,
+                                                            controller_on=False))
+    info = export_case(case, part="plant", out=tmp_path / "amb_half.fmu")
+    ts, names = case.timing.ts, [f"x.{n}" for n in case.plant.state_names]
+    runs = [fmpy.simulate_fmu(str(info.path), stop_time=200 * ts, output_interval=h,
+                              output=names) for h in (ts, ts / 2)]
+    grid, half = columns(runs[0], names), columns(runs[1], names)[::2]
+    assert half.shape == grid.shape
+    assert_states_close(half, grid, STATE_TOLERANCE)
+    assert not np.array_equal(half[-1], half[0])          # the rotor moved
