@@ -401,6 +401,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--name", default="mbctl", help="prefix of every C symbol")
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.set_defaults(func=cmd_pil)
+    from magbearing.fmi.cli import add_parser as add_fmu_parser
+    add_fmu_parser(sub)
     p = sub.add_parser("check", help="validate a scenario file (and its design)")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.set_defaults(func=cmd_check)
