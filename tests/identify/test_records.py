@@ -239,6 +239,15 @@ def test_a_channel_stuck_at_its_rail_is_flagged_without_a_stated_full_scale():
         record_from_arrays({"x": clipped}, {"x": "V"}, sample_time=1 / FS)
 
 
+def test_a_binary_excitation_is_not_taken_for_clipping_but_a_constant_channel_is():
+    from magbearing.identify.excitation import prbs
+
+    x = np.repeat(prbs(sample_time=1e-4, order=8, amplitude=0.2).samples, 4)   # runs of 32
+    record_from_arrays({"r": x}, {"r": "A"}, sample_time=1e-4)
+    with pytest.raises(RecordError, match="channel r: clipped from sample 0 "):
+        record_from_arrays({"r": np.full(100, 0.2)}, {"r": "A"}, sample_time=1e-4)
+
+
 def test_a_stated_full_scale_flags_each_sample_at_the_limit():
     x = np.linspace(-1, 1, 300)
     x[[10, 250]] = [-1.5, 1.5]

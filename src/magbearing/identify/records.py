@@ -16,7 +16,8 @@ naming the file, the channel and the sample index:
    value) is refused, or with ``allow_gaps=True`` reported in :attr:`Record.issues`;
 5. clipping: a sample at or beyond the converter's full scale, when the file or the caller
    states it; otherwise a run of at least ``clip_run`` consecutive samples equal to the
-   channel's own extreme value (a converter stuck at its rail). Refused, or with
+   channel's own extreme value (a converter stuck at its rail; a channel of exactly two
+   levels, a binary excitation, is not checked this way). Refused, or with
    ``allow_clipping=True`` reported.
 """
 
@@ -267,10 +268,9 @@ def _clip_issue(source: str, ch: Channel, t0: float, ts: float, clip_run: int
         what = f"at its full scale [{lo:.6g}, {hi:.6g}] {ch.unit}"
     else:
         lo, hi = float(finite.min()), float(finite.max())
-        if lo == hi:
-            at = np.isfinite(x)
-        else:
-            at = (x == hi) | (x == lo)
+        at = np.isfinite(x) if lo == hi else (x == hi) | (x == lo)
+        if lo != hi and at.all():
+            return None                          # two levels only: a binary signal (PRBS)
         starts, lengths = _runs(at)
         keep = lengths >= clip_run
         starts, lengths = starts[keep], lengths[keep]
