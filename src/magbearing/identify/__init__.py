@@ -6,8 +6,20 @@ The package knows no machine: it works on records and arrays in SI units. The me
 the file conventions and the tolerances are in ``docs/identification.md``.
 """
 
+from magbearing.identify.closed_loop import (ClosedLoopResponse, SensitivityRating,
+                                             closed_loop_frf, rate_sensitivity)
 from magbearing.identify.errors import IdentifyError, RecordError
-from magbearing.identify.records import Channel, Record, RecordIssue, load_record, record_from_arrays
+from magbearing.identify.excitation import Excitation, SineStep, chirp, multisine, prbs, stepped_sine
+from magbearing.identify.fit import RationalFit, RationalModel, fit_rational, vector_fit
+from magbearing.identify.frf import FrequencyResponse, periodic_frf, stepped_sine_frf, welch_frf
+from magbearing.identify.records import (Channel, Record, RecordIssue, load_record,
+                                         record_from_arrays)
+from magbearing.identify.subspace import StateSpaceModel, subspace_id
+from magbearing.identify.units import Unit, parse_unit
 
-__all__ = ["Channel", "IdentifyError", "Record", "RecordError", "RecordIssue", "load_record",
-           "record_from_arrays"]
+__all__ = ["Channel", "ClosedLoopResponse", "Excitation", "FrequencyResponse", "IdentifyError",
+           "RationalFit", "RationalModel", "Record", "RecordError", "RecordIssue",
+           "SensitivityRating", "SineStep", "StateSpaceModel", "Unit", "chirp",
+           "closed_loop_frf", "fit_rational", "load_record", "multisine", "parse_unit",
+           "periodic_frf", "prbs", "rate_sensitivity", "record_from_arrays", "stepped_sine",
+           "stepped_sine_frf", "subspace_id", "vector_fit", "welch_frf"]

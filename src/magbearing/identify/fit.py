@@ -332,7 +332,24 @@ def _residues(x, h, w, poles, feed, improper):
 def starting_poles(order: int, freq_hz: np.ndarray, domain: str,
                    sample_time: float | None) -> np.ndarray:
     """Complex pairs with damping 1 % spread logarithmically over the band, and one real
-    pole at the band's geometric mean for an odd order (Gustavsen and Semlyen 1999)."""
+    pole at the band's geometric mean for an odd order (Gustavsen and Semlyen 1999).
+
+    Parameters
+    ----------
+    order : int
+        Number of poles.
+    freq_hz : numpy.ndarray
+        The fitted frequencies [Hz].
+    domain : str
+        ``"s"`` or ``"z"`` (the poles mapped by z = exp(s T)).
+    sample_time : float or None
+        T [s] for ``"z"``.
+
+    Returns
+    -------
+    numpy.ndarray
+        Complex poles, real ones first, pairs upper member first.
+    """
     f = freq_hz[freq_hz > 0]
     lo, hi = 2 * np.pi * f.min(), 2 * np.pi * f.max()
     beta = np.geomspace(lo, hi, order // 2) if order >= 2 else np.array([])

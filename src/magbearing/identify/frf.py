@@ -122,7 +122,18 @@ class FrequencyResponse:
 
 
 def response_unit(input_unit: str, output_unit: str) -> str:
-    """The unit of output over input (``"1"`` when they are equal)."""
+    """The unit of output over input (``"1"`` when they are equal).
+
+    Parameters
+    ----------
+    input_unit, output_unit : str
+        SI units.
+
+    Returns
+    -------
+    str
+        For example ``"m/A"``, ``"A/m"``, ``"m/(N m)"``.
+    """
     if input_unit == output_unit:
         return "1"
     if input_unit == "1":

@@ -74,7 +74,20 @@ class RawRecord:
 
 
 def format_of(path: Path, format: str | None) -> str:
-    """The format of ``path``: ``format`` if given, else from the suffix."""
+    """The format of ``path``: ``format`` if given, else from the suffix.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+    format : str or None
+        A format name of :data:`FORMATS`' values, or None.
+
+    Returns
+    -------
+    str
+        ``"csv"``, ``"parquet"``, ``"netcdf"``, ``"hdf5"`` or ``"mat"``.
+    """
     if format is not None:
         if format not in set(FORMATS.values()):
             raise RecordError(f"{path}: format {format!r} not known; allowed: "
@@ -130,7 +143,18 @@ def _csv_metadata(path: Path) -> tuple[int, dict[str, str]]:
 
 
 def read_csv(path: Path) -> RawRecord:
-    """Read a CSV record (conventions in the module docstring)."""
+    """Read a CSV record (conventions in the module docstring).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    RawRecord
+        The columns as stated, before any check or conversion.
+    """
     import pandas as pd
 
     skip, meta = _csv_metadata(path)
@@ -169,7 +193,18 @@ def read_csv(path: Path) -> RawRecord:
 
 # ----------------------------------------------------------------------------- Parquet
 def read_parquet(path: Path) -> RawRecord:
-    """Read a Parquet record (conventions in the module docstring)."""
+    """Read a Parquet record (conventions in the module docstring).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    RawRecord
+        The columns as stated, before any check or conversion.
+    """
     import pyarrow as pa
     import pyarrow.parquet as pq
 
@@ -203,7 +238,18 @@ def _cf_full_scale(path: Path, name: str, attrs: dict, encoding: dict):
 
 
 def read_netcdf(path: Path) -> RawRecord:
-    """Read a netCDF 3 (scipy engine) or netCDF 4 (h5netcdf engine) record."""
+    """Read a netCDF 3 (scipy engine) or netCDF 4 (h5netcdf engine) record.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    RawRecord
+        The columns as stated, before any check or conversion.
+    """
     import xarray as xr
 
     with open(path, "rb") as f:
@@ -242,7 +288,18 @@ def _require_h5py(path: Path, what: str):
 
 
 def read_hdf5(path: Path) -> RawRecord:
-    """Read an HDF5 record: the root's 1-D datasets with their ``units`` attributes."""
+    """Read an HDF5 record: the root's 1-D datasets with their ``units`` attributes.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    RawRecord
+        The columns as stated, before any check or conversion.
+    """
     h5py = _require_h5py(path, "HDF5")
     raw = RawRecord()
     with h5py.File(path, "r") as f:
@@ -301,7 +358,18 @@ def _h5_matlab(obj, h5py):
 
 
 def read_mat(path: Path) -> RawRecord:
-    """Read a MATLAB record (v4 to v7 by ``scipy.io.loadmat``, v7.3 by ``h5py``)."""
+    """Read a MATLAB record (v4 to v7 by ``scipy.io.loadmat``, v7.3 by ``h5py``).
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The file.
+
+    Returns
+    -------
+    RawRecord
+        The columns as stated, before any check or conversion.
+    """
     import scipy.io
 
     try:

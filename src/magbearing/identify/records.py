@@ -290,8 +290,22 @@ def build_record(raw: RawRecord, *, source: str, channels: Sequence[str] | None 
                  period_samples: int | None = None, allow_gaps: bool = False,
                  allow_clipping: bool = False, clip_run: int = DEFAULT_CLIP_RUN,
                  time_tolerance: float = DEFAULT_TIME_TOLERANCE) -> Record:
-    """Check and convert a :class:`~magbearing.identify.readers.RawRecord` (the options of
-    :func:`load_record`)."""
+    """Check and convert a :class:`~magbearing.identify.readers.RawRecord`.
+
+    Parameters
+    ----------
+    raw : RawRecord
+        The columns as a reader returned them.
+    source : str
+        The file's name, for the record and the messages.
+    channels, time_channel, sample_rate, full_scale, period_samples, allow_gaps,
+    allow_clipping, clip_run, time_tolerance
+        As in :func:`load_record`.
+
+    Returns
+    -------
+    Record
+    """
     _check_options(source, clip_run, time_tolerance, period_samples)
     cols = dict(raw.columns)
     if not cols:
