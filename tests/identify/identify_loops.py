@@ -49,11 +49,13 @@ def truth(freq_hz):
     return P, K, 1 / (1 + P * K)
 
 
-def simulate(r, noise, *, injection="plant_input", disturbance=None):
+def simulate(r, noise, *, injection="plant_input", disturbance=None, limit=None):
     """Run the loop with injection ``r`` (N,) and sensor noise ``noise`` (N, seeds).
 
-    Returns (u, y), each (N, seeds): the plant input [A] and the plant output [m] before
-    the injection (the sensor noise is part of y, as a sensor reports it).
+    ``limit`` [A] clips the plant input (an amplifier's current limit), the one
+    nonlinearity of the loop. Returns (u, y), each (N, seeds): the plant input [A] and the
+    plant output [m] before the injection (the sensor noise is part of y, as a sensor
+    reports it).
     """
     (Ap, Bp, Cp, _), (Ak, Bk, Ck, Dk) = discrete()
     n, m = noise.shape
@@ -65,6 +67,8 @@ def simulate(r, noise, *, injection="plant_input", disturbance=None):
         v = yi + r[i] if injection == "sensor" else yi
         ki = (Ck @ xk)[0] + Dk[0, 0] * v
         ui = r[i] - ki if injection == "plant_input" else -ki
+        if limit is not None:
+            ui = np.clip(ui, -limit, limit)
         xk = Ak @ xk + Bk * v
         xp = Ap @ xp + Bp * (ui + d[i])
         u[i], y[i] = ui, yi

@@ -6,6 +6,7 @@ The package knows no machine: it works on records and arrays in SI units. The me
 the file conventions and the tolerances are in ``docs/identification.md``.
 """
 
+from magbearing.identify.amplitude import AmplitudePoint, AmplitudeStudy, amplitude_study
 from magbearing.identify.closed_loop import (ClosedLoopResponse, SensitivityRating,
                                              closed_loop_frf, rate_sensitivity)
 from magbearing.identify.errors import IdentifyError, RecordError
@@ -17,9 +18,9 @@ from magbearing.identify.records import (Channel, Record, RecordIssue, load_reco
 from magbearing.identify.subspace import StateSpaceModel, subspace_id
 from magbearing.identify.units import Unit, parse_unit
 
-__all__ = ["Channel", "ClosedLoopResponse", "Excitation", "FrequencyResponse", "IdentifyError",
+__all__ = ["AmplitudePoint", "AmplitudeStudy", "Channel", "ClosedLoopResponse", "Excitation", "FrequencyResponse", "IdentifyError",
            "RationalFit", "RationalModel", "Record", "RecordError", "RecordIssue",
-           "SensitivityRating", "SineStep", "StateSpaceModel", "Unit", "chirp",
+           "SensitivityRating", "SineStep", "StateSpaceModel", "Unit", "amplitude_study", "chirp",
            "closed_loop_frf", "fit_rational", "load_record", "multisine", "parse_unit",
            "periodic_frf", "prbs", "rate_sensitivity", "record_from_arrays", "stepped_sine",
            "stepped_sine_frf", "subspace_id", "vector_fit", "welch_frf"]
