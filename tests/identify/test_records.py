@@ -176,6 +176,15 @@ def test_a_channel_without_unit_is_named(tmp_path, signals):
         load_record(tmp_path / "r.csv")
 
 
+def test_the_time_channel_needs_a_unit_of_time(tmp_path, signals):
+    _write_csv(tmp_path / "r.csv", signals, header=("t", "x_A [um]", "i_A [mA]", "v_A [V]"))
+    with pytest.raises(RecordError, match=r"r\.csv: channel t: no unit stated"):
+        load_record(tmp_path / "r.csv")
+    _write_csv(tmp_path / "r.csv", signals, header=("t [m]", "x_A [um]", "i_A [mA]", "v_A [V]"))
+    with pytest.raises(RecordError, match=r"channel t: unit 'm' is m; allowed: a unit of time"):
+        load_record(tmp_path / "r.csv")
+
+
 def test_an_unknown_unit_is_named(tmp_path, signals):
     _write_csv(tmp_path / "r.csv", signals, header=("t [s]", "x_A [um]", "i_A [mA]", "v_A [volt]"))
     with pytest.raises(RecordError, match=r"channel v_A: unit symbol 'volt' not understood"):
@@ -188,7 +197,7 @@ def test_an_irregular_time_stamp_is_refused_at_its_index(tmp_path, signals):
     t[1234:] += 0.5 / FS                              # one step half a sample too long
     sig["t"] = t
     _write_csv(tmp_path / "r.csv", sig)
-    with pytest.raises(RecordError, match=r"channel time: irregular time stamp at sample 1234:"):
+    with pytest.raises(RecordError, match=r"channel t: irregular time stamp at sample 1234:"):
         load_record(tmp_path / "r.csv")
 
 

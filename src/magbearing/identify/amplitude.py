@@ -37,7 +37,7 @@ from magbearing.identify.frf import FrequencyResponse, period_spectra
 RESPONSES = ("sensitivity", "process_sensitivity", "plant", "controller")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AmplitudePoint:
     """One amplitude of the study.
 
@@ -70,7 +70,7 @@ class AmplitudePoint:
     response: FrequencyResponse
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class AmplitudeStudy:
     """The study's points, by amplitude.
 

@@ -42,7 +42,7 @@ from magbearing.identify.frf import (FrequencyResponse, _signals, check_periods,
 INJECTIONS = ("plant_input", "sensor")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class ClosedLoopResponse:
     """The loop's responses estimated from one injection.
 
@@ -191,7 +191,7 @@ def closed_loop_frf(r, u, y, *, sample_time: float, injection: str = "plant_inpu
 
 
 # ----------------------------------------------------------------------------- ISO 14839-3
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SensitivityRating:
     """The ISO 14839-3 rating of a measured sensitivity, with its uncertainty.
 

@@ -57,7 +57,7 @@ class SineStep:
     window: int
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Excitation:
     """An excitation signal and its description.
 

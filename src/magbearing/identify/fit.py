@@ -41,7 +41,7 @@ CRITERIA = ("mdl", "aic", "noise")
 DOMAINS = ("s", "z")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RationalModel:
     """A rational transfer function in pole-residue form.
 
@@ -159,7 +159,7 @@ class RationalModel:
                 "modes": self.modes()}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class RationalFit:
     """The model chosen among the fitted orders.
 

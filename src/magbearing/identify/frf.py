@@ -34,7 +34,7 @@ from magbearing.identify.errors import IdentifyError, RecordError
 ESTIMATORS = ("H1", "H2")
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class FrequencyResponse:
     """A measured frequency response.
 

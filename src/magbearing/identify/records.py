@@ -38,7 +38,7 @@ DEFAULT_TIME_TOLERANCE = 0.1       # of the median step
 DEFAULT_CLIP_RUN = 16              # samples at the channel's own extreme, no full scale stated
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Channel:
     """One measured signal.
 
@@ -88,7 +88,7 @@ class RecordIssue:
     message: str
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class Record:
     """A checked measured record: channels in SI units at one sample time.
 
@@ -208,8 +208,8 @@ def _rate_hz(source: str, value) -> float:
     return rate
 
 
-def _time_base(source: str, time: RawColumn | None, sample_rate, tolerance: float,
-               n: int) -> tuple[float, float]:
+def _time_base(source: str, name: str | None, time: RawColumn | None, sample_rate,
+               tolerance: float, n: int) -> tuple[float, float]:
     """(t0, sample time) from the time channel, checked, or from the stated rate."""
     stated = None if sample_rate is None else 1.0 / _rate_hz(source, sample_rate)
     if time is None:
@@ -217,25 +217,25 @@ def _time_base(source: str, time: RawColumn | None, sample_rate, tolerance: floa
             raise RecordError(f"{source}: no time channel ({' or '.join(TIME_NAMES)}) and no "
                               "sample_rate; state one")
         return 0.0, stated
-    u = parse_unit(time.unit or "", where=f"{source}: channel time", error=RecordError)
+    u = parse_unit(time.unit or "", where=f"{source}: channel {name}", error=RecordError)
     if u.si != "s":
-        raise RecordError(f"{source}: channel time: unit {time.unit!r} is {u.si}; allowed: "
+        raise RecordError(f"{source}: channel {name}: unit {time.unit!r} is {u.si}; allowed: "
                           "a unit of time (s, ms, us)")
     t = time.values * u.factor
     if n < 2:
         raise RecordError(f"{source}: {n} sample(s); a record needs at least two")
     bad = np.flatnonzero(~np.isfinite(t))
     if bad.size:
-        raise RecordError(f"{source}: channel time: sample {bad[0]} is {t[bad[0]]}")
+        raise RecordError(f"{source}: channel {name}: sample {bad[0]} is {t[bad[0]]}")
     steps = np.diff(t)
     step = float(np.median(steps)) if stated is None else stated
     if step <= 0:
-        raise RecordError(f"{source}: channel time: the median step is {step:.6g} s; time "
+        raise RecordError(f"{source}: channel {name}: the median step is {step:.6g} s; time "
                           "must increase")
     off = np.flatnonzero(np.abs(steps - step) > tolerance * step)
     if off.size:
         k = int(off[0]) + 1
-        raise RecordError(f"{source}: channel time: irregular time stamp at sample {k}: "
+        raise RecordError(f"{source}: channel {name}: irregular time stamp at sample {k}: "
                           f"t = {t[k]:.9g} s after {t[k - 1]:.9g} s, a step of "
                           f"{steps[k - 1]:.6g} s; expected {step:.6g} s within "
                           f"{tolerance:.0%}")
@@ -333,7 +333,7 @@ def build_record(raw: RawRecord, *, source: str, channels: Sequence[str] | None 
     if unknown:
         raise RecordError(f"{source}: full_scale for {sorted(unknown)[0]!r}, not a channel; "
                           f"channels: {', '.join(cols)}")
-    t0, ts = _time_base(source, time, sample_rate if sample_rate is not None
+    t0, ts = _time_base(source, time_channel, time, sample_rate if sample_rate is not None
                         else raw.sample_rate, time_tolerance, n)
     if period_samples is not None and n < period_samples:
         raise RecordError(f"{source}: all channels: {n} samples, fewer than one excitation "

@@ -43,7 +43,7 @@ CHUNK = 16_384                 # Hankel columns per QR update
 DEFAULT_THRESHOLD = 10.0       # singular value over the noise floor
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class StateSpaceModel:
     """A discrete state-space model x+ = A x + B u, y = C x + D u.
 
