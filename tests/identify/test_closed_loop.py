@@ -22,6 +22,7 @@ PERIOD = 2048
 # averages: a random error up to sqrt(0.1 / 0.9 / 47) = 5 %, plus the window's bias, which
 # their variance does not cover)
 WELCH_MEDIAN, WELCH_P95 = 0.02, 0.06
+SIM_AGREE = 1e-7        # relative: the test's loop against dlsim of polynomial transfer functions
 PEAK_DB = 0.3           # the measured sensitivity peak within this of the true loop's
 
 
@@ -131,3 +132,22 @@ def test_refusals():
     with pytest.raises(IdentifyError, match="segment_samples: 4096; allowed: an integer from 8 "
                                             "to the record's 100 samples"):
         closed_loop_frf(r, r, r, sample_time=1e-4, segment_samples=4096)
+
+
+def test_the_loop_simulator_agrees_with_scipy_dlsim_of_the_closed_loop():
+    """The sample-by-sample loop of identify_loops against scipy.signal.dlsim of the
+    closed-loop transfer functions u / r = S and y / r = P S built from the polynomials."""
+    from scipy import signal
+
+    (Ap, Bp, Cp, Dp), (Ak, Bk, Ck, Dk) = loop.discrete()
+    bp, ap = signal.ss2tf(Ap, Bp, Cp, Dp)
+    bk, ak = signal.ss2tf(Ak, Bk, Ck, Dk)
+    bp, bk = bp[0], bk[0]
+    den = np.polyadd(np.polymul(ap, ak), np.polymul(bp, bk))
+    r = np.random.default_rng(9).standard_normal(3000) * 0.01
+    t = np.arange(r.size) * loop.TS
+    _, u_ref = signal.dlsim((np.polymul(ap, ak), den, loop.TS), r, t)
+    _, y_ref = signal.dlsim((np.polymul(bp, ak), den, loop.TS), r, t)
+    u, y = loop.simulate(r, np.zeros((r.size, 1)))
+    assert np.max(np.abs(u[:, 0] - u_ref[:, 0])) < SIM_AGREE * np.max(np.abs(u_ref))
+    assert np.max(np.abs(y[:, 0] - y_ref[:, 0])) < SIM_AGREE * np.max(np.abs(y_ref))
