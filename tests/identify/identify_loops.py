@@ -38,8 +38,10 @@ def discrete():
 def freq_response(ss, freq_hz):
     """C (zI - A)^-1 B + D at z = exp(j 2 pi f TS)."""
     A, B, C, D = (np.atleast_2d(m) for m in ss)
-    z = np.exp(2j * np.pi * np.asarray(freq_hz) * TS)
-    return np.array([(C @ np.linalg.solve(zi * np.eye(A.shape[0]) - A, B) + D)[0, 0] for zi in z])
+    z = np.exp(2j * np.pi * np.asarray(freq_hz, dtype=float).reshape(-1) * TS)
+    M = z[:, None, None] * np.eye(A.shape[0]) - A
+    x = np.linalg.solve(M, np.broadcast_to(B, (z.size,) + B.shape))
+    return (C @ x + D)[:, 0, 0]
 
 
 def truth(freq_hz):
