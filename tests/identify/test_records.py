@@ -97,6 +97,7 @@ def test_netcdf3_with_units_attributes(tmp_path, signals):
     ds = xr.Dataset({k: ("t", signals[k], {"units": u})
                      for k, u in (("x_A", "um"), ("i_A", "mA"), ("v_A", "V"))},
                     coords={"t": ("t", signals["t"], {"units": "s"})})
+    ds["gain"] = ((), 2.5, {"units": "A/V"})          # a scalar: metadata, not a channel
     ds.to_netcdf(tmp_path / "r.nc", engine="scipy")
     _check_si(load_record(tmp_path / "r.nc"), signals)
 
@@ -130,7 +131,8 @@ def test_netcdf4_packed_adc_counts_with_valid_range_is_unpacked_and_clipping_fou
 def test_hdf5_datasets_with_units(tmp_path, signals):
     h5py = pytest.importorskip("h5py")
     with h5py.File(tmp_path / "r.h5", "w") as f:
-        f.attrs["sample_rate"] = "10 kHz"
+        f.attrs["sample_rate"] = np.array([FS])              # an array attribute, in Hz
+        f.create_dataset("gain", data=2.5)                    # a scalar: not a channel
         for k, u in (("x_A", "um"), ("i_A", "mA"), ("v_A", "V")):
             f.create_dataset(k, data=signals[k]).attrs["units"] = u
     _check_si(load_record(tmp_path / "r.h5"), signals)

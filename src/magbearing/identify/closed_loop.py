@@ -35,7 +35,7 @@ import numpy as np
 
 from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
 from magbearing.identify.errors import IdentifyError
-from magbearing.identify.frf import (FrequencyResponse, _signals, check_periods,
+from magbearing.identify.frf import (FrequencyResponse, _signals, check_lines, check_periods,
                                      effective_averages, period_spectra, ratio_of_means,
                                      response_unit, segment_spectra)
 
@@ -69,7 +69,7 @@ class ClosedLoopResponse:
 
 def _periodic(r, u, y, ts, period_samples, lines, skip_periods, injection, units):
     periods = check_periods(r.size, period_samples, skip_periods, "closed_loop_frf")
-    lines = np.asarray(lines, dtype=int)
+    lines = check_lines(lines, period_samples)
     R, U, Y = (period_spectra(x, period_samples, lines, skip_periods) for x in (r, u, y))
     freqs = lines / (period_samples * ts)
     if injection == "plant_input":

@@ -370,6 +370,28 @@ def check_periods(n_samples: int, period_samples: int, skip_periods: int, what: 
     return periods
 
 
+def check_lines(lines, period_samples: int) -> np.ndarray:
+    """The excited DFT bins as integers, refusing bins outside 1 .. period_samples // 2.
+
+    Parameters
+    ----------
+    lines : array_like of int
+        DFT bins of one period.
+    period_samples : int
+        Samples of one period.
+
+    Returns
+    -------
+    numpy.ndarray
+    """
+    lines = np.asarray(lines).reshape(-1)
+    if lines.size == 0 or lines.dtype.kind not in "iu" or lines.min() < 1 \
+            or lines.max() > period_samples // 2:
+        raise IdentifyError(f"lines: {lines[:5].tolist()}{'...' if lines.size > 5 else ''}; "
+                            f"allowed: integer bins 1 to {period_samples // 2}")
+    return lines.astype(int)
+
+
 def periodic_frf(u, y, *, sample_time: float, period_samples: int, lines,
                  skip_periods: int = 0, input_unit: str = "1",
                  output_unit: str = "1") -> FrequencyResponse:
@@ -398,10 +420,7 @@ def periodic_frf(u, y, *, sample_time: float, period_samples: int, lines,
     """
     u, y = _signals(u, y, 1, "periodic_frf")
     periods = check_periods(u.size, period_samples, skip_periods, "periodic_frf")
-    lines = np.asarray(lines, dtype=int)
-    if lines.size == 0 or lines.min() < 1 or lines.max() > period_samples // 2:
-        raise IdentifyError(f"lines: {lines[:5].tolist()}...; allowed: bins 1 to "
-                            f"{period_samples // 2}")
+    lines = check_lines(lines, period_samples)
     U = period_spectra(u, period_samples, lines, skip_periods)
     Y = period_spectra(y, period_samples, lines, skip_periods)
     g, var, coh = ratio_of_means(Y, U)

@@ -266,6 +266,8 @@ def read_netcdf(path: Path) -> RawRecord:
     raw = RawRecord(sample_rate=ds.attrs.get("sample_rate"))
     for name in list(ds.coords) + list(ds.data_vars):
         var = ds[name]
+        if var.ndim == 0:
+            continue                                   # a scalar: metadata, not a channel
         if var.ndim != 1:
             raise RecordError(f"{path}: channel {name}: dimensions {var.dims}; a channel is "
                               "one vector of samples")
@@ -306,8 +308,8 @@ def read_hdf5(path: Path) -> RawRecord:
         if "sample_rate" in f.attrs:
             raw.sample_rate = _text(f.attrs["sample_rate"])
         for name, obj in f.items():
-            if not isinstance(obj, h5py.Dataset):
-                continue
+            if not isinstance(obj, h5py.Dataset) or obj.ndim == 0:
+                continue                               # groups and scalars are no channels
             attrs = {k: obj.attrs[k] for k in obj.attrs}
             unit = _text(attrs["units"]) if "units" in attrs else None
             raw.columns[name] = RawColumn(_vector(path, name, obj[()]), unit,

@@ -190,6 +190,10 @@ def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _rate_hz(source: str, value) -> float:
+    if isinstance(value, np.ndarray) and value.size == 1:
+        value = value.item()
+    if isinstance(value, bytes):
+        value = value.decode()
     if isinstance(value, (int, float, np.floating, np.integer)):
         rate, unit = float(value), "Hz"
     else:
