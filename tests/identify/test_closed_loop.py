@@ -153,3 +153,17 @@ def test_the_loop_simulator_agrees_with_scipy_dlsim_of_the_closed_loop():
     u, y = loop.simulate(r, np.zeros((r.size, 1)))
     assert np.max(np.abs(u[:, 0] - u_ref[:, 0])) < SIM_AGREE * np.max(np.abs(u_ref))
     assert np.max(np.abs(y[:, 0] - y_ref[:, 0])) < SIM_AGREE * np.max(np.abs(y_ref))
+
+
+def test_the_rating_std_is_the_scatter_of_the_magnitude(periodic_runs):
+    """std of |S| = sqrt(variance / 2) (circular complex noise): against the scatter of
+    |S| over the 40 noise seeds, line by line (the median ratio over the lines; one line's
+    ratio scatters by 11 %)."""
+    ex, r, u, y = periodic_runs
+    ests = [_estimate(ex, r, u[:, s], y[:, s]).sensitivity for s in range(u.shape[1])]
+    rating = rate_sensitivity(ests[0])
+    k = int(np.argmin(np.abs(ests[0].freq_hz - rating.peak_freq_hz)))
+    assert rating.peak_std == pytest.approx(np.sqrt(ests[0].variance[k] / 2))
+    scatter = np.std([np.abs(e.response) for e in ests], axis=0, ddof=1)
+    stated = np.mean([np.sqrt(e.variance / 2) for e in ests], axis=0)
+    assert np.median(scatter / stated) == pytest.approx(1.0, abs=0.1)
