@@ -104,6 +104,13 @@ def test_stepped_sine_frf():
     z = np.abs(est.response - G(est.freq_hz)) / est.std
     assert z.max() < Z_BOUND
     assert np.all(est.std < 0.01)
+    # the variance against the scatter over 200 noise seeds (each step's ratio: +-10 %)
+    seeds = 200
+    ys = _filtered(ex.samples)[:, None] + rng.normal(0, 0.01, (ex.samples.size, seeds))
+    runs = [stepped_sine_frf(ex, ex.samples, ys[:, s]) for s in range(seeds)]
+    scatter = np.var([e.response for e in runs], axis=0)
+    stated = np.mean([e.variance for e in runs], axis=0)
+    assert np.all(np.abs(scatter / stated - 1) < 0.3)
 
 
 def test_fewer_than_two_periods_refused():
