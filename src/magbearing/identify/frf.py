@@ -20,7 +20,8 @@ deviation of |G_hat| is about sqrt(variance / 2).
   order (Pintelon and Schoukens, System Identification: A Frequency Domain Approach,
   2nd ed. 2012, sections 2.4 and 7.2). No leakage, no window: the lines fall on bins.
 * :func:`stepped_sine_frf`: per step, the complex amplitude of input and output at the
-  played frequency over whole cycles, the variance from the residual after removing it.
+  played frequency over whole cycles, the variance from the noise on the neighbouring DFT
+  bins of the window.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ import numpy as np
 from magbearing.identify.errors import IdentifyError, RecordError
 
 ESTIMATORS = ("H1", "H2")
+NOISE_BINS = 8                 # stepped sine: neighbouring bins each side for the noise
 
 
 @dataclass(frozen=True, eq=False)
@@ -447,8 +449,10 @@ def stepped_sine_frf(excitation, u, y, *, input_unit: str = "1",
     Returns
     -------
     FrequencyResponse
-        One value per step; the variance from the residual of each window after its
-        sine is removed (white residual assumed).
+        One value per step; the variance from the noise on the window's neighbouring DFT
+        bins (up to ``NOISE_BINS`` on each side of the played one, where a sine of whole
+        cycles leaks nothing), so a noise spectrum smooth around the frequency is
+        assumed, not a white one.
     """
     steps = getattr(excitation, "steps", ())
     if not steps:
@@ -459,15 +463,18 @@ def stepped_sine_frf(excitation, u, y, *, input_unit: str = "1",
     g, var = np.empty(len(steps), complex), np.empty(len(steps))
     for k, s in enumerate(steps):
         a = s.start + s.settle
-        n = np.arange(s.window)
-        e = np.exp(-2j * np.pi * s.freq_hz * ts * (a + n))
-        amp = [2.0 / s.window * np.dot(x[a:a + s.window], e) for x in (u, y)]
-        res = [x[a:a + s.window] - np.real(c * np.conj(e)) for x, c in zip((u, y), amp)]
-        v_u, v_y = (4.0 * np.mean(r ** 2) / s.window for r in res)
-        cov = 4.0 * np.mean(res[0] * res[1]) / s.window
-        g[k] = amp[1] / amp[0]
-        var[k] = max(np.abs(g[k]) ** 2 * (v_y / abs(amp[1]) ** 2 + v_u / abs(amp[0]) ** 2
-                                          - 2 * np.real(cov / (amp[1] * np.conj(amp[0])))), 0)
+        U, Y = (np.fft.fft(x[a:a + s.window]) for x in (u, y))
+        b = int(round(s.freq_hz * s.window * ts))          # the played bin: whole cycles
+        width = max(1, min(NOISE_BINS, b - 1, s.window // 2 - b))
+        near = np.r_[b - width:b, b + 1:b + width + 1]
+        scale = 4.0 / s.window ** 2                          # of (2/M) X at one bin
+        v_u = scale * np.mean(np.abs(U[near]) ** 2)
+        v_y = scale * np.mean(np.abs(Y[near]) ** 2)
+        cov = scale * np.mean(Y[near] * np.conj(U[near]))
+        cu, cy = 2.0 / s.window * U[b], 2.0 / s.window * Y[b]
+        g[k] = cy / cu
+        var[k] = max(np.abs(g[k]) ** 2 * (v_y / abs(cy) ** 2 + v_u / abs(cu) ** 2
+                                          - 2 * np.real(cov / (cy * np.conj(cu)))), 0.0)
     return FrequencyResponse(np.array([s.freq_hz for s in steps]), g, var, None,
                              response_unit(input_unit, output_unit), "stepped_sine", 1.0,
                              {"steps": len(steps)})
