@@ -91,13 +91,17 @@ def test_injection_at_the_sensor():
 
 
 def test_welch_with_a_prbs_injection():
-    """A PRBS whose period is not the segment's: Welch averaging with a Hann window."""
+    """A PRBS whose period is not the segment's: Welch averaging with a Hann window; the
+    variance (with the covariance of numerator and denominator for the ratios) against
+    the scatter over 16 noise seeds, where the bias is the same for every seed."""
     ex = prbs(sample_time=loop.TS, order=11, amplitude=0.2, clock_divider=2)
     r = ex.repeat(24)
     rng = np.random.default_rng(23)
-    u, y = loop.simulate(r, rng.normal(0, NOISE, (r.size, 1)))
-    est = closed_loop_frf(r, u[:, 0], y[:, 0], sample_time=loop.TS, segment_samples=4096,
-                          input_unit="A", output_unit="m")
+    seeds = 16
+    u, y = loop.simulate(r, rng.normal(0, NOISE, (r.size, seeds)))
+    ests = [closed_loop_frf(r, u[:, s], y[:, s], sample_time=loop.TS, segment_samples=4096,
+                            input_unit="A", output_unit="m") for s in range(seeds)]
+    est = ests[0]
     f = est.plant.freq_hz
     P, K, S = loop.truth(f)
     # where y follows r well (the plant's response falls as 1/f^2 into the sensor noise)
@@ -108,6 +112,11 @@ def test_welch_with_a_prbs_injection():
         rel = np.abs(fr.response[band] / true[band] - 1)
         assert np.median(rel) < WELCH_MEDIAN, name
         assert np.percentile(rel, 95) < WELCH_P95, name
+        if name == "controller":
+            continue                # recorded noise-free on both sides: an upper bound
+        scatter = np.var([getattr(e, name).response for e in ests], axis=0, ddof=1)[band]
+        stated = np.mean([getattr(e, name).variance for e in ests], axis=0)[band]
+        assert np.median(scatter / stated) == pytest.approx(1.0, abs=0.25), name
 
 
 def test_iso_rating_of_the_measured_sensitivity(periodic_runs):

@@ -22,8 +22,10 @@ before the injection and the controller output u = -K (y + r):
 
 Periodic injection (``period_samples`` given): each ratio is a ratio of per-period means
 at the excited lines, with the variance of :func:`magbearing.identify.frf.ratio_of_means`.
-Otherwise Welch cross spectra with r; the variance of a ratio of two estimates then
-neglects their covariance (an upper estimate when both share the same noise sign).
+Otherwise Welch cross spectra with r (H1 estimates over r); the variance of each from its
+residual spectrum over the segments, S_ee / (n S_rr) (the Bendat-Piersol variance of H1,
+(1 - gamma^2) |H|^2 / (gamma^2 n)), and that of a ratio of two of them to first order
+with the covariance of the two residuals.
 """
 
 from __future__ import annotations
@@ -102,23 +104,26 @@ def _welch(r, u, y, ts, segment_samples, overlap, window, injection, units):
     n_eff = effective_averages(R.shape[0], segment_samples, overlap, window)
     srr = np.mean(np.abs(R) ** 2, axis=0)
 
-    def to_r(x):                            # H1 of x over r, its coherence and variance
+    def to_r(x):                    # H1 of x over r, its coherence and per-segment residual
         srx = np.mean(np.conj(R) * x, axis=0)
         coh = np.abs(srx) ** 2 / (srr * np.mean(np.abs(x) ** 2, axis=0))
         h = srx / srr
-        c = np.clip(coh, 1e-12, 1.0)
-        return h, (1 - c) / (c * n_eff) * np.abs(h) ** 2, coh
+        return h, coh, x - h * R
 
     freqs = np.fft.rfftfreq(segment_samples, ts)[1:]
     out = {}
     for name, (num, den) in pairs.items():
-        hn, vn, cn = to_r(num)
+        hn, cn, en = to_r(num)
+        vn = np.mean(np.abs(en) ** 2, axis=0) / (n_eff * srr)
         if den is R:
             g, var, coh = hn, vn, cn
         else:
-            hd, vd, cd = to_r(den)
+            hd, cd, ed = to_r(den)
+            vd = np.mean(np.abs(ed) ** 2, axis=0) / (n_eff * srr)
+            cov = np.mean(en * np.conj(ed), axis=0) / (n_eff * srr)
             g = hn / hd
-            var = np.abs(g) ** 2 * (vn / np.abs(hn) ** 2 + vd / np.abs(hd) ** 2)
+            var = np.maximum(np.abs(g) ** 2 * (vn / np.abs(hn) ** 2 + vd / np.abs(hd) ** 2
+                                               - 2 * np.real(cov / (hn * np.conj(hd)))), 0.0)
             coh = cn * cd
         out[name] = FrequencyResponse(freqs, g, var, coh, units[name], f"welch {name}", n_eff,
                                       {"segments": int(R.shape[0]),
