@@ -15,9 +15,12 @@ field metadata). Then, each timed, in one process:
   same spectra (S, P S, P, K, coherences) -> a plain linearized least-squares fit
   (Levy's) of each order 1 to 6 with the same weights, the order by the same MDL score.
 
-Both use 8192-sample Hann segments with half overlap. Repeats alternate tool and plain;
-the medians are compared. The last line printed is one JSON object with the ratio
-tool / plain (target: at most 1.5) and the agreement of the two estimates.
+Both use 8192-sample Hann segments with half overlap. Each round times the tool, then the
+plain steps, by process CPU time and by wall time; ``ratio_tool_vs_plain`` is the median
+over the rounds of the round's CPU-time ratio (robust to a load that changes between
+rounds on a shared machine; ``ratio_wall_time`` likewise by wall time). The last line
+printed is one JSON object with the ratio (target: at most 1.5) and the agreement of the
+two estimates.
 """
 
 from __future__ import annotations
@@ -134,7 +137,7 @@ def plain(path: Path):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=5, help="timed runs of each (default 5)")
+    ap.add_argument("--repeats", type=int, default=9, help="rounds, each timing both (default 9)")
     ap.add_argument("--keep", default=None, help="write the record here and keep it")
     a = ap.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
@@ -142,15 +145,20 @@ def main(argv=None) -> int:
         truth = write_record(path)
         size = path.stat().st_size
         tool(path), plain(path)                          # warm up imports and caches
-        t_tool, t_plain = [], []
+        t_tool, t_plain, c_tool, c_plain = [], [], [], []
         for _ in range(a.repeats):
-            t0 = time.perf_counter()
+            w0, c0 = time.perf_counter(), time.process_time()
             est, fit = tool(path)
-            t_tool.append(time.perf_counter() - t0)
-            t0 = time.perf_counter()
+            w1, c1 = time.perf_counter(), time.process_time()
             f, S, P, K, (b, den, _) = plain(path)
-            t_plain.append(time.perf_counter() - t0)
+            w2, c2 = time.perf_counter(), time.process_time()
+            t_tool.append(w1 - w0), c_tool.append(c1 - c0)
+            t_plain.append(w2 - w1), c_plain.append(c2 - c1)
     tt, tp = float(np.median(t_tool)), float(np.median(t_plain))
+    # each round runs both back to back: the median of the rounds' ratios is robust to a
+    # load that changes from round to round on a shared machine
+    ratio = float(np.median(np.array(c_tool) / np.array(c_plain)))
+    ratio_wall = float(np.median(np.array(t_tool) / np.array(t_plain)))
     s_rel = float(np.max(np.abs(est.sensitivity.response / S[1:] - 1)))
     p_rel = float(np.max(np.abs(est.plant.response / P[1:] - 1)))
     true_pole = truth["unstable_pole_z"]
@@ -160,20 +168,22 @@ def main(argv=None) -> int:
 
     pole_tool, pole_plain = nearest(fit.model.poles), nearest(np.roots(den))
     print(f"record: {DURATION:g} s at {FS:g} Hz, 4 channels, {size / 1e6:.1f} MB Parquet")
-    print(f"tool  (load_record + closed_loop_frf + fit_rational): median {tt * 1e3:.0f} ms "
+    print(f"tool  (load_record + closed_loop_frf + fit_rational): median {tt * 1e3:.0f} ms wall "
           f"of {a.repeats}; order {fit.model.order}, unstable pole z {pole_tool:.6f}")
-    print(f"plain (read_table + csd/welch + Levy least squares): median {tp * 1e3:.0f} ms; "
+    print(f"plain (read_table + csd/welch + Levy least squares): median {tp * 1e3:.0f} ms wall; "
           f"order {den.size - 1}, unstable pole z {pole_plain:.6f}")
     print(f"true unstable pole z {true_pole:.6f}; S agrees to {s_rel:.1e}, "
           f"P to {p_rel:.1e} relative")
-    out = {"ratio_tool_vs_plain": tt / tp, "tool_s": tt, "plain_s": tp, "repeats": a.repeats,
+    out = {"ratio_tool_vs_plain": ratio, "ratio_wall_time": ratio_wall,
+           "tool_s": tt, "plain_s": tp, "tool_cpu_s": float(np.median(c_tool)),
+           "plain_cpu_s": float(np.median(c_plain)), "repeats": a.repeats,
            "tool_times_s": t_tool, "plain_times_s": t_plain,
            "sensitivity_max_rel_difference": s_rel, "plant_max_rel_difference": p_rel,
            "fitted_order_tool": fit.model.order, "fitted_order_plain": int(den.size - 1),
            "unstable_pole_z_tool": pole_tool, "unstable_pole_z_plain": pole_plain,
            "unstable_pole_z_true": truth["unstable_pole_z"],
            "loadavg_1min": os.getloadavg()[0],
-           "targets_met": {"ratio_tool_vs_plain": tt / tp <= 1.5}}
+           "targets_met": {"ratio_tool_vs_plain": ratio <= 1.5}}
     print(json.dumps(out))
     return 0
 

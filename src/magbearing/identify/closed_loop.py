@@ -111,15 +111,21 @@ def _welch(r, u, y, ts, segment_samples, overlap, window, injection, units):
         return h, coh, x - h * R
 
     freqs = np.fft.rfftfreq(segment_samples, ts)[1:]
+    cache = {}
+
+    def against_r(x):               # each signal's estimate once (U and Y serve twice)
+        if id(x) not in cache:
+            h, c, e = to_r(x)
+            cache[id(x)] = h, c, e, np.mean(np.abs(e) ** 2, axis=0) / (n_eff * srr)
+        return cache[id(x)]
+
     out = {}
     for name, (num, den) in pairs.items():
-        hn, cn, en = to_r(num)
-        vn = np.mean(np.abs(en) ** 2, axis=0) / (n_eff * srr)
+        hn, cn, en, vn = against_r(num)
         if den is R:
             g, var, coh = hn, vn, cn
         else:
-            hd, cd, ed = to_r(den)
-            vd = np.mean(np.abs(ed) ** 2, axis=0) / (n_eff * srr)
+            hd, cd, ed, vd = against_r(den)
             cov = np.mean(en * np.conj(ed), axis=0) / (n_eff * srr)
             g = hn / hd
             var = np.maximum(np.abs(g) ** 2 * (vn / np.abs(hn) ** 2 + vd / np.abs(hd) ** 2

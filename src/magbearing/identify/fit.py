@@ -29,6 +29,7 @@ z = exp(j 2 pi f T), with the sample time T).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -38,6 +39,7 @@ from magbearing.identify.errors import IdentifyError
 from magbearing.identify.frf import FrequencyResponse
 
 CRITERIA = ("mdl", "aic", "noise")
+POLE_CONVERGENCE = 1e-7        # relocation stops when no pole moves by more (relative)
 DOMAINS = ("s", "z")
 
 
@@ -252,14 +254,25 @@ def _tidy(poles: np.ndarray) -> np.ndarray:
     return np.concatenate([real] + [[q, np.conj(q)] for q in upper])
 
 
+@functools.lru_cache(maxsize=1)
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()          # scans the loaded libraries once (tens of ms)
+
+
 def one_blas_thread():
     """A context with BLAS on one thread: the fits' least-squares problems are small (a few
     thousand rows, tens of columns), where threads cost more than they gain, the more so
     on a loaded machine (measured: 1.2 ms per solve on one thread, 29 ms on two busy
-    cores)."""
-    from threadpoolctl import threadpool_limits
+    cores).
 
-    return threadpool_limits(limits=1, user_api="blas")
+    Returns
+    -------
+    contextlib.AbstractContextManager
+        The limit, lifted on exit.
+    """
+    return _blas_controller().limit(limits=1, user_api="blas")
 
 
 def _solve(M: np.ndarray, rhs: np.ndarray) -> np.ndarray:
@@ -362,7 +375,7 @@ def starting_poles(order: int, freq_hz: np.ndarray, domain: str,
 def vector_fit(frf: FrequencyResponse, order: int, *, domain: str = "s",
                sample_time: float | None = None, feedthrough: bool = True,
                improper: bool = False, delay: float = 0.0, stable: bool = False,
-               iterations: int = 30, weights=None) -> RationalModel:
+               iterations: int = 20, weights=None) -> RationalModel:
     """Fit a rational model of ``order`` poles to a frequency response.
 
     Parameters
@@ -385,8 +398,8 @@ def vector_fit(frf: FrequencyResponse, order: int, *, domain: str = "s",
         Reflect unstable poles into the stable region at each iteration (default False:
         a levitation plant has an unstable pole).
     iterations : int
-        Pole relocation steps (default 30; the loop stops early once the poles move by
-        less than 1e-10 relative).
+        Pole relocation steps at most (default 20; the loop stops early once no pole moves
+        by more than ``POLE_CONVERGENCE``, 1e-7 of the largest pole's magnitude).
     weights : array_like, optional
         Weights instead of :func:`fit_weights`.
 
@@ -395,11 +408,12 @@ def vector_fit(frf: FrequencyResponse, order: int, *, domain: str = "s",
     RationalModel
     """
     with one_blas_thread():
-        return _vector_fit(frf, order, domain, sample_time, feedthrough, improper, delay,
-                           stable, iterations, weights)
+        return _vector_fit(frf, order, domain=domain, sample_time=sample_time,
+                           feedthrough=feedthrough, improper=improper, delay=delay,
+                           stable=stable, iterations=iterations, weights=weights)
 
 
-def _vector_fit(frf, order, domain, sample_time, feedthrough, improper, delay, stable,
+def _vector_fit(frf, order, *, domain, sample_time, feedthrough, improper, delay, stable,
                 iterations, weights) -> RationalModel:
     x, h, w = _prepare(frf, domain, sample_time, delay, improper, weights)
     if not (isinstance(order, (int, np.integer)) and 1 <= order <= x.size // 2):
@@ -412,7 +426,7 @@ def _vector_fit(frf, order, domain, sample_time, feedthrough, improper, delay, s
                         / np.maximum(np.abs(poles).max(), 1e-300)) if new.size == poles.size
                  else np.inf)
         poles = new
-        if moved < 1e-10:
+        if moved < POLE_CONVERGENCE:
             break
     res, d, e = _residues(x, h, w, poles, feedthrough, improper)
     model = RationalModel(poles, res, d, e, domain, sample_time, delay, frf.unit)
@@ -452,7 +466,7 @@ def fit_rational(frf: FrequencyResponse, *, order: int | None = None, orders=ran
                  criterion: str = "mdl", noise_margin: float = 0.5, domain: str = "s",
                  sample_time: float | None = None, feedthrough: bool = True,
                  improper: bool = False, delay: float = 0.0, stable: bool = False,
-                 iterations: int = 30, weights=None) -> RationalFit:
+                 iterations: int = 20, weights=None) -> RationalFit:
     """Fit rational models and choose the order by a stated criterion (module docstring).
 
     Parameters
@@ -480,7 +494,8 @@ def fit_rational(frf: FrequencyResponse, *, order: int | None = None, orders=ran
               improper=improper, delay=delay, stable=stable, iterations=iterations,
               weights=weights)
     if order is not None:
-        m = vector_fit(frf, order, **kw)
+        with one_blas_thread():
+            m = _vector_fit(frf, order, **kw)
         return RationalFit(m, "given", ({"order": m.order, "cost": m.cost,
                                          "normalized_cost": m.normalized_cost, "score": None},),
                            _warnings(m, stated_noise))
@@ -494,7 +509,7 @@ def fit_rational(frf: FrequencyResponse, *, order: int | None = None, orders=ran
         raise IdentifyError(f"orders: none from 1 to {frf.freq_hz.size // 2} (half the "
                             "frequencies)")
     with one_blas_thread():
-        models = [vector_fit(frf, n, **kw) for n in orders]
+        models = [_vector_fit(frf, n, **kw) for n in orders]
     k2 = 2 * frf.freq_hz.size
 
     def score(m):

@@ -189,9 +189,10 @@ def segment_spectra(x: np.ndarray, *, segment_samples: int, overlap: float = 0.5
     step = max(1, int(round(segment_samples * (1 - overlap))))
     segs = np.lib.stride_tricks.sliding_window_view(x, segment_samples)[::step]
     w = get_window(window, segment_samples)
-    if detrend:
-        segs = segs - segs.mean(axis=1, keepdims=True)
-    return np.fft.rfft(segs * w, axis=1)
+    spectra = np.fft.rfft(segs * w, axis=1)
+    if detrend:                       # DFT of (segment - mean) * w, without the copy
+        spectra -= segs.mean(axis=1)[:, None] * np.fft.rfft(w)
+    return spectra
 
 
 def effective_averages(n_segments: int, segment_samples: int, overlap: float,

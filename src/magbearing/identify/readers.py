@@ -109,7 +109,7 @@ def _vector(path: Path, name: str, values) -> np.ndarray:
                           "vector of samples")
     if a.dtype.kind not in "biuf":
         raise RecordError(f"{path}: channel {name}: values of type {a.dtype}; numbers only")
-    return a.astype(float)
+    return np.asarray(a, dtype=float)
 
 
 def _pair(path: Path, name: str, value) -> tuple[float, float]:
