@@ -110,15 +110,13 @@ def test_netcdf4_packed_adc_counts_with_valid_range_is_unpacked_and_clipping_fou
     lsb = 1e-3                                       # um per code
     codes = np.round(np.linspace(-20000, 20000, 500)).astype(np.int16)
     codes[100:110] = 32767                           # the converter at its top rail
-    ds = xr.Dataset({"x": ("t", codes, {"units": "um", "valid_range": np.array([-32768, 32767],
-                                                                             np.int16)})},
+    # the file stores the int16 codes with their scale_factor (packed, as CF describes)
+    ds = xr.Dataset({"x": ("t", codes, {"units": "um", "scale_factor": lsb,
+                                        "valid_range": np.array([-32768, 32767], np.int16)})},
                     coords={"t": ("t", np.arange(500) / FS, {"units": "s"})})
-    ds["x"].encoding.update(scale_factor=lsb, dtype="int16")
-    # write the codes as they are: the file stores int16 and scale_factor
-    ds2 = xr.Dataset({"x": ("t", codes, {"units": "um", "scale_factor": lsb,
-                                         "valid_range": np.array([-32768, 32767], np.int16)})},
-                     coords=ds.coords)
-    ds2.to_netcdf(tmp_path / "r.nc", engine="h5netcdf")
+    ds.to_netcdf(tmp_path / "r.nc", engine="h5netcdf")
+    with xr.open_dataset(tmp_path / "r.nc", engine="h5netcdf", mask_and_scale=False) as raw:
+        assert raw["x"].dtype == np.int16                # packed on disk
     with pytest.raises(RecordError, match=r"r\.nc: channel x: clipped from sample 100 "):
         load_record(tmp_path / "r.nc")
     rec = load_record(tmp_path / "r.nc", allow_clipping=True)
