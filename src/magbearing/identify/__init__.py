@@ -11,6 +11,7 @@ from magbearing.identify.closed_loop import (ClosedLoopResponse, SensitivityRati
                                              closed_loop_frf, rate_sensitivity)
 from magbearing.identify.errors import IdentifyError, RecordError
 from magbearing.identify.excitation import Excitation, SineStep, chirp, multisine, prbs, stepped_sine
+from magbearing.identify.figures import response_figure, sensitivity_figure
 from magbearing.identify.fit import RationalFit, RationalModel, fit_rational, vector_fit
 from magbearing.identify.frf import FrequencyResponse, periodic_frf, stepped_sine_frf, welch_frf
 from magbearing.identify.records import (Channel, Record, RecordIssue, load_record,
@@ -22,5 +23,5 @@ __all__ = ["AmplitudePoint", "AmplitudeStudy", "Channel", "ClosedLoopResponse", 
            "RationalFit", "RationalModel", "Record", "RecordError", "RecordIssue",
            "SensitivityRating", "SineStep", "StateSpaceModel", "Unit", "amplitude_study", "chirp",
            "closed_loop_frf", "fit_rational", "load_record", "multisine", "parse_unit",
-           "periodic_frf", "prbs", "rate_sensitivity", "record_from_arrays", "stepped_sine",
+           "periodic_frf", "prbs", "rate_sensitivity", "record_from_arrays", "response_figure", "sensitivity_figure", "stepped_sine",
            "stepped_sine_frf", "subspace_id", "vector_fit", "welch_frf"]
