@@ -14,8 +14,9 @@ from magbearing.identify.frf import FrequencyResponse
 
 def response_figure(response: FrequencyResponse, *, models: Sequence = (),
                     labels: Sequence[str] = (), title: str | None = None):
-    """Magnitude [dB] with a 2-sigma band, phase [deg], coherence, and the fitted models
-    overlaid with their residuals in units of the measurement's standard deviation.
+    """Magnitude [dB] with a 2-sigma band (cut 20 dB below the measured value where the
+    noise reaches it), phase [deg], coherence, and the fitted models overlaid with their
+    residuals in units of the measurement's standard deviation.
 
     Parameters
     ----------
@@ -37,12 +38,12 @@ def response_figure(response: FrequencyResponse, *, models: Sequence = (),
 
     f, h = response.freq_hz, response.response
     rows = 3 + bool(models)
-    fig = Figure(figsize=(7.0, 2.2 * rows))
+    fig = Figure(figsize=(7.0, 2.2 * rows), layout="constrained")
     ax = fig.subplots(rows, 1, sharex=True)
     ax[0].semilogx(f, 20 * np.log10(np.abs(h)), ".", ms=3, label="measured")
     if response.variance is not None:
         std = np.sqrt(response.variance / 2)
-        lo = np.maximum(np.abs(h) - 2 * std, 1e-300)
+        lo = np.maximum(np.abs(h) - 2 * std, 0.1 * np.abs(h))     # at most 20 dB below
         ax[0].fill_between(f, 20 * np.log10(lo), 20 * np.log10(np.abs(h) + 2 * std),
                            alpha=0.25, lw=0, label="+-2 std")
     ax[1].semilogx(f, np.degrees(np.angle(h)), ".", ms=3)
@@ -90,7 +91,7 @@ def sensitivity_figure(rating, *, title: str | None = None):
     from matplotlib.figure import Figure
 
     res = rating.result
-    fig = Figure(figsize=(7.0, 3.6))
+    fig = Figure(figsize=(7.0, 3.6), layout="constrained")
     ax = fig.subplots()
     ax.semilogx(res.freq_hz, 20 * np.log10(res.magnitude), ".", ms=3, label="measured |S|")
     for limit, zone in ZONE_LIMITS:
