@@ -159,3 +159,32 @@ def test_noise_criterion_needs_a_noise_level():
     frf = FrequencyResponse(F, H(F))
     with pytest.raises(IdentifyError, match="criterion: 'noise' needs the response's variance"):
         fit_rational(frf, criterion="noise")
+
+
+def test_six_modes_from_a_time_record_fit_and_subspace_agree():
+    """The same system sampled (ZOH at 10 kHz), excited by a periodic multisine through
+    scipy.signal.lfilter with 2 % output noise: the periodic estimate fitted in z, and the
+    subspace estimate from the same samples; both find the six poles within 1 %."""
+    from magbearing.identify.excitation import multisine
+    from magbearing.identify.frf import periodic_frf
+    from magbearing.identify.subspace import subspace_id
+
+    num, den = np.zeros(1), np.array([1.0])
+    for g, w, z in zip(GAIN, WN, ZETA):
+        d = [1, 2 * z * w, w * w]
+        num, den = np.polyadd(np.polymul(num, d), np.polymul([g * w * w], den)), np.polymul(den, d)
+    ts, n = 1e-4, 4096
+    bd, ad, _ = signal.cont2discrete((num, den), ts, "zoh")
+    ex = multisine(sample_time=ts, period_samples=n, amplitude=1.0, f_min=5, f_max=2000,
+                   phases="minimized")
+    r = ex.repeat(12)
+    y0 = signal.lfilter(np.squeeze(bd), ad, r)
+    y = y0 + 0.02 * np.std(y0) * np.random.default_rng(7).standard_normal(r.size)
+    frf = periodic_frf(r, y, sample_time=ts, period_samples=n, lines=ex.lines, skip_periods=2)
+    fit = fit_rational(frf, domain="z", sample_time=ts, feedthrough=False)
+    assert fit.model.order == 6
+    assert _match(fit.model.poles_s, TRUE_POLES).max() < POLE_TOL
+    ss = subspace_id(r[2 * n:], y[2 * n:], sample_time=ts)
+    assert ss.order == 6
+    assert _match(ss.poles_s, TRUE_POLES).max() < POLE_TOL
+    assert _match(ss.poles_s, fit.model.poles_s).max() < POLE_TOL
