@@ -64,6 +64,13 @@ def test_csv_sample_rate_in_a_comment_and_full_scale_in_another_unit(tmp_path, s
     assert rec.channel("x_A").full_scale == pytest.approx((-5e-4, 5e-4), rel=1e-12)
 
 
+def test_csv_full_scale_in_a_unit_of_another_kind_is_refused(tmp_path, signals):
+    _write_csv(tmp_path / "r.csv", signals, meta=("full_scale x_A = -5 5 V",))
+    with pytest.raises(RecordError, match=r"'# full_scale x_A': unit 'V' is V, the channel's "
+                                          r"'um' is m"):
+        load_record(tmp_path / "r.csv")
+
+
 def test_parquet_field_metadata(tmp_path, signals):
     import pyarrow as pa
     import pyarrow.parquet as pq

@@ -182,10 +182,14 @@ def read_csv(path: Path) -> RawRecord:
             lo_hi = _pair(path, name, parts[:2])
             col = raw.columns[name]
             if len(parts) > 2 and " ".join(parts[2:]) != col.unit:
-                f = (parse_unit(" ".join(parts[2:]), where=f"{path}: full_scale {name}",
-                                error=RecordError).factor
-                     / parse_unit(col.unit or "", where=f"{path}: channel {name}",
-                                  error=RecordError).factor)
+                stated = parse_unit(" ".join(parts[2:]), where=f"{path}: full_scale {name}",
+                                    error=RecordError)
+                own = parse_unit(col.unit or "", where=f"{path}: channel {name}",
+                                 error=RecordError)
+                if stated.si != own.si:
+                    raise RecordError(f"{path}: '# {key}': unit {stated.stated!r} is "
+                                      f"{stated.si}, the channel's {own.stated!r} is {own.si}")
+                f = stated.factor / own.factor
                 lo_hi = (lo_hi[0] * f, lo_hi[1] * f)
             col.full_scale = lo_hi
     return raw
