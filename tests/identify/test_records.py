@@ -214,6 +214,16 @@ def test_a_dropped_sample_is_refused_at_its_index():
         record_from_arrays({"x": np.zeros(999)}, {"x": "m"}, time=t)
 
 
+def test_a_time_channel_of_another_length_or_alone_is_refused():
+    with pytest.raises(RecordError, match=r"channel t: 99 samples, the others 100"):
+        record_from_arrays({"x": np.zeros(100)}, {"x": "m"}, time=np.arange(99) / FS)
+    from magbearing.identify.readers import RawColumn, RawRecord
+    from magbearing.identify.records import build_record
+
+    with pytest.raises(RecordError, match=r"r: no channels besides the time channel t"):
+        build_record(RawRecord({"t": RawColumn(np.arange(9.0), "s")}), source="r")
+
+
 def test_time_stamps_jittered_within_tolerance_are_accepted():
     rng = np.random.default_rng(3)
     t = np.arange(1000) / FS + rng.uniform(-0.04, 0.04, 1000) / FS

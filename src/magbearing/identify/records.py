@@ -326,8 +326,10 @@ def build_record(raw: RawRecord, *, source: str, channels: Sequence[str] | None 
             raise RecordError(f"{source}: no channel {missing[0]!r}; channels: "
                               f"{', '.join(cols)}")
         cols = {c: cols[c] for c in channels}
-    n = next(iter(cols.values())).values.size if cols else 0
-    for name, col in cols.items():
+    if not cols:
+        raise RecordError(f"{source}: no channels besides the time channel {time_channel}")
+    n = next(iter(cols.values())).values.size
+    for name, col in [(time_channel, time)] * (time is not None) + list(cols.items()):
         if col.values.size != n:
             raise RecordError(f"{source}: channel {name}: {col.values.size} samples, the "
                               f"others {n}")
