@@ -318,3 +318,19 @@ def test_units_to_si(text, si, factor):
     u = parse_unit(text)
     assert u.si == si
     assert u.factor == pytest.approx(factor, rel=1e-15)
+
+
+@pytest.mark.parametrize("name, content, match", [
+    ("r.parquet", b"\x00garbage" * 40, r"r\.parquet: not a readable parquet file \(ArrowInvalid"),
+    ("r.h5", b"\x00garbage" * 40, r"r\.h5: not a readable hdf5 file"),
+    ("r.nc", b"\x00garbage" * 40, r"r\.nc: not a readable netCDF file"),
+    ("r.mat", b"\x00garbage" * 40, r"r\.mat: not a readable MATLAB file"),
+    ("r.csv", b"\xff\xfe\x00binary", r"r\.csv: not a readable csv file \(UnicodeDecodeError"),
+    ("r.csv", b"", r"r\.csv: not a readable csv file \(EmptyDataError"),
+    ("r.csv", b"x [m]\n", r"r\.csv: all channels: 0 sample\(s\); a record needs at least two"),
+])
+def test_unreadable_files_are_one_line(tmp_path, name, content, match):
+    (tmp_path / name).write_bytes(content)
+    with pytest.raises(RecordError, match=match) as info:
+        load_record(tmp_path / name, sample_rate=1000)
+    assert "\n" not in str(info.value)

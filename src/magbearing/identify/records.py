@@ -329,6 +329,8 @@ def build_record(raw: RawRecord, *, source: str, channels: Sequence[str] | None 
     if not cols:
         raise RecordError(f"{source}: no channels besides the time channel {time_channel}")
     n = next(iter(cols.values())).values.size
+    if n < 2:
+        raise RecordError(f"{source}: all channels: {n} sample(s); a record needs at least two")
     for name, col in [(time_channel, time)] * (time is not None) + list(cols.items()):
         if col.values.size != n:
             raise RecordError(f"{source}: channel {name}: {col.values.size} samples, the "
@@ -438,7 +440,14 @@ def load_record(path: str | Path, *, format: str | None = None,
     fmt = format_of(path, format)
     if not path.is_file():
         raise RecordError(f"{path}: no such file")
-    raw = READERS[fmt](path)
+    try:
+        raw = READERS[fmt](path)
+    except RecordError:
+        raise
+    except (OSError, ValueError, KeyError, TypeError) as exc:     # the libraries' refusals
+        reason = (str(exc).splitlines() or [""])[0][:200]
+        raise RecordError(f"{path}: not a readable {fmt} file ({type(exc).__name__}: "
+                          f"{reason})") from None
     return build_record(raw, source=str(path), channels=channels, time_channel=time_channel,
                         sample_rate=sample_rate, full_scale=full_scale,
                         period_samples=period_samples, allow_gaps=allow_gaps,
