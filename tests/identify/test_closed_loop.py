@@ -141,6 +141,8 @@ def test_refusals():
     with pytest.raises(IdentifyError, match="segment_samples: 4096; allowed: an integer from 8 "
                                             "to the record's 100 samples"):
         closed_loop_frf(r, r, r, sample_time=1e-4, segment_samples=4096)
+    with pytest.raises(IdentifyError, match=r"sample_time: -1; allowed: a finite time > 0 s"):
+        closed_loop_frf(r, r, r, sample_time=-1, segment_samples=64)
     with pytest.raises(IdentifyError, match=r"lines: \[3, 40\]; allowed: integer bins 1 to 25"):
         closed_loop_frf(r, r, r, sample_time=1e-4, period_samples=50, lines=[3, 40])
 

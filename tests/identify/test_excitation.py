@@ -135,7 +135,7 @@ def test_stepped_sine_whole_cycles_and_continuous_phase():
 @pytest.mark.parametrize("kw, match", [
     (dict(period_samples=0), "period_samples: 0; allowed"),
     (dict(amplitude=-1), "amplitude: -1; allowed"),
-    (dict(f_min=3000, f_max=8000), "f_min, f_max: 3000, 8000 Hz; allowed"),
+    (dict(f_min=3000, f_max=8000), "f_min, f_max: 3000, 8000 Hz; allowed: 0 <= low < high <= 5000 Hz"),
     (dict(design="even"), "design: 'even'; allowed: full, odd, odd-odd"),
     (dict(phases="best"), "phases: 'best'; allowed"),
 ])

@@ -38,6 +38,7 @@ import numpy as np
 from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
 from magbearing.identify.errors import IdentifyError
 from magbearing.identify.frf import (FrequencyResponse, _signals, check_lines, check_periods,
+                                     check_sample_time,
                                      effective_averages, period_spectra, ratio_of_means,
                                      response_unit, segment_spectra)
 
@@ -181,6 +182,7 @@ def closed_loop_frf(r, u, y, *, sample_time: float, injection: str = "plant_inpu
     """
     if injection not in INJECTIONS:
         raise IdentifyError(f"injection: {injection!r}; allowed: {', '.join(INJECTIONS)}")
+    sample_time = check_sample_time(sample_time)
     r, u = _signals(r, u, 2, "closed_loop_frf")
     _, y = _signals(r, y, 2, "closed_loop_frf")
     pu = response_unit(input_unit, output_unit)

@@ -136,13 +136,13 @@ def _positive(name: str, value, *, integer: bool = False, minimum: float = 0.0) 
         raise IdentifyError(f"{name}: {value!r}; allowed: {kind} > {minimum:g}")
 
 
-def _band_lines(period_samples: int, sample_time: float, f_min: float, f_max: float
-                ) -> np.ndarray:
+def _band_lines(period_samples: int, sample_time: float, f_min: float, f_max: float,
+                names: str = "f_min, f_max") -> np.ndarray:
     df = 1.0 / (period_samples * sample_time)
     nyquist = 0.5 / sample_time
     if not (0 <= f_min < f_max <= nyquist):
-        raise IdentifyError(f"f_min, f_max: {f_min!r}, {f_max!r} Hz; allowed: 0 <= f_min < "
-                            f"f_max <= {nyquist:g} Hz (Nyquist)")
+        raise IdentifyError(f"{names}: {f_min!r}, {f_max!r} Hz; allowed: 0 <= low < high <= "
+                            f"{nyquist:g} Hz (Nyquist)")
     k = np.arange(max(1, math.ceil(f_min / df - 1e-9)), math.floor(f_max / df + 1e-9) + 1)
     return k[k < period_samples / 2]
 
@@ -362,7 +362,7 @@ def chirp(*, sample_time: float, period_samples: int, amplitude: float, f_start:
         raise IdentifyError(f"f_start, f_stop: {f_start!r}, {f_stop!r} Hz; allowed: > 0 for a "
                             "logarithmic sweep")
     lo, hi = sorted((f_start, f_stop))
-    lines = _band_lines(period_samples, sample_time, lo, hi)
+    lines = _band_lines(period_samples, sample_time, lo, hi, "f_start, f_stop")
     t = np.arange(period_samples) * sample_time
     x = amplitude * scipy_chirp(t, f_start, period_samples * sample_time, f_stop,
                                 method=method, phi=-90)

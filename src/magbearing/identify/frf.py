@@ -144,6 +144,27 @@ def response_unit(input_unit: str, output_unit: str) -> str:
     return f"{output_unit}/{den}"
 
 
+def check_sample_time(sample_time) -> float:
+    """The sample time [s] as a float, refusing anything but a finite value > 0.
+
+    Parameters
+    ----------
+    sample_time : float
+        Time between samples [s].
+
+    Returns
+    -------
+    float
+    """
+    try:
+        ts = float(sample_time)
+    except (TypeError, ValueError):
+        ts = float("nan")
+    if not (np.isfinite(ts) and ts > 0):
+        raise IdentifyError(f"sample_time: {sample_time!r}; allowed: a finite time > 0 s")
+    return ts
+
+
 def _signals(u, y, min_samples: int, what: str) -> tuple[np.ndarray, np.ndarray]:
     u = np.asarray(u, dtype=float).reshape(-1)
     y = np.asarray(y, dtype=float).reshape(-1)
@@ -264,6 +285,7 @@ def welch_frf(u, y, *, sample_time: float, segment_samples: int, overlap: float 
         raise IdentifyError(f"segment_samples: {segment_samples!r}; allowed: an integer >= 8")
     if not 0 <= overlap < 1:
         raise IdentifyError(f"overlap: {overlap!r}; allowed: 0 <= overlap < 1")
+    sample_time = check_sample_time(sample_time)
     u, y = _signals(u, y, segment_samples, "welch_frf")
     U = segment_spectra(u, segment_samples=segment_samples, overlap=overlap, window=window)
     Y = segment_spectra(y, segment_samples=segment_samples, overlap=overlap, window=window)
@@ -421,6 +443,7 @@ def periodic_frf(u, y, *, sample_time: float, period_samples: int, lines,
         At the lines; ``variance`` from the scatter over the periods, ``coherence`` over
         the periods; ``description`` holds the periods used.
     """
+    sample_time = check_sample_time(sample_time)
     u, y = _signals(u, y, 1, "periodic_frf")
     periods = check_periods(u.size, period_samples, skip_periods, "periodic_frf")
     lines = check_lines(lines, period_samples)
