@@ -1,41 +1,30 @@
-"""Command line: ``magbearing run | check | demo | design | codegen | report | compare``
-(also ``python -m magbearing``; ``magbearing --version``).
+"""Command line: ``magbearing run | check | demo | design | codegen | pil | report |
+compare | sweep | schema | scenarios | completion`` (also ``python -m magbearing``;
+``magbearing --version``). Options every command shares (``-v``, ``-q``,
+``--no-progress``), the streams and the closed pipe: :mod:`magbearing.cli_habits`.
 
 Exit status (the contract of docs/exit-codes.md): 0 the run completed, 1 it ended early or
 the loop is unstable (touchdown, divergence, or a loop of the design unstable so that the
 rotor does not levitate; the summary is still written), 2 bad input (one line on stderr,
 never a traceback), 3 environment (C compiler, cache, disk, a busy output folder), 4
 internal error (one line naming the file the full traceback was written to), 130
-interrupted (Ctrl-C; output folders are left as they were).
+interrupted (Ctrl-C; output folders are left as they were), 141 stdout's reader ended
+(``magbearing ... | head``: nothing more is printed).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-import time
 from importlib import resources
 from pathlib import Path
 
+from magbearing import cli_habits
+from magbearing.cli_habits import LOGGER
+
 EXIT_OK, EXIT_EARLY, EXIT_BAD_INPUT, EXIT_BUILD = 0, 1, 2, 3
 EXIT_ENVIRONMENT, EXIT_INTERNAL, EXIT_INTERRUPTED = 3, 4, 130
-
-
-class _Progress:
-    """Prints a progress line on stderr for runs longer than a second."""
-
-    def __init__(self) -> None:
-        self.t0 = time.monotonic()
-        self.shown = False
-
-    def __call__(self, fraction: float) -> None:
-        if time.monotonic() - self.t0 > 1.0 or self.shown:
-            self.shown = True
-            print(f"\rsimulating {100 * fraction:5.1f} %", end="", file=sys.stderr, flush=True)
-
-    def done(self) -> None:
-        if self.shown:
-            print(f"\rsimulated in {time.monotonic() - self.t0:.1f} s      ", file=sys.stderr)
+EXIT_CLOSED_PIPE = cli_habits.EXIT_CLOSED_PIPE
 
 
 def write_json(path: Path, data) -> None:
@@ -56,8 +45,11 @@ def cmd_check(args) -> int:
     from magbearing.kit import kit_of
     from magbearing.run import build_case, estimate_line
 
-    case = build_case(sc)
-    warnings = kit_of(sc).check(case)
+    with cli_habits.activity("check: designing the controller",
+                             cli_habits.progress_wanted(args)) as line:
+        case = build_case(sc)
+        line.stage("check: checking the design")
+        warnings = kit_of(sc).check(case)
     print(f"{args.scenario}: ok ({sc.name})"
           + (f", {len(warnings)} warning{'s' if len(warnings) > 1 else ''}:" if warnings else ""))
     for w in warnings:
@@ -68,11 +60,12 @@ def cmd_check(args) -> int:
 
 def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str = "builtin",
                   precision: str = "double", format: str = "npz", force: bool = False,
-                  report: bool = False) -> int:
+                  report: bool = False, progress: bool = False) -> int:
     """Run the scenario and write summary.json, the time series ``timeseries.<suffix>`` in
     ``format`` (npz, netcdf or parquet: :func:`magbearing.sim.formats.save_result`),
     scenario.toml, the figures and (``report``) report.html to ``out``: into a temporary
-    folder beside it, moved into place when complete (:mod:`magbearing.outputs`)."""
+    folder beside it, moved into place when complete (:mod:`magbearing.outputs`).
+    ``progress``: draw a progress bar on stderr (the caller checks for a terminal)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -81,13 +74,14 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     from magbearing.scenario import dump_scenario
 
     check_target(out, force=force)            # before the design: refuse a bad --out at once
+    LOGGER.debug("designing the controller of %s (plant model %s)", sc.name,
+                 getattr(sc.plant, "model", "?"))
     case = build_case(sc)
     if controller == "c":
         from magbearing.run import generate_code, with_generated_controller
 
         if (engine or sc.simulation.engine) != "compiled":
-            print("error: --controller c: needs the compiled engine (simulation.engine)",
-                  file=sys.stderr)
+            LOGGER.error("--controller c: needs the compiled engine (simulation.engine)")
             return EXIT_BAD_INPUT
         case = with_generated_controller(case, generate_code(case, name="sil_ctl",
                                                              precision=precision))
@@ -95,10 +89,14 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     from magbearing.sim.formats import save_result
 
     with output_folder(out, force=force) as tmp:
-        progress = _Progress()
-        run = run_case(case, engine=engine, progress=progress)
+        bar = cli_habits.FractionBar("simulating", progress)
+        try:
+            run = run_case(case, engine=engine, progress=bar)
+        finally:
+            seconds = bar.close()
         result = run.result
-        progress.done()
+        LOGGER.log(20 if seconds > cli_habits.PROGRESS_DELAY_S else 10,
+                   "simulated %.4g s in %.1f s", result.t_end, seconds)
         summary = summarize(case, run)
         write_json(tmp / "summary.json", summary)
         series = save_result(result, tmp / "timeseries", format=format).name
@@ -115,7 +113,7 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
           + (f", {result.message}" if result.message else "")
           + (f"; {summary['verdict']}" if summary.get("verdict") and status != "completed" else ""))
     for w in summary.get("warnings") or []:
-        print(f"warning: {w}", file=sys.stderr)
+        LOGGER.warning(w)
     print(f"wrote {out}/summary.json, {series}, {', '.join(figs)}"
           + (", report.html" if report else ""))
     return EXIT_OK if status == "completed" else EXIT_EARLY
@@ -123,12 +121,13 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
 
 def cmd_run(args) -> int:
     if args.report and args.format != "npz":
-        print(f"error: --report: the report reads timeseries.npz; run with --format npz "
-              f"(not {args.format}), or without --report", file=sys.stderr)
+        LOGGER.error(f"--report: the report reads timeseries.npz; run with --format npz "
+                     f"(not {args.format}), or without --report")
         return EXIT_BAD_INPUT
     return run_and_write(_load(args.scenario), Path(args.out), engine=args.engine,
                          controller=args.controller, precision=args.precision,
-                         format=args.format, force=args.force, report=args.report)
+                         format=args.format, force=args.force, report=args.report,
+                         progress=cli_habits.progress_wanted(args))
 
 
 def cmd_report(args) -> int:
@@ -136,7 +135,7 @@ def cmd_report(args) -> int:
 
     folder = Path(args.dir)
     if not (folder / "summary.json").exists():
-        print(f"error: {folder}: no summary.json (write one with magbearing run)", file=sys.stderr)
+        LOGGER.error(f"{folder}: no summary.json (write one with magbearing run)")
         return EXIT_BAD_INPUT
     print(f"wrote {write_report(folder)}")
     return EXIT_OK
@@ -191,7 +190,7 @@ def cmd_codegen(args) -> int:
 def cmd_pil(args) -> int:
     from magbearing.pil.cli import run_and_write_pil
 
-    return run_and_write_pil(args)
+    return run_and_write_pil(args, progress=cli_habits.progress_wanted(args))
 
 
 def demo_path() -> Path:
@@ -199,7 +198,8 @@ def demo_path() -> Path:
 
 
 def cmd_demo(args) -> int:
-    return run_and_write(_load(str(demo_path())), Path(args.out), force=args.force)
+    return run_and_write(_load(str(demo_path())), Path(args.out), force=args.force,
+                         progress=cli_habits.progress_wanted(args))
 
 
 def design_lines(sc, info: dict) -> list[str]:
@@ -271,8 +271,16 @@ def cmd_compare(args) -> int:
     from magbearing.report.html import write_report
 
     with output_folder(out, force=args.force) as tmp:
-        rows = run_study(study, base, tmp, progress=lambda label: print(f"  ran {label}",
-                                                                         file=sys.stderr))
+        from tqdm import tqdm
+
+        with tqdm(total=len(study.run), desc="comparing", unit="run", file=sys.stderr,
+                  disable=not cli_habits.progress_wanted(args), leave=False,
+                  delay=cli_habits.PROGRESS_DELAY_S, dynamic_ncols=True) as bar:
+            def ran(label: str) -> None:
+                bar.update(1)
+                LOGGER.info(f"  ran {label}")
+
+            rows = run_study(study, base, tmp, progress=ran)
         if args.report:
             for r in rows:
                 write_report(tmp / r["folder"], title=f"{study.name}: {r['label']}")
@@ -308,7 +316,8 @@ def cmd_sweep(args) -> int:
     from magbearing.sweep import run_sweep
 
     summary = run_sweep(args.target, Path(args.out), scheduler=args.scheduler,
-                        workers=args.workers, progress=not args.no_progress)
+                        workers=args.workers, progress=cli_habits.progress_wanted(args),
+                        log=LOGGER.info)
     y = summary["yield"]
     return EXIT_OK if y["passed"] == y["runs"] else EXIT_EARLY   # 1: a run did not pass
 
@@ -334,17 +343,11 @@ def cmd_schema(args) -> int:
 
 
 def version() -> str:
-    """The installed distribution's version (the package's ``__version__`` from a source
-    tree that is not installed)."""
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as _version
+    """The package's version, ``magbearing.__version__`` (the one source: the packaging
+    metadata is read from it when a wheel is built)."""
+    from magbearing import __version__
 
-    try:
-        return _version("magbearing")
-    except PackageNotFoundError:
-        from magbearing import __version__
-
-        return __version__
+    return __version__
 
 
 SCENARIO_HELP = "scenario TOML file"
@@ -438,7 +441,6 @@ def parser() -> argparse.ArgumentParser:
                    "LocalCluster (default: the number of cores)")
     p.add_argument("--scenario-of", type=int, default=None, metavar="RUN", help="write run "
                    "RUN of the sweep in folder TARGET as a plain scenario file")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
     p.set_defaults(func=cmd_sweep)
     p = sub.add_parser("schema", help="write the JSON Schema of a kit's scenario files")
     p.add_argument("--model", default=None, help="plant.model of the kit (default: every "
@@ -446,6 +448,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="FILE", help="output file with --model "
                    "(default: stdout); output folder without it (default: schemas)")
     p.set_defaults(func=cmd_schema)
+    cli_habits.register_commands(sub)
+    cli_habits.add_habit_options(ap, sub)     # after every sub-command: -v, -q, --no-progress
     return ap
 
 
@@ -476,16 +480,26 @@ _BAD_PATH_ERRNOS = {"ENOTDIR", "EEXIST", "EISDIR", "ENAMETOOLONG", "ELOOP"}
 
 def main(argv: list[str] | None = None) -> int:
     """The command line; returns the exit status of the contract (module docstring)."""
+    cli_habits.configure_logging()            # until the options are read
     try:
-        return _main(argv)
+        code = _main(argv)
+        sys.stdout.flush()                    # a closed pipe shows here, not at exit
+        return code
     except KeyboardInterrupt:
-        print("\rinterrupted (Ctrl-C): stopped; output folders are left as they were before "
-              "this run", file=sys.stderr)
+        LOGGER.error("\rinterrupted (Ctrl-C): stopped; output folders are left as they were "
+                     "before this run", extra={"prefix": ""})
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        if cli_habits.stdout_closed():
+            return cli_habits.end_on_closed_pipe()
+        raise
 
 
 def _main(argv: list[str] | None) -> int:
     args = parser().parse_args(argv)
+    cli_habits.configure_logging(args.verbose, args.quiet)
+    LOGGER.debug("magbearing %s, Python %s: %s", version(), sys.version.split()[0],
+                 " ".join(sys.argv[:1] + list(sys.argv[1:] if argv is None else argv)))
     from magbearing._core.build import BuildError
     from magbearing.codegen.render import CodegenError
     from magbearing.kit import KitError
@@ -497,31 +511,40 @@ def _main(argv: list[str] | None) -> int:
     try:
         return args.func(args)
     except (ScenarioError, ParameterError, DesignError, CodegenError, KitError) as exc:
-        print(f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}",
-              file=sys.stderr)
+        LOGGER.error(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
         return EXIT_BAD_INPUT
     except BuildError as exc:
-        print(f"error: {_one_line(exc)}", file=sys.stderr)
+        LOGGER.error(_one_line(exc))
         return EXIT_ENVIRONMENT
     except OutputError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        LOGGER.error(str(exc))
         return exc.code
     except MemoryError:
-        print("error: out of memory (see the run estimate of magbearing check, and "
-              "docs/exit-codes.md)", file=sys.stderr)
+        LOGGER.error("out of memory (see the run estimate of magbearing check, and "
+                     "docs/exit-codes.md)")
         return EXIT_ENVIRONMENT
+    except BrokenPipeError:
+        if cli_habits.stdout_closed():        # stdout's reader ended: main ends quietly
+            raise
+        return _os_error(sys.exc_info()[1])
     except OSError as exc:
-        import errno
-
-        where = f"{exc.filename}: " if exc.filename else ""
-        print(f"error: {where}{exc.strerror or _one_line(exc)}", file=sys.stderr)
-        return (EXIT_BAD_INPUT if errno.errorcode.get(exc.errno or 0) in _BAD_PATH_ERRNOS
-                else EXIT_ENVIRONMENT)
+        return _os_error(exc)
     except Exception as exc:                          # noqa: BLE001 - the contract's exit 4
         path = _write_traceback(argv)
-        print(f"internal error: {type(exc).__name__}: {_one_line(exc)} (full traceback: "
-              f"{path}; please report it)", file=sys.stderr)
+        LOGGER.error(f"{type(exc).__name__}: {_one_line(exc)} (full traceback: {path}; "
+                     "please report it)", extra={"prefix": "internal error: "})
+        LOGGER.debug("the traceback:", exc_info=True)
         return EXIT_INTERNAL
+
+
+def _os_error(exc: OSError) -> int:
+    """One line for an operating-system error; exit 2 for a bad path, else 3."""
+    import errno
+
+    where = f"{exc.filename}: " if exc.filename else ""
+    LOGGER.error(f"{where}{exc.strerror or _one_line(exc)}")
+    return (EXIT_BAD_INPUT if errno.errorcode.get(exc.errno or 0) in _BAD_PATH_ERRNOS
+            else EXIT_ENVIRONMENT)
 
 
 if __name__ == "__main__":

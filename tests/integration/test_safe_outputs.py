@@ -141,18 +141,20 @@ def _start_slow_run(tmp_path: Path, out: Path) -> subprocess.Popen:
                             preexec_fn=_default_sigint)
 
 
-def _wait_for_progress(proc: subprocess.Popen) -> bytes:
-    """Read stderr until the progress line shows the simulation running."""
+def _wait_for_progress(proc: subprocess.Popen, out: Path) -> bytes:
+    """Wait until the run writes into its temporary folder beside ``out`` (the design is
+    done, the simulation runs); stderr as read so far. (Its progress bar is drawn on a
+    terminal only, not into this pipe.)"""
     seen = b""
     deadline = time.monotonic() + SIGINT_WAIT_S
     os.set_blocking(proc.stderr.fileno(), False)
-    while b"simulating" not in seen:
+    while not list(out.parent.glob(f".{out.name}.tmp-*")):
         assert proc.poll() is None, seen.decode(errors="replace")
-        assert time.monotonic() < deadline, "the run never showed progress"
-        chunk = proc.stderr.read()
-        seen += chunk or b""
+        assert time.monotonic() < deadline, "the run never started simulating"
+        seen += proc.stderr.read() or b""
         time.sleep(0.05)
-    return seen
+    time.sleep(0.5)                           # into the simulation (it takes several s)
+    return seen + (proc.stderr.read() or b"")
 
 
 @pytest.mark.parametrize("previous", [False, True])
@@ -163,7 +165,7 @@ def test_sigint_exits_130_with_one_line_and_leaves_out_as_it_was(tmp_path, previ
         assert main(["run", _write(tmp_path, SHORT), "--out", str(out)]) == 0
         before = {p.name: p.read_bytes() for p in out.iterdir()}
     proc = _start_slow_run(tmp_path, out)
-    seen = _wait_for_progress(proc)
+    seen = _wait_for_progress(proc, out)
     proc.send_signal(signal.SIGINT)
     _, rest = proc.communicate(timeout=SIGINT_WAIT_S)
     err = (seen + rest).decode()
@@ -180,7 +182,7 @@ def test_sigint_exits_130_with_one_line_and_leaves_out_as_it_was(tmp_path, previ
 def test_a_concurrent_second_run_is_refused_and_the_first_completes(tmp_path):
     out = tmp_path / "out"
     first = _start_slow_run(tmp_path, out)
-    _wait_for_progress(first)
+    _wait_for_progress(first, out)
     second = subprocess.run([sys.executable, "-m", "magbearing", "run",
                              _write(tmp_path, SHORT), "--out", str(out)],
                             capture_output=True, text=True, timeout=SIGINT_WAIT_S)

@@ -6,7 +6,9 @@ import sys
 from pathlib import Path
 
 
-def run_and_write_pil(args) -> int:
+def run_and_write_pil(args, progress: bool = False) -> int:
+    """Run ``magbearing pil`` (``args``: its parsed command line) and write its folder;
+    ``progress``: show the elapsed time on stderr while the session runs (a terminal)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -20,10 +22,14 @@ def run_and_write_pil(args) -> int:
         raise CodegenError(f"--samples: {args.samples!r}; allowed >= 1")
     if not (0 <= args.closed_loop_s <= 10):
         raise CodegenError(f"--closed-loop-s: {args.closed_loop_s!r}; allowed 0 to 10 s")
-    data, codes, series, run, case = run_pil(
-        args.scenario, target=args.target, clock_hz=args.clock_hz, emulator=args.emulator,
-        samples=args.samples, closed_loop_s=args.closed_loop_s, name=args.name,
-        with_case=True)
+    from magbearing.cli_habits import activity
+
+    with activity("pil: design, reference run, cross build, replay on the emulated target",
+                  progress):
+        data, codes, series, run, case = run_pil(
+            args.scenario, target=args.target, clock_hz=args.clock_hz, emulator=args.emulator,
+            samples=args.samples, closed_loop_s=args.closed_loop_s, name=args.name,
+            with_case=True)
     figs = {**figures(case, run), **pil_figures(data, series)}
     with output_folder(Path(args.out), force=args.force) as tmp:
         write_outputs(tmp, case.scenario, data, codes, series, run, summarize(case, run), figs)
