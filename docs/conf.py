@@ -1,9 +1,11 @@
 """Sphinx configuration of the magbearing documentation.
 
 Build: ``sphinx-build -W -b html docs docs/_build/html`` (``pip install -e ".[docs]"``).
-The pages are Markdown (MyST); the API reference comes from the numpydoc docstrings
-(autodoc + napoleon); the scenario reference of every installed plant kit is generated
-from its schema (``magbearing.scenario.reference``) into ``_generated/`` on each build.
+The pages are Markdown (MyST, read by myst-nb); the notebooks of ``notebooks/`` are pages
+too, executed on every build (a cell that fails fails the build); the API reference comes
+from the numpydoc docstrings (autodoc + napoleon); the scenario reference of every
+installed plant kit is generated from its schema (``magbearing.scenario.reference``) into
+``_generated/`` on each build. Theme: furo, its content column widened (``_static``).
 """
 
 from __future__ import annotations
@@ -19,11 +21,22 @@ author = "magbearing contributors"
 copyright = "magbearing contributors, MIT license"
 release = version = __version__
 
-extensions = ["myst_parser", "sphinx.ext.autodoc", "sphinx.ext.napoleon"]
-source_suffix = {".md": "markdown"}
+extensions = ["myst_nb", "sphinx.ext.autodoc", "sphinx.ext.napoleon"]
+source_suffix = {".md": "myst-nb", ".ipynb": "myst-nb"}
 root_doc = "index"
-exclude_patterns = ["_build", "notebooks", "**/.ipynb_checkpoints"]
-html_theme = "alabaster"
+exclude_patterns = ["_build", "**/.ipynb_checkpoints"]
+html_theme = "furo"
+html_title = f"magbearing {release}"
+html_static_path = ["_static"]
+html_css_files = ["wide.css"]
+
+# the notebooks: run on every build, in a temporary folder, with the installed package;
+# an error in a cell fails the build (as the notebook test does)
+nb_execution_mode = "force"
+nb_execution_raise_on_error = True
+nb_execution_show_tb = True
+nb_execution_timeout = 300          # s per cell
+nb_execution_in_temp = True
 
 # numpydoc docstrings (Parameters / Returns / Raises sections)
 napoleon_google_docstring = False

@@ -89,6 +89,10 @@ class Design:
 class Result:
     """A simulated run: the :class:`~magbearing.sim.result.SimResult` and its summary.
 
+    The properties ``status``, ``t``, ``states``, ``measured``, ``commands`` and
+    ``applied`` pass through to ``result``; :meth:`to_xarray` and :meth:`to_pandas` give
+    its time series as a labelled dataset or table.
+
     Attributes
     ----------
     result : SimResult
@@ -101,9 +105,6 @@ class Result:
         result read back with :func:`load_result`).
     case : object or None
         The case that was simulated; ``None`` for a result read back from a folder.
-
-    The properties ``status``, ``t``, ``states``, ``measured``, ``commands`` and
-    ``applied`` pass through to ``result``.
     """
 
     result: Any
@@ -118,23 +119,65 @@ class Result:
 
     @property
     def t(self):
+        """Sample instants [s] (``numpy.ndarray``), as ``result.t``."""
         return self.result.t
 
     @property
     def states(self):
+        """Plant states at the sample instants, by name (``states["x"]`` [m])."""
         return self.result.states
 
     @property
     def measured(self):
+        """What the controller read at the sample instants (after noise and ADC)."""
         return self.result.measured
 
     @property
     def commands(self):
+        """What the controller computed at the sample instants (after DAC and limits)."""
         return self.result.commands
 
     @property
     def applied(self):
+        """The inputs held on each sample interval (after actuator faults)."""
         return self.result.applied
+
+    def to_xarray(self):
+        """The time series as an ``xarray.Dataset`` (:func:`magbearing.sim.formats.to_xarray`).
+
+        Returns
+        -------
+        xarray.Dataset
+            Coordinate ``t`` [s]; one variable per signal named ``<group>__<name>``
+            (``states__x``) with the attributes ``units``, ``group``, ``signal`` and
+            ``description``; the dataset's attributes ``status``, ``t_end`` [s] and
+            ``message``.
+
+        Examples
+        --------
+        >>> ds = mb.simulate(sc).to_xarray()                       # doctest: +SKIP
+        >>> ds["states__x"].attrs["units"]                         # doctest: +SKIP
+        'm'
+        """
+        return self.result.to_xarray()
+
+    def to_pandas(self):
+        """The time series as a ``pandas.DataFrame`` (:func:`magbearing.sim.formats.to_pandas`).
+
+        Returns
+        -------
+        pandas.DataFrame
+            Indexed by ``t`` [s]; one column per signal named ``<group>__<name>``;
+            ``DataFrame.attrs`` holds ``units`` (column -> unit), ``status``, ``t_end``
+            [s] and ``message``.
+
+        Examples
+        --------
+        >>> df = mb.simulate(sc).to_pandas()                       # doctest: +SKIP
+        >>> df.attrs["units"]["states__x"]                         # doctest: +SKIP
+        'm'
+        """
+        return self.result.to_pandas()
 
 
 def _scenario(scenario):

@@ -62,7 +62,7 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
                   precision: str = "double", format: str = "npz", force: bool = False,
                   report: bool = False, progress: bool = False) -> int:
     """Run the scenario and write summary.json, the time series ``timeseries.<suffix>`` in
-    ``format`` (npz, netcdf or parquet: :func:`magbearing.sim.formats.save_result`),
+    ``format`` (npz, netcdf, parquet or mat: :func:`magbearing.sim.formats.save_result`),
     scenario.toml, the figures and (``report``) report.html to ``out``: into a temporary
     folder beside it, moved into place when complete (:mod:`magbearing.outputs`).
     ``progress``: draw a progress bar on stderr (the caller checks for a terminal)."""
@@ -368,9 +368,9 @@ def parser() -> argparse.ArgumentParser:
                    help="c: the generated C controller, compiled, in the loop")
     p.add_argument("--precision", choices=["double", "float"], default="double",
                    help="precision of the generated controller with --controller c")
-    p.add_argument("--format", choices=["npz", "netcdf", "parquet"], default="npz",
+    p.add_argument("--format", choices=["npz", "netcdf", "parquet", "mat"], default="npz",
                    help="file format of the time series: timeseries.npz (default), "
-                   "timeseries.nc (netCDF) or timeseries.parquet")
+                   "timeseries.nc (netCDF), timeseries.parquet or timeseries.mat (MATLAB)")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (reads timeseries.npz: --format npz only)")
     p.add_argument("--force", action="store_true",

@@ -1,4 +1,4 @@
-"""``magbearing run --format npz|netcdf|parquet``: the time series in the chosen format,
+"""``magbearing run --format npz|netcdf|parquet|mat``: the time series in the chosen format,
 read back by ``magbearing.load_result`` bit for bit equal to the npz run; ``--report``
 only with npz (the report reads timeseries.npz)."""
 
@@ -12,7 +12,7 @@ from magbearing.cli import demo_path, main
 
 SHORT = demo_path().read_text().replace("t_end = 0.2 ", "t_end = 0.01 ").replace(
     "settle_time = 0.05", "settle_time = 0.005")
-SUFFIX = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet"}
+SUFFIX = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet", "mat": ".mat"}
 GROUPS = ("states", "measured", "commands", "applied")
 
 
@@ -36,7 +36,7 @@ def test_run_writes_the_chosen_format(runs, fmt):
     assert json.loads((out / "summary.json").read_text())["status"] == "completed"
 
 
-@pytest.mark.parametrize("fmt", ["netcdf", "parquet"])
+@pytest.mark.parametrize("fmt", ["netcdf", "parquet", "mat"])
 def test_load_result_reads_every_format_bit_for_bit(runs, fmt):
     folder, _ = runs
     ref, got = mb.load_result(folder / "npz"), mb.load_result(folder / fmt)

@@ -1,5 +1,5 @@
-"""SimResult in the analysts' formats: xarray, pandas, and npz / netCDF / Parquet files that
-read back to an equal result (every sample bit for bit, names, units, status)."""
+"""SimResult in the analysts' formats: xarray, pandas, and npz / netCDF / Parquet / MATLAB
+files that read back to an equal result (every sample bit for bit, names, units, status)."""
 
 import dataclasses
 from importlib import resources
@@ -10,7 +10,7 @@ import pytest
 from magbearing.sim.formats import GROUPS, load_result, save_result
 from magbearing.sim.result import SimResult, Signals
 
-SUFFIX = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet"}
+SUFFIX = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet", "mat": ".mat"}
 
 
 @pytest.fixture(scope="module")
@@ -49,7 +49,7 @@ def assert_same(a: SimResult, b: SimResult):
     assert (b.status, b.t_end, b.message) == (a.status, a.t_end, a.message)
 
 
-@pytest.mark.parametrize("fmt", ["npz", "netcdf", "parquet"])
+@pytest.mark.parametrize("fmt", ["npz", "netcdf", "parquet", "mat"])
 def test_a_real_run_round_trips(result, fmt, tmp_path):
     path = save_result(result, tmp_path / f"run{SUFFIX[fmt]}", fmt)
     assert path.is_file()
@@ -58,7 +58,7 @@ def test_a_real_run_round_trips(result, fmt, tmp_path):
     assert back.states.unit("x") == "m" and back.applied.unit("u_x") == "V"
 
 
-@pytest.mark.parametrize("fmt", ["npz", "netcdf", "parquet"])
+@pytest.mark.parametrize("fmt", ["npz", "netcdf", "parquet", "mat"])
 def test_non_finite_samples_empty_groups_and_status_round_trip(fmt, tmp_path):
     r = _special()
     path = save_result(r, tmp_path / "run", fmt)       # the format's suffix is added

@@ -16,13 +16,17 @@ netCDF variable name, hence the double underscore. The time of the samples is ``
   ``.nc`` (netCDF3 via xarray's scipy engine, the dataset of :func:`to_xarray`) and
   ``.parquet`` (pyarrow: one float column per signal, the unit, group and signal name in
   each field's metadata, the run's status, t_end and message in the schema metadata under
-  ``magbearing``). Every format keeps the samples bit for bit (IEEE double); the result's
-  ``info`` dictionary is not stored.
+  ``magbearing``) and ``.mat`` (MATLAB 5 via ``scipy.io.savemat``, for MATLAB and Octave:
+  ``t`` and one struct per group, ``states.x``, with ``units.states.x``, ``status``,
+  ``t_end`` and ``message``; a name that is not a MATLAB identifier is refused). Every
+  format keeps the samples bit for bit (IEEE double); the result's ``info`` dictionary is
+  not stored.
 """
 
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -42,10 +46,12 @@ GROUP_DESCRIPTIONS = {
     "applied": "input held on the sample interval [t_k, t_k+1)",
 }
 SEP = "__"
-FORMATS = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet"}
+FORMATS = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet", "mat": ".mat"}
 SUFFIXES = {v: k for k, v in FORMATS.items()}
 _ALLOWED = ", ".join(SUFFIXES)
 META_KEY = b"magbearing"
+MATLAB_NAME = re.compile(r"[A-Za-z][A-Za-z0-9_]{0,62}")
+"""A MATLAB variable or struct field name (``namelengthmax`` = 63)."""
 
 
 def column(group: str, name: str) -> str:
@@ -145,9 +151,44 @@ def _parquet_load(path: Path) -> SimResult:
     return _assemble(table.column("t").to_numpy().astype(float, copy=False), meta, cols)
 
 
+def _mat_save(result: SimResult, path: Path) -> None:
+    from scipy.io import savemat
+
+    groups: dict[str, dict] = {g: {} for g in GROUPS}
+    units: dict[str, dict] = {g: {} for g in GROUPS}
+    for g, n, u, x in _signals(result):
+        if not MATLAB_NAME.fullmatch(n):
+            raise ValueError(f"{g} signal {n!r}: not a MATLAB name (a letter, then letters, "
+                             "digits or _, at most 63); allowed formats for it: npz, netcdf, "
+                             "parquet")
+        groups[g][n], units[g][n] = x, u
+    savemat(path, {"t": np.asarray(result.t, dtype=float), **groups, "units": units,
+                   **_meta(result)}, do_compression=True, oned_as="column",
+            long_field_names=True)
+
+
+def _mat_load(path: Path) -> SimResult:
+    from scipy.io import loadmat
+
+    data = loadmat(path, simplify_cells=True)
+    cols = []
+    for g in GROUPS:
+        signals, units = data.get(g) or {}, (data.get("units") or {}).get(g) or {}
+        cols += [(g, n, str(units.get(n, "")), np.atleast_1d(np.asarray(x, dtype=float)))
+                 for n, x in signals.items()]
+    # an empty MATLAB string reads back as an empty character array
+    meta = {"status": _mat_text(data["status"]), "t_end": float(data["t_end"]),
+            "message": _mat_text(data.get("message", ""))}
+    return _assemble(np.atleast_1d(np.asarray(data["t"], dtype=float)), meta, cols)
+
+
+def _mat_text(value) -> str:
+    return value if isinstance(value, str) else "".join(np.asarray(value, dtype=str).ravel())
+
+
 def save_result(result: SimResult, path: str | Path, format: str | None = None) -> Path:
-    """Write ``result`` as ``format`` ("npz" | "netcdf" | "parquet"; default: from the
-    suffix). A path without a suffix gets the format's; any other suffix must match it."""
+    """Write ``result`` as ``format`` ("npz" | "netcdf" | "parquet" | "mat"; default: from
+    the suffix). A path without a suffix gets the format's; any other suffix must match it."""
     path = Path(path)
     if format is None:
         if path.suffix not in SUFFIXES:
@@ -165,13 +206,16 @@ def save_result(result: SimResult, path: str | Path, format: str | None = None) 
         result.save_npz(path)
     elif format == "netcdf":
         _netcdf_save(result, path)
+    elif format == "mat":
+        _mat_save(result, path)
     else:
         _parquet_save(result, path)
     return path
 
 
 def load_result(path: str | Path) -> SimResult:
-    """The result in ``path``, the format found from its suffix (.npz, .nc, .parquet)."""
+    """The result in ``path``, the format found from its suffix (.npz, .nc, .parquet,
+    .mat)."""
     path = Path(path)
     if path.suffix not in SUFFIXES:
         raise ValueError(f"{path}: unknown result suffix {path.suffix!r}; allowed: {_ALLOWED}")
@@ -182,4 +226,6 @@ def load_result(path: str | Path) -> SimResult:
         return SimResult.load_npz(path)
     if fmt == "netcdf":
         return _netcdf_load(path)
+    if fmt == "mat":
+        return _mat_load(path)
     return _parquet_load(path)
