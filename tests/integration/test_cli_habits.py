@@ -306,3 +306,25 @@ def test_scenarios_copy_of_an_unknown_name_is_one_line(tmp_path, capsys):
     assert err.count("\n") == 1
     assert "'demo2' is not a shipped scenario" in err and "demo, ems_levitation" in err
     assert list(tmp_path.iterdir()) == []
+
+
+# ----------------------------------------------------------------------------- exit codes
+def _exit_code_table(path: Path) -> str:
+    text = path.read_text()
+    return text.split("<!-- exit-codes-table -->\n")[1].split("<!-- /exit-codes-table -->")[0]
+
+
+def test_the_exit_codes_are_one_table_everywhere():
+    """docs/exit-codes.md holds the table, getting-started includes it, the README copies
+    it word for word, and its codes are the command line's."""
+    import magbearing.cli as cli
+
+    docs = README.parent / "docs"
+    table = _exit_code_table(docs / "exit-codes.md")
+    assert _exit_code_table(README) == table
+    started = (docs / "getting-started.md").read_text()
+    assert ("```{include} exit-codes.md\n:start-after: <!-- exit-codes-table -->\n"
+            ":end-before: <!-- /exit-codes-table -->\n```") in started
+    codes = [int(line.split("|")[1]) for line in table.splitlines()[2:]]
+    constants = {getattr(cli, n) for n in dir(cli) if n.startswith("EXIT_")}
+    assert sorted(codes) == codes and set(codes) == constants

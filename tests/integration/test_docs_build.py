@@ -1,8 +1,10 @@
-"""The Sphinx documentation builds without a warning, with the API and scenario references."""
+"""The Sphinx documentation builds without a warning, with the API and scenario references,
+the notebooks executed as pages, the theme with its wide content column."""
 
 import html
 import importlib.util
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -15,8 +17,8 @@ from magbearing.kit import kits
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 
 pytestmark = pytest.mark.skipif(
-    importlib.util.find_spec("sphinx") is None or importlib.util.find_spec("myst_parser") is None,
-    reason="sphinx and myst-parser are not installed (pip install -e '.[docs]')")
+    any(importlib.util.find_spec(m) is None for m in ("sphinx", "myst_parser", "myst_nb", "furo")),
+    reason="sphinx, myst-parser, myst-nb and furo are not installed (pip install -e '.[docs]')")
 
 
 def _text(path):
@@ -48,7 +50,7 @@ def test_api_page_holds_the_docstrings(site):
 def test_every_page_and_every_kit_reference_is_built(site):
     for page in ("index", "getting-started", "bsm_model", "ems_wheel", "architecture",
                  "adding-a-machine", "conventions", "results", "analysis", "paper-audit",
-                 "scenario-reference", "api"):
+                 "scenario-reference", "api", "exchange", "exit-codes"):
         assert (site / f"{page}.html").is_file(), page
     for model in kits():
         text = _text(site / "_generated" / f"scenario-{model}.html")
@@ -57,3 +59,50 @@ def test_every_page_and_every_kit_reference_is_built(site):
     assert "controller.sample_time" in text and "window.settle_time" in text
     index = _text(site / "index.html")
     assert "Getting started" in index and "Scenario reference" in index
+
+
+def test_the_notebooks_are_pages_with_their_outputs(site):
+    """Executed in the build: the printed lines and the figure are on the page."""
+    page = site / "notebooks" / "design_and_simulate.html"
+    text = _text(page)
+    assert "status: completed" in text and "summary status: completed" in text
+    images = re.findall(r'<img[^>]+src="([^"]+)"', page.read_text(encoding="utf-8"))
+    assert images and all((page.parent / src).is_file() for src in images), images
+    text = _text(site / "notebooks" / "ems_margins.html")
+    assert "loops: stable" in text and "python-control phase margin" in text
+    index = _text(site / "index.html")
+    assert "Design and simulate the slice motor" in index
+
+
+def test_the_exit_code_table_is_on_getting_started(site):
+    text = _text(site / "getting-started.html")
+    for words in ("internal error (a bug)", "interrupted (Ctrl-C, SIGINT)",
+                  "stdout's reader ended"):
+        assert words in text
+    assert "3 when the C compiler failed" not in text
+
+
+def test_the_theme_and_its_wide_column(site):
+    page = (site / "getting-started.html").read_text(encoding="utf-8")
+    assert "styles/furo.css" in page and "_static/wide.css" in page
+
+
+@pytest.mark.skipif(shutil.which("chromium") is None, reason="chromium is not installed")
+@pytest.mark.parametrize("width", [1280, 1920])
+def test_the_install_command_fits_without_scrolling(site, width):
+    """Rendered in headless Chromium at a desktop width: the code block of the install
+    commands is as wide as its longest line (it would scroll in the theme's 46em)."""
+    page = (site / "getting-started.html").read_text(encoding="utf-8")
+    probe = site / f"_fit_probe_{width}.html"
+    probe.write_text(page.replace("</body>", (
+        "<script>const pre = document.querySelector('div.highlight pre');"
+        "document.body.setAttribute('data-fit', pre.scrollWidth + ' ' + pre.clientWidth);"
+        "</script></body>")), encoding="utf-8")
+    proc = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu",
+                           f"--window-size={width},900", "--dump-dom", probe.as_uri()],
+                          capture_output=True, text=True, timeout=120)
+    found = re.search(r'data-fit="(\d+) (\d+)"', proc.stdout)
+    assert found, proc.stderr[-2000:]
+    scroll, client = (int(v) for v in found.groups())
+    assert "pip install -q -e" in page and client > 0
+    assert scroll <= client, f"{scroll} px of commands in a {client} px column"

@@ -37,7 +37,9 @@ def kernel_name(tmp_path_factory):
         os.environ["JUPYTER_PATH"] = old
 
 
-def _run(name, kernel_name, tmp_path):
+def _run(name, kernel_name, tmp_path, images=None):
+    """Execute the notebook; its printed text (``images``: a list that gets the MIME
+    types of the figures it displays)."""
     import nbformat
     from nbclient import NotebookClient
 
@@ -51,13 +53,29 @@ def _run(name, kernel_name, tmp_path):
         for out in cell.get("outputs", []):
             assert out["output_type"] != "error", out
             text.append(out.get("text", ""))
+            if images is not None and out["output_type"] in ("display_data", "execute_result"):
+                images += [m for m in out.get("data", {}) if m.startswith("image/")]
     return "".join(text)
 
 
 def test_design_and_simulate(kernel_name, tmp_path):
-    out = _run("design_and_simulate.ipynb", kernel_name, tmp_path)
+    images = []
+    out = _run("design_and_simulate.ipynb", kernel_name, tmp_path, images)
     assert "status: completed" in out
     assert "summary status: completed" in out
+    assert images == ["image/png"]          # the figure is shown, as Jupyter shows it
+
+
+def test_no_notebook_forces_a_matplotlib_backend():
+    """Jupyter's inline backend draws the figures; a forced backend (Agg) shows none."""
+    import nbformat
+
+    for path in sorted(NOTEBOOKS.glob("*.ipynb")):
+        for cell in nbformat.read(path, as_version=4).cells:
+            if cell.cell_type != "code":
+                continue
+            for needle in ("matplotlib.use(", "%matplotlib", "MPLBACKEND", "switch_backend"):
+                assert needle not in cell.source, f"{path.name}: {needle}"
 
 
 def test_ems_margins(kernel_name, tmp_path):
