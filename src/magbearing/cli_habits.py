@@ -300,7 +300,10 @@ def add_habit_options(root: argparse.ArgumentParser, sub) -> None:
     """
     _add_verbosity(root, 0)
     for name, parser in sub.choices.items():
-        _add_verbosity(parser, argparse.SUPPRESS)   # the top level's count stays if absent
+        try:
+            _add_verbosity(parser, argparse.SUPPRESS)   # the top level's count stays if absent
+        except argparse.ArgumentError:
+            pass                                  # a command with its own -v or -q
         if name in LONG_COMMANDS:
             try:
                 parser.add_argument("--no-progress", action="store_true",

@@ -45,6 +45,12 @@ def test_api_page_holds_the_docstrings(site):
     assert "A run that ends early (touchdown, divergence) is returned, not raised" in text
     assert " ".join(magbearing.api.load_scenario.__doc__.strip().splitlines()[0].split()) in text
     assert "Every installed, working kit by its" in text          # magbearing.kit.kits
+    # Result: its prose is a paragraph (it rendered as attributes inside "Attributes"),
+    # each property and the table methods documented
+    assert ("The properties status , t , states , measured , commands and applied pass "
+            "through to result") in text
+    assert "property t Sample instants [s]" in text
+    assert "to_xarray ( ) The time series as an xarray.Dataset" in text
 
 
 def test_every_page_and_every_kit_reference_is_built(site):
@@ -77,7 +83,7 @@ def test_the_notebooks_are_pages_with_their_outputs(site):
 def test_the_exit_code_table_is_on_getting_started(site):
     text = _text(site / "getting-started.html")
     for words in ("internal error (a bug)", "interrupted (Ctrl-C, SIGINT)",
-                  "stdout's reader ended"):
+                  "reader ended (the output piped into head -1"):
         assert words in text
     assert "3 when the C compiler failed" not in text
 
@@ -96,13 +102,15 @@ def test_the_install_command_fits_without_scrolling(site, width):
     probe = site / f"_fit_probe_{width}.html"
     probe.write_text(page.replace("</body>", (
         "<script>const pre = document.querySelector('div.highlight pre');"
-        "document.body.setAttribute('data-fit', pre.scrollWidth + ' ' + pre.clientWidth);"
+        "document.body.setAttribute('data-fit', pre.scrollWidth + ' ' + pre.clientWidth"
+        " + ' ' + pre.textContent.slice(0, 60));"
         "</script></body>")), encoding="utf-8")
     proc = subprocess.run(["chromium", "--headless", "--no-sandbox", "--disable-gpu",
                            f"--window-size={width},900", "--dump-dom", probe.as_uri()],
                           capture_output=True, text=True, timeout=120)
-    found = re.search(r'data-fit="(\d+) (\d+)"', proc.stdout)
+    found = re.search(r'data-fit="(\d+) (\d+) ([^"]*)"', proc.stdout)
     assert found, proc.stderr[-2000:]
-    scroll, client = (int(v) for v in found.groups())
-    assert "pip install -q -e" in page and client > 0
+    scroll, client = int(found[1]), int(found[2])
+    assert html.unescape(found[3]).startswith("python3 -m venv .venv && .venv/bin/pip install")
+    assert client > 0
     assert scroll <= client, f"{scroll} px of commands in a {client} px column"
