@@ -61,7 +61,9 @@ SEARCH_MIN_RELATIVE = 1e-9
 fitted amplitude (below it its leak is under the fit's rounding)."""
 SEARCH_ROUNDS = 3
 """Rounds of the residual search for orders outside the model."""
-MIN_PROBES = 16
+MAX_WINDOW_REVOLUTIONS = 40.0
+"""A longer window is fitted in equal parts of at most this length [revolutions]."""
+MIN_PROBES = 32
 """Probes of the residual's spectrum (between the orders) that set the local noise level."""
 MIN_REVOLUTIONS = 1.0
 """Shortest window [revolutions]."""
@@ -161,6 +163,10 @@ class OrderAmplitudes:
         Order -> degrees of freedom of that noise level (2 per probe).
     residual_rms : float
         RMS of the fit's residual over the window [signal unit].
+    subwindows : int
+        Equal parts the window was fitted in (windows longer than
+        ``MAX_WINDOW_REVOLUTIONS``); amplitudes and noise gains combine as angle means of
+        the squares, statistics and dof add.
     """
 
     orders: tuple[int, ...]
@@ -178,6 +184,7 @@ class OrderAmplitudes:
     noise_variance: dict
     noise_dof: dict
     residual_rms: float
+    subwindows: int
 
 
 @dataclass(frozen=True)
@@ -454,34 +461,61 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
         raise OrderTrackingError("max_degree", max_degree, "is out of range", "an integer >= 0")
     x, ph, lo, hi = _window_samples(signal, phi, window)
     revs = (hi - lo) / (2 * np.pi)
-    u = 2.0 * (ph - lo) / (hi - lo) - 1.0
     steps = np.abs(np.diff(ph))
     nyquist = np.pi / float(steps.max()) if steps.size and steps.max() > 0 else 1.0
     if model_orders is None:
         model = tuple(sorted(set(asked) | set(range(max(asked) + 2))))
-        rounds = SEARCH_ROUNDS
     else:
         model = tuple(sorted(set(asked) | set(_orders("model_orders", model_orders))))
-        rounds = 0
     if max(model) >= nyquist:
         raise OrderTrackingError("orders", max(model), "is above the angular Nyquist order "
                                  f"{nyquist:.3g} of the sampling", "orders below it")
+    parts = int(np.ceil(revs / MAX_WINDOW_REVOLUTIONS))
+    edges = lo + (hi - lo) * np.arange(parts + 1) / parts
     with threadpool_limits(1, user_api="blas"):     # small matrices: one thread is fastest
-        fit = _fit(x, u, ph, model, int(max_degree), revs)
-        for _ in range(rounds):
-            extra = _search_outside(fit, ph, revs, nyquist)
-            if not extra:
-                break
-            fit = _fit(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), int(max_degree),
-                       revs)
-        numbers = {k: _order_numbers(fit, k) for k in asked}
-        noise = _noise_levels(fit, ph, revs, nyquist, asked)
+        fits = [_sub_window(x, ph, a, b, asked, model, model_orders is None, int(max_degree),
+                            nyquist) for a, b in zip(edges[:-1], edges[1:])]
+    return _combine(asked, fits, (lo, hi), revs, int(x.size))
+
+
+def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, nyquist):
+    """(fit, {order: (amplitude, phase, statistic, noise gain, dof)}, {order: noise}) of one
+    sub-window."""
+    sel = (ph >= lo) & (ph < hi)
+    x, ph = x[sel], ph[sel]
+    revs = (hi - lo) / (2 * np.pi)
+    u = 2.0 * (ph - lo) / (hi - lo) - 1.0
+    fit = _fit(x, u, ph, model, max_degree, revs)
+    for _ in range(SEARCH_ROUNDS if search else 0):
+        extra = _search_outside(fit, ph, revs, nyquist)
+        if not extra:
+            break
+        fit = _fit(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), max_degree, revs)
+    return (fit, {k: _order_numbers(fit, k) for k in asked},
+            _noise_levels(fit, ph, revs, nyquist, asked))
+
+
+def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
+    """One window's numbers from equal sub-windows: squared amplitudes and noise gains are
+    means over the angle, statistics and dof add, noise variances pool by their dof."""
+    w = 1.0 / len(fits)
+    amp, phase, stat, dof, gain, var, vdof = {}, {}, {}, {}, {}, {}, {}
+    for k in asked:
+        nums = [f[1][k] for f in fits]
+        noise = [f[2][k] for f in fits]
+        amp[k] = float(np.sqrt(w * sum(v[0] ** 2 for v in nums)))
+        phase[k] = float(np.angle(sum(v[0] * np.exp(1j * v[1]) for v in nums)))
+        stat[k] = float(sum(v[2] for v in nums))
+        gain[k] = float(w * sum(v[3] for v in nums))
+        dof[k] = int(sum(v[4] for v in nums))
+        vdof[k] = int(sum(d for _, d in noise))
+        var[k] = float(sum(v * d for v, d in noise) / vdof[k])
+    model = tuple(sorted(set().union(*(f[0].model for f in fits))))
+    degree = {m: max(f[0].degree.get(m, 0) for f in fits) for m in model}
+    resid = np.concatenate([f[0].residual for f in fits])
     return OrderAmplitudes(
-        orders=asked, amplitude={k: v[0] for k, v in numbers.items()},
-        phase={k: v[1] for k, v in numbers.items()}, phi_window=(lo, hi), revolutions=revs,
-        samples=int(x.size), envelope_degree=dict(fit.degree), model_orders=fit.model,
-        condition_number=fit.condition, statistic={k: v[2] for k, v in numbers.items()},
-        dof={k: v[4] for k, v in numbers.items()},
-        noise_gain={k: v[3] for k, v in numbers.items()},
-        noise_variance={k: noise[k][0] for k in asked}, noise_dof={k: noise[k][1] for k in asked},
-        residual_rms=float(np.sqrt(np.mean(fit.residual ** 2))))
+        orders=asked, amplitude=amp, phase=phase, phi_window=window, revolutions=revs,
+        samples=samples, envelope_degree=degree, model_orders=model,
+        condition_number=max(f[0].condition for f in fits), statistic=stat, dof=dof,
+        noise_gain=gain, noise_variance=var, noise_dof=vdof,
+        residual_rms=float(np.sqrt(np.mean(resid ** 2))), subwindows=len(fits))
