@@ -8,9 +8,11 @@ Two estimators, each where it serves:
   the window, of every model order k (the asked ones, all integer orders from 0 to one
   above the highest asked, and any further integer order found in the residual) as
   ``Re(c_k(u) exp(j k phi))``, each complex envelope ``c_k`` a Legendre polynomial in the
-  normalised angle u of the window (-1 to 1). The degree of each envelope is raised, order by order, where the
-  next one or two degrees lower the residual significantly (F test), and not where the new
-  columns are nearly collinear with the chosen ones (``MIN_TOLERANCE``). The amplitude is the RMS of ``|c_k|`` over the window's angle,
+  normalised angle u of the window (-1 to 1). The degrees of the envelopes are raised, first all together, then
+  order by order, where the next one or two degrees lower the residual significantly (F
+  test), and not where the new columns are nearly collinear with the chosen ones
+  (``MIN_TOLERANCE``); a backward step then drops a degree whose removal is not
+  significant. The amplitude is the RMS of ``|c_k|`` over the window's angle,
   ``sqrt((1/2) * integral |c_k(u)|^2 du)``, exact from the Legendre coefficients.
 - ``track_orders``: the envelope of each order against time, for plots and for following an
   order through a run-up: a Vold-Kalman order-tracking filter (second generation: a joint
@@ -49,9 +51,12 @@ from scipy import linalg, stats
 
 DEGREE_MAX = 24
 """Highest Legendre degree of an envelope over a window."""
-MIN_TOLERANCE = 1e-4
+MIN_TOLERANCE = 1e-3
 """A new envelope column whose part not explained by the chosen columns is below this
 fraction of its norm is collinear with them and refused."""
+TIE_FRACTION = 0.9
+"""Envelope degrees that lower the residual by this fraction of what the best one (per
+coefficient) does, or more, go to the order of the largest amplitude."""
 DEGREE_SIGNIFICANCE = 1e-3
 """A higher envelope degree is taken when it lowers the residual at this significance."""
 SEARCH_FALSE_ALARM = 1e-3
@@ -161,6 +166,10 @@ class OrderAmplitudes:
         near the order (probes of the residual between the orders).
     noise_dof : dict
         Order -> degrees of freedom of that noise level (2 per probe).
+    model_leak : dict
+        Order -> how much the order's amplitude moves were the other orders' envelopes one
+        degree higher [signal unit] (root sum of squares over the other orders): the leak
+        the envelope model leaves uncertain.
     residual_rms : float
         RMS of the fit's residual over the window [signal unit].
     subwindows : int
@@ -183,6 +192,7 @@ class OrderAmplitudes:
     noise_gain: dict
     noise_variance: dict
     noise_dof: dict
+    model_leak: dict
     residual_rms: float
     subwindows: int
 
@@ -196,6 +206,7 @@ class _Fit:
     cov: np.ndarray            # (X^T X)^-1 of the chosen columns
     residual: np.ndarray
     condition: float
+    shifts: dict               # order -> coefficient change were its envelope a degree higher
 
 
 def _design(u: np.ndarray, phi: np.ndarray, model: tuple[int, ...], degree: int):
@@ -223,6 +234,7 @@ def _fit(x: np.ndarray, u: np.ndarray, phi: np.ndarray, model: tuple[int, ...],
     Rf, z = aug[:P, :P], aug[:P, P]
     outside = float(aug[P, P] ** 2) if aug.shape[0] > P else 0.0
     degree = _select_degrees(Rf, z, outside, x.size, model, cap, where)
+    degree = _prune_degrees(Rf, z, outside, x.size, model, degree, where)
     sel = [c for m in model for d in range(degree[m] + 1) for c in where[(m, d)]]
     Xs = X[:, sel]
     scale = np.linalg.norm(Xs, axis=0)
@@ -232,7 +244,30 @@ def _fit(x: np.ndarray, u: np.ndarray, phi: np.ndarray, model: tuple[int, ...],
     cov = (rinv @ rinv.T) / np.outer(scale, scale)
     pos = {c: i for i, c in enumerate(sel)}
     columns = {m: [pos[c] for d in range(degree[m] + 1) for c in where[(m, d)]] for m in model}
-    return _Fit(model, degree, columns, coef, cov, x - Xs @ coef, float(np.linalg.cond(Rs)))
+    shifts = _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where)
+    return _Fit(model, degree, columns, coef, cov, x - Xs @ coef, float(np.linalg.cond(Rs)),
+                shifts)
+
+
+def _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where) -> dict:
+    """Order m -> the change of every coefficient were m's envelope one degree higher (in
+    the compressed problem): how much each estimate depends on where m's envelope was cut.
+    Orders at the degree cap, or whose next degree is collinear, are left out."""
+    A = Rf[:, sel]
+    resid = z - A @ coef
+    out = {}
+    for m, d in degree.items():
+        if d >= cap:
+            continue
+        Z = Rf[:, where[(m, d + 1)]]
+        AZ = A.T @ Z
+        S = Z.T @ Z - AZ.T @ cov @ AZ
+        norms = np.sqrt(np.diag(Z.T @ Z))
+        if np.min(np.linalg.eigvalsh(S / np.outer(norms, norms))) < MIN_TOLERANCE ** 2:
+            continue
+        gamma = np.linalg.solve(S, Z.T @ resid)
+        out[m] = -(cov @ (AZ @ gamma))
+    return out
 
 
 def _orthogonalize(cols: np.ndarray, basis: np.ndarray) -> np.ndarray:
@@ -243,32 +278,50 @@ def _orthogonalize(cols: np.ndarray, basis: np.ndarray) -> np.ndarray:
 
 def _select_degrees(Rf, z, outside, n, model, cap, where) -> dict:
     """Forward selection in the compressed problem (R of the full design, Q^T x): from
-    degree 0 for every order, raise the degree of the order whose next one or two degrees
-    lower the residual most per coefficient, while that is significant (F test at
-    ``DEGREE_SIGNIFICANCE``) and the new columns are not nearly collinear with the chosen
-    ones (tolerance below ``MIN_TOLERANCE``)."""
+    degree 0, raise the degree of every order together while the next one or two degrees
+    lower the residual significantly (F test at ``DEGREE_SIGNIFICANCE``), then order by
+    order (the one whose next degrees lower it most per coefficient; where others lower
+    it by ``TIE_FRACTION`` of that or more, the largest order), in both stages only
+    while the new columns are not nearly collinear with the chosen ones (tolerance below
+    ``MIN_TOLERANCE``)."""
     unit = Rf / np.linalg.norm(Rf, axis=0)
     start = [c for m in model for c in where[(m, 0)]]
     basis, _ = np.linalg.qr(unit[:, start])
     resid = z - basis @ (basis.T @ z)
     degree = {m: 0 for m in model}
+    while degree[model[0]] < cap:                 # first every order together
+        d = degree[model[0]]
+        cand = _orthogonalize(unit[:, [c for k in range(d + 1, min(cap, d + 2) + 1)
+                                       for m in model for c in where[(m, k)]]], basis)
+        option = _next_degrees(cand, len(start), resid, outside, n, basis.shape[1])
+        if not option or option[0] <= 0:
+            break
+        q, _ = np.linalg.qr(_orthogonalize(cand[:, :option[1] * len(start)], basis))
+        basis = np.hstack([basis, q])
+        resid = resid - q @ (q.T @ resid)
+        degree = {m: d + option[1] for m in model}
 
     def candidate(m):
         cols = [c for d in range(degree[m] + 1, min(cap, degree[m] + 2) + 1) for c in where[(m, d)]]
         return _orthogonalize(unit[:, cols], basis) if cols else None
 
-    pending = {m: candidate(m) for m in model}
+    size = _start_amplitudes(Rf, z, model, where)
+    pending = {m: candidate(m) for m in sorted(model, key=lambda m: -size[m])}
     while True:
-        best = None
+        options = {}
         for m, cand in list(pending.items()):
             option = _next_degrees(cand, len(where[(m, 0)]), resid, outside, n, basis.shape[1])
             if option is None:
                 del pending[m]
-            elif option[0] > 0 and (best is None or option[0] > best[0]):
-                best = (option[0], m, option[1])
-        if best is None:
+            elif option[0] > 0:
+                options[m] = option
+        if not options:
             return degree
-        _, m, look = best
+        best = max(options, key=lambda m: options[m][0])
+        total = {m: o[0] * o[1] * len(where[(m, 0)]) for m, o in options.items()}
+        m = max((m for m in options if total[m] >= TIE_FRACTION * total[best]),
+                key=lambda m: size[m])
+        look = options[m][1]
         width = look * len(where[(m, 0)])
         q, _ = np.linalg.qr(_orthogonalize(pending[m][:, :width], basis))
         basis = np.hstack([basis, q])
@@ -279,6 +332,46 @@ def _select_degrees(Rf, z, outside, n, model, cap, where) -> dict:
         pending[m] = candidate(m) if degree[m] < cap else None
         if pending[m] is None:
             del pending[m]
+
+
+def _start_amplitudes(Rf, z, model, where) -> dict:
+    """Order -> amplitude of the constant-envelope fit (ranks the orders: an envelope misfit
+    that two orders explain about as well belongs to the larger)."""
+    start = [c for m in model for c in where[(m, 0)]]
+    coef = np.linalg.lstsq(Rf[:, start], z, rcond=None)[0]
+    out, j = {}, 0
+    for m in model:
+        w = len(where[(m, 0)])
+        out[m] = float(np.linalg.norm(coef[j:j + w]))
+        j += w
+    return out
+
+
+def _prune_degrees(Rf, z, outside, n, model, degree, where) -> dict:
+    """Backward step after the forward selection: drop an order's highest degree while its
+    removal does not raise the residual significantly (an envelope degree taken early can
+    become superfluous once a neighbour's is raised)."""
+    def rss(deg):
+        cols = [c for m in model for d in range(deg[m] + 1) for c in where[(m, d)]]
+        q, _ = np.linalg.qr(Rf[:, cols])
+        return outside + float(np.sum((z - q @ (q.T @ z)) ** 2)), len(cols)
+
+    degree = dict(degree)
+    while True:
+        full, p = rss(degree)
+        worst = None
+        for m in model:
+            if degree[m] == 0:
+                continue
+            fewer = {**degree, m: degree[m] - 1}
+            low, q = rss(fewer)
+            if not _significantly_better(low, full, p - q, n - p):
+                gain = (low - full) / (p - q)
+                if worst is None or gain < worst[0]:
+                    worst = (gain, m)
+        if worst is None:
+            return degree
+        degree[worst[1]] -= 1
 
 
 def _next_degrees(cand, width, resid, outside, n, p):
@@ -308,12 +401,14 @@ def _significantly_better(rss_low: float, rss_high: float, extra: int, dof: int)
     return bool(stats.f.sf(f, extra, dof) < DEGREE_SIGNIFICANCE)
 
 
-def _order_numbers(fit: _Fit, order: int) -> tuple[float, float, float, float, int]:
-    """(amplitude, phase, statistic, noise gain, dof) of one order of a fit."""
+def _order_numbers(fit: _Fit, order: int) -> tuple[float, float, float, float, int, float]:
+    """(amplitude, phase, statistic, noise gain, dof, model leak) of one order of a fit."""
     idx = np.array(fit.columns[order])
     beta = fit.coef[idx]
     weight = np.repeat(1.0 / (2 * np.arange(fit.degree[order] + 1) + 1), 1 if order == 0 else 2)
     amp = float(np.sqrt(np.sum(weight * beta ** 2)))
+    leak = float(np.sqrt(sum(np.sum(weight * shift[idx] ** 2)
+                             for m, shift in fit.shifts.items() if m != order)))
     cov = fit.cov[np.ix_(idx, idx)]
     statistic = float(beta @ np.linalg.solve(cov, beta))
     gain = float(np.sum(weight * np.diag(cov)))
@@ -321,7 +416,7 @@ def _order_numbers(fit: _Fit, order: int) -> tuple[float, float, float, float, i
         phase = 0.0 if beta[0] >= 0 else float(np.pi)
     else:
         phase = float(np.angle(beta[0] - 1j * beta[1]))
-    return amp, phase, statistic, gain, idx.size
+    return amp, phase, statistic, gain, idx.size, leak
 
 
 def _residual_power(residual: np.ndarray, phi: np.ndarray, orders: np.ndarray) -> np.ndarray:
@@ -463,13 +558,18 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
     revs = (hi - lo) / (2 * np.pi)
     steps = np.abs(np.diff(ph))
     nyquist = np.pi / float(steps.max()) if steps.size and steps.max() > 0 else 1.0
+    if max(asked) >= nyquist:
+        raise OrderTrackingError("orders", max(asked), "is above the angular Nyquist order "
+                                 f"{nyquist:.3g} of the sampling", "orders below it")
     if model_orders is None:
-        model = tuple(sorted(set(asked) | set(range(max(asked) + 2))))
+        guard = max(asked) + 1
+        model = tuple(sorted(set(asked) | set(range(guard + 1 if guard < nyquist else guard))))
     else:
         model = tuple(sorted(set(asked) | set(_orders("model_orders", model_orders))))
-    if max(model) >= nyquist:
-        raise OrderTrackingError("orders", max(model), "is above the angular Nyquist order "
-                                 f"{nyquist:.3g} of the sampling", "orders below it")
+        if max(model) >= nyquist:
+            raise OrderTrackingError("model_orders", max(model), "is above the angular "
+                                     f"Nyquist order {nyquist:.3g} of the sampling",
+                                     "orders below it")
     parts = int(np.ceil(revs / MAX_WINDOW_REVOLUTIONS))
     edges = lo + (hi - lo) * np.arange(parts + 1) / parts
     with threadpool_limits(1, user_api="blas"):     # small matrices: one thread is fastest
@@ -479,8 +579,8 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
 
 
 def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, nyquist):
-    """(fit, {order: (amplitude, phase, statistic, noise gain, dof)}, {order: noise}) of one
-    sub-window."""
+    """(fit, {order: (amplitude, phase, statistic, noise gain, dof, leak)}, {order: noise})
+    of one sub-window."""
     sel = (ph >= lo) & (ph < hi)
     x, ph = x[sel], ph[sel]
     revs = (hi - lo) / (2 * np.pi)
@@ -499,7 +599,7 @@ def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
     """One window's numbers from equal sub-windows: squared amplitudes and noise gains are
     means over the angle, statistics and dof add, noise variances pool by their dof."""
     w = 1.0 / len(fits)
-    amp, phase, stat, dof, gain, var, vdof = {}, {}, {}, {}, {}, {}, {}
+    amp, phase, stat, dof, gain, var, vdof, leak = {}, {}, {}, {}, {}, {}, {}, {}
     for k in asked:
         nums = [f[1][k] for f in fits]
         noise = [f[2][k] for f in fits]
@@ -507,6 +607,7 @@ def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
         phase[k] = float(np.angle(sum(v[0] * np.exp(1j * v[1]) for v in nums)))
         stat[k] = float(sum(v[2] for v in nums))
         gain[k] = float(w * sum(v[3] for v in nums))
+        leak[k] = float(np.sqrt(w * sum(v[5] ** 2 for v in nums)))
         dof[k] = int(sum(v[4] for v in nums))
         vdof[k] = int(sum(d for _, d in noise))
         var[k] = float(sum(v * d for v, d in noise) / vdof[k])
@@ -517,5 +618,5 @@ def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
         orders=asked, amplitude=amp, phase=phase, phi_window=window, revolutions=revs,
         samples=samples, envelope_degree=degree, model_orders=model,
         condition_number=max(f[0].condition for f in fits), statistic=stat, dof=dof,
-        noise_gain=gain, noise_variance=var, noise_dof=vdof,
+        noise_gain=gain, noise_variance=var, noise_dof=vdof, model_leak=leak,
         residual_rms=float(np.sqrt(np.mean(resid ** 2))), subwindows=len(fits))

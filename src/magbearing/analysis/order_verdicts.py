@@ -8,9 +8,13 @@ chi-square with as many degrees of freedom as the order's envelope has coefficie
 noise level s^2 is the larger of the residual's spectral level near the order (probes
 between the orders, a chi-square estimate with its own dof: the test is then an F test) and
 the stated measurement resolution ``noise_std^2 + adc_step^2 / 12`` (exact). The order is
-present when the statistic passes the quantile of the stated false-alarm probability. Its
-floor is the amplitude at that threshold, ``sqrt(noise_gain * s^2 * quantile)``: what the
-estimator reports for an order exactly at the threshold.
+present when the statistic passes the quantile of the stated false-alarm probability and
+its amplitude stands ``LEAK_MARGIN`` times above the envelope model's leak (how much it
+would move were the other orders' envelopes a degree higher: without noise, in a window of
+two revolutions, that leak and not the noise is what an absent order shows). Its floor is
+the larger of the amplitude at the statistical threshold, ``sqrt(noise_gain * s^2 *
+quantile)``, and that margin times the leak. The false-alarm probability is exact for the
+statistic (``p_value``) and a bound for the decision.
 
 Attenuation. ``20 log10(A_reference / A_run)`` over the same angle window when the order is
 present in both runs; null otherwise, with both floors beside it and, when only the run's
@@ -42,6 +46,9 @@ from magbearing.analysis.order_tracking import (OrderAmplitudes, OrderTrackingEr
 
 FALSE_ALARM = 1e-3
 """Default probability that the detection test calls an absent order present."""
+LEAK_MARGIN = 3.0
+"""A present order stands this many times above its envelope model's leak
+(``OrderAmplitudes.model_leak``)."""
 MIN_BLOCKS = 6
 """Blocks (above the noise) the decay test needs."""
 BLOCK_REVOLUTIONS = 4.0
@@ -92,10 +99,11 @@ class OrderDetection:
     noise_amplitude : float
         Mean amplitude the estimator reports for the noise alone [signal unit].
     floor_source : str
-        ``"residual spectrum"`` or ``"stated sensor noise and ADC step"``: the larger noise
-        level, which sets the floor.
+        What sets the floor: ``"residual spectrum"`` or ``"stated sensor noise and ADC
+        step"`` (the larger noise level), or ``"envelope model"`` (the leak margin).
     false_alarm : float
-        Probability that the test calls an absent order present.
+        Probability that the statistic calls an absent order present (a bound for
+        ``detected``, which also asks for the leak margin).
     p_value : float
         Probability of a statistic this large were the order absent.
     phi_window : tuple of float
@@ -160,9 +168,13 @@ def detect_orders(amplitudes: OrderAmplitudes, *, false_alarm: float = FALSE_ALA
             source = "residual spectrum"
             quantile = stats.f.isf(pfa, nu, vdof)
             p = float(stats.f.sf(ss / (nu * var), nu, vdof))
+        floor = float(math.sqrt(gain * var * quantile))
+        leak = LEAK_MARGIN * amplitudes.model_leak[k]
+        if leak > floor:
+            floor, source = leak, "envelope model"
+        amp = amplitudes.amplitude[k]
         out[k] = OrderDetection(
-            order=k, amplitude=amplitudes.amplitude[k], detected=bool(p < pfa),
-            floor=float(math.sqrt(gain * var * quantile)),
+            order=k, amplitude=amp, detected=bool(p < pfa and amp > leak), floor=floor,
             noise_amplitude=float(math.sqrt(gain * var)), floor_source=source,
             false_alarm=pfa, p_value=p, phi_window=amplitudes.phi_window)
     return out
