@@ -182,7 +182,7 @@ def speed_cascade(signal, phi, t, *, frame_revolutions: float = 8.0, overlap: fl
     window = np.hanning(length)
     freq = np.fft.rfftfreq(length, ts)
     keep = freq <= (max_frequency_hz if max_frequency_hz is not None else freq[-1])
-    speed = np.gradient(ph, tt) / (2 * np.pi)
+    speed = np.gradient(ph, tt, edge_order=2) / (2 * np.pi)
     frames = np.stack([x[s:s + length] for s in starts])
     frames = frames - frames.mean(axis=1, keepdims=True)
     amp = np.abs(np.fft.rfft(frames * window, axis=1)) * 2.0 / window.sum()

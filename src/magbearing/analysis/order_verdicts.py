@@ -348,8 +348,8 @@ def _blocks(x, ph, tt, whole: OrderAmplitudes, block_revolutions: float,
     duration = float(tt[sel][-1] - tt[sel][0])
     if count < MIN_BLOCKS:
         return count
-    speed = np.gradient(ph, tt) / (2 * np.pi)
-    accel = np.gradient(speed, tt)
+    speed = np.gradient(ph, tt, edge_order=2) / (2 * np.pi)
+    accel = np.gradient(speed, tt, edge_order=2)
     edges = lo + (hi - lo) * np.arange(count + 1) / count
     mids, sp, ac = [], [], []
     power = {k: [] for k in whole.orders}

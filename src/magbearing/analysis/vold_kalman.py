@@ -1,15 +1,23 @@
 """Vold-Kalman order tracking: the amplitude and phase envelope of each order against time.
 
 The second-generation filter (after Vold and Leuridan, SAE 931288, 1993) is a
-least-squares problem over the whole record:
-the data term ``|x - sum_k Re(c_k exp(j k phi))|^2`` plus ``r^2`` times the squared p-th
-difference of every envelope. All orders are solved at once, so orders that cross or lie
-close do not bias each other, and there is no phase lag. The normal equations are banded
-(samples interleaved, bandwidth (p + 1) times the envelope components) and solved by a
-banded Cholesky factorisation. For a slowly varying carrier the envelope's response to a
-modulation at f is ``1 / (1 + (r^2 / w) (2 sin(pi f ts))^(2p))``, w the carrier's mean
-square (1/2; 1 for order 0); ``r`` is set from the stated half-power bandwidth
-(``tests/unit/test_vold_kalman.py`` measures it).
+least-squares problem over the whole record: the data term
+``|x - sum_k Re(c_k exp(j k phi))|^2`` plus a weight times the squared p-th difference of
+every envelope. All orders are solved at once, so orders that cross or lie close do not
+bias each other, and there is no phase lag. Each envelope is a cubic spline in time with
+``KNOTS_PER_CYCLE`` knots per period of the bandwidth and the difference is taken over its
+coefficients: the envelopes keep every sample's data, the banded normal equations stay well
+conditioned for any p and bandwidth (a penalty on sample differences needs a weight of
+(sample rate / bandwidth)^(2p), 1e14 for p = 3 at 5 Hz and 10 kHz, beyond what a Cholesky
+factorisation in double precision resolves), and the problem is 1/(knot spacing) times
+smaller. For a slowly varying carrier the envelope's response to a modulation at f is
+``1 / (1 + (sqrt(2) - 1) (sin(pi f h) / sin(pi B h))^(2p) A(2 pi B h) / A(2 pi f h))``,
+h the knot spacing, B the stated half-power bandwidth and A the Fourier symbol of the cubic
+B-splines' Gram matrix, within 1 % of the sample-level filter's
+``1 / (1 + (sqrt(2) - 1) (f / B)^(2p))`` up to 2 B. Measured under the heartbeat speed next
+to a second order (``tests/unit/test_vold_kalman.py``): within 0.1 % of that at B and
+0.6 % at 2 B for p = 2 and 3; p = 1, whose 1/f^2 roll-off lets neighbouring orders'
+envelopes share a modulation's sideband, 0.7 % and 2 % low.
 
 Use it to follow orders through a run-up or a speed cycle (plots against time and speed,
 ``analysis.order_plots``); the window numbers (amplitude, detection, attenuation, verdict)
@@ -23,14 +31,20 @@ from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
-from scipy import linalg
+from scipy import interpolate, linalg, sparse
 from scipy.special import comb
 
 from magbearing.analysis.order_tracking import (OrderTrackingError, _orders, _positive,
                                                 _readonly, _vector)
 
-VKF_MAX_UNKNOWNS = 1_500_000
-"""Largest problem (samples times envelope components) solved at once."""
+MAX_BANDWIDTH_DIVISOR = 2 * 64
+"""The bandwidth is at most the sample rate over this (two samples per knot)."""
+KNOTS_PER_CYCLE = 64
+"""Spline knots of an envelope per period of its bandwidth."""
+CUBIC_GRAM = (151 / 315, 397 / 1680, 1 / 42, 1 / 5040)
+"""Integrals of products of unit-spaced cubic B-splines 0, 1, 2, 3 knots apart."""
+VKF_MAX_UNKNOWNS = 2_000_000
+"""Largest record (samples times envelope components) solved at once."""
 
 
 @dataclass(frozen=True)
@@ -143,51 +157,72 @@ def _vkf_bandwidth(speed_hz, ts, bandwidth_hz, bandwidth_per_rev) -> np.ndarray:
                                  "must be given once", "bandwidth_hz or bandwidth_per_rev")
     fs = 1.0 / ts
     if bandwidth_hz is not None:
-        bw = _positive("bandwidth_hz", bandwidth_hz, f"0 < bandwidth_hz <= {fs / 4:g} Hz")
-        if bw > fs / 4:
+        top = fs / MAX_BANDWIDTH_DIVISOR
+        bw = _positive("bandwidth_hz", bandwidth_hz, f"0 < bandwidth_hz <= {top:g} Hz")
+        if bw > top:
             raise OrderTrackingError("bandwidth_hz", bandwidth_hz, "is out of range",
-                                     f"0 < bandwidth_hz <= {fs / 4:g} Hz (a quarter of the "
-                                     "sample rate)")
+                                     f"0 < bandwidth_hz <= {top:g} Hz (the sample rate / "
+                                     f"{MAX_BANDWIDTH_DIVISOR})")
         return np.full(speed_hz.size, bw)
     beta = _positive("bandwidth_per_rev", bandwidth_per_rev, "0 < bandwidth_per_rev <= 0.5")
     if beta > 0.5:
         raise OrderTrackingError("bandwidth_per_rev", bandwidth_per_rev, "is out of range",
                                  "0 < bandwidth_per_rev <= 0.5 (half the order spacing)")
-    return np.clip(beta * np.abs(speed_hz), fs / speed_hz.size, fs / 4)
+    return np.clip(beta * np.abs(speed_hz), fs / speed_hz.size, fs / MAX_BANDWIDTH_DIVISOR)
 
 
-def _vkf_solve(x, phi, orders, bandwidth, ts, p) -> np.ndarray:
-    """Envelopes (n, components) of the second-generation Vold-Kalman filter: minimise
-    |x - sum_k (a_k cos k phi + b_k sin k phi)|^2 + sum r_l^2 |D^p (a_k, b_k)|_l^2, the
-    weight r_l^2 set so the envelope's response 1 / (1 + (r^2 / w) (2 sin(pi f ts))^(2p))
-    (w = 1/2 the carrier's mean square, 1 for order 0) is 1/sqrt(2) at the bandwidth f."""
-    n = x.size
+def _gram_symbol(theta: np.ndarray) -> np.ndarray:
+    """Fourier symbol of the Gram matrix of unit-spaced cubic B-splines (1 at theta = 0)."""
+    return CUBIC_GRAM[0] + 2 * sum(a * np.cos(m * theta) for m, a in enumerate(CUBIC_GRAM[1:], 1))
+
+
+def _banded(M, half: int) -> np.ndarray:
+    """Upper band storage ``ab[half + i - j, j] = M[i, j]`` of a symmetric sparse matrix."""
+    coo = M.tocoo()
+    up = coo.row <= coo.col
+    ab = np.zeros((half + 1, M.shape[0]))
+    np.add.at(ab, (half + coo.row[up] - coo.col[up], coo.col[up]), coo.data[up])
+    return ab
+
+
+def _vkf_solve(x, phi, t, orders, bandwidth, p):
+    """Envelopes of the second-generation Vold-Kalman filter, each a cubic spline in time on
+    knots ``1 / (KNOTS_PER_CYCLE * bandwidth)`` apart: minimise
+    ``|x - sum_k Re(c_k exp(j k phi))|^2 + sum_l lambda_l |D^p c|_l^2`` over the spline
+    coefficients. Returns (spline basis at the samples, coefficients per component,
+    carriers)."""
+    n, ts = x.size, float(t[1] - t[0])
+    span = float(t[-1] - t[0])
+    count = max(p + 1, int(np.ceil(span * KNOTS_PER_CYCLE * float(np.max(bandwidth)))))
+    h = span / count
+    knots = t[0] + h * np.arange(-3, count + 4)
+    basis = interpolate.BSpline.design_matrix(np.clip(t, t[0], t[0] + count * h), knots, 3)
+    nb = basis.shape[1]
     carriers, weights = [], []
     for m in orders:
-        if m == 0:
-            carriers.append(np.ones(n)), weights.append(1.0)
-        else:
-            carriers += [np.cos(m * phi), np.sin(m * phi)]
-            weights += [0.5, 0.5]
+        carriers += [np.ones(n)] if m == 0 else [np.cos(m * phi), np.sin(m * phi)]
+        weights += [1.0] if m == 0 else [0.5, 0.5]
     G = np.stack(carriers, axis=1)
     q = G.shape[1]
-    half = q * (p + 1) - 1
-    ab = np.zeros((half + 1, n * q))              # upper band storage, ab[half + i - j, j]
-    for i in range(q):
-        for j in range(i, q):
-            ab[half + i - j, j::q] += G[:, i] * G[:, j]
-    centre = bandwidth[p // 2: p // 2 + n - p]
-    eps = (2.0 * np.sin(np.pi * centre * ts)) ** (2 * p)
+    rows = basis.tocsr()
+    cols = (rows.indices.reshape(n, 4)[:, :, None] * q + np.arange(q)).reshape(-1)
+    vals = (rows.data.reshape(n, 4)[:, :, None] * G[:, None, :]).reshape(-1)
+    design = sparse.csr_matrix((vals, cols, np.arange(0, n * 4 * q + 1, 4 * q)),
+                               shape=(n, nb * q))
+    half = 4 * q - 1
+    ab = _banded(design.T @ design, half)
+    centre = np.interp(t[0] + h * (np.arange(nb - p) + p / 2.0 - 1.0), t, bandwidth)
+    theta = 2 * np.pi * centre * h
+    level = (np.sqrt(2.0) - 1.0) * _gram_symbol(theta) * (h / ts) / (2 * np.sin(theta / 2)) ** (2 * p)
     diff = np.array([(-1.0) ** (p - k) * comb(p, k) for k in range(p + 1)])
     for i, w in enumerate(weights):
-        r2 = w * (np.sqrt(2.0) - 1.0) / eps
         for s in range(p + 1):
-            band = np.zeros(n - s)
+            band = np.zeros(nb - s)
             for k in range(p + 1 - s):
-                band[k:k + n - p] += r2 * diff[k] * diff[k + s]
+                band[k:k + nb - p] += w * level * diff[k] * diff[k + s]
             ab[half - s * q, s * q + i::q] += band
-    sol = linalg.solveh_banded(ab, (G * x[:, None]).reshape(-1), check_finite=False)
-    return sol.reshape(n, q), G
+    coef = linalg.solveh_banded(ab, design.T @ x, check_finite=False)
+    return rows, coef.reshape(nb, q), G
 
 
 def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float | None = None,
@@ -212,12 +247,14 @@ def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float |
         tracked pass to the residual (and, within the bandwidth of a tracked order's
         frequency, into its envelope).
     bandwidth_hz : float, optional
-        Half-power bandwidth of every envelope [Hz], up to a quarter of the sample rate.
+        Half-power bandwidth of every envelope [Hz], up to the sample rate / 128.
     bandwidth_per_rev : float, optional
         Half-power bandwidth as a fraction of the instantaneous rotation frequency (0 to
         0.5; 0.1 follows changes over about ten revolutions).
     filter_order : int
-        Order of the penalised difference (1 to 3; 2 leaves a linear trend unbiased).
+        Order p of the penalised difference (1 to 3): the envelope's response falls as
+        f^(-2p) above the bandwidth; 2 (default) leaves a linear trend unbiased, 1 lets
+        neighbouring orders' envelopes overlap at the percent level.
 
     Returns
     -------
@@ -241,10 +278,11 @@ def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float |
                                  "is too large for one solve",
                                  f"samples x envelope components <= {VKF_MAX_UNKNOWNS}; "
                                  "decimate or split the record")
-    speed = np.gradient(ph, tt) / (2 * np.pi)
+    speed = np.gradient(ph, tt, edge_order=2) / (2 * np.pi)
     bw = _vkf_bandwidth(speed, ts, bandwidth_hz, bandwidth_per_rev)
     with threadpool_limits(1, user_api="blas"):
-        sol, G = _vkf_solve(x, ph, ks, bw, ts, filter_order)
+        basis, coef, G = _vkf_solve(x, ph, tt, ks, bw, filter_order)
+    sol = np.asarray(basis @ coef)
     env, j = [], 0
     for k in ks:
         if k == 0:
