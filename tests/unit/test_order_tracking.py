@@ -214,7 +214,8 @@ def test_an_amplitude_that_is_no_function_of_the_speed_over_a_full_heartbeat():
 
 
 @pytest.mark.parametrize("call, message", [
-    (lambda x, p: order_amplitudes(x, p, [-1]), r"^orders: \[-1\] holds -1; allowed: integers >= 0$"),
+    (lambda x, p: order_amplitudes(x, p, [-1]),
+     r"^orders: \[-1\] holds -1; allowed: integers >= 0$"),
     (lambda x, p: order_amplitudes(x, p[:-1], [1]), r"^phi: '\d+ samples' differs"),
     (lambda x, p: order_amplitudes(x, p, [1], window=(p[0], p[0] + 3.0)),
      r"^window: '0\.477 revolutions' is too short"),

@@ -73,7 +73,8 @@ def test_pure_noise_is_at_the_measurement_floor():
         assert all(r.verdict == "measurement floor" for r in v.values()), stated
         # the floor of a 2.5 s window: a few times the noise's amplitude 2 sigma / sqrt(n)
         floors = [r.floor for r in v.values()]
-        assert 2 * SIGMA / math.sqrt(t.size) < min(floors) and max(floors) < 20 * SIGMA / math.sqrt(t.size)
+        noise = 2 * SIGMA / math.sqrt(t.size)
+        assert noise < min(floors) and max(floors) < 10 * noise
 
 
 def test_rounding_level_content_is_at_the_numerical_floor():

@@ -87,11 +87,14 @@ def test_window_rms_of_the_track_agrees_with_the_window_fit():
 
 
 @pytest.mark.parametrize("kwargs, message", [
-    ({"bandwidth_hz": 5.0, "bandwidth_per_rev": 0.1}, r"^bandwidth: \(5\.0, 0\.1\) must be given once"),
+    ({"bandwidth_hz": 5.0, "bandwidth_per_rev": 0.1},
+     r"^bandwidth: \(5\.0, 0\.1\) must be given once"),
     ({}, r"^bandwidth: \(None, None\) must be given once"),
-    ({"bandwidth_hz": 100.0}, r"^bandwidth_hz: 100\.0 is out of range; allowed: 0 < bandwidth_hz <= 78\.125 Hz"),
+    ({"bandwidth_hz": 100.0},
+     r"^bandwidth_hz: 100\.0 is out of range; allowed: 0 < bandwidth_hz <= 78\.125 Hz"),
     ({"bandwidth_per_rev": 0.8}, r"^bandwidth_per_rev: 0\.8 is out of range"),
-    ({"bandwidth_hz": 5.0, "filter_order": 4}, r"^filter_order: 4 is out of range; allowed: 1, 2 or 3$"),
+    ({"bandwidth_hz": 5.0, "filter_order": 4},
+     r"^filter_order: 4 is out of range; allowed: 1, 2 or 3$"),
 ])
 def test_bad_options_are_one_line(kwargs, message):
     t, f, phi = heartbeat(0.0, 0.1)

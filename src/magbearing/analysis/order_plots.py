@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.figure import Figure
 
-from magbearing.analysis.order_tracking import OrderTrackingError, _readonly, _vector
-from magbearing.analysis.vold_kalman import OrderTrack, _uniform_step
+from magbearing.analysis.order_input import (OrderTrackingError, as_samples, readonly,
+                                             uniform_step)
+from magbearing.analysis.vold_kalman import OrderTrack
 
 SPEED_UNITS = {"Hz": 1.0, "rpm": 60.0}
 """Speed axis units: factor from the rotation frequency in Hz."""
@@ -22,7 +23,8 @@ SPEED_UNITS = {"Hz": 1.0, "rpm": 60.0}
 
 def _speed_factor(speed_unit: str) -> float:
     if speed_unit not in SPEED_UNITS:
-        raise OrderTrackingError("speed_unit", speed_unit, "is not known", f"one of {list(SPEED_UNITS)}")
+        raise OrderTrackingError("speed_unit", speed_unit, "is not known",
+                                 f"one of {list(SPEED_UNITS)}")
     return SPEED_UNITS[speed_unit]
 
 
@@ -30,7 +32,8 @@ def _tracked(track: OrderTrack, orders) -> list[int]:
     chosen = list(track.orders) if orders is None else [int(k) for k in orders]
     missing = [k for k in chosen if k not in track.orders]
     if missing:
-        raise OrderTrackingError("orders", missing, "are not tracked", f"some of {list(track.orders)}")
+        raise OrderTrackingError("orders", missing, "are not tracked",
+                                 f"some of {list(track.orders)}")
     return chosen
 
 
@@ -162,10 +165,10 @@ def speed_cascade(signal, phi, t, *, frame_revolutions: float = 8.0, overlap: fl
     -------
     SpeedCascade
     """
-    x = _vector("signal", signal)
-    ph = _vector("phi", phi, x.size)
-    tt = _vector("t", t, x.size)
-    ts = _uniform_step(tt)
+    x = as_samples("signal", signal)
+    ph = as_samples("phi", phi, x.size)
+    tt = as_samples("t", t, x.size)
+    ts = uniform_step(tt)
     if not (np.isfinite(frame_revolutions) and frame_revolutions >= 2):
         raise OrderTrackingError("frame_revolutions", frame_revolutions, "is out of range",
                                  "a number >= 2")
@@ -186,9 +189,9 @@ def speed_cascade(signal, phi, t, *, frame_revolutions: float = 8.0, overlap: fl
     frames = np.stack([x[s:s + length] for s in starts])
     frames = frames - frames.mean(axis=1, keepdims=True)
     amp = np.abs(np.fft.rfft(frames * window, axis=1)) * 2.0 / window.sum()
-    return SpeedCascade(t=_readonly(tt[starts + length // 2]),
-                        speed_hz=_readonly([speed[s:s + length].mean() for s in starts]),
-                        frequency_hz=_readonly(freq[keep]), amplitude=_readonly(amp[:, keep]))
+    return SpeedCascade(t=readonly(tt[starts + length // 2]),
+                        speed_hz=readonly([speed[s:s + length].mean() for s in starts]),
+                        frequency_hz=readonly(freq[keep]), amplitude=readonly(amp[:, keep]))
 
 
 def plot_speed_cascade(cascade: SpeedCascade, *, orders=(1, 2, 3, 4), unit: str = "m",

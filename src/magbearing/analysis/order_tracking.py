@@ -46,19 +46,12 @@ from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
-from numpy.polynomial import legendre
-from scipy import linalg, stats
+from scipy import stats
 
-DEGREE_MAX = 24
-"""Highest Legendre degree of an envelope over a window."""
-MIN_TOLERANCE = 1e-3
-"""A new envelope column whose part not explained by the chosen columns is below this
-fraction of its norm is collinear with them and refused."""
-TIE_FRACTION = 0.9
-"""Envelope degrees that lower the residual by this fraction of what the best one (per
-coefficient) does, or more, go to the order of the largest amplitude."""
-DEGREE_SIGNIFICANCE = 1e-3
-"""A higher envelope degree is taken when it lowers the residual at this significance."""
+from magbearing.analysis.envelope_fit import (DEGREE_MAX, EnvelopeFit, fit_envelopes,
+                                              order_numbers)
+from magbearing.analysis.order_input import OrderTrackingError, as_orders, as_samples
+
 SEARCH_FALSE_ALARM = 1e-3
 """False-alarm probability at which an integer order found in the residual joins the model."""
 SEARCH_MIN_RELATIVE = 1e-9
@@ -72,57 +65,6 @@ MIN_PROBES = 32
 """Probes of the residual's spectrum (between the orders) that set the local noise level."""
 MIN_REVOLUTIONS = 1.0
 """Shortest window [revolutions]."""
-
-
-class OrderTrackingError(ValueError):
-    """Bad input to order tracking: one line naming the field, the value and what is allowed."""
-
-    def __init__(self, field: str, value, reason: str, allowed: str) -> None:
-        self.field, self.value = field, value
-        super().__init__(f"{field}: {value!r} {reason}; allowed: {allowed}")
-
-
-def _vector(name: str, value, size: int | None = None) -> np.ndarray:
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim != 1:
-        raise OrderTrackingError(name, f"shape {arr.shape}", "is not one-dimensional",
-                                 "a 1-D array of samples")
-    if size is not None and arr.size != size:
-        raise OrderTrackingError(name, f"{arr.size} samples", f"differs from the signal's {size}",
-                                 "as many samples as the signal")
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.nonzero(~np.isfinite(arr))[0][0])
-        raise OrderTrackingError(f"{name}[{bad}]", float(arr[bad]), "is not finite",
-                                 "finite numbers")
-    return arr
-
-
-def _orders(name: str, orders: Iterable[int]) -> tuple[int, ...]:
-    try:
-        raw = list(orders)
-    except TypeError:
-        raise OrderTrackingError(name, orders, "is not a list", "a list of integers >= 0") from None
-    out = []
-    for k in raw:
-        if isinstance(k, bool) or not float(k) == int(k) or int(k) < 0:
-            raise OrderTrackingError(name, raw, f"holds {k!r}", "integers >= 0")
-        out.append(int(k))
-    if not out:
-        raise OrderTrackingError(name, raw, "is empty", "at least one order")
-    return tuple(sorted(set(out)))
-
-
-def _positive(name: str, value, allowed: str = "a number > 0") -> float:
-    v = float(value)
-    if not (np.isfinite(v) and v > 0):
-        raise OrderTrackingError(name, value, "is out of range", allowed)
-    return v
-
-
-def _readonly(arr: np.ndarray) -> np.ndarray:
-    arr = np.array(arr)
-    arr.setflags(write=False)
-    return arr
 
 
 # --------------------------------------------------------------------------- window fit
@@ -167,9 +109,9 @@ class OrderAmplitudes:
     noise_dof : dict
         Order -> degrees of freedom of that noise level (2 per probe).
     model_leak : dict
-        Order -> how much the order's amplitude moves were the other orders' envelopes one
-        degree higher [signal unit] (root sum of squares over the other orders): the leak
-        the envelope model leaves uncertain.
+        Order -> how much the order's amplitude moves were another order's envelope one
+        degree higher, beyond what the noise alone moves it (root sum of squares over the
+        other orders) [signal unit]: the leak the envelope model leaves uncertain.
     residual_rms : float
         RMS of the fit's residual over the window [signal unit].
     subwindows : int
@@ -197,228 +139,6 @@ class OrderAmplitudes:
     subwindows: int
 
 
-@dataclass(frozen=True)
-class _Fit:
-    model: tuple[int, ...]
-    degree: dict               # order -> Legendre degree of its envelope
-    columns: dict              # order -> indices into coef, by degree (cos, sin per degree)
-    coef: np.ndarray
-    cov: np.ndarray            # (X^T X)^-1 of the chosen columns
-    residual: np.ndarray
-    condition: float
-    shifts: dict               # order -> coefficient change were its envelope a degree higher
-
-
-def _design(u: np.ndarray, phi: np.ndarray, model: tuple[int, ...], degree: int):
-    """Columns of every order up to ``degree``, and (order, degree) -> column indices."""
-    basis = legendre.legvander(u, degree)
-    blocks, where, j = [], {}, 0
-    for d in range(degree + 1):
-        for m in model:
-            car = [np.ones_like(phi)] if m == 0 else [np.cos(m * phi), np.sin(m * phi)]
-            blocks += [basis[:, d] * c for c in car]
-            where[(m, d)] = list(range(j, j + len(car)))
-            j += len(car)
-    return np.stack(blocks, axis=1), where
-
-
-def _fit(x: np.ndarray, u: np.ndarray, phi: np.ndarray, model: tuple[int, ...],
-         max_degree: int, revolutions: float) -> _Fit:
-    """Joint fit, each order's envelope degree chosen by the data (module docstring)."""
-    q = sum(1 if m == 0 else 2 for m in model)
-    cap = int(min(max_degree, DEGREE_MAX, max(2, np.ceil(2 * revolutions)),
-                  max(0, (x.size - 8) // q - 1)))
-    X, where = _design(u, phi, model, cap)
-    P = X.shape[1]
-    aug = linalg.qr(np.column_stack([X, x]), mode="r")[0]    # R of [X | x]: R, Q^T x, rest
-    Rf, z = aug[:P, :P], aug[:P, P]
-    outside = float(aug[P, P] ** 2) if aug.shape[0] > P else 0.0
-    degree = _select_degrees(Rf, z, outside, x.size, model, cap, where)
-    degree = _prune_degrees(Rf, z, outside, x.size, model, degree, where)
-    sel = [c for m in model for d in range(degree[m] + 1) for c in where[(m, d)]]
-    Xs = X[:, sel]
-    scale = np.linalg.norm(Xs, axis=0)
-    Qs, Rs = linalg.qr(Xs / scale, mode="economic")
-    coef = linalg.solve_triangular(Rs, Qs.T @ x) / scale
-    rinv = linalg.solve_triangular(Rs, np.eye(len(sel)))
-    cov = (rinv @ rinv.T) / np.outer(scale, scale)
-    pos = {c: i for i, c in enumerate(sel)}
-    columns = {m: [pos[c] for d in range(degree[m] + 1) for c in where[(m, d)]] for m in model}
-    shifts = _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where)
-    return _Fit(model, degree, columns, coef, cov, x - Xs @ coef, float(np.linalg.cond(Rs)),
-                shifts)
-
-
-def _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where) -> dict:
-    """Order m -> the change of every coefficient were m's envelope one degree higher (in
-    the compressed problem): how much each estimate depends on where m's envelope was cut.
-    Orders at the degree cap, or whose next degree is collinear, are left out."""
-    A = Rf[:, sel]
-    resid = z - A @ coef
-    out = {}
-    for m, d in degree.items():
-        if d >= cap:
-            continue
-        Z = Rf[:, where[(m, d + 1)]]
-        AZ = A.T @ Z
-        S = Z.T @ Z - AZ.T @ cov @ AZ
-        norms = np.sqrt(np.diag(Z.T @ Z))
-        if np.min(np.linalg.eigvalsh(S / np.outer(norms, norms))) < MIN_TOLERANCE ** 2:
-            continue
-        gamma = np.linalg.solve(S, Z.T @ resid)
-        out[m] = -(cov @ (AZ @ gamma))
-    return out
-
-
-def _orthogonalize(cols: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    for _ in range(2):
-        cols = cols - basis @ (basis.T @ cols)
-    return cols
-
-
-def _select_degrees(Rf, z, outside, n, model, cap, where) -> dict:
-    """Forward selection in the compressed problem (R of the full design, Q^T x): from
-    degree 0, raise the degree of every order together while the next one or two degrees
-    lower the residual significantly (F test at ``DEGREE_SIGNIFICANCE``), then order by
-    order (the one whose next degrees lower it most per coefficient; where others lower
-    it by ``TIE_FRACTION`` of that or more, the largest order), in both stages only
-    while the new columns are not nearly collinear with the chosen ones (tolerance below
-    ``MIN_TOLERANCE``)."""
-    unit = Rf / np.linalg.norm(Rf, axis=0)
-    start = [c for m in model for c in where[(m, 0)]]
-    basis, _ = np.linalg.qr(unit[:, start])
-    resid = z - basis @ (basis.T @ z)
-    degree = {m: 0 for m in model}
-    while degree[model[0]] < cap:                 # first every order together
-        d = degree[model[0]]
-        cand = _orthogonalize(unit[:, [c for k in range(d + 1, min(cap, d + 2) + 1)
-                                       for m in model for c in where[(m, k)]]], basis)
-        option = _next_degrees(cand, len(start), resid, outside, n, basis.shape[1])
-        if not option or option[0] <= 0:
-            break
-        q, _ = np.linalg.qr(_orthogonalize(cand[:, :option[1] * len(start)], basis))
-        basis = np.hstack([basis, q])
-        resid = resid - q @ (q.T @ resid)
-        degree = {m: d + option[1] for m in model}
-
-    def candidate(m):
-        cols = [c for d in range(degree[m] + 1, min(cap, degree[m] + 2) + 1) for c in where[(m, d)]]
-        return _orthogonalize(unit[:, cols], basis) if cols else None
-
-    size = _start_amplitudes(Rf, z, model, where)
-    pending = {m: candidate(m) for m in sorted(model, key=lambda m: -size[m])}
-    while True:
-        options = {}
-        for m, cand in list(pending.items()):
-            option = _next_degrees(cand, len(where[(m, 0)]), resid, outside, n, basis.shape[1])
-            if option is None:
-                del pending[m]
-            elif option[0] > 0:
-                options[m] = option
-        if not options:
-            return degree
-        best = max(options, key=lambda m: options[m][0])
-        total = {m: o[0] * o[1] * len(where[(m, 0)]) for m, o in options.items()}
-        m = max((m for m in options if total[m] >= TIE_FRACTION * total[best]),
-                key=lambda m: size[m])
-        look = options[m][1]
-        width = look * len(where[(m, 0)])
-        q, _ = np.linalg.qr(_orthogonalize(pending[m][:, :width], basis))
-        basis = np.hstack([basis, q])
-        resid = resid - q @ (q.T @ resid)
-        degree[m] += look
-        for o in pending:
-            pending[o] = pending[o] - q @ (q.T @ pending[o])
-        pending[m] = candidate(m) if degree[m] < cap else None
-        if pending[m] is None:
-            del pending[m]
-
-
-def _start_amplitudes(Rf, z, model, where) -> dict:
-    """Order -> amplitude of the constant-envelope fit (ranks the orders: an envelope misfit
-    that two orders explain about as well belongs to the larger)."""
-    start = [c for m in model for c in where[(m, 0)]]
-    coef = np.linalg.lstsq(Rf[:, start], z, rcond=None)[0]
-    out, j = {}, 0
-    for m in model:
-        w = len(where[(m, 0)])
-        out[m] = float(np.linalg.norm(coef[j:j + w]))
-        j += w
-    return out
-
-
-def _prune_degrees(Rf, z, outside, n, model, degree, where) -> dict:
-    """Backward step after the forward selection: drop an order's highest degree while its
-    removal does not raise the residual significantly (an envelope degree taken early can
-    become superfluous once a neighbour's is raised)."""
-    def rss(deg):
-        cols = [c for m in model for d in range(deg[m] + 1) for c in where[(m, d)]]
-        q, _ = np.linalg.qr(Rf[:, cols])
-        return outside + float(np.sum((z - q @ (q.T @ z)) ** 2)), len(cols)
-
-    degree = dict(degree)
-    while True:
-        full, p = rss(degree)
-        worst = None
-        for m in model:
-            if degree[m] == 0:
-                continue
-            fewer = {**degree, m: degree[m] - 1}
-            low, q = rss(fewer)
-            if not _significantly_better(low, full, p - q, n - p):
-                gain = (low - full) / (p - q)
-                if worst is None or gain < worst[0]:
-                    worst = (gain, m)
-        if worst is None:
-            return degree
-        degree[worst[1]] -= 1
-
-
-def _next_degrees(cand, width, resid, outside, n, p):
-    """(gain per coefficient, degrees added) of raising an order's envelope degree by one,
-    else by two (``cand``: their columns, orthogonal to the chosen ones), when significant;
-    gain 0 when neither is; None when no higher degree can be taken (collinear)."""
-    rss = float(resid @ resid) + outside
-    for look in (1, 2):
-        k = look * width
-        if cand is None or cand.shape[1] < k:
-            break
-        q, r = np.linalg.qr(cand[:, :k])
-        if np.min(np.abs(np.diag(r))) < MIN_TOLERANCE:
-            return None if look == 1 else (0.0, 0)
-        gain = float(np.sum((q.T @ resid) ** 2))
-        if _significantly_better(rss, rss - gain, k, n - p - k):
-            return gain / k, look
-    return 0.0, 0
-
-
-def _significantly_better(rss_low: float, rss_high: float, extra: int, dof: int) -> bool:
-    if dof <= 0 or extra <= 0:
-        return False
-    if rss_high <= 0.0:
-        return rss_low > 0.0
-    f = ((rss_low - rss_high) / extra) / (rss_high / dof)
-    return bool(stats.f.sf(f, extra, dof) < DEGREE_SIGNIFICANCE)
-
-
-def _order_numbers(fit: _Fit, order: int) -> tuple[float, float, float, float, int, float]:
-    """(amplitude, phase, statistic, noise gain, dof, model leak) of one order of a fit."""
-    idx = np.array(fit.columns[order])
-    beta = fit.coef[idx]
-    weight = np.repeat(1.0 / (2 * np.arange(fit.degree[order] + 1) + 1), 1 if order == 0 else 2)
-    amp = float(np.sqrt(np.sum(weight * beta ** 2)))
-    leak = float(np.sqrt(sum(np.sum(weight * shift[idx] ** 2)
-                             for m, shift in fit.shifts.items() if m != order)))
-    cov = fit.cov[np.ix_(idx, idx)]
-    statistic = float(beta @ np.linalg.solve(cov, beta))
-    gain = float(np.sum(weight * np.diag(cov)))
-    if order == 0:
-        phase = 0.0 if beta[0] >= 0 else float(np.pi)
-    else:
-        phase = float(np.angle(beta[0] - 1j * beta[1]))
-    return amp, phase, statistic, gain, idx.size, leak
-
-
 def _residual_power(residual: np.ndarray, phi: np.ndarray, orders: np.ndarray) -> np.ndarray:
     """|sum_n r_n exp(-j o phi_n)|^2 / n at the orders o: for white noise of variance s^2
     its mean is s^2 at every o. Orders on a uniform grid are evaluated in blocks by
@@ -440,7 +160,7 @@ def _residual_power(residual: np.ndarray, phi: np.ndarray, orders: np.ndarray) -
     return out
 
 
-def _probe_grid(fit: _Fit, revolutions: float, top_order: float) -> np.ndarray:
+def _probe_grid(fit: EnvelopeFit, revolutions: float, top_order: float) -> np.ndarray:
     """A grid of orders of step 1/revolutions and the mask of those between the orders:
     clear of every integer order by the envelope's half-band around a model order, by one
     bin around the others."""
@@ -453,7 +173,7 @@ def _probe_grid(fit: _Fit, revolutions: float, top_order: float) -> np.ndarray:
     return grid, np.all(dist >= guard[None, :], axis=1)
 
 
-def _noise_levels(fit: _Fit, phi: np.ndarray, revolutions: float, nyquist: float,
+def _noise_levels(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyquist: float,
                   targets: Iterable[int]) -> dict[int, tuple[float, int]]:
     """Order -> (noise variance near it, its dof) from the residual's probes; the residual's
     variance over its dof where too few probes exist."""
@@ -474,7 +194,8 @@ def _noise_levels(fit: _Fit, phi: np.ndarray, revolutions: float, nyquist: float
     return out
 
 
-def _search_outside(fit: _Fit, phi: np.ndarray, revolutions: float, nyquist: float) -> list[int]:
+def _search_outside(fit: EnvelopeFit, phi: np.ndarray, revolutions: float,
+                    nyquist: float) -> list[int]:
     """Integer orders above the model that the residual holds above its local noise and
     above ``SEARCH_MIN_RELATIVE`` of the largest fitted order."""
     top = int(min(0.8 * nyquist, 2 * max(fit.model) + 4))
@@ -483,7 +204,7 @@ def _search_outside(fit: _Fit, phi: np.ndarray, revolutions: float, nyquist: flo
         return []
     levels = _noise_levels(fit, phi, revolutions, nyquist, cand)
     power = _residual_power(fit.residual, phi, np.array(cand, float))
-    largest = max(_order_numbers(fit, m)[0] for m in fit.model)
+    largest = max(order_numbers(fit, m)[0] for m in fit.model)
     least = phi.size * (SEARCH_MIN_RELATIVE * largest) ** 2 / 4.0   # n A^2 / 4 of order A
     found = []
     for m, pw in zip(cand, power):
@@ -494,10 +215,11 @@ def _search_outside(fit: _Fit, phi: np.ndarray, revolutions: float, nyquist: flo
 
 
 def _window_samples(signal, phi, window) -> tuple[np.ndarray, np.ndarray, float, float]:
-    x = _vector("signal", signal)
-    ph = _vector("phi", phi, x.size)
+    x = as_samples("signal", signal)
+    ph = as_samples("phi", phi, x.size)
     if x.size < 16:
-        raise OrderTrackingError("signal", f"{x.size} samples", "is too short", "at least 16 samples")
+        raise OrderTrackingError("signal", f"{x.size} samples", "is too short",
+                                 "at least 16 samples")
     if window is None:
         lo, hi = float(ph[0]), float(ph[-1])
         if not hi > lo:
@@ -551,7 +273,7 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
     """
     from threadpoolctl import threadpool_limits
 
-    asked = _orders("orders", orders)
+    asked = as_orders("orders", orders)
     if isinstance(max_degree, bool) or int(max_degree) != max_degree or max_degree < 0:
         raise OrderTrackingError("max_degree", max_degree, "is out of range", "an integer >= 0")
     x, ph, lo, hi = _window_samples(signal, phi, window)
@@ -565,7 +287,7 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
         guard = max(asked) + 1
         model = tuple(sorted(set(asked) | set(range(guard + 1 if guard < nyquist else guard))))
     else:
-        model = tuple(sorted(set(asked) | set(_orders("model_orders", model_orders))))
+        model = tuple(sorted(set(asked) | set(as_orders("model_orders", model_orders))))
         if max(model) >= nyquist:
             raise OrderTrackingError("model_orders", max(model), "is above the angular "
                                      f"Nyquist order {nyquist:.3g} of the sampling",
@@ -585,13 +307,13 @@ def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, nyquist):
     x, ph = x[sel], ph[sel]
     revs = (hi - lo) / (2 * np.pi)
     u = 2.0 * (ph - lo) / (hi - lo) - 1.0
-    fit = _fit(x, u, ph, model, max_degree, revs)
+    fit = fit_envelopes(x, u, ph, model, max_degree, revs)
     for _ in range(SEARCH_ROUNDS if search else 0):
         extra = _search_outside(fit, ph, revs, nyquist)
         if not extra:
             break
-        fit = _fit(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), max_degree, revs)
-    return (fit, {k: _order_numbers(fit, k) for k in asked},
+        fit = fit_envelopes(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), max_degree, revs)
+    return (fit, {k: order_numbers(fit, k) for k in asked},
             _noise_levels(fit, ph, revs, nyquist, asked))
 
 

@@ -41,14 +41,16 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from scipy import stats
 
-from magbearing.analysis.order_tracking import (OrderAmplitudes, OrderTrackingError,
-                                                _orders, _vector, order_amplitudes)
+from magbearing.analysis.order_input import OrderTrackingError, as_orders, as_samples
+from magbearing.analysis.order_tracking import OrderAmplitudes, order_amplitudes
 
 FALSE_ALARM = 1e-3
 """Default probability that the detection test calls an absent order present."""
-LEAK_MARGIN = 3.0
+LEAK_MARGIN = 10.0
 """A present order stands this many times above its envelope model's leak
-(``OrderAmplitudes.model_leak``)."""
+(``OrderAmplitudes.model_leak``): in a window of 2 revolutions next to an order varying by
+7 % per revolution the actual leak was 3 times the estimate, so an order 20 dB above the
+estimate is within 3 dB."""
 MIN_BLOCKS = 6
 """Blocks (above the noise) the decay test needs."""
 BLOCK_REVOLUTIONS = 4.0
@@ -155,7 +157,8 @@ def detect_orders(amplitudes: OrderAmplitudes, *, false_alarm: float = FALSE_ALA
         Order -> ``OrderDetection``.
     """
     pfa = _probability("false_alarm", false_alarm)
-    stated = _non_negative("noise_std", noise_std) ** 2 + _non_negative("adc_step", adc_step) ** 2 / 12
+    stated = (_non_negative("noise_std", noise_std) ** 2
+              + _non_negative("adc_step", adc_step) ** 2 / 12)
     out = {}
     for k in amplitudes.orders:
         nu, ss, gain = amplitudes.dof[k], amplitudes.statistic[k], amplitudes.noise_gain[k]
@@ -225,7 +228,8 @@ class OrderAttenuation:
 
 
 def attenuation_db(reference: dict[int, OrderDetection], run: dict[int, OrderDetection], *,
-                   angle_tolerance_rev: float = ANGLE_TOLERANCE_REV) -> dict[int, OrderAttenuation]:
+                   angle_tolerance_rev: float = ANGLE_TOLERANCE_REV
+                   ) -> dict[int, OrderAttenuation]:
     """Attenuation per order: the reference run's amplitude over this run's, over the same
     angle window; null with the floors beside it where the order is absent in either run.
 
@@ -500,10 +504,10 @@ def order_verdicts(signal, phi, t, orders, *, window=None, noise_std: float = 0.
     dict
         Order -> ``OrderVerdict``.
     """
-    x = _vector("signal", signal)
-    ph = _vector("phi", phi, x.size)
-    tt = _vector("t", t, x.size)
-    asked = _orders("orders", orders)
+    x = as_samples("signal", signal)
+    ph = as_samples("phi", phi, x.size)
+    tt = as_samples("t", t, x.size)
+    asked = as_orders("orders", orders)
     floor = _non_negative("numerical_floor", numerical_floor)
     block = float(block_revolutions)
     if not (math.isfinite(block) and block >= 2.0):

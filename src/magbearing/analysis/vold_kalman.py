@@ -34,8 +34,8 @@ import numpy as np
 from scipy import interpolate, linalg, sparse
 from scipy.special import comb
 
-from magbearing.analysis.order_tracking import (OrderTrackingError, _orders, _positive,
-                                                _readonly, _vector)
+from magbearing.analysis.order_input import (OrderTrackingError, as_orders, as_samples,
+                                             positive, readonly, uniform_step)
 
 MAX_BANDWIDTH_DIVISOR = 2 * 64
 """The bandwidth is at most the sample rate over this (two samples per knot)."""
@@ -87,7 +87,8 @@ class OrderTrack:
 
     def _row(self, order: int) -> np.ndarray:
         if order not in self.orders:
-            raise OrderTrackingError("order", order, "is not tracked", f"one of {list(self.orders)}")
+            raise OrderTrackingError("order", order, "is not tracked",
+                                     f"one of {list(self.orders)}")
         return self.envelopes[self.orders.index(order)]
 
     def amplitude(self, order: int) -> np.ndarray:
@@ -142,15 +143,6 @@ class OrderTrack:
         return float(np.sqrt(np.trapezoid(a2, ph) / (ph[-1] - ph[0])))
 
 
-def _uniform_step(t: np.ndarray) -> float:
-    dt = np.diff(t)
-    ts = float(np.median(dt)) if dt.size else 0.0
-    if not ts > 0 or np.max(np.abs(dt - ts)) > 1e-6 * ts:
-        raise OrderTrackingError("t", f"steps {dt.min():.6g} .. {dt.max():.6g} s",
-                                 "are not uniform", "equally spaced increasing sample times")
-    return ts
-
-
 def _vkf_bandwidth(speed_hz, ts, bandwidth_hz, bandwidth_per_rev) -> np.ndarray:
     if (bandwidth_hz is None) == (bandwidth_per_rev is None):
         raise OrderTrackingError("bandwidth", (bandwidth_hz, bandwidth_per_rev),
@@ -158,13 +150,13 @@ def _vkf_bandwidth(speed_hz, ts, bandwidth_hz, bandwidth_per_rev) -> np.ndarray:
     fs = 1.0 / ts
     if bandwidth_hz is not None:
         top = fs / MAX_BANDWIDTH_DIVISOR
-        bw = _positive("bandwidth_hz", bandwidth_hz, f"0 < bandwidth_hz <= {top:g} Hz")
+        bw = positive("bandwidth_hz", bandwidth_hz, f"0 < bandwidth_hz <= {top:g} Hz")
         if bw > top:
             raise OrderTrackingError("bandwidth_hz", bandwidth_hz, "is out of range",
                                      f"0 < bandwidth_hz <= {top:g} Hz (the sample rate / "
                                      f"{MAX_BANDWIDTH_DIVISOR})")
         return np.full(speed_hz.size, bw)
-    beta = _positive("bandwidth_per_rev", bandwidth_per_rev, "0 < bandwidth_per_rev <= 0.5")
+    beta = positive("bandwidth_per_rev", bandwidth_per_rev, "0 < bandwidth_per_rev <= 0.5")
     if beta > 0.5:
         raise OrderTrackingError("bandwidth_per_rev", bandwidth_per_rev, "is out of range",
                                  "0 < bandwidth_per_rev <= 0.5 (half the order spacing)")
@@ -213,7 +205,8 @@ def _vkf_solve(x, phi, t, orders, bandwidth, p):
     ab = _banded(design.T @ design, half)
     centre = np.interp(t[0] + h * (np.arange(nb - p) + p / 2.0 - 1.0), t, bandwidth)
     theta = 2 * np.pi * centre * h
-    level = (np.sqrt(2.0) - 1.0) * _gram_symbol(theta) * (h / ts) / (2 * np.sin(theta / 2)) ** (2 * p)
+    level = ((np.sqrt(2.0) - 1.0) * _gram_symbol(theta) * (h / ts)
+             / (2 * np.sin(theta / 2)) ** (2 * p))
     diff = np.array([(-1.0) ** (p - k) * comb(p, k) for k in range(p + 1)])
     for i, w in enumerate(weights):
         for s in range(p + 1):
@@ -262,16 +255,16 @@ def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float |
     """
     from threadpoolctl import threadpool_limits
 
-    x = _vector("signal", signal)
-    ph = _vector("phi", phi, x.size)
-    tt = _vector("t", t, x.size)
-    ks = _orders("orders", orders)
+    x = as_samples("signal", signal)
+    ph = as_samples("phi", phi, x.size)
+    tt = as_samples("t", t, x.size)
+    ks = as_orders("orders", orders)
     if isinstance(filter_order, bool) or filter_order not in (1, 2, 3):
         raise OrderTrackingError("filter_order", filter_order, "is out of range", "1, 2 or 3")
     if x.size < 4 * (filter_order + 1):
         raise OrderTrackingError("signal", f"{x.size} samples", "is too short",
                                  f"at least {4 * (filter_order + 1)} samples")
-    ts = _uniform_step(tt)
+    ts = uniform_step(tt)
     unknowns = x.size * sum(1 if k == 0 else 2 for k in ks)
     if unknowns > VKF_MAX_UNKNOWNS:
         raise OrderTrackingError("signal", f"{x.size} samples x {len(ks)} orders",
@@ -292,6 +285,6 @@ def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float |
             env.append(sol[:, j] - 1j * sol[:, j + 1])
             j += 2
     residual = x - np.sum(G * sol, axis=1)
-    return OrderTrack(t=_readonly(tt), phi=_readonly(ph), speed_hz=_readonly(speed), orders=ks,
-                      envelopes=_readonly(np.array(env)), bandwidth_hz=_readonly(bw),
-                      filter_order=int(filter_order), residual=_readonly(residual))
+    return OrderTrack(t=readonly(tt), phi=readonly(ph), speed_hz=readonly(speed), orders=ks,
+                      envelopes=readonly(np.array(env)), bandwidth_hz=readonly(bw),
+                      filter_order=int(filter_order), residual=readonly(residual))
