@@ -12,7 +12,7 @@ import pytest
 from order_signals import adc, angle_rms, heartbeat, window_of
 
 from magbearing.analysis.order_tracking import OrderTrackingError, order_amplitudes
-from magbearing.analysis.order_verdicts import attenuation_db, detect_orders
+from magbearing.analysis.order_decisions import attenuation_db, detect_orders
 from magbearing.analysis.spectrum import angle_locked_amplitudes
 
 AMP_RTOL = 0.01             # every present order within 1 % (0.09 dB) at 40 dB SNR
@@ -22,6 +22,7 @@ SNR_DB = 40.0
 LEAK_CASE_DB = 3.0          # the {1, 3} case: within 3 dB of the leakage-free estimate
 LEVEL_DB = 0.1              # an order that is not cancelled reported at its level
 ATTENUATION_ATOL_DB = 0.1
+FLOOR_SLACK = 0.3          # the floor maps the test's threshold to an amplitude to ~30 %
 WINDOWS_REV = [2.0, 3.4, 10.0, 40.0]
 STARTS_S = [0.2, 0.41, 0.62]   # the heartbeat at its top, falling steepest, at its bottom
 
@@ -135,6 +136,8 @@ def test_false_alarm_rate_and_noise_amplitude_match_the_stated_numbers():
         alarms = sum(d.p_value < pfa for d in det)
         assert abs(alarms - n * pfa) < bound, (stated, alarms)
         assert sum(d.detected for d in det) <= alarms          # the leak margin only refuses
+        above = sum(d.amplitude > d.floor for d in det)          # the floor is the threshold
+        assert abs(above - n * pfa) < bound + FLOOR_SLACK * n * pfa, (stated, above)
     mean_square = np.mean([f.amplitude[k] ** 2 for f in fits for k in f.orders])
     predicted = np.mean([f.noise_gain[k] for f in fits for k in f.orders])
     assert mean_square == pytest.approx(predicted, rel=0.15)

@@ -12,7 +12,7 @@ import pytest
 from order_signals import angle_rms, heartbeat, window_of
 
 from magbearing.analysis.order_tracking import OrderTrackingError
-from magbearing.analysis.order_verdicts import MIN_DECAY_DB, order_verdicts
+from magbearing.analysis.order_decisions import MIN_DECAY_DB, order_verdicts
 
 LEVEL_RTOL = 0.01           # the level of a persistent order
 RATE_RTOL = 0.02            # the decay rate of a converging order

@@ -35,8 +35,9 @@ class EnvelopeFit:
     """One window's fit: model orders, each order's Legendre degree and coefficient
     indices (cos and sin per degree; one per degree for order 0), coefficients [signal
     unit], their covariance for unit noise variance ((X^T X)^-1), the residual [signal
-    unit], the condition number, and each order's coefficient shift were its envelope a
-    degree higher."""
+    unit], the condition number, the residual variance [signal unit^2], and each order's
+    coefficient shift were its envelope a degree higher (with that shift's covariance for
+    unit noise)."""
 
     model: tuple[int, ...]
     degree: dict               # order -> Legendre degree of its envelope
@@ -45,6 +46,7 @@ class EnvelopeFit:
     cov: np.ndarray            # (X^T X)^-1 of the chosen columns
     residual: np.ndarray
     condition: float
+    variance: float            # residual variance over its dof [signal unit^2]
     shifts: dict               # order -> coefficient change were its envelope a degree higher
 
 
@@ -100,13 +102,14 @@ def fit_envelopes(x: np.ndarray, u: np.ndarray, phi: np.ndarray, model: tuple[in
     residual = x - Xs @ coef
     shifts = _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where,
                                  float(residual @ residual), x.size)
+    dof = max(1, x.size - len(sel))
     return EnvelopeFit(model, degree, columns, coef, cov, residual, float(np.linalg.cond(Rs)),
-                       shifts)
+                       float(residual @ residual) / dof, shifts)
 
 
 def _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where, rss, n) -> dict:
     """Order m -> (the change of every coefficient were m's envelope one degree higher, the
-    covariance that change would have from white noise at the residual's variance alone),
+    covariance that change would have from white noise of unit variance alone),
     in the compressed problem: how much each estimate depends on where m's envelope was
     cut. Orders at the degree cap, or whose next degree is collinear, are left out."""
     A = Rf[:, sel]
@@ -124,7 +127,7 @@ def _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where, rss, n) -> di
             continue
         gamma = np.linalg.solve(S, Z.T @ resid)
         lever = cov @ AZ
-        out[m] = (-(lever @ gamma), (rss / dof) * (lever @ np.linalg.solve(S, lever.T)))
+        out[m] = (-(lever @ gamma), lever @ np.linalg.solve(S, lever.T))
     return out
 
 
@@ -273,18 +276,23 @@ def order_numbers(fit: EnvelopeFit, order: int) -> tuple[float, float, float, fl
     tuple
         (amplitude: angle RMS of the envelope [signal unit], phase of its mean [rad],
         statistic: the order's share of the sum of squares [signal unit^2], noise gain:
-        mean squared amplitude for unit white noise, dof: coefficients, model leak: the
-        amplitude's shift were the other orders' envelopes a degree higher, beyond what
-        the noise alone would shift it, root sum of squares [signal unit])
+        mean squared amplitude for unit white noise, dof: coefficients, richer noise gain:
+        the noise gain were the other orders' envelopes a degree higher (each adding its
+        part), model leak: the amplitude's shift were they a degree higher, beyond what the
+        noise alone would shift it, root sum of squares [signal unit])
     """
     idx = np.array(fit.columns[order])
     beta = fit.coef[idx]
     weight = np.repeat(1.0 / (2 * np.arange(fit.degree[order] + 1) + 1), 1 if order == 0 else 2)
     amp = float(np.sqrt(np.sum(weight * beta ** 2)))
-    # each other order's shift, less what noise alone would move it by (squared amplitudes)
-    leak = float(np.sqrt(sum(max(0.0, float(np.sum(weight * shift[idx] ** 2))
-                                 - float(np.sum(weight * np.diag(var)[idx])))
-                             for m, (shift, var) in fit.shifts.items() if m != order)))
+    # each other order's next degree: the noise gain of the estimate in the model one degree
+    # richer there, and the shift of the estimate beyond what that noise alone moves it
+    extra, leak2 = 0.0, 0.0
+    for m, (shift, unit) in fit.shifts.items():
+        if m != order:
+            noise = float(np.sum(weight * np.diag(unit)[idx]))
+            extra += noise
+            leak2 += max(0.0, float(np.sum(weight * shift[idx] ** 2)) - fit.variance * noise)
     cov = fit.cov[np.ix_(idx, idx)]
     statistic = float(beta @ np.linalg.solve(cov, beta))
     gain = float(np.sum(weight * np.diag(cov)))
@@ -292,4 +300,4 @@ def order_numbers(fit: EnvelopeFit, order: int) -> tuple[float, float, float, fl
         phase = 0.0 if beta[0] >= 0 else float(np.pi)
     else:
         phase = float(np.angle(beta[0] - 1j * beta[1]))
-    return amp, phase, statistic, gain, idx.size, leak
+    return amp, phase, statistic, gain, idx.size, gain + extra, float(np.sqrt(leak2))

@@ -8,33 +8,34 @@ Two estimators, each where it serves:
   the window, of every model order k (the asked ones, all integer orders from 0 to one
   above the highest asked, and any further integer order found in the residual) as
   ``Re(c_k(u) exp(j k phi))``, each complex envelope ``c_k`` a Legendre polynomial in the
-  normalised angle u of the window (-1 to 1). The degrees of the envelopes are raised, first all together, then
-  order by order, where the next one or two degrees lower the residual significantly (F
-  test), and not where the new columns are nearly collinear with the chosen ones
-  (``MIN_TOLERANCE``); a backward step then drops a degree whose removal is not
-  significant. The amplitude is the RMS of ``|c_k|`` over the window's angle,
-  ``sqrt((1/2) * integral |c_k(u)|^2 du)``, exact from the Legendre coefficients.
-- ``track_orders``: the envelope of each order against time, for plots and for following an
-  order through a run-up: a Vold-Kalman order-tracking filter (second generation: a joint
-  least-squares problem over the whole record, data term plus ``r^2`` times the squared
-  p-th difference of each envelope), with its half-power bandwidth stated in Hz or per
-  revolution.
+  normalised angle u of the window (-1 to 1), its degree chosen by the data
+  (``analysis.envelope_fit``). The amplitude is the RMS of ``|c_k|`` over the window's
+  angle, ``sqrt((1/2) * integral |c_k(u)|^2 du)``, exact from the Legendre coefficients.
+  The noise level near each order comes from the residual's spectrum between the orders.
+- ``track_orders`` (``analysis.vold_kalman``): the envelope of each order against time, for
+  plots and for following an order through a run-up: a Vold-Kalman order-tracking filter
+  with its half-power bandwidth stated in Hz or per revolution.
 
-Why not one method for both (``scripts/order_tracking_table.py``, table in
-``docs/order-tracking.md``). The hard case is a large order whose amplitude follows the
-speed next to orders the controller has cancelled to 1e-5 of it, over a short window (the
-internal model on {1, 3} against {1, 2, 3} under the heartbeat speed, 50 +- 7 Hz at 1.2 Hz,
-3.4 revolutions). Over that window the constant-amplitude fit (and the old speed-polynomial
-envelope, whose degree is 0 there) reports harmonics 1 and 3 about 30 dB high: the large
-order's modulation leaks. Computed order tracking (resampling at equal angle steps, then an
-FFT over whole revolutions) has the same leak, a window taper does not remove it at 1e-5,
-and per-revolution estimates have one order of resolution. The Vold-Kalman filter does not
-leak (its envelopes are band-limited far below the order spacing) but its envelope near a
-time t is a weighted mean over about 1/bandwidth around t, so its numbers over a short
-window use samples outside the window and its noise statistics are those of a smoother. The
-window fit uses exactly the window's samples, its noise propagates in closed form (the
-detection test's floor), and with the envelope degree chosen by the data it meets the
-leakage-free reference within a fraction of a dB from 2 to 40 revolutions.
+Why these two, and which for what (numbers from ``scripts/order_tracking_table.py``, tables
+in ``docs/order-tracking.md``). The hard case is a large order whose amplitude follows the
+speed next to orders the controller has cancelled to 1e-5 of it, over a short window: the
+internal model on {1, 3} against {1, 2, 3} under the heartbeat speed (50 +- 7 Hz at
+1.2 Hz), 3.4 revolutions where the speed falls steepest. Against a least-squares fit with
+the true amplitude laws, harmonics 1 / 3 come out +41 / +47 dB with the speed-polynomial
+envelope (degree 0 below 4 revolutions), +49 / +62 dB by computed order tracking
+(resampling at equal angle steps, FFT over the whole revolutions), +34 / +43 dB with a
+Hann taper: the large order's modulation leaks. The window fit gives +0.17 / +0.43 dB
+(+0.01 / +0.03 at 2.5 revolutions; at 2 revolutions it would read +9 / +4 dB and its leak
+margin calls both absent instead), the Vold-Kalman window RMS 0.00 / 0.00 dB from 2
+revolutions on. The Vold-Kalman filter is exact there because its envelope over the window
+draws on about 1/bandwidth of samples around it (0.2 s, ten revolutions at 5 Hz): right
+inside a long steady stretch, wrong where a window starts at a switch of the disturbances
+or the end of a transient, and without closed-form noise statistics. The window fit uses
+exactly the window's samples and its noise propagates in closed form (the detection test's
+floor), so the window numbers come from it; the filter serves tracking against time and
+speed. With harmonics 1-4 varying slowly at 40 dB SNR and a 16-bit ADC, the window fit
+recovers every order within 0.27 % from 2 to 40 revolutions, and without noise the absent
+orders 5 and 6 stay below -106 dB of the largest.
 
 Signals are in any unit (the amplitudes are in the signal's unit); the angle ``phi`` is the
 unwrapped rotor angle in rad, ``t`` in s. Order 0 is the constant component.
@@ -108,6 +109,9 @@ class OrderAmplitudes:
         near the order (probes of the residual between the orders).
     noise_dof : dict
         Order -> degrees of freedom of that noise level (2 per probe).
+    richer_noise_gain : dict
+        Order -> the noise gain were the other orders' envelopes one degree higher (the
+        degrees the data did not settle add their variance).
     model_leak : dict
         Order -> how much the order's amplitude moves were another order's envelope one
         degree higher, beyond what the noise alone moves it (root sum of squares over the
@@ -134,6 +138,7 @@ class OrderAmplitudes:
     noise_gain: dict
     noise_variance: dict
     noise_dof: dict
+    richer_noise_gain: dict
     model_leak: dict
     residual_rms: float
     subwindows: int
@@ -301,8 +306,7 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
 
 
 def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, nyquist):
-    """(fit, {order: (amplitude, phase, statistic, noise gain, dof, leak)}, {order: noise})
-    of one sub-window."""
+    """(fit, {order: ``envelope_fit.order_numbers``}, {order: noise}) of one sub-window."""
     sel = (ph >= lo) & (ph < hi)
     x, ph = x[sel], ph[sel]
     revs = (hi - lo) / (2 * np.pi)
@@ -321,7 +325,7 @@ def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
     """One window's numbers from equal sub-windows: squared amplitudes and noise gains are
     means over the angle, statistics and dof add, noise variances pool by their dof."""
     w = 1.0 / len(fits)
-    amp, phase, stat, dof, gain, var, vdof, leak = {}, {}, {}, {}, {}, {}, {}, {}
+    amp, phase, stat, dof, gain, var, vdof, rich, leak = ({} for _ in range(9))
     for k in asked:
         nums = [f[1][k] for f in fits]
         noise = [f[2][k] for f in fits]
@@ -329,7 +333,8 @@ def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
         phase[k] = float(np.angle(sum(v[0] * np.exp(1j * v[1]) for v in nums)))
         stat[k] = float(sum(v[2] for v in nums))
         gain[k] = float(w * sum(v[3] for v in nums))
-        leak[k] = float(np.sqrt(w * sum(v[5] ** 2 for v in nums)))
+        rich[k] = float(w * sum(v[5] for v in nums))
+        leak[k] = float(np.sqrt(w * sum(v[6] ** 2 for v in nums)))
         dof[k] = int(sum(v[4] for v in nums))
         vdof[k] = int(sum(d for _, d in noise))
         var[k] = float(sum(v * d for v, d in noise) / vdof[k])
@@ -340,5 +345,6 @@ def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:
         orders=asked, amplitude=amp, phase=phase, phi_window=window, revolutions=revs,
         samples=samples, envelope_degree=degree, model_orders=model,
         condition_number=max(f[0].condition for f in fits), statistic=stat, dof=dof,
-        noise_gain=gain, noise_variance=var, noise_dof=vdof, model_leak=leak,
+        noise_gain=gain, noise_variance=var, noise_dof=vdof, richer_noise_gain=rich,
+        model_leak=leak,
         residual_rms=float(np.sqrt(np.mean(resid ** 2))), subwindows=len(fits))

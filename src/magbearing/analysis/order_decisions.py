@@ -9,12 +9,15 @@ noise level s^2 is the larger of the residual's spectral level near the order (p
 between the orders, a chi-square estimate with its own dof: the test is then an F test) and
 the stated measurement resolution ``noise_std^2 + adc_step^2 / 12`` (exact). The order is
 present when the statistic passes the quantile of the stated false-alarm probability and
-its amplitude stands ``LEAK_MARGIN`` times above the envelope model's leak (how much it
-would move were the other orders' envelopes a degree higher: without noise, in a window of
-two revolutions, that leak and not the noise is what an absent order shows). Its floor is
-the larger of the amplitude at the statistical threshold, ``sqrt(noise_gain * s^2 *
-quantile)``, and that margin times the leak. The false-alarm probability is exact for the
-statistic (``p_value``) and a bound for the decision.
+its amplitude passes the floor. The floor is the larger of two amplitudes: the statistical
+threshold ``sqrt(g * s^2 * quantile)`` with g the noise gain of the estimate in the model
+one envelope degree richer for every other order (``richer_noise_gain``: where the data do
+not settle a degree, the estimate is as uncertain as the richer model's), and
+``LEAK_MARGIN`` times the envelope model's leak (how much the amplitude moves, beyond the
+noise, were another order's envelope a degree higher: in a window of two revolutions
+without noise that leak, not the noise, is what a cancelled order next to a varying one
+shows). The false-alarm probability is exact for the statistic (``p_value``, white
+Gaussian noise) and a bound for ``detected`` (measured shares: ``docs/order-tracking.md``).
 
 Attenuation. ``20 log10(A_reference / A_run)`` over the same angle window when the order is
 present in both runs; null otherwise, with both floors beside it and, when only the run's
@@ -49,8 +52,8 @@ FALSE_ALARM = 1e-3
 LEAK_MARGIN = 10.0
 """A present order stands this many times above its envelope model's leak
 (``OrderAmplitudes.model_leak``): in a window of 2 revolutions next to an order varying by
-7 % per revolution the actual leak was 3 times the estimate, so an order 20 dB above the
-estimate is within 3 dB."""
+7 % per revolution the actual error was 3 times the leak, so an order 20 dB above it is
+within 3 dB."""
 MIN_BLOCKS = 6
 """Blocks (above the noise) the decay test needs."""
 BLOCK_REVOLUTIONS = 4.0
@@ -171,13 +174,13 @@ def detect_orders(amplitudes: OrderAmplitudes, *, false_alarm: float = FALSE_ALA
             source = "residual spectrum"
             quantile = stats.f.isf(pfa, nu, vdof)
             p = float(stats.f.sf(ss / (nu * var), nu, vdof))
-        floor = float(math.sqrt(gain * var * quantile))
+        floor = float(math.sqrt(amplitudes.richer_noise_gain[k] * var * quantile))
         leak = LEAK_MARGIN * amplitudes.model_leak[k]
         if leak > floor:
             floor, source = leak, "envelope model"
         amp = amplitudes.amplitude[k]
         out[k] = OrderDetection(
-            order=k, amplitude=amp, detected=bool(p < pfa and amp > leak), floor=floor,
+            order=k, amplitude=amp, detected=bool(p < pfa and amp > floor), floor=floor,
             noise_amplitude=float(math.sqrt(gain * var)), floor_source=source,
             false_alarm=pfa, p_value=p, phi_window=amplitudes.phi_window)
     return out
