@@ -118,6 +118,34 @@ def leak_case_table() -> str:
     return "\n".join(rows)
 
 
+def mode_table() -> str:
+    """A mode of the loop at a fixed frequency (no order), 1e-7, next to order 1 at 1e-9 and
+    order 2 at 3e-7 (constant), no noise: what each method reports for order 1 [m] and the
+    error of order 2 [%]."""
+    t, f, phi = heartbeat()
+    cols = list(METHODS) + ["window fit, constant envelope"]
+    rows = ["| mode [Hz] | window [rev] | " + " | ".join(cols) + " |",
+            "|---|---|" + "---|" * len(cols)]
+    for fm in (68.0, 130.0):
+        x = 1e-9 * np.cos(phi) + 3e-7 * np.cos(2 * phi) + 1e-7 * np.cos(2 * np.pi * fm * t)
+        track = track_orders(x, phi, t, [0, 1, 2, 3, 4], bandwidth_hz=5.0)
+        for rev in (3.4, 13.0, 40.0):
+            window = window_at(t, phi, rev)
+            got = estimates(x, t, f, phi, window, [1, 2, 3], track)
+            fits = {"window fit": order_amplitudes(x, phi, [1, 2, 3], window=window),
+                    "window fit, constant envelope":
+                        order_amplitudes(x, phi, [1, 2, 3], window=window, max_degree=0)}
+            got["window fit, constant envelope"] = fits["window fit, constant envelope"].amplitude
+            cells = []
+            for m in cols:
+                mark = ""
+                if m in fits and not detect_orders(fits[m])[1].detected:
+                    mark = " (absent)"
+                cells.append(f"{got[m][1]:.1e}{mark} / {100 * (got[m][2] / 3e-7 - 1):+.1f} %")
+            rows.append(f"| {fm:g} | {rev:g} | " + " | ".join(cells) + " |")
+    return "\n".join(rows)
+
+
 def four_harmonics(t, f, phi, noise, seed=0):
     w = f / 50
     laws = {1: 1.0 * w ** 2, 2: 0.7 * (1 + 0.1 * np.sin(2 * np.pi * 0.7 * t)),
@@ -224,6 +252,9 @@ def tables() -> str:
         ("Harmonics 1-4 with slowly varying amplitudes, window from 0.38 s: largest error of "
          "orders 1-4 at 40 dB SNR with a 16-bit ADC / largest of the absent orders 5, 6 "
          "without noise, re the largest order", accuracy_table()),
+        ("A mode at a fixed frequency (not an order), 1e-7 m, next to order 1 at 1e-9 m "
+         "and order 2 at 3e-7 m, window from 0.38 s, no noise: order 1 as reported [m] / "
+         "error of order 2", mode_table()),
         ("Detection, white noise, 300 windows x 3 orders: share of p-values below the "
          "stated false-alarm probability, and of decisions 'present' (which also ask for "
          "the floor with the richer model's noise gain and the leak margin)",

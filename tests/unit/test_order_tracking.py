@@ -235,3 +235,17 @@ def test_bad_input_is_one_line_naming_the_field(call, message):
     with pytest.raises(OrderTrackingError, match=message) as err:
         call(x, phi)
     assert "\n" not in str(err.value) and isinstance(err.value, ValueError)
+
+
+def test_a_mode_between_the_orders_is_not_reported_as_an_order_over_13_revolutions():
+    """A fixed-frequency 1e-7 m component at 68 Hz (between orders 1 and 2 of the
+    heartbeat speed) next to order 1 at 1e-9 m and order 2 at 3e-7 m: over 13 revolutions
+    order 1 is absent (no dB number from the mode) and order 2 within 2 %. (Over 3.4
+    revolutions the window cannot resolve the mode from order 1: docs/order-tracking.md.)"""
+    t, f, phi = heartbeat(0.0, 2.0)
+    x = 1e-9 * np.cos(phi) + 3e-7 * np.cos(2 * phi) + 1e-7 * np.cos(2 * np.pi * 68.0 * t)
+    window = (float(np.interp(0.38, t, phi)), float(np.interp(0.38, t, phi)) + 2 * np.pi * 13)
+    got = order_amplitudes(x, phi, [1, 2, 3], window=window)
+    det = detect_orders(got)
+    assert not det[1].detected and det[1].floor > det[1].amplitude
+    assert got.amplitude[2] == pytest.approx(3e-7, rel=0.02)

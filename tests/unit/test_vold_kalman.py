@@ -112,3 +112,16 @@ def test_uneven_sample_times_and_untracked_orders_are_refused():
     with pytest.raises(OrderTrackingError, match=r"^order: 2 is not tracked"):
         track.amplitude(2)
     assert not track.envelopes.flags.writeable
+
+
+def test_a_mode_between_the_orders_stays_out_of_the_envelopes():
+    """A fixed-frequency 1e-7 component at 68 Hz, 11 to 25 Hz from order 1 under the
+    heartbeat speed, next to order 1 at 1e-9 and order 2 at 3e-7: the 5 Hz envelope of
+    order 1 keeps within a factor 2 of 1e-9 over 3.4 revolutions, order 2 within 1 %."""
+    t, f, phi = heartbeat(0.0, 2.0)
+    x = 1e-9 * np.cos(phi) + 3e-7 * np.cos(2 * phi) + 1e-7 * np.cos(2 * np.pi * 68.0 * t)
+    track = track_orders(x, phi, t, [0, 1, 2, 3, 4], bandwidth_hz=5.0)
+    lo = float(np.interp(0.38, t, phi))
+    window = (lo, lo + 2 * np.pi * 3.4)
+    assert 0.5e-9 < track.window_amplitude(1, window) < 2e-9
+    assert track.window_amplitude(2, window) == pytest.approx(3e-7, rel=TRACK_RTOL)

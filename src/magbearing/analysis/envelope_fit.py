@@ -64,25 +64,23 @@ def _design(u: np.ndarray, phi: np.ndarray, model: tuple[int, ...], degree: int)
 
 
 def fit_envelopes(x: np.ndarray, u: np.ndarray, phi: np.ndarray, model: tuple[int, ...],
-         max_degree: int, revolutions: float) -> EnvelopeFit:
+                  max_degree: int) -> EnvelopeFit:
     """Fit the window's samples ``x`` at normalised angles ``u`` (-1 to 1) and angles
     ``phi`` [rad] with the orders ``model``, each envelope's degree chosen by the data up to
-    ``max_degree`` (and twice the window's ``revolutions``).
+    ``max_degree`` (and ``DEGREE_MAX``).
 
     Parameters
     ----------
     x, u, phi : ndarray, shape (n,)
     model : tuple of int
     max_degree : int
-    revolutions : float
 
     Returns
     -------
     EnvelopeFit
     """
     q = sum(1 if m == 0 else 2 for m in model)
-    cap = int(min(max_degree, DEGREE_MAX, max(2, np.ceil(2 * revolutions)),
-                  max(0, (x.size - 8) // q - 1)))
+    cap = int(min(max_degree, DEGREE_MAX, max(0, (x.size - 8) // q - 1)))
     X, where = _design(u, phi, model, cap)
     P = X.shape[1]
     aug = linalg.qr(np.column_stack([X, x]), mode="r")[0]    # R of [X | x]: R, Q^T x, rest

@@ -87,8 +87,21 @@ def _non_negative(name: str, value) -> float:
     return v
 
 
+class _Fields:
+    """``as_dict`` for the result dataclasses."""
+
+    def as_dict(self) -> dict:
+        """The fields as plain JSON-ready values (tuples as lists).
+
+        Returns
+        -------
+        dict
+        """
+        return {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(self).items()}
+
+
 @dataclass(frozen=True)
-class OrderDetection:
+class OrderDetection(_Fields):
     """Whether one order is present over a window (``detect_orders``).
 
     Attributes
@@ -124,17 +137,6 @@ class OrderDetection:
     false_alarm: float
     p_value: float
     phi_window: tuple[float, float]
-
-    def as_dict(self) -> dict:
-        """The fields as plain JSON-ready values.
-
-        Returns
-        -------
-        dict
-        """
-        out = asdict(self)
-        out["phi_window"] = list(self.phi_window)
-        return out
 
 
 def detect_orders(amplitudes: OrderAmplitudes, *, false_alarm: float = FALSE_ALARM,
@@ -187,7 +189,7 @@ def detect_orders(amplitudes: OrderAmplitudes, *, false_alarm: float = FALSE_ALA
 
 
 @dataclass(frozen=True)
-class OrderAttenuation:
+class OrderAttenuation(_Fields):
     """Attenuation of one order by a run against its reference run (``attenuation_db``).
 
     Attributes
@@ -219,15 +221,6 @@ class OrderAttenuation:
     reference_detected: bool
     detected: bool
     reason: str
-
-    def as_dict(self) -> dict:
-        """The fields as plain JSON-ready values.
-
-        Returns
-        -------
-        dict
-        """
-        return asdict(self)
 
 
 def attenuation_db(reference: dict[int, OrderDetection], run: dict[int, OrderDetection], *,
@@ -280,7 +273,7 @@ def attenuation_db(reference: dict[int, OrderDetection], run: dict[int, OrderDet
 
 
 @dataclass(frozen=True)
-class OrderVerdict:
+class OrderVerdict(_Fields):
     """What limits one order over a window (``order_verdicts``).
 
     Attributes
@@ -324,15 +317,6 @@ class OrderVerdict:
     speed_explained: float | None
     blocks: int
     reason: str
-
-    def as_dict(self) -> dict:
-        """The fields as plain JSON-ready values.
-
-        Returns
-        -------
-        dict
-        """
-        return asdict(self)
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,11 @@ exactly the window's samples and its noise propagates in closed form (the detect
 floor), so the window numbers come from it; the filter serves tracking against time and
 speed. With harmonics 1-4 varying slowly at 40 dB SNR and a 16-bit ADC, the window fit
 recovers every order within 0.27 % from 2 to 40 revolutions, and without noise the absent
-orders 5 and 6 stay below -106 dB of the largest.
+orders 5 and 6 stay below -106 dB of the largest. Its limit is what the window cannot
+resolve: a component that is not an order (a loop mode at a fixed frequency) within a
+fraction of an order of one. Over 3.4 revolutions a 1e-7 mode at 68 Hz, 11 to 25 Hz from
+order 1, is reported as order 1 (1.2e-7 for a true 1e-9); over 13 revolutions order 1 is
+absent; the Vold-Kalman filter over 2 s keeps it out (1.9e-9).
 
 Signals are in any unit (the amplitudes are in the signal's unit); the angle ``phi`` is the
 unwrapped rotor angle in rad, ``t`` in s. Order 0 is the constant component.
@@ -58,8 +62,14 @@ SEARCH_FALSE_ALARM = 1e-3
 SEARCH_MIN_RELATIVE = 1e-9
 """An order found in the residual joins the model only above this fraction of the largest
 fitted amplitude (below it its leak is under the fit's rounding)."""
-SEARCH_ROUNDS = 3
+SEARCH_ROUNDS = 2
 """Rounds of the residual search for orders outside the model."""
+ENVELOPE_BANDWIDTH_PER_REV = 0.1
+"""Default fastest envelope variation [cycles per revolution] (5 Hz at 50 Hz: the heartbeat's
+1.2 Hz and its harmonics, a regulator's convergence over tens of milliseconds)."""
+DEGREE_MARGIN = 3.0
+"""Envelope degrees beyond the 2 x bandwidth x revolutions a band-limited envelope holds
+over the window (the cubic trend a short window needs)."""
 MAX_WINDOW_REVOLUTIONS = 40.0
 """A longer window is fitted in equal parts of at most this length [revolutions]."""
 MIN_PROBES = 32
@@ -199,22 +209,29 @@ def _noise_levels(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyquist
     return out
 
 
-def _search_outside(fit: EnvelopeFit, phi: np.ndarray, revolutions: float,
-                    nyquist: float) -> list[int]:
-    """Integer orders above the model that the residual holds above its local noise and
-    above ``SEARCH_MIN_RELATIVE`` of the largest fitted order."""
-    top = int(min(0.8 * nyquist, 2 * max(fit.model) + 4))
+def _search_outside(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyquist: float,
+                    asked: tuple[int, ...]) -> list[int]:
+    """Integer orders above the model, up to twice the highest asked plus 2, that the
+    residual holds as a line: above its local noise (F test), above the residual's level at
+    every probe within one order (a peak, not the skirt of a component between the orders)
+    and above ``SEARCH_MIN_RELATIVE`` of the largest fitted order."""
+    top = int(min(0.8 * nyquist, 2 * max(asked) + 2))
     cand = list(range(max(fit.model) + 1, top + 1))
     if not cand:
         return []
     levels = _noise_levels(fit, phi, revolutions, nyquist, cand)
     power = _residual_power(fit.residual, phi, np.array(cand, float))
+    grid, clear = _probe_grid(fit, revolutions, top + 1.0)
+    probes, probe_power = grid[clear], _residual_power(fit.residual, phi, grid)[clear]
     largest = max(order_numbers(fit, m)[0] for m in fit.model)
     least = phi.size * (SEARCH_MIN_RELATIVE * largest) ** 2 / 4.0   # n A^2 / 4 of order A
     found = []
     for m, pw in zip(cand, power):
         var, dof = levels[m]
-        if pw > least and (var == 0.0 or stats.f.sf(pw / var, 2, dof) < SEARCH_FALSE_ALARM):
+        near = probe_power[np.abs(probes - m) <= 1.0]
+        peak = near.size == 0 or pw > np.max(near)
+        significant = var == 0.0 or stats.f.sf(pw / var, 2, dof) < SEARCH_FALSE_ALARM
+        if pw > least and peak and significant:
             found.append(m)
     return found
 
@@ -249,7 +266,9 @@ def _window_samples(signal, phi, window) -> tuple[np.ndarray, np.ndarray, float,
 
 def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
                      model_orders: Iterable[int] | None = None,
-                     max_degree: int = DEGREE_MAX) -> OrderAmplitudes:
+                     max_degree: int = DEGREE_MAX,
+                     envelope_bandwidth_per_rev: float = ENVELOPE_BANDWIDTH_PER_REV
+                     ) -> OrderAmplitudes:
     """Amplitude and phase of each asked order over one angle window, free of leakage.
 
     Parameters
@@ -265,11 +284,17 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
         Default: the whole record. At least ``MIN_REVOLUTIONS`` long.
     model_orders : iterable of int, optional
         Orders fitted jointly besides the asked ones. Default: every integer order from 0 to
-        one above the highest asked, and any higher integer order the residual holds above
-        its noise (searched up to twice the highest model order plus 4, below the angular
-        Nyquist order).
+        one above the highest asked, and any higher integer order the residual holds as a
+        line above its noise (searched up to twice the highest asked plus 2, below the
+        angular Nyquist order).
     max_degree : int
         Highest Legendre degree of the envelopes (0: constant amplitudes over the window).
+    envelope_bandwidth_per_rev : float
+        How fast an envelope may vary [cycles per revolution], 0 to 0.5: the degree stays
+        at most ``2 * bandwidth * revolutions + DEGREE_MARGIN`` (the coefficients a signal
+        of that bandwidth holds over the window), so that content away from the orders (a
+        mode of the loop, a transient at its own frequency) stays in the residual rather
+        than in an envelope.
 
     Returns
     -------
@@ -281,6 +306,10 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
     asked = as_orders("orders", orders)
     if isinstance(max_degree, bool) or int(max_degree) != max_degree or max_degree < 0:
         raise OrderTrackingError("max_degree", max_degree, "is out of range", "an integer >= 0")
+    bw = float(envelope_bandwidth_per_rev)
+    if not 0.0 < bw <= 0.5:
+        raise OrderTrackingError("envelope_bandwidth_per_rev", envelope_bandwidth_per_rev,
+                                 "is out of range", "0 < cycles per revolution <= 0.5")
     x, ph, lo, hi = _window_samples(signal, phi, window)
     revs = (hi - lo) / (2 * np.pi)
     steps = np.abs(np.diff(ph))
@@ -300,23 +329,24 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
     parts = int(np.ceil(revs / MAX_WINDOW_REVOLUTIONS))
     edges = lo + (hi - lo) * np.arange(parts + 1) / parts
     with threadpool_limits(1, user_api="blas"):     # small matrices: one thread is fastest
-        fits = [_sub_window(x, ph, a, b, asked, model, model_orders is None, int(max_degree),
+        fits = [_sub_window(x, ph, a, b, asked, model, model_orders is None, int(max_degree), bw,
                             nyquist) for a, b in zip(edges[:-1], edges[1:])]
     return _combine(asked, fits, (lo, hi), revs, int(x.size))
 
 
-def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, nyquist):
+def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, bandwidth, nyquist):
     """(fit, {order: ``envelope_fit.order_numbers``}, {order: noise}) of one sub-window."""
     sel = (ph >= lo) & (ph < hi)
     x, ph = x[sel], ph[sel]
     revs = (hi - lo) / (2 * np.pi)
     u = 2.0 * (ph - lo) / (hi - lo) - 1.0
-    fit = fit_envelopes(x, u, ph, model, max_degree, revs)
+    cap = min(max_degree, int(2 * bandwidth * revs + DEGREE_MARGIN))
+    fit = fit_envelopes(x, u, ph, model, cap)
     for _ in range(SEARCH_ROUNDS if search else 0):
-        extra = _search_outside(fit, ph, revs, nyquist)
+        extra = _search_outside(fit, ph, revs, nyquist, asked)
         if not extra:
             break
-        fit = fit_envelopes(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), max_degree, revs)
+        fit = fit_envelopes(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), cap)
     return (fit, {k: order_numbers(fit, k) for k in asked},
             _noise_levels(fit, ph, revs, nyquist, asked))
 
