@@ -51,7 +51,11 @@ class ModeTable:
         keep = self.frequency_hz < frequency_hz
         if oscillating:
             keep &= np.abs(self.eigenvalues.imag) > REAL_EIGENVALUE_RAD_S
-        idx = np.flatnonzero(keep)
+        return self.select(np.flatnonzero(keep))
+
+    def select(self, indices: np.ndarray) -> "ModeTable":
+        """The modes at ``indices`` (integer positions in this table)."""
+        idx = np.asarray(indices, dtype=int)
         return dataclasses.replace(
             self, eigenvalues=self.eigenvalues[idx], frequency_hz=self.frequency_hz[idx],
             damping_ratio=self.damping_ratio[idx], log_decrement=self.log_decrement[idx],

@@ -289,11 +289,7 @@ def damping_table(loop: LoopModel, speed_rad_s: float, sample_times_s: Iterable[
         aliased mode keeps its true frequency).
     """
     cont = closed_loop_modes(loop, speed_rad_s).below(frequency_limit_hz)
-    keep = np.flatnonzero(cont.frequency_hz >= min_frequency_hz)
-    cont = dataclasses.replace(
-        cont, eigenvalues=cont.eigenvalues[keep], frequency_hz=cont.frequency_hz[keep],
-        damping_ratio=cont.damping_ratio[keep], log_decrement=cont.log_decrement[keep],
-        whirl=tuple(cont.whirl[k] for k in keep))
+    cont = cont.select(np.flatnonzero(cont.frequency_hz >= min_frequency_hz))
     times = tuple(float(t) for t in sample_times_s)
     freq = np.empty((len(cont.eigenvalues), len(times)))
     zeta = np.empty_like(freq)
