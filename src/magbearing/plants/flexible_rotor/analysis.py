@@ -237,7 +237,12 @@ def unbalance_response(loop: LoopModel, node: int, magnitude_kg_m: float, phase_
     unit = magnitude_kg_m * np.exp(1j * phase_rad) * np.array([1.0, -1j])
     for k, w in enumerate(speeds):
         a_cl, e_cl, _ = loop.closed_loop(w, [node])
-        x = la.solve(1j * w * np.eye(a_cl.shape[0]) - a_cl, e_cl @ (unit * w * w))
+        # diagonal balancing (A = T A_b T^-1): the states span kg-scale modal coordinates and
+        # residual modes of 1e11 (rad/s)^2, which leaves j w - A badly scaled otherwise
+        a_b, scale = la.matrix_balance(a_cl, permute=False)
+        y = la.solve(1j * w * np.eye(a_cl.shape[0]) - a_b,
+                     (e_cl @ (unit * w * w)) / np.diag(scale))
+        x = np.diag(scale) * y
         shapes[k] = (rows @ x[:red.n_dof]).reshape(-1, 2)
     return UnbalanceResponse(speeds_rad_s=speeds, node=int(node),
                              magnitude_kg_m=float(magnitude_kg_m), phase_rad=float(phase_rad),
