@@ -8,12 +8,10 @@ from __future__ import annotations
 import warnings
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from magbearing.plants.flexible_rotor import example
-from magbearing.plants.flexible_rotor.reduction import LATERAL
-
+from magbearing.plants.flexible_rotor.rotor_source import ross_bending_modes
 
 HERE = Path(__file__).resolve().parent
 
@@ -66,21 +64,6 @@ def reduced(loop):
     return loop.reduced
 
 
-def lateral_modes(rotor, modal, f_max_hz):
-    """(frequency [Hz], damping ratio) of the bending modes of a ROSS ModalResults below
-    ``f_max_hz``, from all its eigenvalues; axial and torsional modes (eigenvectors with
-    less than half their norm in x, y, alpha, beta) and non-oscillating ones left out."""
-    nd = rotor.number_dof
-    names = ("x", "y", "z", "alpha", "beta", "theta") if nd == 6 else LATERAL
-    lat = np.array([i for i in range(rotor.ndof) if names[i % nd] in LATERAL])
-    s, vec = np.asarray(modal.evalues), np.asarray(modal.evectors)[:rotor.ndof]
-    share = np.linalg.norm(vec[lat], axis=0) ** 2 / np.linalg.norm(vec, axis=0) ** 2
-    f = s.imag / (2 * np.pi)
-    keep = (share > 0.5) & (s.imag > 1e-6) & (f < f_max_hz)
-    order = np.argsort(f[keep])
-    return f[keep][order], (-s.real / np.abs(s))[keep][order]
-
-
 @pytest.fixture(scope="session")
 def ross_modal():
     """ROSS's run_modal of a rotor at a speed, cached per (rotor, speed, num_modes).
@@ -99,6 +82,6 @@ def ross_modal():
 
 @pytest.fixture(scope="session")
 def ross_lateral():
-    """lateral_modes as a fixture (test modules cannot import the conftest)."""
-    return lateral_modes
+    """(frequency [Hz], damping ratio) of the bending modes of a ROSS ModalResults."""
+    return ross_bending_modes
 

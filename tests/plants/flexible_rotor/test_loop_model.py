@@ -16,6 +16,7 @@ from magbearing.plants.flexible_rotor.analysis import closed_loop_modes, unbalan
 from magbearing.plants.flexible_rotor.electromagnet import (equivalent_coefficients,
                                                             pair_coefficients)
 from magbearing.plants.flexible_rotor.loop_model import loop_for_rotor, loop_from_bearings
+from magbearing.plants.flexible_rotor.reduction import second_order_modes
 from magbearing.plants.flexible_rotor.rotor_source import magnetic_bearings
 
 # the tolerances
@@ -33,6 +34,7 @@ RIGID_BELOW_HZ = 10.0
 # extrapolates a spline, so unbalance speeds stay inside
 ROSS_TABLE_MAX_RAD_S = 1e4
 UNBALANCE = dict(node=example.UNBALANCE_NODE, magnitude_kg_m=2e-5, phase_rad=0.4)
+
 
 
 def _pid_response(bearing, s):
@@ -143,18 +145,12 @@ def test_every_mode_against_ross_with_rosses_bearing_model(amb_rotor, reduced, r
         rows = reduced.translation_rows([bearing.node])
         k_add += k_eq[0] * rows.T @ rows
         c_add += c_eq[0] * rows.T @ rows
-    n = reduced.n_dof
-    a = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-la.solve(reduced.mass, reduced.stiffness + k_add),
-                   -la.solve(reduced.mass, reduced.damping + c_add + speed * reduced.gyroscopic)]])
-    s = la.eigvals(a)
-    s = np.sort_complex(s[(s.imag > 1e-6) & (np.abs(s) > 0.1)])
-    s = s[np.argsort(s.imag)]
-    f = s.imag / (2 * math.pi)
-    keep = f < example.CUTOFF_HZ
+    f, zeta = second_order_modes(reduced.mass, reduced.stiffness + k_add,
+                                 reduced.damping + c_add, reduced.gyroscopic, speed,
+                                 example.CUTOFF_HZ)
     assert np.sum(f_ross < RIGID_BELOW_HZ) == 4
-    np.testing.assert_allclose(f[keep], f_ross, rtol=FREQUENCY_RTOL)
-    np.testing.assert_allclose((-s.real / np.abs(s))[keep], z_ross, atol=DAMPING_ATOL)
+    np.testing.assert_allclose(f, f_ross, rtol=FREQUENCY_RTOL)
+    np.testing.assert_allclose(zeta, z_ross, atol=DAMPING_ATOL)
 
 
 def test_rigid_body_modes_differ_from_rosses_as_they_must(amb_rotor, loop, ross_modal,

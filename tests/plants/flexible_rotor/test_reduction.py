@@ -14,7 +14,7 @@ from magbearing.plants.flexible_rotor import example
 from magbearing.plants.flexible_rotor.reduction import (ReductionError, bearing_matrices,
                                                         craig_bampton, modal_truncation,
                                                         receptance, rotor_matrices,
-                                                        truncation_error)
+                                                        second_order_modes, truncation_error)
 
 # the issue's tolerances
 FREQUENCY_RTOL = 0.005          # natural frequencies below the cutoff, reduced vs full
@@ -29,6 +29,7 @@ ACTUATORS = (12, 43)
 LINEAR_BEARING = dict(kxx=2e5, kyy=3e5, kxy=4e4, kyx=-4e4, cxx=150.0, cyy=200.0)
 
 
+
 @pytest.fixture(scope="module")
 def full(amb_rotor):
     return rotor_matrices(amb_rotor)
@@ -40,18 +41,6 @@ def linear_rotor(ross, amb_rotor):
     bearings = [ross.BearingElement(n=n, **LINEAR_BEARING, tag=f"linear {n}")
                 for n in ACTUATORS]
     return ross.Rotor(amb_rotor.shaft_elements, amb_rotor.disk_elements, bearings)
-
-
-def _modes(mass, stiffness, damping, gyroscopic, speed, f_max):
-    """(frequency [Hz], damping ratio) of the oscillating modes below f_max, by frequency."""
-    n = mass.shape[0]
-    a = np.block([[np.zeros((n, n)), np.eye(n)],
-                  [-la.solve(mass, stiffness), -la.solve(mass, damping + speed * gyroscopic)]])
-    s = la.eigvals(a)
-    s = s[(s.imag > 1e-6) & (np.abs(s) > 0.1)]          # ROSS drops |s| <= 0.1 as well
-    s = s[np.argsort(s.imag)]
-    f = s.imag / (2 * math.pi)
-    return f[f < f_max], (-s.real / np.abs(s))[f < f_max]
 
 
 def test_matrices_are_the_bearingless_rotor_of_ross(amb_rotor, bearingless_rotor, full):
@@ -76,8 +65,8 @@ def test_free_free_frequencies_against_ross(bearingless_rotor, reduced, ross_mod
                                             ross_lateral, speed):
     f_ross, _ = ross_lateral(bearingless_rotor, ross_modal(bearingless_rotor, speed),
                              reduced.cutoff_hz)
-    f_red, _ = _modes(reduced.mass, reduced.stiffness, reduced.damping, reduced.gyroscopic,
-                      speed, reduced.cutoff_hz)
+    f_red, _ = second_order_modes(reduced.mass, reduced.stiffness, reduced.damping,
+                                  reduced.gyroscopic, speed, reduced.cutoff_hz)
     assert len(f_ross) >= 14 and len(f_red) == len(f_ross)
     np.testing.assert_allclose(f_red, f_ross, rtol=FREQUENCY_RTOL)
 
@@ -88,9 +77,9 @@ def test_linear_bearing_modes_against_ross(linear_rotor, reduced, ross_modal, ro
     f_ross, z_ross = ross_lateral(linear_rotor, ross_modal(linear_rotor, speed),
                                   reduced.cutoff_hz)
     k_b, c_b, _ = bearing_matrices(linear_rotor, speed)
-    f_red, z_red = _modes(reduced.mass, reduced.stiffness + reduced.project(k_b),
-                          reduced.damping + reduced.project(c_b), reduced.gyroscopic, speed,
-                          reduced.cutoff_hz)
+    f_red, z_red = second_order_modes(reduced.mass, reduced.stiffness + reduced.project(k_b),
+                                      reduced.damping + reduced.project(c_b),
+                                      reduced.gyroscopic, speed, reduced.cutoff_hz)
     assert len(f_ross) >= 16 and len(f_red) == len(f_ross)
     np.testing.assert_allclose(f_red, f_ross, rtol=FREQUENCY_RTOL)
     np.testing.assert_allclose(z_red, z_ross, atol=DAMPING_ATOL)
@@ -110,10 +99,11 @@ def test_full_receptance_is_ross_transfer_matrix(linear_rotor, full):
 
 
 def _grid(full, speed, k_add, f_max):
-    """Log-spaced frequencies plus the full model's own resonances (the worst points)."""
-    f_res, _ = _modes(full.mass, full.stiffness + k_add, full.damping, full.gyroscopic, speed,
-                      f_max)
-    return np.union1d(np.geomspace(1.0, f_max, 300), f_res)
+    """Log-spaced frequencies from 1 Hz plus the full model's own resonances above 1 Hz (the
+    worst points; below, the rigid-body poles' rounding, not the reduction, decides)."""
+    f_res, _ = second_order_modes(full.mass, full.stiffness + k_add, full.damping,
+                                  full.gyroscopic, speed, f_max)
+    return np.union1d(np.geomspace(1.0, f_max, 300), f_res[f_res >= 1.0])
 
 
 @pytest.mark.parametrize("speed", SPEEDS)
@@ -164,11 +154,12 @@ def test_static_compliance_exact_at_interface_nodes_only(full, method):
 def test_craig_bampton_frequencies_within_tolerance_but_less_accurate(full, reduced,
                                                                        bearingless_rotor):
     cb = craig_bampton(full, reduced.interface_nodes, reduced.cutoff_hz)
-    f_full, _ = _modes(full.mass, full.stiffness, full.damping, full.gyroscopic, 0.0,
-                       reduced.cutoff_hz)
-    f_cb, _ = _modes(cb.mass, cb.stiffness, cb.damping, cb.gyroscopic, 0.0, reduced.cutoff_hz)
-    f_mt, _ = _modes(reduced.mass, reduced.stiffness, reduced.damping, reduced.gyroscopic, 0.0,
-                     reduced.cutoff_hz)
+    f_full, _ = second_order_modes(full.mass, full.stiffness, full.damping, full.gyroscopic,
+                                   0.0, reduced.cutoff_hz)
+    f_cb, _ = second_order_modes(cb.mass, cb.stiffness, cb.damping, cb.gyroscopic, 0.0,
+                                 reduced.cutoff_hz)
+    f_mt, _ = second_order_modes(reduced.mass, reduced.stiffness, reduced.damping,
+                                 reduced.gyroscopic, 0.0, reduced.cutoff_hz)
     err_cb = np.abs(f_cb / f_full - 1).max()
     err_mt = np.abs(f_mt / f_full - 1).max()
     assert err_cb < FREQUENCY_RTOL and err_mt < 1e-3 * err_cb

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from magbearing.params.base import ParameterError
-from magbearing.plants.flexible_rotor.rotor_source import (MagneticBearing, RotorSourceError,
-                                                           load_rotor, magnetic_bearings)
+from magbearing.plants.flexible_rotor.rotor_source import (RotorSourceError, load_rotor,
+                                                           magnetic_bearings)
 
 # the controller response of our reading against ROSS's own evaluation of its C(s)
 CONTROLLER_RTOL = 1e-12

@@ -11,12 +11,14 @@ from .analysis import (ModeTable, UnbalanceResponse, campbell, closed_loop_modes
                        unbalance_response)
 from .electromagnet import (equivalent_coefficients, magnet_constant, pair_coefficients,
                             pair_force)
-from .loop_model import LoopModel, PlantMatrices, axes_rotation, loop_from_bearings, whirl_of
+from .loop_model import (LoopModel, PlantMatrices, axes_rotation, loop_for_rotor,
+                         loop_from_bearings, whirl_of)
 from .reduction import (ReducedRotor, ReductionError, RotorMatrices, TruncationError,
                         bearing_matrices, craig_bampton, modal_truncation,
-                        passive_bearing_nodes, receptance, rotor_matrices, truncation_error)
+                        passive_bearing_nodes, receptance, rotor_matrices,
+                        second_order_modes, truncation_error)
 from .rotor_source import (ROSS_EXAMPLES, MagneticBearing, RotorSourceError, load_rotor,
-                           magnetic_bearings)
+                           magnetic_bearings, ross_bending_modes)
 from .sampled import (CONTROLLER_METHODS, DampingTable, damping_table, discrete_controller,
                       nearest_branch, sampled_closed_loop, sampled_modes, zoh_plant)
 
@@ -25,9 +27,11 @@ __all__ = [
     "PlantMatrices", "ROSS_EXAMPLES", "ReducedRotor", "ReductionError", "RotorMatrices",
     "RotorSourceError", "TruncationError", "UnbalanceResponse", "axes_rotation",
     "bearing_matrices", "campbell", "closed_loop_modes", "craig_bampton", "damping_table",
-    "discrete_controller", "equivalent_coefficients", "load_rotor", "loop_from_bearings",
+    "discrete_controller", "equivalent_coefficients", "load_rotor", "loop_for_rotor",
+    "loop_from_bearings",
     "magnet_constant", "magnetic_bearings", "modal_truncation", "mode_table",
     "nearest_branch", "pair_coefficients", "pair_force", "passive_bearing_nodes",
-    "receptance", "rotor_matrices", "sampled_closed_loop", "sampled_modes",
+    "receptance", "ross_bending_modes", "rotor_matrices", "sampled_closed_loop",
+    "sampled_modes", "second_order_modes",
     "truncation_error", "unbalance_response", "whirl_of", "zoh_plant",
 ]

@@ -476,3 +476,42 @@ def truncation_error(reduced: ReducedRotor, actuator_nodes: Iterable[int],
                     for hr, hf in zip(h_red, h_full)])
     return TruncationError(frequencies_hz=np.asarray(frequencies_hz, dtype=float),
                            relative_error=err, speed_rad_s=float(speed_rad_s))
+
+
+#: below this frequency [Hz] the eigenvalue of a damped rigid-body mode is rounding
+MIN_MODE_HZ = 0.01
+
+
+def second_order_modes(mass: np.ndarray, stiffness: np.ndarray, damping: np.ndarray,
+                       gyroscopic: np.ndarray, speed_rad_s: float, max_frequency_hz: float,
+                       *, min_frequency_hz: float = MIN_MODE_HZ
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Damped natural frequencies and damping ratios of M q'' + (C + Omega G) q' + K q = 0.
+
+    Parameters
+    ----------
+    mass, stiffness, damping, gyroscopic : numpy.ndarray
+        (n, n) model matrices (full or reduced, bearings added as needed), SI.
+    speed_rad_s : float
+        Rotation speed Omega [rad/s].
+    max_frequency_hz : float
+        Modes at or above this frequency [Hz] are left out.
+    min_frequency_hz : float, optional
+        Modes below this frequency [Hz] are left out, and so are eigenvalues with
+        |s| <= 0.1 1/s (as ROSS's modal analysis does).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (frequency [Hz] = Im s / 2 pi, damping ratio -Re s / |s|), by frequency.
+    """
+    n = mass.shape[0]
+    a = np.block([[np.zeros((n, n)), np.eye(n)],
+                  [-la.solve(mass, stiffness),
+                   -la.solve(mass, damping + speed_rad_s * gyroscopic)]])
+    s = la.eigvals(a)
+    s = s[(s.imag > 2 * math.pi * min_frequency_hz) & (np.abs(s) > 0.1)]
+    s = s[np.argsort(s.imag)]
+    f = s.imag / (2 * math.pi)
+    keep = f < max_frequency_hz
+    return f[keep], (-s.real / np.abs(s))[keep]

@@ -249,3 +249,38 @@ def magnetic_bearings(rotor: Any) -> tuple[MagneticBearing, ...]:
             ross_ks_N_per_m=float(np.ravel(element.ks)[0]),
             ross_ki_N_per_A=float(np.ravel(element.ki)[0])))
     return tuple(out)
+
+
+def ross_bending_modes(rotor: Any, modal: Any, max_frequency_hz: float, *,
+                       min_frequency_hz: float = 0.01) -> tuple[np.ndarray, np.ndarray]:
+    """The bending modes of a ROSS modal analysis, from all its eigenvalues.
+
+    Parameters
+    ----------
+    rotor : ross.Rotor
+        The rotor the analysis was run on.
+    modal : ross.ModalResults
+        ``rotor.run_modal(...)`` (with ``sparse=False`` it holds every eigenvalue).
+    max_frequency_hz : float
+        Modes at or above this frequency [Hz] are left out.
+    min_frequency_hz : float, optional
+        Modes below this frequency [Hz] are left out (a damped rigid-body mode's tiny
+        imaginary part is rounding).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        (frequency [Hz], damping ratio) of the modes whose eigenvector has more than half
+        its norm in x, y, alpha, beta (not axial or torsional), by frequency.
+    """
+    nd = rotor.number_dof
+    names = ("x", "y", "z", "alpha", "beta", "theta") if nd == 6 else ("x", "y", "alpha",
+                                                                       "beta")
+    lateral = [i for i in range(rotor.ndof) if names[i % nd] in ("x", "y", "alpha", "beta")]
+    s = np.asarray(modal.evalues)
+    vectors = np.asarray(modal.evectors)[:rotor.ndof]
+    share = np.linalg.norm(vectors[lateral], axis=0) ** 2 / np.linalg.norm(vectors, axis=0) ** 2
+    f = s.imag / (2 * math.pi)
+    keep = (share > 0.5) & (f > min_frequency_hz) & (f < max_frequency_hz)
+    order = np.argsort(f[keep])
+    return f[keep][order], (-s.real / np.abs(s))[keep][order]

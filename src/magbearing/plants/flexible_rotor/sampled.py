@@ -31,7 +31,7 @@ import scipy.signal as sig
 
 from magbearing.params.base import ParameterError
 
-from .analysis import REAL_EIGENVALUE_RAD_S, ModeTable, closed_loop_modes, mode_table
+from .analysis import ModeTable, closed_loop_modes, mode_table
 from .loop_model import LoopModel
 
 #: discretizations of the controller offered (scipy.signal.cont2discrete's names)
