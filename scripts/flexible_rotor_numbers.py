@@ -218,12 +218,12 @@ def section_sampled(fr, rotor) -> list[str]:
 
 def generate() -> str:
     """The generated Markdown block."""
-    warnings.simplefilter("ignore")
     from threadpoolctl import threadpool_limits
 
     from magbearing.plants import flexible_rotor as fr
     from magbearing.plants.flexible_rotor import example
-    with threadpool_limits(limits=1):
+    with threadpool_limits(limits=1), warnings.catch_warnings():
+        warnings.simplefilter("ignore")             # ROSS's numpy.matrix and extrapolation
         rotor = fr.load_rotor(example.ROTOR)
         loop = example.example_loop(rotor)
         parts = [
