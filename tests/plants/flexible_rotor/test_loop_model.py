@@ -12,7 +12,8 @@ import scipy.linalg as la
 
 from magbearing.params.base import ParameterError
 from magbearing.plants.flexible_rotor import example
-from magbearing.plants.flexible_rotor.analysis import closed_loop_modes, unbalance_response
+from magbearing.plants.flexible_rotor.analysis import (campbell, closed_loop_modes,
+                                                       unbalance_response)
 from magbearing.plants.flexible_rotor.electromagnet import (equivalent_coefficients,
                                                             pair_coefficients)
 from magbearing.plants.flexible_rotor.loop_model import loop_for_rotor, loop_from_bearings
@@ -180,6 +181,8 @@ def test_whirl_directions_against_ross(amb_rotor, loop, ross_modal, ross_lateral
         k = int(np.argmin(np.abs(ours.frequency_hz - f)))
         assert abs(ours.frequency_hz[k] / f - 1) < FREQUENCY_RTOL
         assert ours.whirl[k] == w.lower(), (f, w, ours.whirl[k])
+        ross_log_dec = modal.log_dec[list(modal.wd / (2 * math.pi)).index(f)]
+        assert abs(ours.log_decrement[k] - ross_log_dec) < 2 * math.pi * DAMPING_ATOL
         checked += 1
     assert checked == 8
 
@@ -187,8 +190,8 @@ def test_whirl_directions_against_ross(amb_rotor, loop, ross_modal, ross_lateral
 def test_forward_modes_stiffen_with_speed(loop):
     """Gyroscopic splitting: at speed each bending pair has a backward mode below and a
     forward mode above its frequency at rest."""
-    rest = closed_loop_modes(loop, 0.0).below(1200.0)
-    spin = closed_loop_modes(loop, 1000.0).below(1300.0)
+    rest, spin = campbell(loop, [0.0, 1000.0])
+    rest, spin = rest.below(1200.0), spin.below(1300.0)
     bending = spin.select(np.flatnonzero(spin.frequency_hz > RIGID_BELOW_HZ))
     pairs = bending.frequency_hz.reshape(-1, 2)
     at_rest = rest.frequency_hz[rest.frequency_hz > RIGID_BELOW_HZ][::2]

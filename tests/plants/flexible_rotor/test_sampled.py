@@ -17,7 +17,8 @@ import scipy.signal as sig
 from magbearing.params.base import ParameterError
 from magbearing.plants.flexible_rotor import example
 from magbearing.plants.flexible_rotor.analysis import closed_loop_modes
-from magbearing.plants.flexible_rotor.sampled import (damping_table, sampled_closed_loop,
+from magbearing.plants.flexible_rotor.sampled import (damping_table, nearest_branch,
+                                                      sampled_closed_loop, sampled_modes,
                                                       zoh_plant)
 
 # exact discretization against scipy's (two codings of the same matrix exponential)
@@ -154,6 +155,32 @@ def test_aliased_modes_keep_their_true_frequency(loop):
     assert above.sum() >= 8
     np.testing.assert_allclose(table.frequency_hz[above, 0],
                                table.continuous.frequency_hz[above], rtol=0.01)
+
+
+def test_nearest_branch_undoes_the_alias():
+    t = 5e-4                                         # Nyquist 1 kHz
+    s = 2 * math.pi * np.array([1118.2j, 2613.4j, 400.5j, -3952.3j]) - np.array([1.0, 1.4,
+                                                                                  2.1, 1.1])
+    z = np.exp(s * t)
+    principal = np.log(z) / t
+    assert np.all(np.abs(principal.imag) <= math.pi / t + 1e-6)
+    np.testing.assert_allclose(nearest_branch(z, t, s + 30.0j), s, rtol=1e-9)
+
+
+def test_sampled_modes_are_the_logarithms_of_the_transition_eigenvalues(loop):
+    t = 1e-4
+    modes, z = sampled_modes(loop, SPEED, t)
+    back = np.exp(modes.eigenvalues * t)
+    distance = np.abs(back[:, None] - z[None, :]).min(axis=1)
+    assert distance.max() < 1e-9
+    assert len(modes.eigenvalues) >= len(z) // 2
+    # each bending mode of the continuous loop has its sampled twin with the same whirl
+    # (the principal logarithm also folds the stiff residual modes above 5 kHz down)
+    cont = closed_loop_modes(loop, SPEED).below(1200.0)
+    for f, whirl in zip(cont.frequency_hz, cont.whirl):
+        if f > 10.0:
+            k = int(np.argmin(np.abs(modes.frequency_hz - f)))
+            assert abs(modes.frequency_hz[k] / f - 1) < 1e-3 and modes.whirl[k] == whirl
 
 
 @pytest.mark.parametrize("kwargs, words", [
