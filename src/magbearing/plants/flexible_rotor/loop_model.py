@@ -172,8 +172,13 @@ class LoopModel:
         -------
         tuple of numpy.ndarray
             (A_c, B_c, C_c, D_c) of the bearings' C(s) (ROSS's transfer functions), one
-            block per axis in the loop's axis order.
+            block per axis in the loop's axis order (copies: the caller may change them).
         """
+        return tuple(m.copy() for m in self._controller_blocks)
+
+    @functools.cached_property
+    def _controller_blocks(self) -> tuple[np.ndarray, ...]:
+        """The realization of :meth:`controller`, computed once per loop."""
         blocks = []
         for bearing in self.bearings:
             one = sig.tf2ss(bearing.controller_num, bearing.controller_den)
