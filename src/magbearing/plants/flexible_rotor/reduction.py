@@ -27,10 +27,10 @@ The correction vectors are made M-orthonormal and diagonalized (residual modes),
 reduced mass is the identity and the reduced stiffness diagonal. Why this rather than a
 Craig-Bampton set (:func:`craig_bampton`, kept for comparison): for a rotor on soft
 magnetic bearings the system modes are close to the free-free modes, which this basis holds
-exactly, while fixed-interface modes converge slowly to them (on ROSS's AMB test rig with
-the same number of coordinates, Craig-Bampton's frequency errors are about 1e-4 to 2e-3,
-this basis's below 1e-8); at a lightly damped resonance (damping ratio 2e-4 here) a
-frequency error of 1e-4 already changes the receptance by half.
+exactly, while fixed-interface modes converge slowly to them (on ROSS's AMB test rig, with
+the same number of coordinates, Craig-Bampton's frequency errors are orders of magnitude
+larger: the table in docs/flexible-rotor.md); at a lightly damped resonance (damping ratio
+2e-4 here) a frequency error of 1e-4 already changes the receptance by about half.
 """
 
 from __future__ import annotations
