@@ -476,8 +476,11 @@ _BAD_PATH_ERRNOS = {"ENOTDIR", "EEXIST", "EISDIR", "ENAMETOOLONG", "ELOOP"}
 
 def main(argv: list[str] | None = None) -> int:
     """The command line; returns the exit status of the contract (module docstring)."""
+    from magbearing.outputs import command_scope
+
     try:
-        return _main(argv)
+        with command_scope():               # from an --out replaced on, Ctrl-C is deferred
+            return _main(argv)
     except KeyboardInterrupt:
         print("\rinterrupted (Ctrl-C): stopped; output folders are left as they were before "
               "this run", file=sys.stderr)

@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from magbearing._testpoints import ENV
 from magbearing.cli import demo_path, main
 from magbearing.outputs import OutputError, output_folder
 
@@ -143,12 +144,17 @@ def _start_slow_run(tmp_path: Path, out: Path) -> subprocess.Popen:
 
 def _wait_for_progress(proc: subprocess.Popen) -> bytes:
     """Read stderr until the progress line shows the simulation running."""
+    return _wait_for(proc, b"simulating")
+
+
+def _wait_for(proc: subprocess.Popen, text: bytes) -> bytes:
+    """Read stderr until ``text`` appears."""
     seen = b""
     deadline = time.monotonic() + SIGINT_WAIT_S
     os.set_blocking(proc.stderr.fileno(), False)
-    while b"simulating" not in seen:
+    while text not in seen:
         assert proc.poll() is None, seen.decode(errors="replace")
-        assert time.monotonic() < deadline, "the run never showed progress"
+        assert time.monotonic() < deadline, f"the run never printed {text!r}"
         chunk = proc.stderr.read()
         seen += chunk or b""
         time.sleep(0.05)
@@ -178,19 +184,28 @@ def test_sigint_exits_130_with_one_line_and_leaves_out_as_it_was(tmp_path, previ
 
 
 def test_a_concurrent_second_run_is_refused_and_the_first_completes(tmp_path):
-    out = tmp_path / "out"
-    first = _start_slow_run(tmp_path, out)
-    _wait_for_progress(first)
-    second = subprocess.run([sys.executable, "-m", "magbearing", "run",
-                             _write(tmp_path, SHORT), "--out", str(out)],
-                            capture_output=True, text=True, timeout=SIGINT_WAIT_S)
+    # the first run is held at its first write into the output folder (the test hook of
+    # magbearing._testpoints), after it took the lock, until the second has been refused:
+    # no dependence on how fast either runs
+    out, release = tmp_path / "out", tmp_path / "release"
+    env = {**os.environ, "PYTHONUNBUFFERED": "1", ENV: f"1:HOLD={release}"}
+    first = subprocess.Popen([sys.executable, "-m", "magbearing", "run",
+                              _write(tmp_path, SHORT), "--out", str(out)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env,
+                             preexec_fn=_default_sigint)
+    try:
+        _wait_for(first, b"output event 1: held")
+        second = subprocess.run([sys.executable, "-m", "magbearing", "run",
+                                 _write(tmp_path, NO_DISTURBANCE, "n.toml"), "--out", str(out)],
+                                capture_output=True, text=True, timeout=SIGINT_WAIT_S)
+    finally:
+        release.write_text("")
     assert second.returncode == 3, second.stderr
     assert second.stderr.count("\n") == 1 and "another magbearing run" in second.stderr
     assert f"pid {first.pid}" in second.stderr
     first.communicate(timeout=SIGINT_WAIT_S)
     assert first.returncode == 0
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["t_end"] == pytest.approx(1.0)      # the first run's, complete
+    assert (out / "regulation.png").exists()           # the first run's (it has disturbances)
     assert _leftovers(tmp_path) == []
 
 

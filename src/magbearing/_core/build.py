@@ -7,8 +7,9 @@ A kit's C (its plant model, and anything else it compiles) is built into a libra
 own by :func:`load_kit_library`, from the sources the kit names; adding or changing a kit
 therefore never rebuilds the core or another kit. Every library is cached under
 ``$MAGBEARING_CACHE`` (default ``~/.cache/magbearing``), keyed by a hash of every input
-text, of the compiler (its resolved path and its ``--version`` text) and of the compiler
-flags, so it is rebuilt exactly when one of them changes.
+text, of the compiler (its resolved path and its ``--version`` text), of the compiler
+flags and of the CPU (its model and what ``-march=native`` resolves to,
+:func:`cpu_identity`), so it is rebuilt exactly when one of them changes.
 
 The SHA-256 of each built library is recorded beside it (``libNAME.so.sha256``) and checked
 before the library is loaded: a library that is truncated, empty, replaced by a foreign
@@ -42,6 +43,23 @@ CORE_HEADER = "magbearing.h"
 CFLAGS = ("-O3", "-march=native", "-ffp-contract=off", "-fPIC", "-shared", "-std=gnu99",
           "-Wall", "-Wextra") + (("-mprefer-vector-width=256",)
                                  if platform.machine().lower() in ("x86_64", "amd64") else ())
+
+
+COMPILE_TIMEOUT_ENV = "MAGBEARING_COMPILE_TIMEOUT"
+"""Environment variable: the longest a compiler run may take [s]."""
+COMPILE_TIMEOUT_S = 600.0
+"""Default of that limit [s] (the core builds in a few seconds; a generated controller
+with large tables in well under a minute)."""
+
+
+def compile_timeout() -> float:
+    """The compiler's time limit [s]: ``$MAGBEARING_COMPILE_TIMEOUT`` when it is a positive
+    number, else :data:`COMPILE_TIMEOUT_S`."""
+    try:
+        value = float(os.environ.get(COMPILE_TIMEOUT_ENV, ""))
+    except ValueError:
+        return COMPILE_TIMEOUT_S
+    return value if value > 0 and value == value else COMPILE_TIMEOUT_S
 
 
 class BuildError(RuntimeError):
@@ -153,6 +171,58 @@ def compiler_identity(cc: str) -> tuple[str, str]:
     return os.path.realpath(path), first
 
 
+@functools.lru_cache(maxsize=1)
+def cpu_info() -> dict[str, object]:
+    """The CPU: ``model``, ``vendor``, ``machine`` and its feature ``flags`` (from
+    /proc/cpuinfo on Linux; the model from :func:`platform.processor` elsewhere, no flags)."""
+    fields: dict[str, str] = {}
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8", errors="replace") as f:
+            for line in f:
+                key, sep, value = line.partition(":")
+                if not sep:
+                    if fields:
+                        break                  # the first processor is enough
+                    continue
+                fields.setdefault(key.strip(), value.strip())
+    except OSError:
+        pass
+    model = (fields.get("model name") or fields.get("Model") or fields.get("cpu model")
+             or platform.processor() or "unknown")
+    flags = (fields.get("flags") or fields.get("Features") or "").split()
+    return {"model": model, "vendor": fields.get("vendor_id") or fields.get("CPU implementer")
+            or "", "machine": platform.machine(), "flags": sorted(flags)}
+
+
+@functools.lru_cache(maxsize=None)
+def native_target(cc: str) -> str:
+    """What ``-march=native`` means to the compiler ``cc`` on this CPU: the architecture and
+    tuning it resolves to and the instruction-set options it enables (``cc -march=native
+    -Q --help=target``); empty when the compiler does not say."""
+    path, _ = compiler_identity(cc)
+    try:
+        proc = subprocess.run([path, "-march=native", "-Q", "--help=target"],
+                              capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.TimeoutExpired):
+        return ""
+    arch, enabled = [], []
+    for line in proc.stdout.splitlines():
+        parts = line.split()
+        if len(parts) >= 2 and parts[0] in ("-march=", "-mtune=", "-mcpu="):
+            arch.append(parts[0][1:] + parts[1])
+        elif len(parts) == 2 and parts[1] == "[enabled]":
+            enabled.append(parts[0])
+    return " ".join(arch + sorted(enabled))
+
+
+def cpu_identity(cc: str) -> str:
+    """The CPU as part of a cache key: its model, the machine and what ``-march=native``
+    resolves to for ``cc`` (so a cache shared between machines never loads instructions
+    a CPU lacks)."""
+    info = cpu_info()
+    return f"{info['model']} | {info['machine']} | {native_target(cc)}"
+
+
 def _reason(proc: subprocess.CompletedProcess) -> str:
     text = " ".join((proc.stderr or proc.stdout or "").split())
     return text[:600] + (f"...({len(text) - 600} more characters)" if len(text) > 600 else "")
@@ -170,10 +240,14 @@ def compile_shared(sources: list[Path], out: Path, include_dirs: list[Path],
     path, _ = compiler_identity(cc)
     cmd = [path, *flags, *(f"-I{d}" for d in include_dirs), *map(str, sources), "-o", str(out),
            "-lm"]
+    limit = compile_timeout()
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=limit)
     except OSError as exc:
         raise BuildError(f"C compiler '{cc}' cannot be run: {exc}") from None
+    except subprocess.TimeoutExpired:
+        raise BuildError(f"compiling C with '{cc}' took more than {limit:g} s and was "
+                         f"stopped (${COMPILE_TIMEOUT_ENV} sets the limit)") from None
     if proc.returncode != 0:
         raise BuildError(f"compiling C with '{cc}' failed (exit {proc.returncode}): "
                          + (_reason(proc) or "the compiler printed nothing"))
@@ -182,41 +256,40 @@ def compile_shared(sources: list[Path], out: Path, include_dirs: list[Path],
                          + (_reason(proc) or "the compiler printed nothing"))
 
 
+def declared_functions(ffi) -> tuple[str, ...]:
+    """The functions an ``ffi`` was given by ``cdef`` (to check a library has them)."""
+    decls = getattr(getattr(ffi, "_parser", None), "_declarations", {})
+    return tuple(k.split(" ", 1)[1] for k in decls if k.startswith("function "))
+
+
 def _load(tag: str, headers: dict[str, str], sources: dict[str, str]):
     """(ffi, lib) of the library made of ``sources`` (file name -> text), declared by
-    ``headers`` (file name -> text, also written beside the sources), built on first use."""
+    ``headers`` (file name -> text, also written beside the sources), built on first use
+    (:mod:`magbearing._core.cache`)."""
+    from magbearing._core.cache import build_cached, dlopen_checked, load_library
+
     h = hashlib.sha256()
     for group in (headers, sources):
         for name in sorted(group):
             h.update(name.encode() + b"\0" + group[name].encode() + b"\0")
     h.update(" ".join(CFLAGS).encode())
-    for part in compiler_identity(os.environ.get("CC", "gcc")):
+    cc = os.environ.get("CC", "gcc")
+    for part in (*compiler_identity(cc), cpu_identity(cc)):
         h.update(b"\0" + part.encode())
-    target = cache_dir() / f"{tag}-{h.hexdigest()[:20]}"
-    lib_path = target / f"lib{tag}.so"
-    if not verified(lib_path):
-        target = _writable_cache(target)
-        lib_path = target / lib_path.name
-        target.mkdir(parents=True, exist_ok=True)
-        try:
-            with tempfile.TemporaryDirectory(dir=target) as tmp:
-                tmpdir = Path(tmp)
-                for name, text in {**headers, **sources}.items():
-                    (tmpdir / name).write_text(text)
-                tmp_lib = tmpdir / lib_path.name
-                compile_shared([tmpdir / n for n in sources if n.endswith(".c")], tmp_lib,
-                               [tmpdir])
-                install_library(tmp_lib, lib_path)
-        except OSError as exc:
-            raise BuildError(f"cache {target}: cannot write the library ({exc.strerror or exc})"
-                             ) from None
+    name = f"lib{tag}.so"
+
+    def build(tmpdir: Path) -> None:
+        for fname, text in {**headers, **sources}.items():
+            (tmpdir / fname).write_text(text)
+        compile_shared([tmpdir / n for n in sources if n.endswith(".c")], tmpdir / name,
+                       [tmpdir])
+
     ffi = FFI()
     ffi.cdef("\n".join(cdef_of(t) for t in headers.values()))
-    try:
-        return ffi, ffi.dlopen(str(lib_path))
-    except OSError as exc:
-        raise BuildError(f"cached library {lib_path} cannot be loaded ({' '.join(str(exc).split())[:300]}); "
-                         "delete it to rebuild") from None
+    lib = load_library(
+        lambda: build_cached(cache_dir() / f"{tag}-{h.hexdigest()[:20]}", (name,), build) / name,
+        lambda path: dlopen_checked(ffi, path, declared_functions(ffi)))
+    return ffi, lib
 
 
 @functools.lru_cache(maxsize=1)

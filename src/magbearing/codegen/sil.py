@@ -1,8 +1,10 @@
 """Compile generated controller code and run it in the simulation loop (software in the loop).
 
 The generated files and their SIL adapter are compiled with the system C compiler into a
-shared library, cached by a hash of the text. Every adapter has the same five functions,
-whatever the machine (``NAME`` is the symbol prefix):
+shared library, cached by a hash of the text, the flags, the compiler and the CPU, its
+content hash checked before it is loaded (as every cached build:
+:mod:`magbearing._core.cache`). Every adapter has the same five functions, whatever the
+machine (``NAME`` is the symbol prefix):
 
     unsigned long NAME_sil_state_size(void);
     unsigned long NAME_sil_config_size(void);
@@ -24,14 +26,13 @@ from __future__ import annotations
 
 import hashlib
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 from cffi import FFI
 
-from magbearing._core.build import (cache_dir, compile_shared, compiler_identity, install_library,
-                                    verified)
+from magbearing._core.build import cache_dir, compile_shared, compiler_identity, cpu_identity
+from magbearing._core.cache import build_cached, dlopen_checked, load_library
 from magbearing.codegen.render import GeneratedCode
 from magbearing.kit import ControllerBinding
 
@@ -54,27 +55,30 @@ def write_sources(code: GeneratedCode, folder: Path) -> list[Path]:
 
 
 def build_sil_library(code: GeneratedCode, *, flags=SIL_FLAGS) -> Path:
-    """The compiled adapter of ``code``, cached like the core: keyed by the text, the
-    flags and the compiler, its content hash checked before it is used (a truncated or
-    foreign file is rebuilt with a one-line notice)."""
+    """The compiled adapter of ``code``, cached like the core (:mod:`magbearing._core.cache`):
+    keyed by the text, the flags, the compiler and the CPU, its content hash checked before
+    it is used (a truncated, flipped or foreign file is rebuilt with a one-line notice), in
+    a private temporary cache when the cache cannot be written."""
     h = hashlib.sha256()
     for fname, text in sorted(code.files.items()):
         h.update(fname.encode() + text.encode())
     h.update(code.sil_source.encode() + " ".join(flags).encode())
-    for part in compiler_identity(os.environ.get("CC", "gcc")):
+    cc = os.environ.get("CC", "gcc")
+    for part in (*compiler_identity(cc), cpu_identity(cc)):
         h.update(b"\0" + part.encode())
-    target = cache_dir() / "sil" / h.hexdigest()[:20]
-    lib = target / f"lib{code.name}_sil.so"
-    if not verified(lib):
-        target.mkdir(parents=True, exist_ok=True)
-        with tempfile.TemporaryDirectory(dir=target) as tmp:
-            tmpdir = Path(tmp)
-            sources = write_sources(code, tmpdir)
-            (tmpdir / f"{code.name}_sil.c").write_text(code.sil_source)
-            tmp_lib = tmpdir / lib.name
-            compile_shared(sources + [tmpdir / f"{code.name}_sil.c"], tmp_lib, [tmpdir], flags)
-            install_library(tmp_lib, lib)
-    return lib
+    name = f"lib{code.name}_sil.so"
+
+    def build(tmpdir: Path) -> None:
+        sources = write_sources(code, tmpdir)
+        (tmpdir / f"{code.name}_sil.c").write_text(code.sil_source)
+        compile_shared(sources + [tmpdir / f"{code.name}_sil.c"], tmpdir / name, [tmpdir],
+                       flags)
+
+    return build_cached(cache_dir() / "sil" / h.hexdigest()[:20], (name,), build) / name
+
+
+SIL_FUNCTIONS = ("state_size", "config_size", "init", "step", "counters")
+"""The adapter's functions (``NAME_sil_<function>``)."""
 
 
 class SILLibrary:
@@ -91,9 +95,10 @@ class SILLibrary:
             int {n}_sil_step(void *s, const void *c, double t, const double *y, double *u);
             void {n}_sil_counters(const void *s, long *out);
         """)
-        self.lib = self.ffi.dlopen(str(build_sil_library(code, flags=flags)))
-        self._fn = {k: getattr(self.lib, f"{n}_sil_{k}")
-                    for k in ("state_size", "config_size", "init", "step", "counters")}
+        symbols = tuple(f"{n}_sil_{k}" for k in SIL_FUNCTIONS)
+        self.lib = load_library(lambda: build_sil_library(code, flags=flags),
+                                lambda path: dlopen_checked(self.ffi, path, symbols))
+        self._fn = {k: getattr(self.lib, f"{n}_sil_{k}") for k in SIL_FUNCTIONS}
 
     def new_instance(self, values) -> tuple[object, object]:
         """(state, config) buffers initialized with the run-time ``values``."""

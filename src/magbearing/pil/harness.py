@@ -17,13 +17,13 @@ blocks from 0x20100000.
 from __future__ import annotations
 
 import hashlib
-import os
 import subprocess
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from magbearing._core.build import cache_dir
+from magbearing._core.build import (COMPILE_TIMEOUT_ENV, cache_dir, compile_timeout,
+                                    compiler_identity, cpu_identity)
+from magbearing._core.cache import build_cached
 from magbearing.codegen.render import GeneratedCode
 from magbearing.codegen.sil import write_sources
 from magbearing.pil.toolchain import HOST_FLAGS, TARGET_FLAGS, PILEnvironmentError
@@ -214,12 +214,16 @@ class HarnessSpec:
                 .replace("@NU@", str(self.nu)).replace("@STATE_MAX@", str(STATE_MAX))
                 .replace("@MAX_VALUES@", str(MAX_VALUES)))
 
-    def digest(self, flags) -> str:
+    def digest(self, flags, tools: tuple[str, ...] = ()) -> str:
+        """The cache key of a build with ``flags`` by the compiler ``tools`` (its identity,
+        and for a host build the CPU's)."""
         h = hashlib.sha256()
         for fname, text in sorted(self.code.files.items()):
             h.update(fname.encode() + text.encode())
         h.update(self.code.sil_source.encode() + self.source().encode() + LINKER_SCRIPT.encode())
         h.update(" ".join(flags).encode())
+        for part in tools:
+            h.update(b"\0" + part.encode())
         return h.hexdigest()[:20]
 
     def write(self, folder: Path) -> list[Path]:
@@ -230,10 +234,14 @@ class HarnessSpec:
 
 
 def _run(cmd, what: str) -> str:
+    limit = compile_timeout()
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=limit)
     except OSError as exc:
         raise PILEnvironmentError(f"{what}: {exc}") from None
+    except subprocess.TimeoutExpired:
+        raise PILEnvironmentError(f"{what} took more than {limit:g} s and was stopped "
+                                  f"(${COMPILE_TIMEOUT_ENV} sets the limit)") from None
     if proc.returncode != 0:
         raise PILEnvironmentError(f"{what} failed: " + (proc.stderr.strip().splitlines()
                                                         or ["no message"])[0][:300])
@@ -246,26 +254,10 @@ def target_link_command(tools: dict, sources, elf: Path, script: Path, has_fault
             "-o", str(elf)]
 
 
-def _cached(folder: Path, product: str, build) -> Path:
-    """``folder/product``, built once: ``build(tmpdir)`` writes it and its companions into a
-    temporary folder whose files are then moved into ``folder``, the product last."""
-    path = folder / product
-    if path.exists():
-        return path
-    folder.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        tmpdir = Path(tmp)
-        build(tmpdir)
-        for f in tmpdir.iterdir():
-            if f.name != product:
-                os.replace(f, folder / f.name)
-        os.replace(tmpdir / product, path)
-    return path
-
-
 def build_target(spec: HarnessSpec, tools: dict) -> Path:
     """The ELF of the harness and the generated code for the Cortex-M4F, and the code's own
-    object file beside it (cached by content)."""
+    object file beside it (cached by content and cross-compiler identity, both files'
+    hashes checked before use: :mod:`magbearing._core.cache`)."""
     def build(tmpdir: Path) -> None:
         sources = spec.write(tmpdir)
         script = tmpdir / "pil.ld"
@@ -276,17 +268,20 @@ def build_target(spec: HarnessSpec, tools: dict) -> Path:
         _run([tools["gcc"], *TARGET_FLAGS, "-c", str(tmpdir / f"{spec.code.name}.c"), "-o",
               str(tmpdir / f"{spec.code.name}.o")], "arm-none-eabi-gcc (object of the code)")
 
-    return _cached(cache_dir() / "pil" / f"m4f-{spec.digest(TARGET_FLAGS + LINK_FLAGS)}",
-                   "pil.elf", build)
+    key = spec.digest(TARGET_FLAGS + LINK_FLAGS, compiler_identity(tools["gcc"]))
+    return build_cached(cache_dir() / "pil" / f"m4f-{key}",
+                        ("pil.elf", f"{spec.code.name}.o"), build) / "pil.elf"
 
 
 def build_host(spec: HarnessSpec) -> Path:
-    """The same harness and code as a host shared library (cached by content)."""
+    """The same harness and code as a host shared library (cached by content, compiler
+    identity and CPU, its hash checked before use: :mod:`magbearing._core.cache`)."""
     def build(tmpdir: Path) -> None:
         sources = spec.write(tmpdir)
         _run(["gcc", *HOST_FLAGS, f"-DPIL_HAS_FAULT={int(spec.has_fault)}", "-I", str(tmpdir),
               *map(str, sources), "-lm", "-o", str(tmpdir / "libpil_host.so")],
              "gcc (host build)")
 
-    return _cached(cache_dir() / "pil" / f"host-{spec.digest(HOST_FLAGS)}", "libpil_host.so",
-                   build)
+    key = spec.digest(HOST_FLAGS, (*compiler_identity("gcc"), cpu_identity("gcc")))
+    return build_cached(cache_dir() / "pil" / f"host-{key}", ("libpil_host.so",),
+                        build) / "libpil_host.so"

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 from cffi import FFI
 
+from magbearing._core.cache import dlopen_checked, load_library
 from magbearing.pil.harness import MAX_VALUES, HarnessSpec, build_host
 
 
@@ -24,7 +25,8 @@ class HostTarget:
             extern double pil_state[]; extern double pil_config[];
             void pil_init(void); void pil_step(void);
         """)
-        self.lib = self.ffi.dlopen(str(build_host(spec)))
+        self.lib = load_library(lambda: build_host(spec), lambda path: dlopen_checked(
+            self.ffi, path, ("pil_init", "pil_step", "pil_io", "pil_state", "pil_config")))
         self.ny, self.nu = spec.ny, spec.nu
         self.state_size = self.config_size = 0
 
