@@ -220,3 +220,39 @@ def test_a_study_folder_is_written_safely_too(tmp_path, capsys):
     assert main(["compare", str(study), "--out", str(out)]) == 0
     assert not (out / "stale.png").exists() and (out / "one" / "summary.json").exists()
     assert _leftovers(tmp_path) == []
+
+
+def test_an_out_that_is_a_symbolic_link_stays_one(tmp_path, capsys):
+    real = tmp_path / "runs" / "today"
+    assert main(["run", _write(tmp_path, NO_DISTURBANCE), "--out", str(real)]) == 0
+    link = tmp_path / "latest"
+    link.symlink_to(real, target_is_directory=True)
+    assert main(["run", _write(tmp_path, SHORT, "d.toml"), "--out", str(link)]) == 0
+    assert link.is_symlink() and link.resolve() == real.resolve()
+    assert (real / "regulation.png").exists()              # the new run, in the link's target
+    assert _leftovers(tmp_path) == [] and _leftovers(real.parent) == []
+
+
+def test_without_an_atomic_exchange_the_two_renames_replace_out(tmp_path, monkeypatch, capsys):
+    import magbearing.outputs as outputs
+
+    out = tmp_path / "out"
+    assert main(["run", _write(tmp_path, NO_DISTURBANCE), "--out", str(out)]) == 0
+    monkeypatch.setattr(outputs, "_EXCHANGE", None)          # a platform without renameat2
+    assert outputs.exchange(out, tmp_path) is False and out.is_dir()
+    assert main(["run", _write(tmp_path, SHORT, "d.toml"), "--out", str(out)]) == 0
+    assert (out / "regulation.png").exists() and _leftovers(tmp_path) == []
+
+
+def test_the_exchange_swaps_two_folders_in_one_step(tmp_path):
+    from magbearing.outputs import exchange
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    a.mkdir()
+    b.mkdir()
+    (a / "from_a").write_text("")
+    (b / "from_b").write_text("")
+    if not exchange(a, b):
+        pytest.skip("this platform or file system has no atomic exchange")
+    assert [p.name for p in a.iterdir()] == ["from_b"]
+    assert [p.name for p in b.iterdir()] == ["from_a"]
