@@ -1,5 +1,5 @@
-"""Command line: ``magbearing run | check | demo | design | codegen | report | compare``
-(also ``python -m magbearing``; ``magbearing --version``).
+"""Command line: ``magbearing run | check | demo | design | codegen | report | compare |
+verify`` (also ``python -m magbearing``; ``magbearing --version``).
 
 Exit status (the contract of docs/exit-codes.md): 0 the run completed, 1 it ended early or
 the loop is unstable (touchdown, divergence, or a loop of the design unstable so that the
@@ -76,10 +76,12 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     import matplotlib
 
     matplotlib.use("Agg")
+    from magbearing import provenance
     from magbearing.outputs import check_target
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 
+    started = provenance.now()
     check_target(out, force=force)            # before the design: refuse a bad --out at once
     case = build_case(sc)
     if controller == "c":
@@ -100,9 +102,11 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
         result = run.result
         progress.done()
         summary = summarize(case, run)
-        write_json(tmp / "summary.json", summary)
+        text = dump_scenario(sc)
+        write_json(tmp / "summary.json", {**summary, "provenance": provenance.record(
+            started=started, scenario=sc, scenario_text=text)})
         series = save_result(result, tmp / "timeseries", format=format).name
-        (tmp / "scenario.toml").write_text(dump_scenario(sc))
+        (tmp / "scenario.toml").write_text(text)
         figs = figures(case, run)
         for name, fig in figs.items():
             fig.savefig(tmp / name, dpi=110)
@@ -110,6 +114,7 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
             from magbearing.report.html import write_report
 
             write_report(tmp)
+        provenance.write_manifest(tmp, kind="run")
     status = summary.get("status", result.status)
     print(f"{sc.name}: {status}, t_end = {result.t_end:.4g} s"
           + (f", {result.message}" if result.message else "")
@@ -138,7 +143,11 @@ def cmd_report(args) -> int:
     if not (folder / "summary.json").exists():
         print(f"error: {folder}: no summary.json (write one with magbearing run)", file=sys.stderr)
         return EXIT_BAD_INPUT
-    print(f"wrote {write_report(folder)}")
+    from magbearing.provenance import add_to_manifest
+
+    written = write_report(folder)
+    add_to_manifest(folder, [written.name])
+    print(f"wrote {written}")
     return EXIT_OK
 
 
@@ -280,6 +289,9 @@ def cmd_compare(args) -> int:
                          window=(study.analysis.t_start, study.analysis.t_end),
                          reports=bool(args.report))
         table = (tmp / "comparison.md").read_text()
+        from magbearing.provenance import write_manifest
+
+        write_manifest(tmp, kind="study")
     print(table, end="")
     print(f"wrote {out}/comparison.json, comparison.md and one folder per run")
     return EXIT_OK
@@ -308,9 +320,16 @@ def cmd_sweep(args) -> int:
     from magbearing.sweep import run_sweep
 
     summary = run_sweep(args.target, Path(args.out), scheduler=args.scheduler,
-                        workers=args.workers, progress=not args.no_progress)
+                        workers=args.workers, progress=not args.no_progress,
+                        allow_version_change=args.allow_version_change)
     y = summary["yield"]
     return EXIT_OK if y["passed"] == y["runs"] else EXIT_EARLY   # 1: a run did not pass
+
+
+def cmd_verify(args) -> int:
+    from magbearing.verify import cmd_verify as verify
+
+    return verify(args)
 
 
 def cmd_schema(args) -> int:
@@ -439,7 +458,14 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario-of", type=int, default=None, metavar="RUN", help="write run "
                    "RUN of the sweep in folder TARGET as a plain scenario file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--allow-version-change", action="store_true", help="resume a sweep "
+                   "whose chunks another version of magbearing computed (both versions "
+                   "are recorded in sweep.json)")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("verify", help="check a run or sweep folder: files present, "
+                       "checksums, schema, provenance (exit 0 whole, 1 with what is wrong)")
+    p.add_argument("dir", help="folder written by run, demo, compare, pil or sweep")
+    p.set_defaults(func=cmd_verify)
     p = sub.add_parser("schema", help="write the JSON Schema of a kit's scenario files")
     p.add_argument("--model", default=None, help="plant.model of the kit (default: every "
                    "installed kit, one file scenario-MODEL.schema.json each into --out)")

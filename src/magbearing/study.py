@@ -114,25 +114,30 @@ def _scenario(run: StudyRun, base: Path, j: int):
 
 
 def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dict]:
-    """Run every case of the study; write per-run results (summary, time series, figures,
-    scenario) and the comparison table."""
+    """Run every case of the study; write per-run results (summary with its provenance,
+    time series, figures, scenario) and the comparison table."""
     from magbearing.kit import kit_of
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
+
+    from magbearing import provenance
 
     out.mkdir(parents=True, exist_ok=True)
     scenarios = [_scenario(r, base, j) for j, r in enumerate(study.run)]   # validate all first
     rows = []
     for run, sc in zip(study.run, scenarios):
+        started = provenance.now()
         case = build_case(sc)
         run_out = run_case(case)
         result = run_out.result
         summary = summarize(case, run_out)
         folder = out / folder_name(run.label)
         folder.mkdir(exist_ok=True)
-        write_json(folder / "summary.json", summary)
+        text = dump_scenario(sc)
+        write_json(folder / "summary.json", {**summary, "provenance": provenance.record(
+            started=started, scenario=sc, scenario_text=text)})
         result.save_npz(folder / "timeseries.npz")
-        (folder / "scenario.toml").write_text(dump_scenario(sc))
+        (folder / "scenario.toml").write_text(text)
         for fname, fig in figures(case, run_out).items():
             fig.savefig(folder / fname, dpi=90)
         kit = kit_of(sc)

@@ -32,6 +32,8 @@ from pathlib import Path
 
 import pytest
 
+from magbearing.provenance import REQUIRED
+
 GOLDEN = Path(__file__).resolve().parents[1] / "golden"
 EXACT_RELATIVE_TOLERANCE = 1e-12
 ABSOLUTE_FLOOR = 1e-300          # numbers this small compare as equal to zero
@@ -144,6 +146,9 @@ def test_every_golden_file_is_produced(produced):
 def test_summary_matches_golden(golden, produced, exact):
     want = json.loads((GOLDEN / "summaries" / f"{golden}.json").read_text())
     got = json.loads(produced[golden].read_text())
+    if isinstance(got, dict):          # every summary records where and when it ran, not compared
+        assert set(REQUIRED) <= set(got.pop("provenance")), f"{golden}: provenance incomplete"
+        want.pop("provenance", None)
     diffs = differences(want, got, exact=exact)
     mode = "the recording machine, exact" if exact else "another machine, cross-machine tolerance"
     assert not diffs, (f"{golden} ({mode}): {len(diffs)} differences, first: "

@@ -41,7 +41,7 @@ def test_run_writes_strict_json(scenario, tmp_path, capsys):
     out = tmp_path / scenario
     main(["run", str(SCEN.joinpath(f"{scenario}.toml")), "--out", str(out)])
     files = _all_json(out)
-    assert set(files) == {"summary.json"}
+    assert set(files) == {"summary.json", "manifest.json"}
     summary = files["summary.json"]
     assert summary["scenario"]
     if scenario == "ems_paper_gains":
@@ -78,7 +78,8 @@ def test_compare_writes_strict_json(tmp_path, capsys):
     out = tmp_path / "out"
     assert main(["compare", str(p), "--out", str(out)]) == 0
     files = _all_json(out)
-    assert set(files) == {"comparison.json", "baseline/summary.json", "repeat/summary.json"}
+    assert set(files) == {"comparison.json", "baseline/summary.json", "repeat/summary.json",
+                          "manifest.json"}
     rows = files["comparison.json"]
     assert [r["label"] for r in rows] == ["baseline", "repeat"]
     assert rows[1]["attenuation_h1_db"] == pytest.approx(0.0, abs=1e-12)   # identical runs

@@ -16,6 +16,9 @@ def run_and_write_pil(args) -> int:
     from magbearing.pil.session import run_pil, write_outputs
     from magbearing.run import figures, summarize
 
+    from magbearing.provenance import now
+
+    started = now()
     if args.samples is not None and args.samples < 1:
         raise CodegenError(f"--samples: {args.samples!r}; allowed >= 1")
     if not (0 <= args.closed_loop_s <= 10):
@@ -25,8 +28,14 @@ def run_and_write_pil(args) -> int:
         samples=args.samples, closed_loop_s=args.closed_loop_s, name=args.name,
         with_case=True)
     figs = {**figures(case, run), **pil_figures(data, series)}
+    from magbearing import provenance
+    from magbearing.scenario import dump_scenario
+
+    summary = {**summarize(case, run), "provenance": provenance.record(
+        started=started, scenario=case.scenario, scenario_text=dump_scenario(case.scenario))}
     with output_folder(Path(args.out), force=args.force) as tmp:
-        write_outputs(tmp, case.scenario, data, codes, series, run, summarize(case, run), figs)
+        write_outputs(tmp, case.scenario, data, codes, series, run, summary, figs)
+        provenance.write_manifest(tmp, kind="pil")
     for precision, p in data["precisions"].items():
         c = p["cost"]
         frac = c["fraction_of_period_max"]["cpi_assumed"]

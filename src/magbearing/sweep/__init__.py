@@ -21,12 +21,18 @@ LOCK = ".sweep.lock"
 
 def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None = None,
               workers: int | None = None, progress: bool = True,
+              allow_version_change: bool = False,
               log=lambda line: print(line, file=sys.stderr)) -> dict[str, Any]:
-    """Run (or resume) a sweep into ``out`` and write its results: ``summary.json``,
-    ``sweep.html``, ``series/`` for the kept runs. Returns the summary.
+    """Run (or resume) a sweep into ``out`` and write its results: ``summary.json`` (with
+    the provenance), ``sweep.html``, ``series/`` for the kept runs. Returns the summary.
 
     Raises ScenarioError (one line) for a bad sweep file, a key path the base scenario
-    lacks, a criterion on a metric the summary lacks, or a folder of another sweep."""
+    lacks, a criterion on a metric the summary lacks, a folder of another sweep, or one
+    whose chunks another version of the code computed (unless ``allow_version_change``:
+    then both versions are recorded)."""
+    from magbearing.provenance import now
+
+    started = now()
     from magbearing.scenario import load_scenario
     from magbearing.sweep.execute import execute
     from magbearing.sweep.plan import make_plan
@@ -46,17 +52,18 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
     lock = _Lock(out / LOCK, out)       # one sweep per folder at a time (exit 3 otherwise)
     try:
         ex = execute(plan, out, scheduler=scheduler, workers=workers, progress=progress,
-                     log=log)
+                     allow_version_change=allow_version_change, log=log)
         df = read_rows(plan, out, ex.chunk_size)
         kept = save_series(plan, out, df, kept_runs(plan, df))
-        summary = _finish(plan, out, ex, df, kept, log)
+        summary = _finish(plan, out, ex, df, kept, log, started)
     finally:
         lock.release()
     return summary
 
 
-def _finish(plan, out: Path, ex, df, kept, log) -> dict[str, Any]:
+def _finish(plan, out: Path, ex, df, kept, log, started: str) -> dict[str, Any]:
     from magbearing import jsonio
+    from magbearing.provenance import record
     from magbearing.sweep.page import write_page
     from magbearing.sweep.results import summarize_sweep
 
@@ -65,6 +72,8 @@ def _finish(plan, out: Path, ex, df, kept, log) -> dict[str, Any]:
     if ex.wall_s > 0 and ex.runs_run:
         execution["runs_per_s"] = ex.runs_run / ex.wall_s
     summary = summarize_sweep(plan, df, execution, kept)
+    summary["provenance"] = record(started=started, scenario=plan.base(),
+                                   scenario_text=plan.base_toml, every_set=True)
     jsonio.write_json(out / "summary.json", summary)
     page = write_page(out, df, summary, scenario=str(spec.scenario))
     y = summary["yield"]

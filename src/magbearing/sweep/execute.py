@@ -1,10 +1,14 @@
 """Running a sweep on Dask, chunk by chunk, into one Parquet file per chunk.
 
-The folder holds ``sweep.json`` (the manifest: spec hash, the plan, the chunk size) and
-``chunks/<hash16>-<chunk:06d>.parquet``. A chunk file is written by the client process to
-a temporary name in the same folder and moved into place with ``os.replace``, so it is
-there whole or not at all: a sweep killed at any moment (SIGKILL included) and started again
-skips the chunks whose file exists and runs the others, and no run is counted twice.
+The folder holds ``sweep.json`` (the manifest: spec hash, the plan, the chunk size, the
+code that computes the rows and the provenance of each session),
+``chunks/<hash16>-<chunk:06d>.parquet`` and ``chunks.json`` (each chunk's SHA-256, size,
+rows and who computed it: :mod:`magbearing.sweep.chunks`). A chunk file is written by the
+client process to a temporary name in the same folder and moved into place with
+``os.replace``, so it is there whole or not at all, then recorded: a sweep killed at any
+moment (SIGKILL included) and started again skips the chunks that match their records and
+runs the others (a damaged or unrecorded chunk again, with a notice), and no run is
+counted twice. A resume by another version of the code is refused (``check_code``).
 
 Executor (nothing here schedules work; Dask does):
 
@@ -148,32 +152,110 @@ def _load_manifest(folder: Path) -> dict[str, Any] | None:
                             "written by magbearing sweep, or a new folder") from None
 
 
-def prepare(plan: Plan, folder: Path) -> tuple[int, float | None]:
-    """Check the folder against the plan (a different sweep is refused with one line) and
-    return (the stored chunk size or 0, the pilot's run time or None when resuming).
-    A new folder gets its manifest after the pilot run (:func:`write_manifest`)."""
+def sweep_code(plan: Plan) -> dict[str, Any]:
+    """The code that computes the sweep's rows: magbearing's identity and, for a kit
+    installed from outside it, the kit's (:mod:`magbearing.provenance`)."""
+    from magbearing.provenance import code_identity, kit_identity
+
+    return {"magbearing": code_identity(), "kit": kit_identity(plan.base())}
+
+
+def _same_code(a: dict[str, Any], b: dict[str, Any]) -> bool:
+    keys = ("version", "source_sha256")
+    return all(({k: (a.get(p) or {}).get(k) for k in keys}
+                == {k: (b.get(p) or {}).get(k) for k in keys}) for p in ("magbearing", "kit"))
+
+
+def describe_code(code: dict[str, Any]) -> str:
+    """``magbearing 0.1.0 (commit 1a2b3c4, source 5d6e7f80)`` (and the kit's)."""
+    parts = []
+    for ident in (code.get("magbearing"), code.get("kit")):
+        if ident:
+            commit = f"commit {ident['commit'][:7]}, " if ident.get("commit") else ""
+            parts.append(f"{ident.get('package')} {ident.get('version')} ({commit}source "
+                         f"{str(ident.get('source_sha256'))[:8]})")
+    return " with ".join(parts) or "an unknown version"
+
+
+def check_code(plan: Plan, folder: Path, manifest: dict[str, Any], *,
+               allow_version_change: bool, log) -> None:
+    """Refuse (one line) to resume a sweep whose chunks another version of the code
+    computed, unless ``allow_version_change``: then both versions are recorded
+    (``code_history`` of the manifest; each chunk's record names its own)."""
+    stored, current = manifest.get("code") or {}, sweep_code(plan)
+    if _same_code(stored, current):
+        return
+    if not allow_version_change:
+        raise ScenarioError(
+            f"{folder}: its chunks were computed by {describe_code(stored)}; this is "
+            f"{describe_code(current)}: a resume would mix rows of two versions; allowed: "
+            "another --out folder, or --allow-version-change to resume and record both")
+    from magbearing import jsonio
+
+    history = list(manifest.get("code_history") or [stored])
+    history.append(current)
+    manifest["code_history"], manifest["code"] = history, current
+    jsonio.write_json(folder / MANIFEST, manifest)
+    log(f"notice: resuming across versions ({describe_code(stored)}, now "
+        f"{describe_code(current)}); both recorded in {MANIFEST} (code_history) and each "
+        "chunk's record")
+
+
+def prepare(plan: Plan, folder: Path, *, allow_version_change: bool = False,
+            log=lambda line: print(line, file=sys.stderr)) -> tuple[int, float | None]:
+    """Check the folder against the plan (a different sweep, or the same one computed by
+    another version of the code, is refused with one line) and return (the stored chunk
+    size or 0, the pilot's run time or None when resuming). A new folder gets its
+    manifest after the pilot run (:func:`write_manifest`)."""
     manifest = _load_manifest(folder)
     if manifest is None:
         return 0, None
     if manifest.get("spec_hash") != plan.spec_hash:
         raise ScenarioError(
             f"{folder}: holds the results of another sweep ({manifest.get('name')!r}, spec "
-            f"hash {str(manifest.get('spec_hash'))[:12]}); this sweep file or its base "
-            f"scenario differs (hash {plan.spec_hash[:12]}); allowed: the same sweep, or "
-            "another --out folder")
+            f"hash {str(manifest.get('spec_hash'))[:12]}); this sweep file, its base "
+            f"scenario or a parameter set it reads differs (hash {plan.spec_hash[:12]}); "
+            "allowed: the same sweep, or another --out folder")
+    check_code(plan, folder, manifest, allow_version_change=allow_version_change, log=log)
     plan.columns = tuple(manifest["columns"])
     return int(manifest["chunk_size"]), None
 
 
-def write_manifest(plan: Plan, folder: Path, chunk_size: int, run_s: float) -> None:
+def write_manifest(plan: Plan, folder: Path, chunk_size: int, run_s: float,
+                   started: str) -> None:
+    """``sweep.json``: the plan, the chunk size, the code and the provenance of the session
+    that started the sweep (each later session is added to ``sessions`` at its end)."""
     from magbearing import jsonio
+    from magbearing.provenance import record
 
     jsonio.write_json(folder / MANIFEST, {
         "name": plan.spec.name, "spec_hash": plan.spec_hash, "runs": plan.runs,
         "chunk_size": chunk_size, "pilot_run_s": run_s, "columns": list(plan.columns),
         "varied": list(plan.varied_keys), "nominal": plan.nominal,
         "spec": plan.spec.model_dump(mode="json", by_alias=True),
-        "base_scenario": plan.base_toml})
+        "base_scenario": plan.base_toml, "parameter_sets": plan.parameter_sets,
+        "code": sweep_code(plan),
+        "provenance": record(started=started, scenario=plan.base(),
+                             scenario_text=plan.base_toml, every_set=True),
+        "sessions": []})
+
+
+def add_session(folder: Path, started: str, ex: "Execution") -> None:
+    """Append this session (times, host, code, what it ran) to ``sweep.json``."""
+    from magbearing import jsonio
+    from magbearing.provenance import code_identity, now
+
+    import platform
+
+    manifest = _load_manifest(folder)
+    if manifest is None:
+        return
+    tool = code_identity()
+    manifest.setdefault("sessions", []).append({
+        "started_at": started, "ended_at": now(), "host": platform.node(),
+        "tool": {k: tool[k] for k in ("version", "commit", "source_sha256")},
+        "executor": ex.executor, "chunks_run": ex.chunks_run, "runs_run": ex.runs_run})
+    jsonio.write_json(folder / MANIFEST, manifest)
 
 
 def plan_from_folder(folder: Path) -> Plan:
@@ -186,13 +268,31 @@ def plan_from_folder(folder: Path) -> Plan:
                             "magbearing sweep")
     spec = spec_from_dict(manifest["spec"])
     return Plan(spec=spec, base_toml=manifest["base_scenario"], nominal=manifest["nominal"],
-                spec_hash=manifest["spec_hash"], columns=tuple(manifest["columns"]))
+                spec_hash=manifest["spec_hash"], columns=tuple(manifest["columns"]),
+                parameter_sets=dict(manifest.get("parameter_sets") or {}))
+
+
+def _worker_name() -> str | None:
+    try:
+        from dask.distributed import get_worker
+
+        return get_worker().address
+    except (ImportError, ValueError):
+        return None
 
 
 def _timed_chunk(plan: Plan, indices: range):
-    t0 = time.perf_counter()
+    """The chunk's table with the provenance of the process that computed it, and the
+    time it took [s] (what a task runs on a worker)."""
+    from magbearing.provenance import now, record
+    from magbearing.sweep.chunks import with_provenance
+
+    started, t0 = now(), time.perf_counter()
     table = run_chunk(plan, indices)
-    return table, time.perf_counter() - t0
+    seconds = time.perf_counter() - t0
+    prov = record(started=started, worker=_worker_name(), pid=os.getpid(),
+                  runs=[indices.start, indices.stop - 1], spec_hash=plan.spec_hash)
+    return with_provenance(table, prov), seconds
 
 
 def _noop(i: int) -> int:
@@ -229,33 +329,44 @@ def open_client(*, scheduler: str | None, workers: int, estimate_s: float):
 
 def execute(plan: Plan, folder: Path, *, scheduler: str | None = None,
             workers: int | None = None, progress: bool = True,
+            allow_version_change: bool = False,
             log=lambda line: print(line, file=sys.stderr)) -> Execution:
-    """Run every chunk of the sweep whose Parquet file is not yet in ``folder``."""
-    from tqdm import tqdm
+    """Run every chunk of the sweep that ``folder`` does not hold already, verified
+    (:mod:`magbearing.sweep.chunks`: a chunk whose file does not match its record is run
+    again); the session is added to the manifest's ``sessions``."""
+    from magbearing.provenance import now
+    from magbearing.sweep.chunks import ChunkRecords, trusted_chunks
 
+    started = now()
     workers = workers or max(1, os.cpu_count() or 1)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / CHUNK_FOLDER).mkdir(exist_ok=True)
     for stale in (folder / CHUNK_FOLDER).glob(".*.tmp"):
         stale.unlink(missing_ok=True)
-    chunk_size, run_s = prepare(plan, folder)
+    chunk_size, run_s = prepare(plan, folder, allow_version_change=allow_version_change,
+                                log=log)
+    records = ChunkRecords(folder, plan.spec_hash, log)
     if not chunk_size:
         run_s = pilot(plan)
         check_criteria(plan)
     t_start = time.perf_counter()
     stored = _load_manifest(folder)
     est_run = run_s if run_s is not None else float(stored.get("pilot_run_s") or 0.1)
-    pending = plan.runs
+    done: set[int] = set()
     if chunk_size:                                   # resuming: only what is left counts
-        pending = sum(len(r) for j, r in enumerate(chunks(plan.runs, chunk_size))
-                      if not chunk_path(folder, plan, j).exists())
-        if not pending:
-            log(f"chunks: all {math.ceil(plan.runs / chunk_size)} done already; nothing to run")
-            return Execution(executor="none", reason="every chunk was done", workers=0,
-                             chunk_size=chunk_size, chunks_total=math.ceil(plan.runs /
-                                                                           chunk_size),
-                             chunks_run=0, runs_run=0, wall_s=0.0, compute_s=0.0,
-                             task_overhead_s=0.0)
+        parts = chunks(plan.runs, chunk_size)
+        done = trusted_chunks([chunk_path(folder, plan, j) for j in range(len(parts))],
+                              records, log)
+        records.save()
+        if len(done) == len(parts):
+            log(f"chunks: all {len(parts)} done already; nothing to run")
+            ex = Execution(executor="none", reason="every chunk was done", workers=0,
+                           chunk_size=chunk_size, chunks_total=len(parts), chunks_run=0,
+                           runs_run=0, wall_s=0.0, compute_s=0.0, task_overhead_s=0.0)
+            add_session(folder, started, ex)
+            return ex
+    pending = plan.runs - sum(len(r) for j, r in enumerate(chunks(plan.runs, chunk_size or
+                                                                  plan.runs)) if j in done)
     client, cluster, executor, reason = open_client(
         scheduler=scheduler, workers=workers, estimate_s=est_run * pending)
     try:
@@ -264,34 +375,50 @@ def execute(plan: Plan, folder: Path, *, scheduler: str | None = None,
         if not chunk_size:
             chunk_size = plan.spec.chunk_size or choose_chunk_size(plan.runs, est_run,
                                                                    overhead, n_workers)
-            write_manifest(plan, folder, chunk_size, est_run)
+            write_manifest(plan, folder, chunk_size, est_run, started)
         parts = chunks(plan.runs, chunk_size)
-        todo = [(j, r) for j, r in enumerate(parts) if not chunk_path(folder, plan, j).exists()]
-        done_runs = plan.runs - sum(len(r) for _, r in todo)
+        todo = [(j, r) for j, r in enumerate(parts) if j not in done]
         log(f"executor: {executor}; {reason}")
         log(f"chunks: {len(parts)} of {chunk_size} runs (measured {est_run * 1e3:.1f} ms per "
             f"run, {overhead * 1e3:.2f} ms per task), {len(parts) - len(todo)} already done")
-        compute = 0.0
-        if todo:
-            from dask.distributed import as_completed
-
-            remote_plan = client.scatter(plan, broadcast=True)
-            futures = {client.submit(_timed_chunk, remote_plan, r, pure=False,
-                                     key=f"sweep-{plan.spec_hash[:12]}-{j}"): j
-                       for j, r in todo}
-            bar = tqdm(total=plan.runs, initial=done_runs, unit="run", file=sys.stderr,
-                       disable=not progress, smoothing=0.1, dynamic_ncols=True)
-            with bar:
-                for future, (table, seconds) in as_completed(futures, with_results=True):
-                    write_atomic(table, chunk_path(folder, plan, futures[future]))
-                    compute += seconds
-                    bar.update(table.num_rows)
-        return Execution(executor=executor, reason=reason, workers=n_workers,
-                         chunk_size=chunk_size, chunks_total=len(parts), chunks_run=len(todo),
-                         runs_run=sum(len(r) for _, r in todo),
-                         wall_s=time.perf_counter() - t_start, compute_s=compute,
-                         task_overhead_s=overhead)
+        compute = _run_chunks(client, plan, folder, todo, records, progress=progress)
+        ex = Execution(executor=executor, reason=reason, workers=n_workers,
+                       chunk_size=chunk_size, chunks_total=len(parts), chunks_run=len(todo),
+                       runs_run=sum(len(r) for _, r in todo),
+                       wall_s=time.perf_counter() - t_start, compute_s=compute,
+                       task_overhead_s=overhead)
+        add_session(folder, started, ex)
+        return ex
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _run_chunks(client, plan: Plan, folder: Path, todo: list[tuple[int, range]], records,
+                *, progress: bool) -> float:
+    """Submit the chunks ``todo`` and write each as it comes, recording it; returns the
+    compute time the tasks reported [s]."""
+    from tqdm import tqdm
+
+    if not todo:
+        return 0.0
+    from dask.distributed import as_completed
+
+    compute = 0.0
+    remote_plan = client.scatter(plan, broadcast=True)
+    futures = {client.submit(_timed_chunk, remote_plan, r, pure=False,
+                             key=f"sweep-{plan.spec_hash[:12]}-{j}"): j for j, r in todo}
+    bar = tqdm(total=plan.runs, initial=plan.runs - sum(len(r) for _, r in todo), unit="run",
+               file=sys.stderr, disable=not progress, smoothing=0.1, dynamic_ncols=True)
+    try:
+        with bar:
+            for future, (table, seconds) in as_completed(futures, with_results=True):
+                path = chunk_path(folder, plan, futures[future])
+                write_atomic(table, path)
+                records.add(futures[future], path, table)
+                compute += seconds
+                bar.update(table.num_rows)
+    finally:
+        records.save()
+    return compute

@@ -74,6 +74,7 @@ class Plan:
     nominal: dict[str, float]           # draw key -> nominal value [SI]
     spec_hash: str
     columns: tuple[str, ...] = ()       # flattened summary columns (from the pilot run)
+    parameter_sets: dict[str, str] = field(default_factory=dict)   # file -> SHA-256
     _base: Any = field(default=None, repr=False, compare=False)
     _data: Any = field(default=None, repr=False, compare=False)   # base_toml parsed
 
@@ -153,12 +154,18 @@ def draw_value(d, nominal: float, rng: np.random.Generator) -> float:
     return float(nominal + width * z)
 
 
-def spec_hash(spec: SweepSpec, base_toml: str) -> str:
-    """SHA-256 of the normalized spec (without the file path, description and [keep], which
-    do not change a row) and the base scenario's normalized text."""
+def spec_hash(spec: SweepSpec, base_toml: str, parameter_sets: dict[str, str] | None = None
+              ) -> str:
+    """The sweep's identity: SHA-256 of the normalized spec (without the file path,
+    description and [keep], which do not change a row), the base scenario's normalized
+    text and the contents of the parameter sets its plant may read (file name ->
+    SHA-256, :func:`magbearing.provenance.parameter_set_hashes`): a set edited between two
+    sessions makes another sweep. (The code's version is checked apart, with its own
+    message: ``execute.check_code``.)"""
     data = spec.model_dump(mode="json", by_alias=True, exclude={"scenario", "description",
                                                                 "keep"})
-    text = json.dumps({"spec": data, "scenario": base_toml}, sort_keys=True,
+    text = json.dumps({"spec": data, "scenario": base_toml,
+                       "parameter_sets": parameter_sets or {}}, sort_keys=True,
                       separators=(",", ":"))
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -196,9 +203,12 @@ def make_plan(spec: SweepSpec, base) -> Plan:
                 "(design.overrides) in the scenario schema of this plant, which it does not "
                 "have; allowed: design_on = 'perturbed' (the controller designed on each "
                 "drawn plant) until it has")
+    from magbearing.provenance import parameter_set_hashes
+
     base_toml = dump_scenario(base)
+    sets = parameter_set_hashes(base, every_set=True)
     plan = Plan(spec=spec, base_toml=base_toml, nominal=nominal,
-                spec_hash=spec_hash(spec, base_toml))
+                spec_hash=spec_hash(spec, base_toml, sets), parameter_sets=sets)
     plan._base = base
     return plan
 
