@@ -307,12 +307,82 @@ def measure_task_overhead(client, tasks: int = 40) -> float:
     return (time.perf_counter() - t0) / tasks
 
 
+SCHEDULER_TIMEOUT_ENV = "MAGBEARING_SCHEDULER_TIMEOUT"
+"""Environment variable: how long a scheduler given by --scheduler may take to answer, and
+to have a worker [s]."""
+SCHEDULER_TIMEOUT_S = 30.0
+"""Default of that limit [s]."""
+
+
+class SchedulerError(OSError):
+    """The scheduler of --scheduler cannot be used (an environment problem: exit 3, one
+    line)."""
+
+
+def scheduler_timeout() -> float:
+    """``$MAGBEARING_SCHEDULER_TIMEOUT`` when it is a positive number, else
+    :data:`SCHEDULER_TIMEOUT_S` [s]."""
+    try:
+        value = float(os.environ.get(SCHEDULER_TIMEOUT_ENV, ""))
+    except ValueError:
+        return SCHEDULER_TIMEOUT_S
+    return value if value > 0 and math.isfinite(value) else SCHEDULER_TIMEOUT_S
+
+
+async def _identity(address: str, limit: float) -> Any:
+    from distributed.comm import connect
+
+    comm = await connect(address, timeout=limit)
+    try:
+        await comm.write({"op": "identity", "reply": True})
+        return await comm.read()
+    finally:
+        await comm.close()
+
+
+def probe_scheduler(address: str, limit: float) -> int:
+    """The number of workers of the Dask scheduler at ``address``, asked within ``limit``
+    seconds (a socket that accepts and never answers would hang a Client): ScenarioError
+    for an address that is not one, SchedulerError for no answer or not a scheduler."""
+    import asyncio
+    from concurrent.futures import ThreadPoolExecutor
+
+    try:
+        with ThreadPoolExecutor(1) as pool:           # also from inside a running loop
+            reply = pool.submit(asyncio.run, asyncio.wait_for(_identity(address, limit),
+                                                              limit)).result()
+    except ValueError as exc:
+        raise ScenarioError(f"--scheduler {address!r}: {' '.join(str(exc).split())[:120]}; "
+                            "allowed: a Dask scheduler address such as tcp://HOST:8786"
+                            ) from None
+    except (TimeoutError, asyncio.TimeoutError):
+        raise SchedulerError(f"--scheduler {address}: no answer within {limit:g} s (is a "
+                             f"Dask scheduler running there? ${SCHEDULER_TIMEOUT_ENV} sets "
+                             "the limit)") from None
+    except OSError as exc:
+        raise SchedulerError(f"--scheduler {address}: cannot connect ("
+                             f"{' '.join(str(exc).split())[:160]})") from None
+    if not isinstance(reply, dict) or reply.get("type") != "Scheduler":
+        raise SchedulerError(f"--scheduler {address}: answers, but not as a Dask scheduler")
+    return len(reply.get("workers") or {})
+
+
 def open_client(*, scheduler: str | None, workers: int, estimate_s: float):
-    """(client, cluster or None, executor name, reason)."""
+    """(client, cluster or None, executor name, reason). A scheduler given by address is
+    asked first (:func:`probe_scheduler`) and must have a worker within the limit."""
     from dask.distributed import Client, LocalCluster
 
     if scheduler:
-        client = Client(scheduler, timeout="20s")
+        limit = scheduler_timeout()
+        probe_scheduler(scheduler, limit)
+        client = Client(scheduler, timeout=f"{limit}s")
+        try:
+            client.wait_for_workers(1, timeout=limit)
+        except TimeoutError:
+            client.close()
+            raise SchedulerError(f"--scheduler {scheduler}: the scheduler has no worker "
+                                 f"(waited {limit:g} s; start one with dask worker "
+                                 f"{scheduler})") from None
         n = len(client.scheduler_info().get("workers", {}))
         return client, None, f"Dask scheduler at {scheduler}", f"--scheduler given ({n} workers)"
     if estimate_s < IN_PROCESS_BELOW_S:

@@ -16,6 +16,7 @@ import hashlib
 import importlib
 import importlib.util
 import math
+import os
 import sys
 import threading
 import traceback
@@ -52,9 +53,62 @@ def _exec_error(path: Path, exc: BaseException) -> SymbolicError:
     return SymbolicError(f"{where}: {type(exc).__name__}: {text}")
 
 
+DESCRIPTION_TIMEOUT_ENV = "MAGBEARING_DESCRIPTION_TIMEOUT"
+"""Environment variable: the longest loading a description may take [s]."""
+DESCRIPTION_TIMEOUT_S = 60.0
+"""Default of that limit [s] (the shipped description loads in well under a second)."""
+SHIPPED_PREFIX = "magbearing."
+"""Module names a scenario may give for a description: the shipped ones (any other code
+is named by its file, docs/security.md)."""
+
+
+def description_timeout() -> float:
+    """The limit on loading a description [s]: ``$MAGBEARING_DESCRIPTION_TIMEOUT`` when it
+    is a positive number, else :data:`DESCRIPTION_TIMEOUT_S`."""
+    try:
+        value = float(os.environ.get(DESCRIPTION_TIMEOUT_ENV, ""))
+    except ValueError:
+        return DESCRIPTION_TIMEOUT_S
+    return value if value > 0 and math.isfinite(value) else DESCRIPTION_TIMEOUT_S
+
+
+def _limited(load, where: str):
+    """``load()`` in a thread of its own, within :func:`description_timeout`: a
+    description that exits (SystemExit) or runs too long is a one-line SymbolicError (a
+    description still running is left behind in its daemon thread; the process ends
+    without waiting for it)."""
+    limit = description_timeout()
+    outcome: dict[str, Any] = {}
+
+    def target() -> None:
+        try:
+            outcome["value"] = load()
+        except BaseException as exc:  # noqa: BLE001 - SystemExit too: carried to the caller
+            outcome["error"] = exc
+
+    thread = threading.Thread(target=target, name="magbearing-description", daemon=True)
+    thread.start()
+    thread.join(limit)
+    if thread.is_alive():
+        raise SymbolicError(f"{where}: still running after {limit:g} s, stopped waiting "
+                            f"(${DESCRIPTION_TIMEOUT_ENV} sets the limit); allowed: a file "
+                            "that defines DESCRIPTION and returns")
+    error = outcome.get("error")
+    if isinstance(error, SystemExit):
+        raise SymbolicError(f"{where}: exits while it is loaded (sys.exit({error.code!r})); "
+                            "allowed: a file that defines DESCRIPTION and returns") from None
+    if error is not None:
+        raise error
+    return outcome["value"]
+
+
 def load_description(source: str | Path) -> Description:
-    """The ``DESCRIPTION`` of a description file (a path ending in ``.py``) or of an
-    importable module (a dotted name), validated. A file is read again when it changed."""
+    """The ``DESCRIPTION`` of a description file (a path ending in ``.py``) or of a shipped
+    description module (a dotted name below ``magbearing.``), validated; loaded within
+    :func:`description_timeout`, a ``sys.exit`` caught (one-line SymbolicError naming the
+    file). Any other module name is refused: a scenario names other code by its file
+    (``NAME`` for ``NAME.py`` beside the scenario is resolved to that file when the scenario
+    is read). A file is read again when it changed."""
     text = str(source)
     if isinstance(source, Path) or _looks_like_path(text) or Path(text).is_file():
         path = Path(text).expanduser().resolve()
@@ -65,20 +119,33 @@ def load_description(source: str | Path) -> Description:
         with _LOCK:
             if key in _FILE_CACHE:
                 return _FILE_CACHE[key]
-        digest = hashlib.sha256(str(path).encode()).hexdigest()[:16]
-        spec = importlib.util.spec_from_file_location(f"magbearing_description_{digest}", path)
-        module = importlib.util.module_from_spec(spec)
-        sys.path.insert(0, str(path.parent))        # the file may import its neighbours
-        try:
-            spec.loader.exec_module(module)
-        except Exception as exc:  # noqa: BLE001 - the user's file: one line, never a traceback
-            raise _exec_error(path, exc) from None
-        finally:
-            sys.path.remove(str(path.parent))
-        d = _description_of(module, path.name)
+        d = _limited(lambda: _load_file(path), str(path))
         with _LOCK:
             _FILE_CACHE[key] = d
         return d
+    if text != SHIPPED_PREFIX[:-1] and not text.startswith(SHIPPED_PREFIX):
+        raise SymbolicError(f"description module {text!r} not found beside the scenario "
+                            f"({text.replace('.', '/')}.py) and not a shipped description "
+                            "(magbearing.*); allowed: a .py file, its path relative to the "
+                            "scenario, or NAME for NAME.py beside it")
+    return _limited(lambda: _load_module(text), text)
+
+
+def _load_file(path: Path) -> Description:
+    digest = hashlib.sha256(str(path).encode()).hexdigest()[:16]
+    spec = importlib.util.spec_from_file_location(f"magbearing_description_{digest}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.path.insert(0, str(path.parent))        # the file may import its neighbours
+    try:
+        spec.loader.exec_module(module)
+    except Exception as exc:  # noqa: BLE001 - the user's file: one line, never a traceback
+        raise _exec_error(path, exc) from None
+    finally:
+        sys.path.remove(str(path.parent))
+    return _description_of(module, path.name)
+
+
+def _load_module(text: str) -> Description:
     try:
         module = importlib.import_module(text)
     except ModuleNotFoundError as exc:

@@ -41,9 +41,12 @@ the negative real axis to 2.78. ``check`` warns above 1."""
 
 def resolve_description(text: str, base_dir: Path | None = None) -> str:
     """A description path as an absolute path (relative paths from ``base_dir``, the
-    scenario file's folder, else the working directory); a module name as it is."""
+    scenario file's folder, else the working directory); a module name ``NAME`` as the
+    file ``NAME.py`` beside the scenario when there is one, else as it is (only shipped
+    modules load: ``plant.load_description``)."""
     if not (text.endswith(".py") or "/" in text or "\\" in text):
-        return text
+        beside = (base_dir or Path.cwd()) / (text.replace(".", "/") + ".py")
+        return str(beside.resolve()) if text and beside.is_file() else text
     path = Path(text).expanduser()
     if not path.is_absolute():
         path = (base_dir or Path.cwd()) / path
