@@ -480,9 +480,14 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 400 else text[:400] + f"...({len(text) - 400} more characters)"
 
 
+TRACEBACKS_KEPT = 10
+"""Traceback files kept in the temporary folder (the newest; older ones are removed)."""
+
+
 def _write_traceback(argv: list[str] | None) -> str:
-    """Write the current exception's traceback to a new file in the temporary folder;
-    return its path (or why it could not be written)."""
+    """Write the current exception's traceback to a new file in the temporary folder
+    (keeping the newest TRACEBACKS_KEPT of them); return its path (or why it could not be
+    written)."""
     import tempfile
     import traceback
 
@@ -491,9 +496,27 @@ def _write_traceback(argv: list[str] | None) -> str:
         with open(fd, "w", encoding="utf-8") as f:
             f.write(f"magbearing {version()}: {' '.join(sys.argv[:1] + list(argv or sys.argv[1:]))}\n")
             traceback.print_exc(file=f)
-        return path
     except Exception as exc:                         # noqa: BLE001 - report, do not mask
         return f"(not written: {_one_line(exc)})"
+    _prune_tracebacks(Path(path))
+    return path
+
+
+def _prune_tracebacks(newest: Path) -> None:
+    """Remove all but the newest TRACEBACKS_KEPT traceback files beside ``newest``."""
+    def age(p: Path) -> int:
+        try:
+            return p.stat().st_mtime_ns
+        except OSError:
+            return 0
+
+    files = sorted(newest.parent.glob("magbearing-traceback-*.txt"), key=age, reverse=True)
+    for stale in files[TRACEBACKS_KEPT:]:
+        if stale != newest:
+            try:
+                stale.unlink()
+            except OSError:                 # another user's file, or removed already
+                pass
 
 
 # errno values that name a bad --out or path (bad input) rather than the environment

@@ -35,8 +35,9 @@ def load_scenario(path: str | Path) -> ScenarioHeader:
 
 
 def read_toml_text(path: str | Path, what: str = "file") -> str:
-    """The text of a TOML file, or a one-line :class:`ScenarioError`: missing, a folder,
-    not a regular file, larger than MAX_FILE_BYTES, binary (a NUL byte) or not UTF-8."""
+    """The text of a TOML file (a UTF-8 byte-order mark at its start dropped), or a
+    one-line :class:`ScenarioError`: missing, a folder, not a regular file, larger than
+    MAX_FILE_BYTES, binary (a NUL byte) or not UTF-8."""
     path = Path(path)
     try:
         if path.is_dir():
@@ -57,7 +58,7 @@ def read_toml_text(path: str | Path, what: str = "file") -> str:
         raise ScenarioError(f"{path}: binary data (a NUL byte at byte {nul}); allowed: a "
                             f"{what} (TOML text)")
     try:
-        return raw.decode("utf-8")
+        return raw.decode("utf-8-sig")        # a leading byte-order mark is dropped
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start}); "
                             f"allowed: a {what} (TOML text)") from None

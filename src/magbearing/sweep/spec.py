@@ -32,7 +32,6 @@ from __future__ import annotations
 import difflib
 import math
 import re
-import tomllib
 from pathlib import Path
 from typing import Any, Literal
 
@@ -247,14 +246,9 @@ def load_sweep(path: str | Path) -> tuple[SweepSpec, Path]:
     """Read a sweep file: the spec and the base scenario's path (resolved against the sweep
     file's folder). Key paths are checked later, against the scenario
     (:func:`magbearing.sweep.plan.make_plan`)."""
+    from magbearing.scenario.load import parse_toml, read_toml_text
+
     path = Path(path)
-    try:
-        raw = tomllib.loads(path.read_bytes().decode("utf-8"))
-    except FileNotFoundError:
-        raise ScenarioError(f"{path}: sweep file not found") from None
-    except (UnicodeDecodeError, OSError) as exc:
-        raise ScenarioError(f"{path}: cannot read the sweep file ({exc})") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{path}: invalid TOML: {' '.join(str(exc).split())}") from None
+    raw = parse_toml(read_toml_text(path, "sweep file"), str(path))   # the scenario limits
     spec = spec_from_dict(raw, source=str(path))
     return spec, (path.parent / spec.scenario)
