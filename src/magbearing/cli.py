@@ -314,6 +314,11 @@ def cmd_sweep(args) -> int:
             tmp.replace(out)
             print(f"wrote {out} (run {args.scenario_of}; magbearing run reproduces it)")
         return EXIT_OK
+    if args.check:
+        from magbearing.sweep import check_sweep
+
+        print(check_sweep(args.target))
+        return EXIT_OK
     if args.out is None:
         raise ScenarioError("--out: missing; allowed: the sweep's output folder (with "
                             "--scenario-of: a file, or '-' for stdout)")
@@ -458,6 +463,8 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--scenario-of", type=int, default=None, metavar="RUN", help="write run "
                    "RUN of the sweep in folder TARGET as a plain scenario file")
     p.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    p.add_argument("--check", action="store_true", help="only validate the sweep file, its "
+                   "base scenario and every key path and value, and print the number of runs")
     p.add_argument("--allow-version-change", action="store_true", help="resume a sweep "
                    "whose chunks another version of magbearing computed (both versions "
                    "are recorded in sweep.json)")

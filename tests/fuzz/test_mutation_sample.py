@@ -79,3 +79,65 @@ def test_accepted_mutants_run_within_the_contract(answers, tmp_path, capsys):
         assert code not in (0, 1) or (out / "summary.json").exists()
         ran += 1
     assert ran == RUNS
+
+
+# ----------------------------------------------------------------------------- other files
+import more_mutants  # noqa: E402
+
+SWEEP_SAMPLE = more_mutants.sample("sweep", len(more_mutants.SWEEP_CLASSES) + 6)
+DESCRIPTION_SAMPLE = more_mutants.sample("description", len(more_mutants.DESCRIPTION_CLASSES))
+
+
+def test_the_other_samples_cover_every_class():
+    assert {c for c, _ in SWEEP_SAMPLE} == set(more_mutants.SWEEP_CLASSES)
+    assert {c for c, _ in DESCRIPTION_SAMPLE} == set(more_mutants.DESCRIPTION_CLASSES)
+    a, b = more_mutants.make("description", "number", 2), more_mutants.make("description",
+                                                                            "number", 2)
+    assert a.data == b.data and a.what == b.what
+
+
+@pytest.fixture(scope="module")
+def sweep_folder(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("sweep_mutants")
+    (folder / more_mutants.BASE_SCENARIO).write_text(more_mutants.base_scenario())
+    return folder
+
+
+@pytest.mark.parametrize("cls, index", SWEEP_SAMPLE)
+def test_sweep_check_keeps_the_contract(cls, index, sweep_folder, capsys):
+    m = more_mutants.make("sweep", cls, index)
+    path = sweep_folder / f"{m.name}.toml"
+    path.write_bytes(m.data)
+    code = main(["sweep", str(path), "--check"])
+    err = capsys.readouterr().err
+    assert classify("sweep", code, err) == [], f"{m.name} ({m.what}): exit {code}: {err}"
+
+
+def test_an_accepted_sweep_mutant_runs_within_the_contract(sweep_folder, capsys):
+    for cls, index in SWEEP_SAMPLE:
+        m = more_mutants.make("sweep", cls, index)
+        path = sweep_folder / f"run-{m.name}.toml"
+        path.write_bytes(m.data)
+        if main(["sweep", str(path), "--check"]) != 0:
+            continue
+        out = capsys.readouterr().out
+        if int(out.split("), ")[1].split()[0]) > 16:
+            continue
+        code = main(["sweep", str(path), "--out", str(sweep_folder / m.name), "--no-progress"])
+        err = capsys.readouterr().err
+        assert classify("sweep-run", code, err) == [], f"{m.name} ({m.what}): exit {code}: {err}"
+        return
+    pytest.fail("no accepted small sweep mutant in the sample")
+
+
+@pytest.mark.parametrize("cls, index", DESCRIPTION_SAMPLE)
+def test_description_check_keeps_the_contract(cls, index, tmp_path, monkeypatch, capsys):
+    # (index 0 of the hanging class sleeps: the thread left behind costs nothing)
+    monkeypatch.setenv("MAGBEARING_DESCRIPTION_TIMEOUT", "2")
+    m = more_mutants.make("description", cls, index)
+    (tmp_path / "machine.py").write_bytes(m.data)
+    scenario = tmp_path / "s.toml"
+    scenario.write_text(more_mutants.DESCRIPTION_SCENARIO.format(file="machine.py"))
+    code = main(["check", str(scenario)])
+    err = capsys.readouterr().err
+    assert classify("check", code, err) == [], f"{m.name} ({m.what}): exit {code}: {err}"

@@ -13,7 +13,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_sweep", "scenario_of"]
+__all__ = ["check_sweep", "run_sweep", "scenario_of"]
 
 LOCK = ".sweep.lock"
 """Lock file in the output folder, held (flock) while a sweep writes there."""
@@ -84,6 +84,21 @@ def _finish(plan, out: Path, ex, df, kept, log, started: str) -> dict[str, Any]:
         f"chunk files" + (f", {sum(1 for k in kept if k['folder'])} time series in series/"
                           if kept else ""))
     return summary
+
+
+def check_sweep(sweep_file: str | Path) -> str:
+    """Validate a sweep file without running it (``magbearing sweep FILE --check``): its
+    schema, its base scenario, every key path and value against that scenario; one line
+    saying so, or ScenarioError (one line). The criteria are checked against a run's
+    summary when the sweep runs (its pilot run)."""
+    from magbearing.scenario import load_scenario
+    from magbearing.sweep.plan import make_plan
+    from magbearing.sweep.spec import load_sweep
+
+    spec, scenario_path = load_sweep(sweep_file)
+    plan = make_plan(spec, load_scenario(scenario_path))
+    return (f"{sweep_file}: ok ({spec.name}), {plan.runs} run{'s' if plan.runs != 1 else ''} "
+            f"of {scenario_path.name}")
 
 
 def scenario_of(folder: str | Path, run: int) -> str:

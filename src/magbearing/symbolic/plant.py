@@ -20,6 +20,7 @@ import os
 import sys
 import threading
 import traceback
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -137,7 +138,10 @@ def _load_file(path: Path) -> Description:
     module = importlib.util.module_from_spec(spec)
     sys.path.insert(0, str(path.parent))        # the file may import its neighbours
     try:
-        spec.loader.exec_module(module)
+        with warnings.catch_warnings():         # compile-time hints: not a second line
+            warnings.simplefilter("ignore", SyntaxWarning)
+            code = compile(path.read_bytes(), str(path), "exec")
+        exec(code, module.__dict__)             # noqa: S102 - a description is code (docs/security.md)
     except Exception as exc:  # noqa: BLE001 - the user's file: one line, never a traceback
         raise _exec_error(path, exc) from None
     finally:
