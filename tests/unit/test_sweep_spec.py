@@ -129,3 +129,18 @@ def test_spec_hash_changes_with_the_rows_only():
     assert spec_hash(a, "t = 1") == spec_hash(b, "t = 1")
     assert spec_hash(a, "t = 1") != spec_hash(c, "t = 1")
     assert spec_hash(a, "t = 1") != spec_hash(a, "t = 2")
+
+
+def test_keep_worst_without_keep_by_is_refused_before_anything_runs():
+    base = {"name": "s", "scenario": "base.toml"}
+    with pytest.raises(ScenarioError, match=r"^keep.worst: 2 needs keep.by; allowed"):
+        spec_from_dict({**base, "keep": {"worst": 2}})
+    assert spec_from_dict({**base, "keep": {"worst": 2, "by": "metrics.x"}}).keep.worst == 2
+
+
+def test_the_spec_hash_holds_the_parameter_sets():
+    spec = spec_from_dict({"name": "s", "scenario": "base.toml"})
+    a = spec_hash(spec, "t", {"set.toml": "0" * 64})
+    assert a == spec_hash(spec, "t", {"set.toml": "0" * 64})
+    assert a != spec_hash(spec, "t", {"set.toml": "1" + "0" * 63})
+    assert a != spec_hash(spec, "t")

@@ -123,9 +123,6 @@ def check_criteria(plan: Plan) -> None:
         raise ScenarioError(f"{where}: {path!r} is not a metric of the run summary; {hint}"
                             f"allowed: 'status' or one of {len(plan.columns)} numeric summary "
                             f"paths such as {plan.columns[0]!r} (docs/sweeps.md)")
-    if plan.spec.keep.worst and plan.spec.keep.by is None:
-        raise ScenarioError(f"keep.worst: {plan.spec.keep.worst} needs keep.by; allowed: a "
-                            "summary path to rank the runs by")
 
 
 def choose_chunk_size(runs: int, run_s: float, overhead_s: float, workers: int) -> int:

@@ -239,6 +239,9 @@ def spec_from_dict(raw: dict[str, Any], *, source: str = "sweep") -> SweepSpec:
             raise ScenarioError(f"{key}: varied twice (grid and draw, or two draws); "
                                 "allowed: each key varied once")
     spec.pass_.parsed()
+    if spec.keep.worst and spec.keep.by is None:
+        raise ScenarioError(f"keep.worst: {spec.keep.worst} needs keep.by; allowed: a "
+                            "summary path to rank the runs by")
     return spec
 
 
