@@ -539,7 +539,7 @@ def main(argv: list[str] | None = None) -> int:
             return _main(argv)
     except KeyboardInterrupt:
         print("\rinterrupted (Ctrl-C): stopped; output folders are left as they were before "
-              "this run", file=sys.stderr)
+              "this run (a sweep folder keeps its finished chunks)", file=sys.stderr)
         return EXIT_INTERRUPTED
 
 

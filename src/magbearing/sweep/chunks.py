@@ -94,6 +94,7 @@ class ChunkRecords:
             self.save()
 
     def drop(self, index: int) -> None:
+        """Forget the record of chunk ``index`` (its file was removed)."""
         if self.records.pop(str(index), None) is not None:
             self._dirty = True
 
