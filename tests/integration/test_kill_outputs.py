@@ -75,9 +75,10 @@ def runs(tmp_path_factory):
 def test_the_events_cover_every_write_and_the_exchange(runs):
     kinds = [kind for _, kind, _ in runs["events"]]
     written = {Path(path).name for _, kind, path in runs["events"] if kind == "open"}
-    # every file of the new run is opened for writing once (summary.json via its temporary)
-    assert {n for n in runs["new_names"] if n != "summary.json"} <= written
-    assert any(n.startswith(".summary.json.") for n in written)
+    # every file of the new run is opened for writing once (a JSON file via its temporary)
+    assert {n for n in runs["new_names"] if not n.endswith(".json")} <= written
+    for name in (n for n in runs["new_names"] if n.endswith(".json")):
+        assert any(w.startswith(f".{name}.") for w in written), name
     assert kinds.count("magbearing.outputs.exchange") == 1
     assert kinds[0] == "os.mkdir" and kinds[-1] in ("shutil.rmtree", "os.rmdir")
     assert [int(n) for n, _, _ in runs["events"]] == list(range(1, len(kinds) + 1))

@@ -10,15 +10,15 @@ def run_and_write_pil(args) -> int:
     import matplotlib
 
     matplotlib.use("Agg")
+    from magbearing import provenance
     from magbearing.codegen.render import CodegenError
     from magbearing.outputs import output_folder
     from magbearing.pil.report import pil_figures
     from magbearing.pil.session import run_pil, write_outputs
     from magbearing.run import figures, summarize
+    from magbearing.scenario import dump_scenario
 
-    from magbearing.provenance import now
-
-    started = now()
+    started = provenance.now()
     if args.samples is not None and args.samples < 1:
         raise CodegenError(f"--samples: {args.samples!r}; allowed >= 1")
     if not (0 <= args.closed_loop_s <= 10):
@@ -28,9 +28,6 @@ def run_and_write_pil(args) -> int:
         samples=args.samples, closed_loop_s=args.closed_loop_s, name=args.name,
         with_case=True)
     figs = {**figures(case, run), **pil_figures(data, series)}
-    from magbearing import provenance
-    from magbearing.scenario import dump_scenario
-
     summary = {**summarize(case, run), "provenance": provenance.record(
         started=started, scenario=case.scenario, scenario_text=dump_scenario(case.scenario))}
     with output_folder(Path(args.out), force=args.force) as tmp:
