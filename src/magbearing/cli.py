@@ -1,5 +1,5 @@
-"""Command line: ``magbearing run | check | demo | design | codegen | pil | report |
-compare | sweep | schema | scenarios | completion`` (also ``python -m magbearing``;
+"""Command line: ``magbearing run | check | demo | design | codegen | pil | fmu | report |
+compare | sweep | verify | schema | scenarios | completion`` (also ``python -m magbearing``;
 ``magbearing --version``). Options every command shares (``-v``, ``-q``,
 ``--no-progress``), the streams and the closed pipe: :mod:`magbearing.cli_habits`.
 
@@ -69,10 +69,12 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
     import matplotlib
 
     matplotlib.use("Agg")
+    from magbearing import provenance
     from magbearing.outputs import check_target
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 
+    started = provenance.now()
     check_target(out, force=force)            # before the design: refuse a bad --out at once
     LOGGER.debug("designing the controller of %s (plant model %s)", sc.name,
                  getattr(sc.plant, "model", "?"))
@@ -98,9 +100,11 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
         LOGGER.log(20 if seconds > cli_habits.PROGRESS_DELAY_S else 10,
                    "simulated %.4g s in %.1f s", result.t_end, seconds)
         summary = summarize(case, run)
-        write_json(tmp / "summary.json", summary)
+        text = dump_scenario(sc)
+        write_json(tmp / "summary.json", {**summary, "provenance": provenance.record(
+            started=started, scenario=sc, scenario_text=text)})
         series = save_result(result, tmp / "timeseries", format=format).name
-        (tmp / "scenario.toml").write_text(dump_scenario(sc))
+        (tmp / "scenario.toml").write_text(text)
         figs = figures(case, run)
         for name, fig in figs.items():
             fig.savefig(tmp / name, dpi=110)
@@ -108,6 +112,7 @@ def run_and_write(sc, out: Path, *, engine: str | None = None, controller: str =
             from magbearing.report.html import write_report
 
             write_report(tmp)
+        provenance.write_manifest(tmp, kind="run")
     status = summary.get("status", result.status)
     print(f"{sc.name}: {status}, t_end = {result.t_end:.4g} s"
           + (f", {result.message}" if result.message else "")
@@ -137,7 +142,11 @@ def cmd_report(args) -> int:
     if not (folder / "summary.json").exists():
         LOGGER.error(f"{folder}: no summary.json (write one with magbearing run)")
         return EXIT_BAD_INPUT
-    print(f"wrote {write_report(folder)}")
+    from magbearing.provenance import add_to_manifest
+
+    written = write_report(folder)
+    add_to_manifest(folder, [written.name])
+    print(f"wrote {written}")
     return EXIT_OK
 
 
@@ -288,6 +297,9 @@ def cmd_compare(args) -> int:
                          window=(study.analysis.t_start, study.analysis.t_end),
                          reports=bool(args.report))
         table = (tmp / "comparison.md").read_text()
+        from magbearing.provenance import write_manifest
+
+        write_manifest(tmp, kind="study")
     print(table, end="")
     print(f"wrote {out}/comparison.json, comparison.md and one folder per run")
     return EXIT_OK
@@ -310,6 +322,11 @@ def cmd_sweep(args) -> int:
             tmp.replace(out)
             print(f"wrote {out} (run {args.scenario_of}; magbearing run reproduces it)")
         return EXIT_OK
+    if args.check:
+        from magbearing.sweep import check_sweep
+
+        print(check_sweep(args.target))
+        return EXIT_OK
     if args.out is None:
         raise ScenarioError("--out: missing; allowed: the sweep's output folder (with "
                             "--scenario-of: a file, or '-' for stdout)")
@@ -317,9 +334,15 @@ def cmd_sweep(args) -> int:
 
     summary = run_sweep(args.target, Path(args.out), scheduler=args.scheduler,
                         workers=args.workers, progress=cli_habits.progress_wanted(args),
-                        log=LOGGER.info)
+                        log=LOGGER.info, allow_version_change=args.allow_version_change)
     y = summary["yield"]
     return EXIT_OK if y["passed"] == y["runs"] else EXIT_EARLY   # 1: a run did not pass
+
+
+def cmd_verify(args) -> int:
+    from magbearing.verify import cmd_verify as verify
+
+    return verify(args)
 
 
 def cmd_schema(args) -> int:
@@ -443,7 +466,16 @@ def parser() -> argparse.ArgumentParser:
                    "LocalCluster (default: the number of cores)")
     p.add_argument("--scenario-of", type=int, default=None, metavar="RUN", help="write run "
                    "RUN of the sweep in folder TARGET as a plain scenario file")
+    p.add_argument("--check", action="store_true", help="only validate the sweep file, its "
+                   "base scenario and every key path and value, and print the number of runs")
+    p.add_argument("--allow-version-change", action="store_true", help="resume a sweep "
+                   "whose chunks another version of magbearing computed (both versions "
+                   "are recorded in sweep.json)")
     p.set_defaults(func=cmd_sweep)
+    p = sub.add_parser("verify", help="check a run or sweep folder: files present, "
+                       "checksums, schema, provenance (exit 0 whole, 1 with what is wrong)")
+    p.add_argument("dir", help="folder written by run, demo, compare, pil or sweep")
+    p.set_defaults(func=cmd_verify)
     p = sub.add_parser("schema", help="write the JSON Schema of a kit's scenario files")
     p.add_argument("--model", default=None, help="plant.model of the kit (default: every "
                    "installed kit, one file scenario-MODEL.schema.json each into --out)")
@@ -460,9 +492,14 @@ def _one_line(exc: BaseException) -> str:
     return text if len(text) <= 400 else text[:400] + f"...({len(text) - 400} more characters)"
 
 
+TRACEBACKS_KEPT = 10
+"""Traceback files kept in the temporary folder (the newest; older ones are removed)."""
+
+
 def _write_traceback(argv: list[str] | None) -> str:
-    """Write the current exception's traceback to a new file in the temporary folder;
-    return its path (or why it could not be written)."""
+    """Write the current exception's traceback to a new file in the temporary folder
+    (keeping the newest TRACEBACKS_KEPT of them); return its path (or why it could not be
+    written)."""
     import tempfile
     import traceback
 
@@ -471,9 +508,27 @@ def _write_traceback(argv: list[str] | None) -> str:
         with open(fd, "w", encoding="utf-8") as f:
             f.write(f"magbearing {version()}: {' '.join(sys.argv[:1] + list(argv or sys.argv[1:]))}\n")
             traceback.print_exc(file=f)
-        return path
     except Exception as exc:                         # noqa: BLE001 - report, do not mask
         return f"(not written: {_one_line(exc)})"
+    _prune_tracebacks(Path(path))
+    return path
+
+
+def _prune_tracebacks(newest: Path) -> None:
+    """Remove all but the newest TRACEBACKS_KEPT traceback files beside ``newest``."""
+    def age(p: Path) -> int:
+        try:
+            return p.stat().st_mtime_ns
+        except OSError:
+            return 0
+
+    files = sorted(newest.parent.glob("magbearing-traceback-*.txt"), key=age, reverse=True)
+    for stale in files[TRACEBACKS_KEPT:]:
+        if stale != newest:
+            try:
+                stale.unlink()
+            except OSError:                 # another user's file, or removed already
+                pass
 
 
 # errno values that name a bad --out or path (bad input) rather than the environment
@@ -483,13 +538,17 @@ _BAD_PATH_ERRNOS = {"ENOTDIR", "EEXIST", "EISDIR", "ENAMETOOLONG", "ELOOP"}
 def main(argv: list[str] | None = None) -> int:
     """The command line; returns the exit status of the contract (module docstring)."""
     cli_habits.configure_logging()            # until the options are read
+    from magbearing.outputs import command_scope
+
     try:
-        code = _main(argv)
+        with command_scope():                 # from an --out replaced on, Ctrl-C is deferred
+            code = _main(argv)
         sys.stdout.flush()                    # a closed pipe shows here, not at exit
         return code
     except KeyboardInterrupt:
         LOGGER.error("\rinterrupted (Ctrl-C): stopped; output folders are left as they were "
-                     "before this run", extra={"prefix": ""})
+                     "before this run (a sweep folder keeps its finished chunks)",
+                     extra={"prefix": ""})
         return EXIT_INTERRUPTED
     except BrokenPipeError:
         if cli_habits.stdout_closed():
