@@ -15,19 +15,28 @@
  * and folds half of the trigonometry away, which no general simulator could do.
  * The expression order follows the slice-motor kit's model.c and its generated controller
  * step (templates/bsm.c.j2 with named constants), with the trigonometry done as cheaply as
- * the physics allows: one sin/cos of the rotor angle per plant evaluation and per
- * controller step (mb_sincos.h, as the kit's kernels), 2 phi by the double angle, the
- * disturbance harmonic by rotation; a division by a constant is a multiplication by its
- * reciprocal, folded at compile time (it differs from the division by rounding only).
- * The trajectory agrees with the engine to rounding (the generated controller evaluates
- * sin/cos of 2 phi directly).
+ * the physics allows (floor_trig.h): one sin/cos of the rotor angle per RK4 substep
+ * (mb_sincos.h, as the kit's kernels); the other three stage angles of the substep differ
+ * from it by known increments (h/2 omega, h/2 omega_2, h omega_3), so their cos/sin come
+ * by rotating (cos phi, sin phi) by the increment, whose cos/sin are short Taylor
+ * polynomials; the controller takes the sample's first substep's pair (phi mod 2 pi is
+ * the same angle); 2 phi by the double angle, the disturbance harmonic by rotation. A
+ * division by a constant is a multiplication by its reciprocal, folded at compile time
+ * (it differs from the division by rounding only). The trajectory agrees with the engine
+ * to rounding (the engine evaluates every stage angle with its own sin/cos, the generated
+ * controller sin/cos of 2 phi directly).
  *
- * Usage: c_floor repetitions x0_0 .. x0_8   prints the median wall time of one run of
- * N_SAMPLES samples, the final state x(t_N) and max |x| of the last run.
+ * Usage: c_floor repetitions x0_0 .. x0_8   prints the median and the shortest wall time
+ * and CPU time (of the process) of one run of N_SAMPLES samples, the final state x(t_N)
+ * and max |x| of the last run.
  *
  * Diagnostic builds only (bench/engine.py --breakdown), to price the engine's bookkeeping:
  *   -DFLOOR_LOG     log t, x, y, u per sample into arrays, as the engine does
- *   -DFLOOR_CHECKS  after each RK4 step: finiteness of the state and the touchdown margin */
+ *   -DFLOOR_CHECKS  after each RK4 step: finiteness of the state and the touchdown margin
+ * and, to price the trigonometry:
+ *   -DFLOOR_SINCOS_EVERY_STAGE  one sin/cos per plant evaluation (the floor before the
+ *                                stage angles were rotated)
+ *   -DFLOOR_SINCOS_PER_SAMPLE   one sin/cos per sample (each substep's angle rotated too) */
 #define _POSIX_C_SOURCE 199309L
 #include <math.h>
 #include <stdio.h>
@@ -35,6 +44,7 @@
 #include <time.h>
 #include "floor_params.h"
 #include "mb_sincos.h"
+#include "floor_trig.h"
 
 #define INLINE static inline __attribute__((always_inline))
 
@@ -42,14 +52,14 @@
 static double log_t[N_SAMPLES], log_x[N_SAMPLES * 9], log_y[N_SAMPLES * 7], log_u[N_SAMPLES * 6];
 #endif
 
-/* dx/dt of the 9-state plant, x = [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega]: one sin/cos
- * of phi, 2 phi by the double angle, the disturbance k phi + psi by rotation */
-INLINE void rhs(const double *x, const double *u, double *dx)
+/* dx/dt of the 9-state plant, x = [i_x, i_y, i_m, x, y, phi, v_x, v_y, omega], given
+ * s1, c1 = sin, cos of the stage's angle phi: 2 phi by the double angle, the disturbance
+ * k phi + psi by rotation */
+INLINE void rhs(const double *x, const double *u, double s1, double c1, double *dx)
 {
     const double w = x[8];
-    double s1, c1, ck = 1.0, sk = 0.0;
+    double ck = 1.0, sk = 0.0;
     int k;
-    mb_sincos(x[5], &s1, &c1);
     const double c2 = c1 * c1 - s1 * s1, s2 = 2.0 * s1 * c1;
     for (k = 0; k < (int)D_HARM; k++) {
         const double c = ck * c1 - sk * s1;
@@ -72,6 +82,18 @@ INLINE void rhs(const double *x, const double *u, double *dx)
     dx[8] = (P_KT * x[2] - P_KL * w * fabs(w)) * (1.0 / P_J);
 }
 
+/* sin, cos of the stage angle phi + d, given s0, c0 = sin, cos of phi (floor_trig.h) */
+INLINE void stage_angle(double phi, double d, double s0, double c0, double *s, double *c)
+{
+#ifdef FLOOR_SINCOS_EVERY_STAGE
+    (void)s0; (void)c0;
+    mb_sincos(phi + d, s, c);
+#else
+    if (fabs(d) <= FLOOR_SMALL_ANGLE) floor_rotate(d, s0, c0, s, c);
+    else mb_sincos(phi + d, s, c);
+#endif
+}
+
 INLINE double clip(double v)
 {
     if (!(v == v)) v = 0.0;
@@ -86,7 +108,10 @@ INLINE double clip(double v)
 static __attribute__((noinline, optimize("no-tree-vectorize"))) double run(const double *x0,
                                                                            double *x)
 {
-    const double h = TS / SUBSTEPS, two_pi = 6.283185307179586;
+    const double h = TS / SUBSTEPS;
+#if defined(FLOOR_SINCOS_EVERY_STAGE) || defined(FLOOR_LOG)
+    const double two_pi = 6.283185307179586;
+#endif
     double xi[2][NXI] = {{0.0}}, sigma = 0.0, u[3], max_x = 0.0;
     double k1[9], k2[9], k3[9], k4[9], xt[9];
     long k;
@@ -95,11 +120,19 @@ static __attribute__((noinline, optimize("no-tree-vectorize"))) double run(const
     for (k = 0; k < N_SAMPLES; k++) {
         if (fabs(x[3]) > max_x) max_x = fabs(x[3]);   /* over x(t_0) .. x(t_N-1), as logged */
         /* sensors: currents, positions, angle mod 2 pi, speed */
-        const double i_x = x[0], i_y = x[1], i_m = x[2], px = x[3], py = x[4];
-        const double phi = x[5] - two_pi * floor(x[5] / two_pi), w = x[8];
+        const double i_x = x[0], i_y = x[1], i_m = x[2], px = x[3], py = x[4], w = x[8];
         /* controller: acceleration from currents and positions */
+        double sb, cb;            /* sin, cos of x[5]: the controller's and the first stage's */
+        mb_sincos(x[5], &sb, &cb);
+#if defined(FLOOR_SINCOS_EVERY_STAGE) || defined(FLOOR_LOG)
+        const double phi = x[5] - two_pi * floor(x[5] / two_pi);
+#endif
+#ifdef FLOOR_SINCOS_EVERY_STAGE
         double s1, c1;
         mb_sincos(phi, &s1, &c1);
+#else
+        const double s1 = sb, c1 = cb;   /* of phi = x[5] mod 2 pi, the same angle */
+#endif
         const double sin2 = 2.0 * s1 * c1, cos2 = c1 * c1 - s1 * s1;
         const double t2 = P_CS * sin2, t3 = P_CS * cos2;
         const double a_x = (1.0 / P_MASS) * (P_KI * i_x + P_KS * (t2 * py + px * (t3 + 1)));
@@ -148,15 +181,31 @@ static __attribute__((noinline, optimize("no-tree-vectorize"))) double run(const
         log_y[k * 7 + 3] = px; log_y[k * 7 + 4] = py; log_y[k * 7 + 5] = phi; log_y[k * 7 + 6] = w;
         for (i = 0; i < 3; i++) log_u[k * 6 + i] = log_u[k * 6 + 3 + i] = u[i];
 #endif
-        /* plant over [t_k, t_k + Ts): SUBSTEPS classical RK4 steps, u held */
+        /* plant over [t_k, t_k + Ts): SUBSTEPS classical RK4 steps, u held; one sin/cos
+         * of the angle per step, the other stage angles by rotation */
         for (s = 0; s < SUBSTEPS; s++) {
-            rhs(x, u, k1);
+            double ss, cs;
+#ifndef FLOOR_SINCOS_PER_SAMPLE
+            if (s > 0) mb_sincos(x[5], &sb, &cb);
+#endif
+            rhs(x, u, sb, cb, k1);
+            stage_angle(x[5], 0.5 * h * k1[5], sb, cb, &ss, &cs);
             for (i = 0; i < 9; i++) xt[i] = x[i] + 0.5 * h * k1[i];
-            rhs(xt, u, k2);
+            rhs(xt, u, ss, cs, k2);
+            stage_angle(x[5], 0.5 * h * k2[5], sb, cb, &ss, &cs);
             for (i = 0; i < 9; i++) xt[i] = x[i] + 0.5 * h * k2[i];
-            rhs(xt, u, k3);
+            rhs(xt, u, ss, cs, k3);
+            stage_angle(x[5], h * k3[5], sb, cb, &ss, &cs);
             for (i = 0; i < 9; i++) xt[i] = x[i] + h * k3[i];
-            rhs(xt, u, k4);
+            rhs(xt, u, ss, cs, k4);
+#ifdef FLOOR_SINCOS_PER_SAMPLE
+            {   /* the next step's angle: x[5] plus the increment the update below adds */
+                const double dphi = h / 6.0 * (k1[5] + 2.0 * k2[5] + 2.0 * k3[5] + k4[5]);
+                stage_angle(x[5], dphi, sb, cb, &ss, &cs);
+                sb = ss;
+                cb = cs;
+            }
+#endif
             for (i = 0; i < 9; i++) x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 #ifdef FLOOR_CHECKS
             for (i = 0; i < 9; i++) if (!isfinite(x[i])) return -1.0;
@@ -173,11 +222,23 @@ static int cmp(const void *a, const void *b)
     return (d > 0) - (d < 0);
 }
 
+static double median(double *v, int n)
+{
+    qsort(v, n, sizeof(double), cmp);
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+static double seconds(clockid_t clock)
+{
+    struct timespec t;
+    clock_gettime(clock, &t);
+    return t.tv_sec + 1e-9 * t.tv_nsec;
+}
+
 int main(int argc, char **argv)
 {
     int reps, r, i;
-    double *dt, x0[9], x[9], max_x = 0.0;
-    struct timespec t0, t1;
+    double *dt, *dc, x0[9], x[9], max_x = 0.0;
     if (argc != 11) {
         fprintf(stderr, "usage: %s repetitions x0_0 .. x0_8\n", argv[0]);
         return 2;
@@ -186,17 +247,20 @@ int main(int argc, char **argv)
     if (reps < 1) reps = 1;
     for (i = 0; i < 9; i++) x0[i] = strtod(argv[2 + i], NULL);
     dt = malloc(sizeof(double) * reps);
+    dc = malloc(sizeof(double) * reps);
     for (r = 0; r < reps; r++) {
-        clock_gettime(CLOCK_MONOTONIC, &t0);
+        const double w0 = seconds(CLOCK_MONOTONIC), c0 = seconds(CLOCK_PROCESS_CPUTIME_ID);
         max_x = run(x0, x);
-        clock_gettime(CLOCK_MONOTONIC, &t1);
-        dt[r] = (t1.tv_sec - t0.tv_sec) + 1e-9 * (t1.tv_nsec - t0.tv_nsec);
+        dc[r] = seconds(CLOCK_PROCESS_CPUTIME_ID) - c0;
+        dt[r] = seconds(CLOCK_MONOTONIC) - w0;
     }
-    qsort(dt, reps, sizeof(double), cmp);
-    printf("median_s %.9g\nmin_s %.9g\nrepeats %d\nfinal_state",
-           reps % 2 ? dt[reps / 2] : 0.5 * (dt[reps / 2 - 1] + dt[reps / 2]), dt[0], reps);
+    printf("median_s %.9g\n", median(dt, reps));
+    printf("min_s %.9g\n", dt[0]);
+    printf("median_cpu_s %.9g\n", median(dc, reps));
+    printf("min_cpu_s %.9g\nrepeats %d\nfinal_state", dc[0], reps);
     for (i = 0; i < 9; i++) printf(" %.17g", x[i]);
     printf("\nmax_abs_x %.17g\n", max_x);
     free(dt);
+    free(dc);
     return 0;
 }
