@@ -4,8 +4,9 @@ One closed loop, run side by side in this process: the bearingless slice motor (
 nonlinear plant with a speed-squared force disturbance) under its baseline controller
 (exact linearization + per-axis observer-controller from design_axis + drive feedback),
 sampled at 10 kHz, +-24 V saturation, RK4 with 4 substeps per sample, 1.0 s simulated
-(10,000 samples). Measured (median CPU time of the process, of whole runs; the machine may
-be shared, and wall time would also count the time other processes hold the cores):
+(10,000 samples). Measured: the median CPU time of whole runs (of the thread that runs
+them; of the process for JAX, which computes on its own threads), since the machine may be
+shared and wall time would also count the time other processes hold the cores:
 
 * engine        ``magbearing.sim.engine.simulate`` (compiled C core), whole call timed
 * python-control ``control.input_output_response`` of a ``control.nlsys`` plant once per
@@ -88,10 +89,10 @@ def engine_run(loop, t_end=T_END, substeps=SUBSTEPS, integrator="rk4"):
                     loop.setup, loop.x0, engine="python" if integrator == "solve_ivp" else "compiled")
 
 
-def median_time(fn, repeats: int, clock=time.process_time) -> tuple[float, list[float], object]:
+def median_time(fn, repeats: int, clock=time.thread_time) -> tuple[float, list[float], object]:
     """Median over ``repeats`` calls of ``fn`` of the time by ``clock`` (by default the CPU
-    time of the process: on a shared machine the wall time also counts the time other
-    processes hold the cores), every time, and the last result."""
+    time of the calling thread: on a shared machine the wall time also counts the time
+    other processes hold the cores), every time, and the last result."""
     times, out = [], None
     for _ in range(repeats):
         t0 = clock()
@@ -155,16 +156,17 @@ def position_deviation(X: np.ndarray, res) -> float:
 def loop_constants(loop) -> dict:
     """The numeric constants of the loop that the floors and the peers (bench/peers/) fold
     in: plant (SI), disturbance, drive gains, speed reference, sample time and limit. They
-    are written for one speed and one always-on speed-squared force disturbance; another
-    loop is refused."""
+    are written for one speed and one always-on speed-squared force disturbance of
+    harmonic 1; another loop is refused."""
     p, f, d = loop.p, loop.form, loop.dist
     if (f.omega_grid.size != 1 or f.speed_profile.kind != "constant"
             or f.im_off_time != math.inf):
         raise SystemExit("the floors and peers are written for one speed (no schedule, no "
                          "switch-off)")
-    if not (d.location == "force" and d.speed_squared and d.t_on <= 0 and d.t_off == math.inf):
+    if not (d.location == "force" and d.speed_squared and d.harmonic == 1 and d.t_on <= 0
+            and d.t_off == math.inf):
         raise SystemExit("the floors and peers are written for one always-on speed-squared "
-                         "force")
+                         "force of harmonic 1")
     return {
         "P_MASS": p.mass, "P_KS": p.k_s, "P_CS": p.c_s, "P_KI": p.k_i, "P_R": p.R, "P_L": p.L,
         "P_RA": p.R_A, "P_LA": p.L_A, "P_KT": p.k_torque, "P_KE": p.k_emf, "P_J": p.inertia,
@@ -219,23 +221,69 @@ def run_c_floor(exe: Path, loop, repeats: int) -> dict:
 PER_ROUND = 3   # runs of each side per round; the round's time is their median
 
 
-def engine_vs_floor(loop, rounds: int, tmp: Path, substeps: int = SUBSTEPS, defines=()):
-    """Interleaved rounds (PER_ROUND engine runs, one floor process of PER_ROUND runs) so
-    that both see the same load on a shared machine, and both sides' round time is the
-    median of PER_ROUND runs: a burst of load from outside that hits one run of a round is
-    filtered alike on both sides. Returns (median over the rounds of the engine's and of
-    the floor's round times, last engine result, last floor report, median over the rounds
-    of the round's engine time / floor time: each ratio pairs the two sides in the same
-    state of the machine)."""
+def engine_vs_floor(loop, rounds: int, tmp: Path, substeps: int = SUBSTEPS, defines=(),
+                    peers=None):
+    """Interleaved rounds (PER_ROUND engine runs, one floor process of PER_ROUND runs, then
+    PER_ROUND runs of each peer in ``peers``, {name: (callable, clock)}) so that all see the same
+    load on a shared machine, and every side's round time is the median of PER_ROUND runs:
+    a burst of load from outside that hits one run of a round is filtered alike on all
+    sides. Returns (median over the rounds of the engine's and of the floor's round times,
+    last engine result, last floor report, median over the rounds of the round's engine
+    time / floor time: each ratio pairs the two sides in the same state of the machine,
+    and {peer: (median round time, median over the rounds of peer time / engine time,
+    last result)})."""
     exe = build_c_floor(loop, tmp, substeps, defines)
-    te, tf = [], []
+    peers = peers or {}
+    te, tf, tp, out = [], [], {name: [] for name in peers}, {}
     for _ in range(rounds):
         t, _, res = median_time(lambda: engine_run(loop, substeps=substeps), PER_ROUND)
         fl = run_c_floor(exe, loop, PER_ROUND)
         te.append(t)
         tf.append(fl["median_cpu_s"])
+        for name, (run, clock) in peers.items():
+            t_peer, _, out[name] = median_time(run, PER_ROUND, clock)
+            tp[name].append(t_peer)
     ratio = statistics.median(e / f for e, f in zip(te, tf))
-    return statistics.median(te), statistics.median(tf), res, fl, ratio
+    peer_times = {name: (statistics.median(ts), statistics.median(p / e for p, e in zip(ts, te)),
+                         out[name]) for name, ts in tp.items()}
+    return statistics.median(te), statistics.median(tf), res, fl, ratio, peer_times
+
+
+def compiled_peers(loop) -> dict:
+    """bench/peers/ made ready for the single run (numba, JAX): {name: entry}, see
+    ``peers.prepared``."""
+    from peers import prepared
+
+    return prepared.single(loop, int(round(T_END / TS)))
+
+
+def peer_summary(entries: dict, peer_times: dict, res, x_end) -> dict:
+    """The JSON keys of the compiled peers: per peer, its time / the engine's
+    (``ratio_vs_<peer>_single``), its median time and compile time, its final state's
+    relative deviation from the engine's and its positions' largest deviation; ``peers``
+    says each one's version or why it was skipped."""
+    from peers.common import PEER_FINAL_STATE_RTOL, final_state_deviation
+
+    out = {"peers": {}}
+    for name, entry in entries.items():
+        keys = (f"ratio_vs_{name}_single", f"{name}_single_s", f"{name}_compile_s",
+                f"{name}_single_final_state_rel_deviation",
+                f"{name}_single_position_deviation_m")
+        if "skipped" in entry:
+            out["peers"][name] = entry["skipped"]
+            out.update(dict.fromkeys(keys))
+            print(f"{name}: {entry['skipped']}")
+            continue
+        t, ratio, (X, x_final) = peer_times[name]
+        rel, dev = final_state_deviation(x_final, x_end), position_deviation(X, res)
+        out["peers"][name] = entry["version"]
+        out.update(zip(keys, (ratio, t, entry["compile_s"], rel, dev)))
+        print(f"{name + ' ' + entry['version']:28s}{t * 1e3:10.3f} ms  (median of the rounds; "
+              f"compiling {entry['compile_s']:.2f} s apart); {name} / engine {ratio:.3f}; "
+              f"final state vs engine {rel:.2e} "
+              f"({'OK' if rel <= PEER_FINAL_STATE_RTOL else 'MISMATCH'}, limit "
+              f"{PEER_FINAL_STATE_RTOL:g}), positions {dev:.2e} m")
+    return out
 
 
 def run_breakdown(loop, fast: int, tmp: Path) -> dict:
@@ -284,9 +332,12 @@ def main(argv=None) -> int:
     load_start = os.getloadavg()[0]
 
     engine_run(loop)                                   # warm-up: builds/loads the C core
+    entries = compiled_peers(loop)
     with tempfile.TemporaryDirectory(prefix="mb_bench_") as tmpdir:
         tmp = Path(tmpdir)
-        t_eng, t_floor, res, fl, r_floor = engine_vs_floor(loop, fast, tmp)
+        t_eng, t_floor, res, fl, r_floor, peer_times = engine_vs_floor(
+            loop, fast, tmp,
+            peers={k: (e["run"], e["clock"]) for k, e in entries.items() if "run" in e})
         print(f"engine (compiled core)      {t_eng * 1e3:10.3f} ms  (median of {fast} x "
               f"{PER_ROUND})")
         print(f"C floor (c_floor.c)         {t_floor * 1e3:10.3f} ms  (median of {fast} x "
@@ -304,6 +355,7 @@ def main(argv=None) -> int:
           f"{fl['max_abs_x']:.9e} m (engine {np.abs(res.states['x']).max():.9e} m)")
     print("  floor x(t_N):  " + " ".join(f"{v:.12g}" for v in fl["final_state"]))
     print("  engine x(t_N): " + " ".join(f"{v:.12g}" for v in x_end))
+    peer_keys = peer_summary(entries, peer_times, res, x_end)
 
     python_control_run(loop, 0.01)                     # warm-up (first calls are slower)
     t_pc, _, X_pc = median_time(lambda: python_control_run(loop, peer_t), repeats)
@@ -322,9 +374,9 @@ def main(argv=None) -> int:
           f"                            {t_ivp:10.3f} s   (median of {repeats}); positions "
           f"vs engine: max {dev_ivp:.2e} m")
 
-    t0 = time.process_time()
+    t0 = time.thread_time()
     oracle = engine_run(loop, integrator="solve_ivp")
-    t_or = time.process_time() - t0
+    t_or = time.thread_time() - t0
     dev = position_deviation(oracle.states.data, res)
     print(f"oracle (engine's Python path, DOP853 rtol 1e-13, atol 1e-16): {t_or:.1f} s once; "
           f"engine positions vs oracle: max {dev:.3e} m")
@@ -343,9 +395,13 @@ def main(argv=None) -> int:
         "solve_ivp_position_deviation_m": dev_ivp,
         "c_floor_final_state_rel_deviation": floor_rel,
         "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
+        **peer_keys,
         "targets_met": {"ratio_vs_python_control": t_pc / t_eng >= 300,
-                        "ratio_vs_c_floor": r_floor <= 1.5,
-                        "max_position_deviation_m": dev <= 1e-9},
+                        "ratio_vs_c_floor": r_floor <= 1.3,
+                        "max_position_deviation_m": dev <= 1e-9,
+                        "ratio_vs_numba_single": (None if peer_keys["ratio_vs_numba_single"]
+                                                  is None
+                                                  else peer_keys["ratio_vs_numba_single"] >= 1.5)},
     }
     if breakdown:
         out["breakdown"] = breakdown

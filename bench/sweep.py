@@ -52,6 +52,8 @@ from engine import CFLAGS, build_loop, floor_header  # noqa: E402  (bench/engine
 T_RUN = 0.1                  # s simulated per run
 NOISE_M = 1e-7               # m rms, position sensors
 TOLERANCES = {"k_s": 0.10, "k_i": 0.05, "c_s": 0.10, "mass": 0.05}   # uniform, +- fraction
+FLOOR_RTOL = 1e-9            # the batch floor's final states against the core's, relative
+PEER_TARGETS = {"ratio_vs_numba_batch": 3.0, "ratio_vs_jax_vmap": 4.0}   # peer time / ours
 
 
 def draw_runs(loop, n: int, seed: int = 2026):
@@ -160,6 +162,23 @@ def floor_run(ffi, lib, col, x0, noise, ns: int):
     return dt, status, xf
 
 
+def compare_with_peers(loop, timing, runs, block: int, rounds: int, ffi, lib) -> dict:
+    """The core, the batch floor and the peers (bench/peers/: numba, JAX jit + vmap) on
+    the same runs on one thread, in CPU time (``peers.rounds``); its JSON keys."""
+    from peers import rounds as peer_rounds
+
+    ns = timing.n_samples
+    col, x0, noise = floor_inputs(runs, ns)
+
+    def floor():
+        _, status, x_final = floor_run(ffi, lib, col, x0, noise, ns)
+        return status, x_final
+    out = peer_rounds.batch_comparison(core_block, loop, timing, runs, noise, block, rounds,
+                                       floor)
+    print(peer_rounds.report(out))
+    return out
+
+
 def main(argv=None) -> int:
     from magbearing.sim.engine import Timing, simulate
 
@@ -169,6 +188,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=5, help="interleaved core/floor rounds")
     ap.add_argument("--sequential", type=int, default=48,
                     help="runs timed through simulate() one after another")
+    ap.add_argument("--peer-runs", type=int, default=1024,
+                    help="runs (the first ones) of the one-thread comparison with the floor "
+                         "and the peers in CPU time")
     ap.add_argument("--quick", action="store_true", help="1024 runs, 3 rounds, 16 sequential")
     a = ap.parse_args(argv)
     if a.quick:
@@ -226,6 +248,8 @@ def main(argv=None) -> int:
             tcc.append(sum(c.core_s for c in core))
             dt, f_status, f_x = floor_run(ffi, lib, col, x0, noise, ns)
             tf.append(dt)
+        peer_keys = compare_with_peers(loop, timing, runs[:a.peer_runs], a.block, a.rounds,
+                                       ffi, lib)
     t_core1, t_core_c, t_floor = statistics.median(tc), statistics.median(tcc), statistics.median(tf)
     c_x = np.concatenate([c.final_state for c in core])
     ok = np.array([s == "completed" for c in core for s in c.status])
@@ -235,7 +259,8 @@ def main(argv=None) -> int:
     print(f"one thread: core's compiled calls {t_core_c:.3f} s, batch floor {t_floor:.3f} s -> "
           f"ratio {t_core_c / t_floor:.2f}; with the Python set-up of the blocks (each run's "
           f"noise drawn) {t_core1:.3f} s -> {t_core1 / t_floor:.2f}; floor final states vs core: "
-          f"max relative {floor_rel:.2e}, same statuses: {same_status}")
+          f"max relative {floor_rel:.2e} ({'OK' if floor_rel <= FLOOR_RTOL else 'MISMATCH'}, "
+          f"limit {FLOOR_RTOL:g}), same statuses: {same_status}")
 
     out = {
         "runs_per_s": runs_per_s,
@@ -250,10 +275,13 @@ def main(argv=None) -> int:
         "floor_final_state_rel_deviation": floor_rel, "floor_same_statuses": same_status,
         "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
         "threads": threading.active_count(),
+        **peer_keys,
         "targets_met": {"runs_per_s": runs_per_s >= 1e4,
                         "ratio_vs_sequential": runs_per_s * t_seq >= 10,
-                        "ratio_vs_batch_floor": t_core_c / t_floor <= 1.5,
-                        "max_deviation_vs_single_m": dev <= 1e-12},
+                        "ratio_vs_batch_floor": t_core_c / t_floor <= 1.3,
+                        "max_deviation_vs_single_m": dev <= 1e-12,
+                        **{k: None if peer_keys[k] is None else peer_keys[k] >= limit
+                           for k, limit in PEER_TARGETS.items()}},
     }
     print(json.dumps(out))
     return 0
