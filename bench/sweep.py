@@ -48,6 +48,7 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from engine import CFLAGS, build_loop, floor_header  # noqa: E402  (bench/engine.py)
+from peers.rounds import report as peer_report  # noqa: E402  (bench/peers/rounds.py)
 
 T_RUN = 0.1                  # s simulated per run
 NOISE_M = 1e-7               # m rms, position sensors
@@ -173,10 +174,8 @@ def compare_with_peers(loop, timing, runs, block: int, rounds: int, ffi, lib) ->
     def floor():
         _, status, x_final = floor_run(ffi, lib, col, x0, noise, ns)
         return status, x_final
-    out = peer_rounds.batch_comparison(core_block, loop, timing, runs, noise, block, rounds,
-                                       floor)
-    print(peer_rounds.report(out))
-    return out
+    return peer_rounds.batch_comparison(core_block, loop, timing, runs, noise, block, rounds,
+                                        floor)
 
 
 def main(argv=None) -> int:
@@ -261,6 +260,7 @@ def main(argv=None) -> int:
           f"noise drawn) {t_core1:.3f} s -> {t_core1 / t_floor:.2f}; floor final states vs core: "
           f"max relative {floor_rel:.2e} ({'OK' if floor_rel <= FLOOR_RTOL else 'MISMATCH'}, "
           f"limit {FLOOR_RTOL:g}), same statuses: {same_status}")
+    print(peer_report(peer_keys))
 
     out = {
         "runs_per_s": runs_per_s,

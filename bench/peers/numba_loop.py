@@ -91,24 +91,20 @@ def stop_code(x, p):
     return 0
 
 
-def build(c, Ac, Bc, Cc, Dc) -> SimpleNamespace:
-    """The loop's run functions for the controller (vector c, per-axis matrices): numba
-    compiles the controller's arrays in as constants (they are closed over), as the
-    generated controller step has its constants compiled in; a plant is an argument, so
-    that each run of a batch has its own. Returns a namespace of ``single_run(x0, p,
-    n_samples, substeps)`` and ``batch_runs(x0s, plants, noise, n_samples, substeps)``
-    (compiled at their first call)."""
+def controller(c, Ac, Bc, Cc, Dc):
+    """The baseline controller's step for the controller vector c and the per-axis
+    matrices, which numba compiles in as constants (they are closed over), as the
+    generated controller step has its constants compiled in."""
     nxi = Ac.shape[0]
 
     @njit(cache=False, inline="always")
-    def axis_step(xi, ax, pos, acc):
+    def axis_step(xi, ax, pos, acc, xn):
         """One axis of the linear controller: returns (nu, v^) = Cc xi + Dc [pos, acc] and
-        updates xi[ax] <- Ac xi + Bc [pos, acc]."""
+        updates xi[ax] <- Ac xi + Bc [pos, acc] (xn: scratch of nxi values)."""
         o0, o1 = 0.0, 0.0
         for j in range(nxi):
             o0 += Cc[0, j] * xi[ax, j]
             o1 += Cc[1, j] * xi[ax, j]
-        xn = np.empty(nxi)
         for r in range(nxi):
             o = 0.0
             for j in range(nxi):
@@ -119,21 +115,32 @@ def build(c, Ac, Bc, Cc, Dc) -> SimpleNamespace:
         return o0 + Dc[0, 0] * pos + Dc[0, 1] * acc, o1 + Dc[1, 0] * pos + Dc[1, 1] * acc
 
     @njit(cache=False, inline="always")
-    def controller_step(x, noise_x, noise_y, xi, sigma):
+    def controller_step(x, noise_x, noise_y, xi, sigma, xn):
         """The baseline controller at a sample: readings of state x (positions plus noise,
-        m), axis states xi (2, nxi) updated in place. Returns (u (V, a 3-tuple), the new
-        speed integral sigma (rad))."""
+        m), axis states xi (2, nxi) updated in place, xn scratch of nxi values. Returns
+        (u (V, a 3-tuple), the new speed integral sigma (rad))."""
         i_x, i_y, i_m, w = x[0], x[1], x[2], x[8]
         px, py = x[3] + noise_x, x[4] + noise_y
         phi = x[5] - 2.0 * math.pi * math.floor(x[5] / (2.0 * math.pi))
         c1, s1 = math.cos(phi), math.sin(phi)
         acc_x, acc_y = _accelerations(c, i_x, i_y, px, py, c1, s1)
-        nu_x, vh_x = axis_step(xi, 0, px, acc_x)
-        nu_y, vh_y = axis_step(xi, 1, py, acc_y)
+        nu_x, vh_x = axis_step(xi, 0, px, acc_x, xn)
+        nu_y, vh_y = axis_step(xi, 1, py, acc_y, xn)
         u_x, u_y = _bearing_voltages(c, i_x, i_y, px, py, w, vh_x, vh_y, nu_x, nu_y, c1, s1)
         u_m, sigma = _drive_voltage(c, i_m, w, sigma)
         lim = c[C_UMAX]
         return (clip(u_x, lim), clip(u_y, lim), clip(u_m, lim)), sigma
+    return controller_step
+
+
+def build(c, Ac, Bc, Cc, Dc) -> SimpleNamespace:
+    """The loop's run functions for the controller (vector c, per-axis matrices; see
+    ``controller``); a plant is an argument, so that each run of a batch has its own.
+    Returns a namespace of ``single_run(x0, p, n_samples, substeps)`` and
+    ``batch_runs(x0s, plants, noise, n_samples, substeps)`` (compiled at their first
+    call)."""
+    nxi = Ac.shape[0]
+    controller_step = controller(c, Ac, Bc, Cc, Dc)
 
     @njit(cache=False)
     def single_run(x0, p, n_samples, substeps):
@@ -143,12 +150,12 @@ def build(c, Ac, Bc, Cc, Dc) -> SimpleNamespace:
         X = np.empty((n_samples, 9))
         U = np.empty((n_samples, 3))
         x = (x0[0], x0[1], x0[2], x0[3], x0[4], x0[5], x0[6], x0[7], x0[8])
-        xi = np.zeros((2, nxi))
+        xi, xn = np.zeros((2, nxi)), np.empty(nxi)
         sigma, status, m = 0.0, 0, 0
         for k in range(n_samples):
             for i in range(9):
                 X[k, i] = x[i]
-            u, sigma = controller_step(x, 0.0, 0.0, xi, sigma)
+            u, sigma = controller_step(x, 0.0, 0.0, xi, sigma, xn)
             U[k, 0], U[k, 1], U[k, 2] = u
             m = k + 1
             x, status = plant_sample(x, u, p, h, substeps)
@@ -167,7 +174,7 @@ def build(c, Ac, Bc, Cc, Dc) -> SimpleNamespace:
         samples = np.zeros(n, np.int64)
         peak = np.zeros((n, 9))
         final = np.empty((n, 9))
-        xi = np.zeros((2, nxi))
+        xi, xn = np.zeros((2, nxi)), np.empty(nxi)
         for r in range(n):
             p = plants[r]
             x = (x0s[r, 0], x0s[r, 1], x0s[r, 2], x0s[r, 3], x0s[r, 4], x0s[r, 5], x0s[r, 6],
@@ -177,7 +184,7 @@ def build(c, Ac, Bc, Cc, Dc) -> SimpleNamespace:
             for k in range(n_samples):
                 for i in range(9):
                     peak[r, i] = max(peak[r, i], abs(x[i]))
-                u, sigma = controller_step(x, noise[r, k, 3], noise[r, k, 4], xi, sigma)
+                u, sigma = controller_step(x, noise[r, k, 3], noise[r, k, 4], xi, sigma, xn)
                 samples[r] = k + 1
                 x, code = plant_sample(x, u, p, h, substeps)
                 if code != 0:

@@ -7,9 +7,9 @@ states and noise (n, n_samples, 7) as the floor takes them, final states kept). 
 returns {peer: entry}, an entry being either {"run": callable, "clock": the clock to time
 it by (numba runs on the calling thread: its CPU time; JAX on XLA's threads: the CPU time
 of the process), "compile_s": CPU seconds of compiling, "version": the package's version}
-or {"skipped": why} when the package is missing (``peers.missing``). The compile time is measured apart: numba's by a first call
-on one sample (it compiles for the argument types, then runs one sample), JAX's by lowering
-and compiling ahead of time.
+or {"skipped": why} when the package is missing (``peers.missing``). The compile time is
+measured apart: numba's by a first call on one sample (it compiles for the argument types,
+then runs one sample), JAX's by lowering and compiling ahead of time.
 """
 
 from __future__ import annotations

@@ -120,8 +120,9 @@ def report(out: dict) -> str:
              f"rounds: core {out['core_cpu_s_per_run'] * us:.1f} us per run in its compiled "
              f"calls, {out['core_with_setup_cpu_s_per_run'] * us:.1f} us with set-up; batch "
              f"floor {out['batch_floor_cpu_s_per_run'] * us:.1f} us -> core / floor "
-             f"{out['ratio_vs_batch_floor_cpu']:.2f} ({out['ratio_vs_batch_floor_cpu_with_setup']:.2f}"
-             f" with set-up); floor final states vs core "
+             f"{out['ratio_vs_batch_floor_cpu']:.2f} "
+             f"({out['ratio_vs_batch_floor_cpu_with_setup']:.2f} with set-up); floor final "
+             f"states vs core "
              f"{out['batch_floor_final_state_rel_deviation']:.2e} (limit "
              f"{PEER_FINAL_STATE_RTOL:g}), same statuses {out['batch_floor_same_statuses']}"]
     for name, key in PEER_KEYS.items():
