@@ -14,13 +14,16 @@ shared and wall time would also count the time other processes hold the cores:
 * solve_ivp     ``scipy.integrate.solve_ivp`` (RK45, default tolerances) per sample, same
                  Python controller
 * C floor       bench/c_floor.c: the same loop hand-written in one C function with
-                 compile-time constants (it times itself with CLOCK_PROCESS_CPUTIME_ID); engine and
-                 floor runs are interleaved so that both see the same machine load
-                 (each round: 3 engine runs, 3 floor runs; each side's round time is the
-                 median of its 3)
+                 compile-time constants (it times itself with CLOCK_PROCESS_CPUTIME_ID)
+* numba, JAX    bench/peers/: the same loop in numba (@njit) and in JAX (jit, compiled
+                 ahead of time, the compile time apart), when installed (the bench extra)
+                 Engine, floor and these peers are interleaved so that all see the same
+                 machine load (each round: 3 engine runs, 3 floor runs, 3 runs of each
+                 peer; each side's round time is the median of its 3)
 
 Accuracy: the engine's positions against the oracle (the engine's Python path with
-DOP853 at rtol 1e-13 per sample), and the C floor's final state against the engine's.
+DOP853 at rtol 1e-13 per sample), and the C floor's and the peers' final states against
+the engine's.
 The last line printed is one JSON object (see bench/README.md for the keys).
 
 Usage: .venv/bin/python bench/engine.py [--repeats N] [--fast-repeats M] [--quick]

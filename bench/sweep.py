@@ -14,19 +14,25 @@ numpy.random.SeedSequence. Measured side by side in this process:
 * sequential    the same runs through ``simulate()`` one after another (a sample of them,
                 timed per run)
 * batch floor   bench/batch_floor.c: the same runs hand-written in vectorized C with
-                compile-time constants (built here with the core's flags, called through
-                cffi); against the core on one thread, interleaved, so both see the same
-                machine load. Both get the same drawn noise: ratio_vs_batch_floor compares
-                the core's compiled calls (BatchRuns.core_s) with the floor's call;
+                compile-time constants (built here with the core's flags, the widest
+                vectors and -fno-math-errno -fno-trapping-math, called through cffi);
+                against the core on one thread, interleaved, so both see the same machine
+                load. Both get the same drawn noise: ratio_vs_batch_floor compares the
+                core's compiled calls (BatchRuns.core_s) with the floor's call;
                 ratio_vs_batch_floor_with_setup adds the blocks' Python set-up (mostly each
                 run's noise drawn with numpy) to the core's side
+* peers         bench/peers/ on the first --peer-runs runs, one thread, CPU time,
+                interleaved with the core and the floor: numba (one run after another)
+                and JAX (jit + vmap over the runs), when installed (the bench extra)
 
 Checks: each run of a block against the same run alone (positions, bit for bit expected),
-the floor's final states against the core's. The last line is one JSON object:
-runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor (and _with_setup),
-max_deviation_vs_single_m, dask_overhead_fraction, and what they came from.
+the floor's and the peers' final states against the core's. The last line is one JSON
+object: runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor (and _with_setup),
+max_deviation_vs_single_m, dask_overhead_fraction, ratio_vs_numba_batch,
+ratio_vs_jax_vmap, and what they came from (bench/README.md).
 
-Usage: .venv/bin/python bench/sweep.py [--runs N] [--block B] [--rounds R] [--quick]
+Usage: .venv/bin/python bench/sweep.py [--runs N] [--block B] [--rounds R] [--peer-runs P]
+                                       [--quick]
 """
 
 from __future__ import annotations
