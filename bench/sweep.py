@@ -14,19 +14,25 @@ numpy.random.SeedSequence. Measured side by side in this process:
 * sequential    the same runs through ``simulate()`` one after another (a sample of them,
                 timed per run)
 * batch floor   bench/batch_floor.c: the same runs hand-written in vectorized C with
-                compile-time constants (built here with the core's flags, called through
-                cffi); against the core on one thread, interleaved, so both see the same
-                machine load. Both get the same drawn noise: ratio_vs_batch_floor compares
-                the core's compiled calls (BatchRuns.core_s) with the floor's call;
+                compile-time constants (built here with the core's flags, the widest
+                vectors and -fno-math-errno -fno-trapping-math, called through cffi);
+                against the core on one thread, interleaved, so both see the same machine
+                load. Both get the same drawn noise: ratio_vs_batch_floor compares the
+                core's compiled calls (BatchRuns.core_s) with the floor's call;
                 ratio_vs_batch_floor_with_setup adds the blocks' Python set-up (mostly each
                 run's noise drawn with numpy) to the core's side
+* peers         bench/peers/ on the first --peer-runs runs, one thread, CPU time,
+                interleaved with the core and the floor: numba (one run after another)
+                and JAX (jit + vmap over the runs), when installed (the bench extra)
 
 Checks: each run of a block against the same run alone (positions, bit for bit expected),
-the floor's final states against the core's. The last line is one JSON object:
-runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor (and _with_setup),
-max_deviation_vs_single_m, dask_overhead_fraction, and what they came from.
+the floor's and the peers' final states against the core's. The last line is one JSON
+object: runs_per_s, ratio_vs_sequential, ratio_vs_batch_floor (and _with_setup),
+max_deviation_vs_single_m, dask_overhead_fraction, ratio_vs_numba_batch,
+ratio_vs_jax_vmap, and what they came from (bench/README.md).
 
-Usage: .venv/bin/python bench/sweep.py [--runs N] [--block B] [--rounds R] [--quick]
+Usage: .venv/bin/python bench/sweep.py [--runs N] [--block B] [--rounds R] [--peer-runs P]
+                                       [--quick]
 """
 
 from __future__ import annotations
@@ -48,10 +54,13 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from engine import CFLAGS, build_loop, floor_header  # noqa: E402  (bench/engine.py)
+from peers.rounds import report as peer_report  # noqa: E402  (bench/peers/rounds.py)
 
 T_RUN = 0.1                  # s simulated per run
 NOISE_M = 1e-7               # m rms, position sensors
 TOLERANCES = {"k_s": 0.10, "k_i": 0.05, "c_s": 0.10, "mass": 0.05}   # uniform, +- fraction
+FLOOR_RTOL = 1e-9            # the batch floor's final states against the core's, relative
+PEER_TARGETS = {"ratio_vs_numba_batch": 3.0, "ratio_vs_jax_vmap": 4.0}   # peer time / ours
 
 
 def draw_runs(loop, n: int, seed: int = 2026):
@@ -96,16 +105,36 @@ def core_on_dask(loop, timing, runs, block: int, workers: int = 2):
     return wall, sum(d[1] for d in done), [d[0] for d in done]
 
 
-def build_floor(loop, tmp: Path):
+def widest_vector_flags() -> list[str]:
+    """``-mprefer-vector-width=512`` where ``gcc -march=native`` offers AVX-512 (the core's
+    flags ask for 256-bit vectors on x86-64), else nothing: the batch floor is built with
+    the widest vectors the processor has."""
+    proc = subprocess.run(["gcc", "-march=native", "-Q", "--help=target"], capture_output=True,
+                          text=True)
+    enabled = {ln.split()[0] for ln in proc.stdout.splitlines()
+               if ln.strip().endswith("[enabled]")}
+    return ["-mprefer-vector-width=512"] if "-mavx512f" in enabled else []
+
+
+# the batch floor reads neither errno nor the floating-point exception flags: these change
+# no value, and on the command line they let gcc 12 vectorize sqrt inside inlined loops
+FLOOR_MATH_FLAGS = ("-fno-math-errno", "-fno-trapping-math")
+
+
+def build_floor(loop, tmp: Path, source: Path = HERE / "batch_floor.c", extra_flags=None):
+    """Compile the batch floor (the core's flags, then ``extra_flags``: by default
+    ``widest_vector_flags()`` and ``FLOOR_MATH_FLAGS``) in ``tmp`` and load it with cffi."""
     from cffi import FFI
 
     from magbearing._core.block import core_text
 
     (tmp / "floor_params.h").write_text(floor_header(loop))
     (tmp / "mb_sincos.h").write_text(core_text("mb_sincos.h"))
-    lib = tmp / "libbatch_floor.so"
-    cmd = ["gcc", *CFLAGS, "-fPIC", "-shared", f"-I{tmp}", str(HERE / "batch_floor.c"), "-o",
-           str(lib), "-lm"]
+    lib = tmp / f"lib{source.stem}{len(list(tmp.glob('lib*.so')))}.so"
+    extra = ([*widest_vector_flags(), *FLOOR_MATH_FLAGS] if extra_flags is None
+             else list(extra_flags))
+    cmd = ["gcc", *CFLAGS, *extra, "-fPIC", "-shared", f"-I{tmp}", f"-I{HERE}", str(source),
+           "-o", str(lib), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         raise SystemExit(f"compiling batch_floor.c failed:\n{proc.stderr}")
@@ -140,6 +169,21 @@ def floor_run(ffi, lib, col, x0, noise, ns: int):
     return dt, status, xf
 
 
+def compare_with_peers(loop, timing, runs, block: int, rounds: int, ffi, lib) -> dict:
+    """The core, the batch floor and the peers (bench/peers/: numba, JAX jit + vmap) on
+    the same runs on one thread, in CPU time (``peers.rounds``); its JSON keys."""
+    from peers import rounds as peer_rounds
+
+    ns = timing.n_samples
+    col, x0, noise = floor_inputs(runs, ns)
+
+    def floor():
+        _, status, x_final = floor_run(ffi, lib, col, x0, noise, ns)
+        return status, x_final
+    return peer_rounds.batch_comparison(core_block, loop, timing, runs, noise, block, rounds,
+                                        floor)
+
+
 def main(argv=None) -> int:
     from magbearing.sim.engine import Timing, simulate
 
@@ -149,6 +193,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rounds", type=int, default=5, help="interleaved core/floor rounds")
     ap.add_argument("--sequential", type=int, default=48,
                     help="runs timed through simulate() one after another")
+    ap.add_argument("--peer-runs", type=int, default=1024,
+                    help="runs (the first ones) of the one-thread comparison with the floor "
+                         "and the peers in CPU time")
     ap.add_argument("--quick", action="store_true", help="1024 runs, 3 rounds, 16 sequential")
     a = ap.parse_args(argv)
     if a.quick:
@@ -206,6 +253,8 @@ def main(argv=None) -> int:
             tcc.append(sum(c.core_s for c in core))
             dt, f_status, f_x = floor_run(ffi, lib, col, x0, noise, ns)
             tf.append(dt)
+        peer_keys = compare_with_peers(loop, timing, runs[:a.peer_runs], a.block, a.rounds,
+                                       ffi, lib)
     t_core1, t_core_c, t_floor = statistics.median(tc), statistics.median(tcc), statistics.median(tf)
     c_x = np.concatenate([c.final_state for c in core])
     ok = np.array([s == "completed" for c in core for s in c.status])
@@ -215,7 +264,9 @@ def main(argv=None) -> int:
     print(f"one thread: core's compiled calls {t_core_c:.3f} s, batch floor {t_floor:.3f} s -> "
           f"ratio {t_core_c / t_floor:.2f}; with the Python set-up of the blocks (each run's "
           f"noise drawn) {t_core1:.3f} s -> {t_core1 / t_floor:.2f}; floor final states vs core: "
-          f"max relative {floor_rel:.2e}, same statuses: {same_status}")
+          f"max relative {floor_rel:.2e} ({'OK' if floor_rel <= FLOOR_RTOL else 'MISMATCH'}, "
+          f"limit {FLOOR_RTOL:g}), same statuses: {same_status}")
+    print(peer_report(peer_keys))
 
     out = {
         "runs_per_s": runs_per_s,
@@ -230,10 +281,13 @@ def main(argv=None) -> int:
         "floor_final_state_rel_deviation": floor_rel, "floor_same_statuses": same_status,
         "loadavg_1min_start_end": [load_start, os.getloadavg()[0]],
         "threads": threading.active_count(),
+        **peer_keys,
         "targets_met": {"runs_per_s": runs_per_s >= 1e4,
                         "ratio_vs_sequential": runs_per_s * t_seq >= 10,
-                        "ratio_vs_batch_floor": t_core_c / t_floor <= 1.5,
-                        "max_deviation_vs_single_m": dev <= 1e-12},
+                        "ratio_vs_batch_floor": t_core_c / t_floor <= 1.3,
+                        "max_deviation_vs_single_m": dev <= 1e-12,
+                        **{k: None if peer_keys[k] is None else peer_keys[k] >= limit
+                           for k, limit in PEER_TARGETS.items()}},
     }
     print(json.dumps(out))
     return 0
