@@ -75,7 +75,8 @@ class Design:
         >>> sys = mb.design(sc).to_control()                       # doctest: +SKIP
         >>> control.stability_margins(sys["loops"]["z"]["loop"])   # doctest: +SKIP
         """
-        from magbearing.kit import KitError, kit_of
+        from magbearing.interfaces import KitError
+        from magbearing.registry import kit_of
 
         kit = kit_of(self.case.scenario)
         convert = getattr(kit, "to_control", None)

@@ -53,7 +53,7 @@ def _load(path: str):
 
 def cmd_check(args) -> int:
     sc = _load(args.scenario)
-    from magbearing.kit import kit_of
+    from magbearing.registry import kit_of
     from magbearing.run import build_case, estimate_line
 
     case = build_case(sc)
@@ -315,7 +315,7 @@ def cmd_sweep(args) -> int:
 
 def cmd_schema(args) -> int:
     from magbearing import jsonio
-    from magbearing.kit import kits
+    from magbearing.registry import kits
     from magbearing.scenario.reference import json_schema
 
     if args.model is not None and args.out is None:
@@ -488,7 +488,7 @@ def _main(argv: list[str] | None) -> int:
     args = parser().parse_args(argv)
     from magbearing._core.build import BuildError
     from magbearing.codegen.render import CodegenError
-    from magbearing.kit import KitError
+    from magbearing.interfaces import KitError
     from magbearing.outputs import OutputError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError

@@ -1,5 +1,5 @@
 """From a scenario to a run, whatever the plant: the kit named by ``plant.model`` (found
-through ``magbearing.kit``) builds the case, runs it and summarizes it.
+through ``magbearing.registry``) builds the case, runs it and summarizes it.
 
 ``build_case(scenario)``, ``run_case(case, engine=, progress=) -> Run``,
 ``summarize(case, run)``, ``figures(case, run)`` (file name -> Figure),
@@ -16,7 +16,9 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from magbearing.kit import Run, kit_of
+from magbearing.interfaces import Run
+
+from magbearing.registry import kit_of
 
 MEMORY_FRACTION = 0.5
 """A run may use at most this fraction of the memory available when it starts."""
@@ -151,7 +153,7 @@ def build_case(scenario):
     plant overrides; a run that needs too much memory or time a ScenarioError
     (:func:`check_budget`)."""
     from magbearing.codegen.render import CodegenError
-    from magbearing.kit import KitError
+    from magbearing.interfaces import KitError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError
     from magbearing.synthesis.place import DesignError

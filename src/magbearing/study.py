@@ -116,7 +116,7 @@ def _scenario(run: StudyRun, base: Path, j: int):
 def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dict]:
     """Run every case of the study; write per-run results (summary, time series, figures,
     scenario) and the comparison table."""
-    from magbearing.kit import kit_of
+    from magbearing.registry import kit_of
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 

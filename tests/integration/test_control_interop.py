@@ -146,7 +146,7 @@ def test_a_kit_without_to_control_is_named(demo, monkeypatch):
         model: str = "bare"
         title: str = "a kit without to_control"
 
-    monkeypatch.setattr("magbearing.kit.kit_of", lambda scenario: NoConvert())
+    monkeypatch.setattr("magbearing.registry.kit_of", lambda scenario: NoConvert())
     with pytest.raises(KitError, match="'bare'.*has no to_control"):
         Design(case=demo.case, summary={}).to_control()
 

@@ -85,7 +85,7 @@ def test_kits_import_no_other_kit():
 
 @pytest.mark.parametrize("layer", sorted(ALLOWED))
 def test_layer_imports_only_what_it_may(layer):
-    may = ALLOWED[layer] | {layer, "params", "kit"}
+    may = ALLOWED[layer] | {layer, "params", "interfaces", "registry"}
     bad = []
     for path, tree in _modules(SRC / layer):
         for m in _imported(tree):
@@ -106,7 +106,7 @@ def test_machine_names_as_strings_appear_only_in_the_registry():
             continue
         for node in ast.walk(tree):
             if isinstance(node, ast.Constant) and node.value in SHIPPED:
-                if rel == Path("kit.py") and node.value == "bsm":
+                if rel == Path("registry.py") and node.value == "bsm":
                     continue                    # DEFAULT_MODEL
                 bad.append(f"{rel}:{node.lineno}: {node.value!r}")
     assert not bad, "plant names dispatched on outside the registry: " + "; ".join(bad)

@@ -99,7 +99,7 @@ class CorruptedMeasurement:
         return self.inner.counters(state)
 
     def c_binding(self, ffi, lib):
-        from magbearing.kit import ControllerBinding
+        from magbearing.interfaces import ControllerBinding
 
         sil = self.inner.library()
         state, config = sil.new_instance(self.inner.form.sil_config())

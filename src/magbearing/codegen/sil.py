@@ -33,7 +33,7 @@ from cffi import FFI
 from magbearing._core.build import (cache_dir, compile_shared, compiler_identity, install_library,
                                     verified)
 from magbearing.codegen.render import GeneratedCode
-from magbearing.kit import ControllerBinding
+from magbearing.interfaces import ControllerBinding
 
 STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
 SIL_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")

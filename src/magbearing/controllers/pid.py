@@ -151,7 +151,7 @@ class PIDState:
 
 class PIDTwin:
     """The readable reference step of a :class:`PIDForm` (implements
-    ``magbearing.kit.DiscreteController``; ``c_binding`` is None: the engines run it through
+    ``magbearing.interfaces.DiscreteController``; ``c_binding`` is None: the engines run it through
     ``magbearing.codegen.sil.GeneratedController``)."""
 
     def __init__(self, form: PIDForm):
@@ -221,7 +221,7 @@ class PIDTwin:
 @dataclass(frozen=True)
 class PIDForm:
     """Sample time ``ts`` [s], the channels, the number of commands ``nu`` and of measured
-    signals ``ny`` the step reads (implements ``magbearing.kit.ControllerForm``)."""
+    signals ``ny`` the step reads (implements ``magbearing.interfaces.ControllerForm``)."""
 
     ts: float
     channels: tuple[PIDChannel, ...]

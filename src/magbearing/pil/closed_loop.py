@@ -1,7 +1,7 @@
 """The emulated target as the controller of a simulation: the engine advances the plant,
 and at each sample the target computes the command.
 
-:class:`TargetController` is a ``magbearing.kit.DiscreteController``: for the Python engine
+:class:`TargetController` is a ``magbearing.interfaces.DiscreteController``: for the Python engine
 its state is the bytes of the adapter's state and configuration on the target (restored
 before and saved after each step, so ``step`` does not change the state it is given); for
 the compiled engine its ``c_binding`` is a cffi callback into the emulator in place of a
@@ -13,7 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from magbearing.kit import ControllerBinding
+from magbearing.interfaces import ControllerBinding
 
 
 class TargetController:

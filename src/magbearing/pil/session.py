@@ -147,7 +147,7 @@ def run_pil(scenario_path, *, target: str = "cortex-m4f", clock_hz: float = 168e
     """(pil.json content, {precision: GeneratedCode}, {precision: series}, reference run),
     and the case with ``with_case``. ``scenario_path``: a scenario file or a loaded scenario."""
     from magbearing.codegen.render import CodegenError, check_request
-    from magbearing.kit import kit_of
+    from magbearing.registry import kit_of
     from magbearing.run import build_case, run_case
     from magbearing.scenario import load_scenario
 

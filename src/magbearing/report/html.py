@@ -315,7 +315,8 @@ def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
              ("figures", "Time plots", _figures(run_dir))]
     kit_warnings: list[str] = []
     if sc is not None:
-        from magbearing.kit import ReportInput, kit_of
+        from magbearing.interfaces import ReportInput
+        from magbearing.registry import kit_of
 
         data = ReportInput(summary=summary, scenario=sc, result=result, folder=run_dir,
                            warnings=kit_warnings, notes=notes)

@@ -2,9 +2,9 @@
 
 Load with :func:`load_scenario` (file) or :func:`load_scenario_text`; write with
 :func:`dump_scenario`. The file's ``plant.model`` names the plant kit whose schema
-validates it (``magbearing.kit``). Every bad input raises :class:`ScenarioError` (a
-``ValueError``) with a one-line message naming the key path, the value and the allowed
-range.
+validates it (found through ``magbearing.registry``). Every bad input raises
+:class:`ScenarioError` (a ``ValueError``) with a one-line message naming the key path, the
+value and the allowed range.
 """
 
 from magbearing.scenario.base import ScenarioError, ScenarioHeader, ScenarioProblem, Section

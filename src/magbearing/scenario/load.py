@@ -159,9 +159,10 @@ def check_limits(data: Any) -> None:
 def scenario_from_dict(data: dict[str, Any], *,
                        base_dir: str | Path | None = None) -> ScenarioHeader:
     """Validate a plain mapping (as parsed from TOML) with the schema of the plant kit that
-    its ``plant.model`` names (``magbearing.kit.DEFAULT_MODEL`` when it names none).
+    its ``plant.model`` names (``magbearing.registry.DEFAULT_MODEL`` when it names none).
     ``base_dir`` (validation context ``"base_dir"``): where relative paths start."""
-    from magbearing.kit import DEFAULT_MODEL, KitError, kit_for
+    from magbearing.interfaces import KitError
+    from magbearing.registry import DEFAULT_MODEL, kit_for
 
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")

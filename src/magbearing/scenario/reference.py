@@ -34,7 +34,7 @@ NO_VALUE = "—"
 
 
 def _kit(model: str) -> Any:
-    from magbearing.kit import kit_for
+    from magbearing.registry import kit_for
 
     return kit_for(model)
 

@@ -115,7 +115,7 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
                    keep_series: bool = True) -> BatchRuns:
     """Run ``len(plants)`` closed loops of one structure in one call of the batched core.
 
-    ``controllers[l]`` is a :class:`magbearing.kit.DiscreteController` with a C binding
+    ``controllers[l]`` is a :class:`magbearing.interfaces.DiscreteController` with a C binding
     (one object may serve several runs: each run gets its own state). The RK4 integrator is
     the only one (``timing.integrator == "rk4"``)."""
     from magbearing._core.block import load_batch_core

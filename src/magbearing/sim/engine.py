@@ -25,8 +25,8 @@ Timing contract (each clause has a test in tests/unit/test_engine_contract.py):
    actuator faults change the input applied to the plant on [t_k, t_k+1) (and read by the
    sensors at t_k+1) from the held command of clause 4, which is logged as the command.
 
-The engine knows no plant or controller: it uses a ``magbearing.kit.Plant`` and a
-``magbearing.kit.DiscreteController`` (explicit state: ``init()``, ``step(t, y, state)``;
+The engine knows no plant or controller: it uses a ``magbearing.interfaces.Plant`` and a
+``magbearing.interfaces.DiscreteController`` (explicit state: ``init()``, ``step(t, y, state)``;
 for the compiled engine ``c_binding(ffi, lib)``). The controller's counters at the end of
 the run are in ``result.info["controller_counters"]``, the number of samples whose step
 raised a fault flag in ``result.info["controller_faults"]``.
@@ -41,7 +41,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from magbearing.kit import Plant
+from magbearing.interfaces import Plant
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel, quantize
 from magbearing.sim.faults import (FaultState, apply_actuator_faults, apply_sensor_faults,
                                    c_fault_table, resolve_faults)

@@ -1,5 +1,5 @@
 """A plant as the simulation engine knows it: pure functions of (t, x, u, p) with named
-signals (implements ``magbearing.kit.Plant``)."""
+signals (implements ``magbearing.interfaces.Plant``)."""
 
 from __future__ import annotations
 
