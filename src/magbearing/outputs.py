@@ -69,7 +69,7 @@ def check_target(out: Path, *, force: bool = False) -> None:
                               "--force to replace it", EXIT_BAD_INPUT)
 
 
-class _Lock:
+class FolderLock:
     """An exclusive, non-blocking ``flock`` on ``path`` (created if needed, removed on
     release); the lock is on the file that is at ``path`` when it is taken."""
 
@@ -137,7 +137,7 @@ def output_folder(out: str | Path, *, force: bool = False) -> Iterator[Path]:
                           EXIT_ENVIRONMENT) from None
     if not parent.is_dir():
         raise OutputError(f"--out {out}: {parent} is not a folder", EXIT_BAD_INPUT)
-    lock = _Lock(parent / f".{full.name}.lock", out)
+    lock = FolderLock(parent / f".{full.name}.lock", out)
     try:
         check_target(out, force=force)          # again, now that no one else writes
         tmp = parent / f".{full.name}.tmp-{os.getpid()}-{secrets.token_hex(3)}"

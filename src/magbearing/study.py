@@ -72,7 +72,7 @@ def _merge(base: dict, extra: dict) -> dict:
 
 
 def load_study(path: str | Path) -> tuple[Study, Path]:
-    from magbearing.scenario.load import _shorten, parse_toml, read_toml_text
+    from magbearing.scenario.load import parse_toml, read_toml_text, shorten
 
     path = Path(path)
     raw = parse_toml(read_toml_text(path, "study file"), str(path))
@@ -81,7 +81,7 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"])
-        shown = _shorten(" ".join(repr(err.get("input")).split()), 60)
+        shown = shorten(" ".join(repr(err.get("input")).split()), 60)
         raise ScenarioError(f"study {loc}: {shown}: {err['msg']}") from None
     if not study.analysis.t_end > study.analysis.t_start:
         raise ScenarioError("study analysis.t_end: must exceed analysis.t_start")

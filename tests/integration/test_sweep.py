@@ -246,11 +246,11 @@ def test_a_sweep_with_failing_runs_exits_1(tmp_path, capsys):
 
 
 def test_a_second_sweep_into_a_folder_being_written_is_refused(grid_sweep, capsys):
-    from magbearing.outputs import _Lock
+    from magbearing.outputs import FolderLock
     from magbearing.sweep import LOCK
 
     sweep, out = grid_sweep
-    held = _Lock(out / LOCK, out)                  # as a sweep running there holds it
+    held = FolderLock(out / LOCK, out)                  # as a sweep running there holds it
     try:
         assert main(["sweep", str(sweep), "--out", str(out), "--no-progress"]) == 3
     finally:

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
-from magbearing.report.html import _lookup, _png_uri, fmt, render
+from magbearing.report.html import lookup, png_uri, fmt, render
 
 # (anchor, title, test of a column name), in page order; a column goes to the first match
 GROUPS = (
@@ -113,9 +113,9 @@ def comparison_html(out: str | Path, rows: list[dict], *, name: str, description
     for anchor, title, cols in column_groups(rows):
         groups.append({"anchor": anchor, "title": title, "columns": cols,
                        "rows": [{"label": r.get("label", ""),
-                                 "cells": [_cell(_lookup(r, c)) for c in cols]} for r in rows]})
+                                 "cells": [_cell(lookup(r, c)) for c in cols]} for r in rows]})
     figs, notes = overlay_figures(out, rows, window)
-    figures = [{"uri": _png_uri(_png(f)), "caption": n} for n, f in figs.items()]
+    figures = [{"uri": png_uri(_png(f)), "caption": n} for n, f in figs.items()]
     links = ([{"href": f"{r['folder']}/report.html", "label": r["label"]} for r in rows]
              if reports else [])
     win = f"[{fmt(window[0])}, {fmt(window[1])}) s" if window else "none"

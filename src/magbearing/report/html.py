@@ -93,12 +93,13 @@ def table(headers: list[str], rows: list[list[Any]]) -> str:
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
 
 
-def _png_uri(data: bytes) -> str:
+def png_uri(data: bytes) -> str:
+    """A PNG image as a ``data:`` URI, for a self-contained page."""
     return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
 
 
 def figure_html(data: bytes, caption: str) -> str:
-    return (f'<figure><img src="{_png_uri(data)}" alt="{esc(caption)}">'
+    return (f'<figure><img src="{png_uri(data)}" alt="{esc(caption)}">'
             f"<figcaption>{esc(caption)}</figcaption></figure>")
 
 
@@ -148,7 +149,9 @@ def nested_html(obj: Any, key: str = "") -> str:
     return nested_html({f"[{j}]": x for j, x in enumerate(obj[:MAX_DICTS])}, key) + more
 
 
-def _lookup(row: dict, column: str) -> Any:
+def lookup(row: dict, column: str) -> Any:
+    """The value of a table column in a row: the key itself, else the dotted path into
+    nested tables (None where it is missing)."""
     if column in row:
         return row[column]
     v: Any = row
@@ -162,7 +165,7 @@ def _lookup(row: dict, column: str) -> Any:
 def write_comparison_table(rows: list[dict], columns: list[str]) -> str:
     """An HTML table with one row per dict and the given columns (a missing value shows as
     "—"; a column "a.b" reaches into nested dicts when no key "a.b" exists)."""
-    return table(list(columns), [[_lookup(r, c) for c in columns] for r in rows])
+    return table(list(columns), [[lookup(r, c) for c in columns] for r in rows])
 
 
 # ----------------------------------------------------------------------------- data

@@ -1,116 +1,29 @@
-"""What every scenario schema shares: the error types, strict field helpers, the frozen
-``Section`` base and the ``ScenarioHeader`` every scenario file starts with.
+"""What every scenario schema shares: the ``ScenarioHeader`` every scenario file starts
+with (name, t_end, seed, ``[design]``, ``[[faults]]``, the validated ``replace``) and the
+``[plant]`` base of a kit with named parameter sets (:class:`ParameterSetPlant`).
 
-A kit's scenario schema (``plants/<kit>/scenario.py``) builds on these. Every model is
-frozen and forbids unknown keys. Numbers are strict: a string or
-a boolean is never accepted for a number; an integer is accepted for a float.
-All physical quantities are SI; each field's description ends with its unit.
-Bad input raises :class:`ScenarioError` whose message is one line naming the
-dotted key path, the offending value and the allowed range or choices.
+A kit's scenario schema (``plants/<kit>/scenario.py``) builds on these and on the field
+helpers and the :class:`~magbearing.scenario.section.Section` base of
+:mod:`magbearing.scenario.section` (all re-exported by :mod:`magbearing.kit`).
 """
 
 from __future__ import annotations
 
 import copy
-import math
 import re
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
-from pydantic import (AfterValidator, BaseModel, ConfigDict, Field, PrivateAttr, ValidationError,
-                      model_validator)
+from pydantic import AfterValidator, Field, PrivateAttr, model_validator
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
-"""Conversion factor from rpm to rad/s."""
+from magbearing.params.base import load_parameter_set
+from magbearing.scenario.faults import (MAX_FAULTS, DesignParameters, FaultSpec,
+                                        design_parameters)
+from magbearing.scenario.load import dump_scenario, scenario_from_dict
+from magbearing.scenario.section import (RPM_TO_RAD_S, Bits, FrozenMap,  # noqa: F401
+                                         ScenarioError, ScenarioProblem, Section, bits, like,
+                                         number, scalar_or_array)
 
-
-class ScenarioError(ValueError):
-    """A scenario is invalid. The message is one line: key path, value, allowed range."""
-
-
-class ScenarioProblem(ValueError):
-    """Raised by validators: ``field`` is relative to the model that raised it."""
-
-    def __init__(self, field: str, value: Any, reason: str, allowed: str) -> None:
-        self.field, self.value, self.reason, self.allowed = field, value, reason, allowed
-        super().__init__(f"{field}: {value!r} {reason}; allowed: {allowed}")
-
-
-def _num(default: Any, description: str, unit: str, *, allow_inf: bool = False,
-         allowed: str | None = None, **bounds: float) -> Any:
-    """A strict numeric field whose description ends with its SI unit."""
-    extra: dict[str, Any] = {"unit": unit}
-    if allowed:
-        extra["allowed"] = allowed
-    return Field(default, description=f"{description} [{unit}]", strict=True,
-                 allow_inf_nan=allow_inf, json_schema_extra=extra, **bounds)
-
-
-def _bits(default: int, description: str) -> Any:
-    """An ADC/DAC word length: 0 means ideal, otherwise 2..24 bits."""
-    return Field(default, description=f"{description}; 0 = ideal, else 2..24 [bit]", strict=True,
-                 ge=0, le=24, json_schema_extra={"unit": "bit",
-                                                 "allowed": "0 (ideal) or an integer 2..24 [bit]"})
-
-
-def _check_bits(value: int) -> int:
-    if value == 1:
-        raise ScenarioProblem("", value, "is out of range", "0 (ideal) or an integer 2..24 [bit]")
-    return value
-
-
-Bits = Annotated[int, AfterValidator(_check_bits)]
-"""An ADC/DAC word length in bits: 0 (ideal) or 2..24."""
-
-
-def _scalar_or_array(value: Any) -> Any:
-    """Return a python float for a 0-d result, the numpy array otherwise."""
-    arr = np.asarray(value, dtype=float)
-    return float(arr) if arr.ndim == 0 else arr
-
-
-def _like(t: Any, value: float) -> Any:
-    """``value`` broadcast to the shape of ``t`` (float for a scalar ``t``)."""
-    return float(value) if np.ndim(t) == 0 else np.full(np.shape(t), float(value))
-
-
-class FrozenMap(dict):
-    """An immutable, hashable ``dict`` (for tables of name -> number)."""
-
-    def __hash__(self) -> int:  # type: ignore[override]
-        return hash(tuple(sorted(self.items())))
-
-    def _readonly(self, *args: Any, **kwargs: Any) -> None:
-        raise TypeError("FrozenMap is immutable")
-
-    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _readonly
-    __ior__ = _readonly  # type: ignore[assignment]
-
-
-class Section(BaseModel):
-    """Base of every scenario model: frozen, unknown keys forbidden.
-
-    Direct construction (``ControllerSpec(sample_time=0)``) raises
-    :class:`ScenarioError` with the key path under ``toml_path``.
-    """
-
-    model_config = ConfigDict(frozen=True, extra="forbid")
-    toml_path: ClassVar[str] = ""
-
-    def __init__(self, /, **data: Any) -> None:
-        try:
-            super().__init__(**data)
-        except ValidationError as exc:
-            from magbearing.scenario.load import validation_error_message
-            raise ScenarioError(validation_error_message(exc, type(self), self.toml_path)) from None
-
-    # Nested sections are validated by pydantic-core directly, not through this __init__.
-    __init__.__pydantic_base_init__ = True  # type: ignore[attr-defined]
-
-
-# the shared [design] and [[faults]] sections (their module uses the helpers above)
-from magbearing.scenario.faults import (MAX_FAULTS, DesignParameters,  # noqa: E402
-                                        FaultSpec, design_parameters)
 
 
 class ScenarioHeader(Section):
@@ -124,7 +37,7 @@ class ScenarioHeader(Section):
     toml_path: ClassVar[str] = ""
     name: str = Field(..., strict=True, min_length=1, description="scenario name")
     description: str = Field("", strict=True, description="free text")
-    t_end: float = _num(..., "simulated duration", "s", gt=0.0, le=3600.0)
+    t_end: float = number(..., "simulated duration", "s", gt=0.0, le=3600.0)
     seed: int = Field(0, strict=True, ge=0, description="random seed for sensor noise [1]",
                       json_schema_extra={"unit": "1"})
     design: DesignParameters | None = Field(
@@ -196,8 +109,6 @@ class ScenarioHeader(Section):
         """
         import tomllib
 
-        from magbearing.scenario.load import dump_scenario
-
         return replaced_data(tomllib.loads(dump_scenario(self)), (key, value, *more))
 
 
@@ -206,8 +117,6 @@ def replaced_data(data: dict[str, Any], pairs: tuple | list) -> "ScenarioHeader"
     with the alternating key paths and values of ``pairs`` set, validated: what
     :meth:`ScenarioHeader.replace` does on its scenario's table. A sweep parses its base
     scenario once and calls this for every run."""
-    from magbearing.scenario.load import scenario_from_dict
-
     if len(pairs) % 2:
         raise TypeError("replace: needs alternating key paths and values "
                         f"(got {len(pairs)} arguments)")
@@ -293,8 +202,6 @@ class ParameterSetPlant(Section):
 
     @model_validator(mode="after")
     def _build_params(self):
-        from magbearing.params.base import load_parameter_set
-
         load_parameter_set(self.params_type, self.parameter_set, None, where="plant.")
         self._params = None
         self.params()
@@ -302,8 +209,6 @@ class ParameterSetPlant(Section):
 
     def params(self):
         """The validated plant parameters (set + overrides), built once."""
-        from magbearing.params.base import load_parameter_set
-
         if self._params is None:
             self._params = load_parameter_set(self.params_type, self.parameter_set,
                                               dict(self.overrides), where="plant.overrides.")

@@ -16,7 +16,8 @@ from typing import Annotated, Any, ClassVar, Literal, Sequence, Union
 
 from pydantic import AfterValidator, Discriminator, Field, Strict, Tag, model_validator
 
-from magbearing.scenario.base import FrozenMap, ScenarioError, ScenarioProblem, Section, _num
+from magbearing.scenario.section import (FrozenMap, ScenarioError, ScenarioProblem, Section,
+                                         number)
 
 MAX_FAULTS = 64
 """Most fault entries a scenario may list."""
@@ -32,8 +33,8 @@ class _Fault(Section):
     channel: str = Field(..., strict=True, min_length=1, max_length=64,
                          description="the plant's output (sensor faults) or input (actuator "
                          "faults) it acts on, by name")
-    t_start: float = _num(0.0, "start of the fault", "s", ge=0.0, le=3600.0)
-    t_end: float = _num(math.inf, "end of the fault, > t_start (inf = never)", "s",
+    t_start: float = number(0.0, "start of the fault", "s", ge=0.0, le=3600.0)
+    t_end: float = number(math.inf, "end of the fault, > t_start (inf = never)", "s",
                         allow_inf=True)
 
     @model_validator(mode="after")
@@ -48,7 +49,7 @@ class DropoutFault(_Fault):
     """Sensor dropout: the reading is ``value`` (before the ADC)."""
 
     kind: Literal["dropout"] = Field(description="fault kind")
-    value: float = _num(0.0, "the reading during the dropout", "unit of the channel",
+    value: float = number(0.0, "the reading during the dropout", "unit of the channel",
                         ge=-1e12, le=1e12)
 
 
@@ -62,7 +63,7 @@ class BiasFault(_Fault):
     """Sensor bias step: ``bias`` added to the reading."""
 
     kind: Literal["bias"] = Field(description="fault kind")
-    bias: float = _num(..., "offset added to the reading", "unit of the channel",
+    bias: float = number(..., "offset added to the reading", "unit of the channel",
                        ge=-1e12, le=1e12)
 
 
@@ -70,7 +71,7 @@ class GainFault(_Fault):
     """Sensor gain error: the reading multiplied by ``gain``."""
 
     kind: Literal["gain"] = Field(description="fault kind")
-    gain: float = _num(..., "factor on the reading", "1", ge=-10.0, le=10.0)
+    gain: float = number(..., "factor on the reading", "1", ge=-10.0, le=10.0)
 
 
 class SpikesFault(_Fault):
@@ -78,9 +79,9 @@ class SpikesFault(_Fault):
     listed ``times`` (exactly one of the two). A speed glitch is a spike on the speed."""
 
     kind: Literal["spikes"] = Field(description="fault kind")
-    amplitude: float = _num(..., "added to the reading at a spike", "unit of the channel",
+    amplitude: float = number(..., "added to the reading at a spike", "unit of the channel",
                             ge=-1e12, le=1e12)
-    period: float | None = _num(None, "time between spikes, from t_start", "s", gt=0.0,
+    period: float | None = number(None, "time between spikes, from t_start", "s", gt=0.0,
                                 le=3600.0, allowed="a number > 0 and <= 3600 [s], or no "
                                 "period when times are given")
     times: tuple[Annotated[float, Strict()], ...] | None = Field(
@@ -105,7 +106,7 @@ class NoiseBurstFault(_Fault):
     """Noise burst: white Gaussian noise of ``std`` added, from its own seeded generator."""
 
     kind: Literal["noise_burst"] = Field(description="fault kind")
-    std: float = _num(..., "standard deviation of the added noise", "unit of the channel",
+    std: float = number(..., "standard deviation of the added noise", "unit of the channel",
                       ge=0.0, le=1e12)
     seed: int = Field(0, strict=True, ge=0, le=2**63 - 1, description="seed of the burst's "
                       "noise [1]", json_schema_extra={"unit": "1"})
@@ -115,7 +116,7 @@ class DelayFault(_Fault):
     """Delayed reading: the value of ``delay`` seconds earlier (whole samples, >= 1)."""
 
     kind: Literal["delay"] = Field(description="fault kind")
-    delay: float = _num(..., "how old the reading is, >= half a sample time", "s", gt=0.0,
+    delay: float = number(..., "how old the reading is, >= half a sample time", "s", gt=0.0,
                         le=1.0)
 
 
@@ -124,7 +125,7 @@ class VoltageSagFault(_Fault):
 
     sensor: ClassVar[bool] = False
     kind: Literal["voltage_sag"] = Field(description="fault kind")
-    fraction: float = _num(..., "remaining fraction of the limits", "1", gt=0.0, le=1.0)
+    fraction: float = number(..., "remaining fraction of the limits", "1", gt=0.0, le=1.0)
 
 
 class GainDropFault(_Fault):
@@ -132,7 +133,7 @@ class GainDropFault(_Fault):
 
     sensor: ClassVar[bool] = False
     kind: Literal["gain_drop"] = Field(description="fault kind")
-    gain: float = _num(..., "remaining gain of the actuator", "1", ge=0.0, le=1.0)
+    gain: float = number(..., "remaining gain of the actuator", "1", ge=0.0, le=1.0)
 
 
 class CoilOpenFault(_Fault):

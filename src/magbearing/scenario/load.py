@@ -12,23 +12,21 @@ from __future__ import annotations
 import math
 import re
 import tomllib
-import types
-import typing
 from pathlib import Path
-from typing import Any, Literal, Union
+from typing import Any
 
 from pydantic import BaseModel, ValidationError
-from pydantic.fields import FieldInfo
 
-from magbearing.params.base import ParameterError, unknown_key_message
-from magbearing.scenario.base import ScenarioError, ScenarioHeader, ScenarioProblem
+from magbearing.interfaces import KitError
+from magbearing.registry import DEFAULT_MODEL, kit_for
+from magbearing.scenario.section import (ScenarioError, Section, _join, _show,
+                                         validation_error_message)
 
-__all__ = ["dump_scenario", "load_scenario", "load_scenario_text", "scenario_from_dict",
-           "validation_error_message"]
+__all__ = ["dump_scenario", "load_scenario", "load_scenario_text", "scenario_from_dict"]
 
 
 # ----------------------------------------------------------------------------- loading
-def load_scenario(path: str | Path) -> ScenarioHeader:
+def load_scenario(path: str | Path) -> Section:
     """Read and validate a scenario TOML file."""
     return load_scenario_text(read_toml_text(path, "scenario file"), source=str(path),
                               base_dir=Path(path).resolve().parent)
@@ -64,7 +62,7 @@ def read_toml_text(path: str | Path, what: str = "file") -> str:
 
 
 def load_scenario_text(text: str, source: str = "<string>", *,
-                       base_dir: str | Path | None = None) -> ScenarioHeader:
+                       base_dir: str | Path | None = None) -> Section:
     """Parse and validate scenario TOML text; ``source`` names it in syntax errors.
     ``base_dir``: the folder that relative paths in the scenario start from (a kit's
     validators read it from the validation context); default the folder of ``source``
@@ -83,7 +81,7 @@ def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        msg = _shorten(" ".join(str(exc).split()), 160)
+        msg = shorten(" ".join(str(exc).split()), 160)
         if "line" not in msg:
             msg += f" (at line {max(1, text.count(chr(10)) + (not text.endswith(chr(10))))})"
         raise ScenarioError(f"{source}: invalid TOML: {msg}") from None
@@ -92,7 +90,7 @@ def parse_toml(text: str, source: str = "<string>") -> dict[str, Any]:
                             f"to parse; allowed: at most {MAX_DEPTH} levels") from None
     except ValueError as exc:        # an integer of more digits than Python converts
         digits = re.search(r"value has (\d+) digits", str(exc))
-        what = f"an integer of {digits.group(1)} digits" if digits else _shorten(str(exc), 80)
+        what = f"an integer of {digits.group(1)} digits" if digits else shorten(str(exc), 80)
         raise ScenarioError(f"{source}: invalid TOML: {what}; allowed: integers of at most "
                             f"{MAX_INT_DIGITS} digits (64-bit)") from None
     check_limits(data)
@@ -115,7 +113,7 @@ MAX_INT_DIGITS = 19
 _INT64 = (-(1 << 63), (1 << 63) - 1)
 
 
-def _shorten(text: str, limit: int = 60) -> str:
+def shorten(text: str, limit: int = 60) -> str:
     """``text`` cut to ``limit`` characters, the cut marked by the number left out."""
     if len(text) <= limit:
         return text
@@ -138,7 +136,7 @@ def check_limits(data: Any) -> None:
         if isinstance(node, dict):
             for key, value in node.items():
                 if len(key) > MAX_KEY:
-                    raise ScenarioError(f"{_join(where, [_shorten(key, 40)])}: key of "
+                    raise ScenarioError(f"{_join(where, [shorten(key, 40)])}: key of "
                                         f"{len(key)} characters; allowed: keys of at most "
                                         f"{MAX_KEY} characters")
                 stack.append((_join(where, [key]), value, depth + 1))
@@ -157,13 +155,10 @@ def check_limits(data: Any) -> None:
 
 
 def scenario_from_dict(data: dict[str, Any], *,
-                       base_dir: str | Path | None = None) -> ScenarioHeader:
+                       base_dir: str | Path | None = None) -> Section:
     """Validate a plain mapping (as parsed from TOML) with the schema of the plant kit that
     its ``plant.model`` names (``magbearing.registry.DEFAULT_MODEL`` when it names none).
     ``base_dir`` (validation context ``"base_dir"``): where relative paths start."""
-    from magbearing.interfaces import KitError
-    from magbearing.registry import DEFAULT_MODEL, kit_for
-
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")
     check_limits(data)
@@ -184,197 +179,6 @@ def scenario_from_dict(data: dict[str, Any], *,
             data, context={"base_dir": Path(base_dir) if base_dir is not None else None})
     except ValidationError as exc:
         raise ScenarioError(validation_error_message(exc, schema)) from None
-
-
-# ----------------------------------------------------------------------------- errors
-def _show(value: Any, limit: int = 80) -> str:
-    """A short one-line repr of an offending value."""
-    text = " ".join(repr(value).split())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _strip(ann: Any) -> Any:
-    """Remove ``Annotated`` wrappers."""
-    while typing.get_origin(ann) is typing.Annotated:
-        ann = typing.get_args(ann)[0]
-    return ann
-
-
-def _is_union(ann: Any) -> bool:
-    return typing.get_origin(ann) in (Union, types.UnionType)
-
-
-def _union_variant(ann: Any, tag: Any) -> Any:
-    """The model of a discriminated union whose Literal tag field equals ``tag``."""
-    for variant in map(_strip, typing.get_args(ann)):
-        if isinstance(variant, type) and issubclass(variant, BaseModel):
-            for f in variant.model_fields.values():
-                ann_f = f.annotation
-                if typing.get_origin(ann_f) is Literal and tag in typing.get_args(ann_f):
-                    return variant
-    return None
-
-
-def _variants(ann: Any) -> list[Any]:
-    """The models of a (possibly one-member, hence collapsed) discriminated union."""
-    ann = _strip(ann)
-    return [_strip(v) for v in typing.get_args(ann)] if _is_union(ann) else [ann]
-
-
-def _union_tag_key(ann: Any) -> str:
-    """Name of the Literal field shared by every variant of a discriminated union."""
-    variants = _variants(ann)
-    names = [n for n, f in variants[0].model_fields.items()
-             if typing.get_origin(f.annotation) is Literal]
-    for name in names:
-        if all(name in v.model_fields for v in variants):
-            return name
-    return "type"
-
-
-def _resolve(loc: tuple, root: type[BaseModel]) -> tuple[list[str], FieldInfo | None, Any]:
-    """Walk a pydantic error ``loc`` along the schema.
-
-    Returns the path parts (keys and ``[i]`` indices, union tags dropped), the
-    innermost field reached and the annotation at the end of the walk.
-    """
-    parts: list[str] = []
-    field: FieldInfo | None = None
-    ann: Any = root
-    for item in loc:
-        ann = _strip(ann)
-        if _is_union(ann):
-            variant = _union_variant(ann, item)
-            if variant is not None:
-                ann = variant
-                continue
-            members = [a for a in typing.get_args(ann) if a is not type(None)]
-            if len(members) == 1:            # an optional section: ``Model | None``
-                ann = _strip(members[0])
-        if isinstance(ann, type) and issubclass(ann, BaseModel):
-            if item not in ann.model_fields and _union_variant(typing.Union[ann, None],
-                                                               item) is ann:
-                continue        # the tag of a one-member discriminated union (collapsed)
-            parts.append(str(item))
-            field = ann.model_fields.get(str(item))
-            ann = field.annotation if field is not None else None
-            continue
-        origin, args = typing.get_origin(ann), typing.get_args(ann)
-        if origin in (tuple, list) and isinstance(item, int):
-            parts.append(f"[{item}]")
-            if origin is tuple and len(args) == 2 and args[1] is Ellipsis:
-                ann = args[0]
-            elif origin is tuple:
-                ann = args[item] if item < len(args) else None
-            else:
-                ann = args[0] if args else None
-        elif origin is dict:
-            parts.append(str(item))
-            ann = args[1] if len(args) == 2 else None
-        else:
-            parts.append(f"[{item}]" if isinstance(item, int) else str(item))
-            ann = None
-    return parts, field, ann
-
-
-def _join(prefix: str, parts: list[str]) -> str:
-    out = prefix
-    for part in parts:
-        if part.startswith("["):
-            out += part
-        elif part:
-            out = f"{out}.{part}" if out else part
-    return out
-
-
-def _allowed(field: FieldInfo | None) -> str:
-    """Human-readable allowed values of a field: kind, range and unit."""
-    if field is None:
-        return "see the scenario schema"
-    extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
-    if "allowed" in extra:
-        return str(extra["allowed"])
-    ann = _strip(field.annotation)
-    if typing.get_origin(ann) is Literal:
-        return "one of " + ", ".join(repr(a) for a in typing.get_args(ann))
-    finite = any(getattr(m, "allow_inf_nan", None) is False for m in field.metadata)
-    kind = {float: "a finite number" if finite else "a number", int: "an integer",
-            bool: "true or false", str: "a string"}.get(ann, field.description or "see the schema")
-    bounds = []
-    for m in field.metadata:
-        for attr, sym in (("gt", ">"), ("ge", ">="), ("lt", "<"), ("le", "<="),
-                          ("min_length", "of length >=")):
-            if getattr(m, attr, None) is not None:
-                bounds.append(f"{sym} {getattr(m, attr):g}")
-    if ann is str and bounds:
-        kind, bounds = "a non-empty string", []
-    unit = extra.get("unit")
-    text = kind + (" " + " and ".join(bounds) if bounds else "")
-    if ann is float and field.default is not None and field.default == math.inf:
-        text += ", or inf"
-    return text + (f" [{unit}]" if unit and ann in (float, int) else "")
-
-
-_TYPE_NAMES = {"float_type": "a number", "int_type": "an integer", "bool_type": "a boolean",
-               "string_type": "a string", "model_type": "a table", "dict_type": "a table",
-               "model_attributes_type": "a table", "tuple_type": "an array",
-               "list_type": "an array", "int_from_float": "an integer",
-               "float_parsing": "a number", "int_parsing": "an integer"}
-_RANGE_ERRORS = {"greater_than", "greater_than_equal", "less_than", "less_than_equal",
-                 "finite_number", "string_too_short", "string_too_long"}
-
-
-def validation_error_message(exc: ValidationError, root: type[BaseModel], prefix: str = "") -> str:
-    """Turn the first error of a pydantic ``ValidationError`` into one line.
-
-    ``root`` is the model that was validated and ``prefix`` its dotted path in
-    a scenario file (``""`` for :class:`Scenario`).
-    """
-    errors = exc.errors(include_url=False)
-    # A misspelt key shows up as "missing" plus "unknown key": report the unknown key.
-    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-    kind, loc, value = err["type"], tuple(err["loc"]), err.get("input")
-    ctx = err.get("ctx") or {}
-    parts, field, ann = _resolve(loc, root)
-    if kind == "extra_forbidden":
-        parent_parts, parent_field, parent_ann = _resolve(loc[:-1], root)
-        known = sorted({n for v in _variants(parent_ann)
-                        if isinstance(v, type) and issubclass(v, BaseModel)
-                        for n in v.model_fields})
-        where = _join(prefix, parent_parts)
-        return unknown_key_message(f"{where}." if where else "", str(loc[-1]), known)
-    path = _join(prefix, parts) or "scenario"
-    if kind == "value_error":
-        cause = ctx.get("error")
-        if isinstance(cause, ParameterError):
-            return " ".join(str(cause).split())
-        if isinstance(cause, ScenarioProblem):
-            full = _join(path if parts or prefix else "", [cause.field]) or path
-            return f"{full}: {_show(cause.value)} {cause.reason}; allowed: {cause.allowed}"
-        return f"{path}: {_show(value)} is invalid: {' '.join(str(cause).split())}"
-    if kind in ("union_tag_invalid", "union_tag_not_found"):
-        key = _union_tag_key(ann)
-        tags = sorted(t for v in _variants(ann) for f in [v.model_fields.get(key)]
-                      if f is not None for t in typing.get_args(f.annotation))
-        choices = "one of " + ", ".join(repr(t) for t in tags)
-        if kind == "union_tag_not_found":
-            if not isinstance(value, dict):
-                return (f"{path}: {_show(value)} is not a table; "
-                        f"allowed: a table with {key} = {choices}")
-            return f"{path}.{key}: missing; allowed: {choices}"
-        return f"{path}.{key}: {_show(ctx.get('tag'))} is not a known {key}; allowed: {choices}"
-    if kind == "missing":
-        return f"{path}: missing; required: {_allowed(field)}"
-    if kind in _TYPE_NAMES:
-        return f"{path}: {_show(value)} is not {_TYPE_NAMES[kind]}; allowed: {_allowed(field)}"
-    if kind in _RANGE_ERRORS:
-        return f"{path}: {_show(value)} is out of range; allowed: {_allowed(field)}"
-    if kind == "literal_error":
-        return f"{path}: {_show(value)} is not allowed; allowed: {_allowed(field)}"
-    if kind in ("too_short", "too_long"):
-        n = ctx.get("actual_length")
-        return f"{path}: {_show(value)} has {n} entries; allowed: {_allowed(field)}"
-    return f"{path}: {_show(value)} is invalid: {' '.join(str(err['msg']).split())}"
 
 
 # ----------------------------------------------------------------------------- dumping
@@ -459,7 +263,7 @@ def _emit(model: BaseModel, header: str, lines: list[str]) -> None:
                 _emit(item, full, lines)
 
 
-def dump_scenario(sc: ScenarioHeader) -> str:
+def dump_scenario(sc: Section) -> str:
     """Write a scenario as TOML text; ``load_scenario_text(dump_scenario(sc)) == sc``."""
     lines: list[str] = []
     _emit(sc, "", lines)

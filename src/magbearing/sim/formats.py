@@ -24,45 +24,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import TYPE_CHECKING
-
 import numpy as np
 
-from magbearing.sim.result import SimResult, Signals
+from magbearing.sim.result import (GROUPS, SimResult, Signals, column, result_meta,  # noqa: F401
+                                   signal_columns, to_pandas, to_xarray)
 
-if TYPE_CHECKING:                      # pragma: no cover
-    import pandas
-    import xarray
-
-GROUPS = ("states", "measured", "commands", "applied")
-GROUP_DESCRIPTIONS = {
-    "states": "plant state at the sample instant, before the sample's update",
-    "measured": "sensor value the controller read at the sample instant (after noise and ADC)",
-    "commands": "controller output computed at the sample instant (after DAC and saturation)",
-    "applied": "input held on the sample interval [t_k, t_k+1)",
-}
-SEP = "__"
 FORMATS = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet"}
 SUFFIXES = {v: k for k, v in FORMATS.items()}
 _ALLOWED = ", ".join(SUFFIXES)
 META_KEY = b"magbearing"
-
-
-def column(group: str, name: str) -> str:
-    """The column / variable name of signal ``name`` of ``group``: ``<group>__<name>``."""
-    return f"{group}{SEP}{name}"
-
-
-def _signals(result: SimResult):
-    """(group, name, unit, samples) of every signal, in group order."""
-    for g in GROUPS:
-        sig: Signals = getattr(result, g)
-        for j, (n, u) in enumerate(zip(sig.names, sig.units)):
-            yield g, n, u, np.ascontiguousarray(sig.data[:, j])
-
-
-def _meta(result: SimResult) -> dict:
-    return {"status": result.status, "t_end": float(result.t_end), "message": result.message}
 
 
 def _assemble(t: np.ndarray, meta: dict, columns: list[tuple[str, str, str, np.ndarray]]
@@ -77,28 +47,6 @@ def _assemble(t: np.ndarray, meta: dict, columns: list[tuple[str, str, str, np.n
                      message=str(meta.get("message", "")), **groups)
 
 
-# ----------------------------------------------------------------------------- in memory
-def to_xarray(result: SimResult) -> "xarray.Dataset":
-    import xarray as xr
-
-    data_vars = {column(g, n): ("t", x, {"units": u, "group": g, "signal": n,
-                                         "description": f"{g} {n}: {GROUP_DESCRIPTIONS[g]}"})
-                 for g, n, u, x in _signals(result)}
-    coords = {"t": ("t", np.asarray(result.t), {"units": "s", "description": "sample instant"})}
-    return xr.Dataset(data_vars, coords=coords, attrs=_meta(result))
-
-
-def to_pandas(result: SimResult) -> "pandas.DataFrame":
-    import pandas as pd
-
-    sig = list(_signals(result))
-    df = pd.DataFrame({column(g, n): x for g, n, _, x in sig},
-                      index=pd.Index(np.asarray(result.t), name="t"))
-    df.attrs.update(_meta(result), units={column(g, n): u for g, n, u, _ in sig})
-    return df
-
-
-# ----------------------------------------------------------------------------- files
 def _netcdf_save(result: SimResult, path: Path) -> None:
     ds = to_xarray(result)
     encoding = {v: {"_FillValue": None} for v in list(ds.data_vars) + ["t"]}
@@ -122,11 +70,11 @@ def _parquet_save(result: SimResult, path: Path) -> None:
 
     fields = [pa.field("t", pa.float64(), nullable=False, metadata={"units": "s"})]
     arrays = [pa.array(np.asarray(result.t, dtype=float))]
-    for g, n, u, x in _signals(result):
+    for g, n, u, x in signal_columns(result):
         fields.append(pa.field(column(g, n), pa.float64(), nullable=False,
                                metadata={"units": u, "group": g, "signal": n}))
         arrays.append(pa.array(np.asarray(x, dtype=float)))
-    schema = pa.schema(fields, metadata={META_KEY: json.dumps(_meta(result)).encode()})
+    schema = pa.schema(fields, metadata={META_KEY: json.dumps(result_meta(result)).encode()})
     pq.write_table(pa.Table.from_arrays(arrays, schema=schema), path)
 
 

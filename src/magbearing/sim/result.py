@@ -69,17 +69,13 @@ class SimResult:
     def to_xarray(self):
         """An ``xarray.Dataset``: coordinate ``t`` [s], one variable ``<group>__<name>`` per
         signal with ``units`` and ``group`` attributes; status, t_end, message as dataset
-        attributes (:mod:`magbearing.sim.formats`)."""
-        from magbearing.sim.formats import to_xarray
-
+        attributes (the naming of :mod:`magbearing.sim.formats`)."""
         return to_xarray(self)
 
     def to_pandas(self):
         """A ``pandas.DataFrame`` indexed by ``t`` [s], one column ``<group>__<name>`` per
         signal; units, status, t_end, message in ``DataFrame.attrs``
-        (:mod:`magbearing.sim.formats`)."""
-        from magbearing.sim.formats import to_pandas
-
+        (the naming of :mod:`magbearing.sim.formats`)."""
         return to_pandas(self)
 
     def save_npz(self, path: str | Path) -> Path:
@@ -118,3 +114,57 @@ class SimResult:
         return cls(t=t, status=meta.get("status", "completed"),
                    t_end=float(meta.get("t_end", t[-1] if t.size else 0.0)),
                    message=meta.get("message", ""), **groups)
+
+
+# ----------------------------------------------------------------------------- views
+GROUPS = ("states", "measured", "commands", "applied")
+GROUP_DESCRIPTIONS = {
+    "states": "plant state at the sample instant, before the sample's update",
+    "measured": "sensor value the controller read at the sample instant (after noise and ADC)",
+    "commands": "controller output computed at the sample instant (after DAC and saturation)",
+    "applied": "input held on the sample interval [t_k, t_k+1)",
+}
+SEP = "__"
+
+
+def column(group: str, name: str) -> str:
+    """The column / variable name of signal ``name`` of ``group``: ``<group>__<name>``."""
+    return f"{group}{SEP}{name}"
+
+
+def signal_columns(result: SimResult):
+    """(group, name, unit, samples) of every signal, in group order."""
+    for g in GROUPS:
+        sig: Signals = getattr(result, g)
+        for j, (n, u) in enumerate(zip(sig.names, sig.units)):
+            yield g, n, u, np.ascontiguousarray(sig.data[:, j])
+
+
+def result_meta(result: SimResult) -> dict:
+    """The run's status, t_end [s] and message, as every format stores them."""
+    return {"status": result.status, "t_end": float(result.t_end), "message": result.message}
+
+
+def to_xarray(result: SimResult) -> Any:
+    """The result as an ``xarray.Dataset`` (see :meth:`SimResult.to_xarray`)."""
+    import xarray as xr
+
+    data_vars = {column(g, n): ("t", x, {"units": u, "group": g, "signal": n,
+                                         "description": f"{g} {n}: {GROUP_DESCRIPTIONS[g]}"})
+                 for g, n, u, x in signal_columns(result)}
+    coords = {"t": ("t", np.asarray(result.t), {"units": "s", "description": "sample instant"})}
+    return xr.Dataset(data_vars, coords=coords, attrs=result_meta(result))
+
+
+def to_pandas(result: SimResult) -> Any:
+    """The result as a ``pandas.DataFrame`` (see :meth:`SimResult.to_pandas`)."""
+    import pandas as pd
+
+    sig = list(signal_columns(result))
+    df = pd.DataFrame({column(g, n): x for g, n, _, x in sig},
+                      index=pd.Index(np.asarray(result.t), name="t"))
+    df.attrs.update(result_meta(result), units={column(g, n): u for g, n, u, _ in sig})
+    return df
+
+
+# ----------------------------------------------------------------------------- files

@@ -33,7 +33,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
     from magbearing.sweep.results import kept_runs, read_rows, save_series
     from magbearing.sweep.spec import load_sweep
 
-    from magbearing.outputs import OutputError, _Lock
+    from magbearing.outputs import OutputError, FolderLock
 
     spec, scenario_path = load_sweep(sweep_file)
     plan = make_plan(spec, load_scenario(scenario_path))
@@ -43,7 +43,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
     except OSError as exc:
         raise OutputError(f"--out {out}: cannot create the folder ({exc.strerror or exc})",
                           2 if out.exists() else 3) from None
-    lock = _Lock(out / LOCK, out)       # one sweep per folder at a time (exit 3 otherwise)
+    lock = FolderLock(out / LOCK, out)       # one sweep per folder at a time (exit 3 otherwise)
     try:
         ex = execute(plan, out, scheduler=scheduler, workers=workers, progress=progress,
                      log=log)

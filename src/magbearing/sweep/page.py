@@ -11,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from magbearing.report.html import _png_uri, fmt, render
+from magbearing.report.html import png_uri, fmt, render
 
 MAX_HISTOGRAMS = 6
 
@@ -19,7 +19,7 @@ MAX_HISTOGRAMS = 6
 def _png(fig) -> str:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90)
-    return _png_uri(buf.getvalue())
+    return png_uri(buf.getvalue())
 
 
 def metric_names(summary: dict[str, Any]) -> list[str]:

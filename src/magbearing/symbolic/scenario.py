@@ -26,8 +26,8 @@ from pydantic import (AfterValidator, Field, PrivateAttr, ValidationInfo, field_
                       model_validator)
 
 from magbearing.params.base import ParameterError, build_params, param
-from magbearing.scenario.base import (Bits, FrozenMap, ScenarioHeader, ScenarioProblem, Section,
-                                      _bits, _num)
+from magbearing.scenario.base import ScenarioHeader
+from magbearing.scenario.section import (Bits, FrozenMap, ScenarioProblem, Section, bits, number)
 from magbearing.symbolic.description import Description, SymbolicError
 
 PARAMETER_SET = "description"
@@ -141,21 +141,21 @@ class LoopOverride(Section):
 
     toml_path: ClassVar[str] = "controller.loop[]"
     output: str = Field(..., strict=True, min_length=1, description="the loop's output name")
-    kp: float | None = _num(None, "proportional gain", "unit of u / unit of y",
+    kp: float | None = number(None, "proportional gain", "unit of u / unit of y",
                             ge=-1e12, le=1e12)
-    ki: float | None = _num(None, "integral gain", "unit of u / (unit of y s)", ge=-1e15,
+    ki: float | None = number(None, "integral gain", "unit of u / (unit of y s)", ge=-1e15,
                             le=1e15)
-    kd: float | None = _num(None, "derivative gain", "unit of u s / unit of y", ge=-1e9, le=1e9)
-    tf: float | None = _num(None, "derivative filter time constant", "s", ge=0.0, le=10.0)
-    setpoint: float | None = _num(None, "setpoint at t = 0", "unit of y", ge=-1e12, le=1e12)
-    bias: float | None = _num(None, "constant feedforward", "unit of u", ge=-1e12, le=1e12)
+    kd: float | None = number(None, "derivative gain", "unit of u s / unit of y", ge=-1e9, le=1e9)
+    tf: float | None = number(None, "derivative filter time constant", "s", ge=0.0, le=10.0)
+    setpoint: float | None = number(None, "setpoint at t = 0", "unit of y", ge=-1e12, le=1e12)
+    bias: float | None = number(None, "constant feedforward", "unit of u", ge=-1e12, le=1e12)
 
 
 class ControllerSpec(Section):
     toml_path: ClassVar[str] = "controller"
     type: Literal["pid", "off"] = Field("pid", description="the description's PID loops, or "
                                         "off (the inputs stay at the operating point)")
-    sample_time: float = _num(1e-4, "sample time Ts", "s", gt=0.0, le=1.0)
+    sample_time: float = number(1e-4, "sample time Ts", "s", gt=0.0, le=1.0)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
     loop: tuple[LoopOverride, ...] = Field((), max_length=64, description="values replacing "
@@ -167,9 +167,9 @@ class ControllerSpec(Section):
 
 class SetpointStep(Section):
     toml_path: ClassVar[str] = "setpoint.step[]"
-    time: float = _num(..., "time of the step", "s", ge=0.0, le=3600.0)
+    time: float = number(..., "time of the step", "s", ge=0.0, le=3600.0)
     output: str = Field(..., strict=True, min_length=1, description="the loop's output name")
-    value: float = _num(..., "new setpoint", "unit of the output", ge=-1e12, le=1e12)
+    value: float = number(..., "new setpoint", "unit of the output", ge=-1e12, le=1e12)
 
 
 class SetpointSpec(Section):
@@ -181,15 +181,15 @@ class SetpointSpec(Section):
 class SensorSpec(Section):
     toml_path: ClassVar[str] = "sensor[]"
     output: str = Field(..., strict=True, min_length=1, description="the output it measures")
-    noise_std: float = _num(0.0, "white-noise standard deviation", "unit of the output",
+    noise_std: float = number(0.0, "white-noise standard deviation", "unit of the output",
                             ge=0.0, le=1e12)
-    adc_bits: Bits = _bits(0, "ADC word length over the output's [low, high]")
+    adc_bits: Bits = bits(0, "ADC word length over the output's [low, high]")
 
 
 class ActuatorSpec(Section):
     toml_path: ClassVar[str] = "actuator[]"
     input: str = Field(..., strict=True, min_length=1, description="the input it drives")
-    dac_bits: Bits = _bits(0, "DAC word length over the input's [low, high]")
+    dac_bits: Bits = bits(0, "DAC word length over the input's [low, high]")
 
 
 class SimulationSpec(Section):
@@ -198,7 +198,7 @@ class SimulationSpec(Section):
     substeps: int = Field(4, strict=True, ge=1, le=1000, description="RK4 steps per control "
                           "sample [1]", json_schema_extra={"unit": "1"})
     engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
-    settle_time: float = _num(0.0, "metrics of the loop errors from this time on", "s",
+    settle_time: float = number(0.0, "metrics of the loop errors from this time on", "s",
                               ge=0.0, le=3600.0)
 
 

@@ -13,8 +13,8 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
-from magbearing.scenario.base import (Bits, ParameterSetPlant, ScenarioHeader, ScenarioProblem,
-                                      Section, _bits, _num)
+from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
+from magbearing.scenario.section import (Bits, ScenarioProblem, Section, bits, number)
 
 from magbearing_ball.params import DEFAULT_SET, BallParams
 
@@ -45,13 +45,13 @@ class BallTuning(Section):
     """Gains from the linearization at g0 (``magbearing_ball.design.tune``)."""
 
     toml_path: ClassVar[str] = "controller.tuning"
-    frequency: float = _num(200.0, "closed-loop natural frequency w of the PD loop", "rad/s",
+    frequency: float = number(200.0, "closed-loop natural frequency w of the PD loop", "rad/s",
                             gt=0.0, le=1e5)
-    damping: float = _num(0.7, "closed-loop damping ratio zeta of the PD loop", "1", gt=0.0,
+    damping: float = number(0.7, "closed-loop damping ratio zeta of the PD loop", "1", gt=0.0,
                           le=10.0)
-    integral_time: float = _num(0.05, "integral time T_i, ki = kp / T_i; 0 = no integral "
+    integral_time: float = number(0.05, "integral time T_i, ki = kp / T_i; 0 = no integral "
                                 "action", "s", ge=0.0, le=100.0)
-    filter_ratio: float = _num(10.0, "derivative filter T_f = 1 / (N w); 0 = no filter", "1",
+    filter_ratio: float = number(10.0, "derivative filter T_f = 1 / (N w); 0 = no filter", "1",
                                ge=0.0, le=1000.0)
 
 
@@ -61,16 +61,16 @@ class BallController(Section):
 
     toml_path: ClassVar[str] = "controller"
     type: Literal["pid", "off"] = Field("pid", description="controller (off: coil stays off)")
-    sample_time: float = _num(5e-4, "sample time Ts", "s", gt=0.0, le=0.01)
+    sample_time: float = number(5e-4, "sample time Ts", "s", gt=0.0, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
     gains: Literal["tuned", "explicit"] = Field(
         "tuned", description="tuned from the linearization ([controller.tuning]) or explicit")
-    kp: float | None = _num(None, "proportional gain (explicit; negative: more current for a "
+    kp: float | None = number(None, "proportional gain (explicit; negative: more current for a "
                             "larger gap)", "A/m", ge=-1e9, le=1e9)
-    ki: float | None = _num(None, "integral gain (explicit)", "A/(m s)", ge=-1e12, le=1e12)
-    kd: float | None = _num(None, "derivative gain (explicit)", "A s/m", ge=-1e6, le=1e6)
-    derivative_filter_time: float | None = _num(None, "derivative filter time constant T_f "
+    ki: float | None = number(None, "integral gain (explicit)", "A/(m s)", ge=-1e12, le=1e12)
+    kd: float | None = number(None, "derivative gain (explicit)", "A s/m", ge=-1e6, le=1e6)
+    derivative_filter_time: float | None = number(None, "derivative filter time constant T_f "
                                                 "(explicit; omitted: 0)", "s", ge=0.0, le=1.0)
     tuning: BallTuning | None = Field(None, description="tuning targets (gains = 'tuned'; "
                                       "omitted: the defaults of BallTuning)")
@@ -100,14 +100,14 @@ class BallController(Section):
 
 class SetpointStep(Section):
     toml_path: ClassVar[str] = "setpoint.step[]"
-    time: float = _num(..., "time of the step (a step after t_end never happens)", "s",
+    time: float = number(..., "time of the step (a step after t_end never happens)", "s",
                        ge=0.0, le=3600.0)
-    gap: float = _num(..., "new setpoint of the gap", "m", gt=0.0, le=0.1)
+    gap: float = number(..., "new setpoint of the gap", "m", gt=0.0, le=0.1)
 
 
 class BallSetpoint(Section):
     toml_path: ClassVar[str] = "setpoint"
-    lift_time: float = _num(0.3, "start on the floor: the setpoint ramps from the floor gap "
+    lift_time: float = number(0.3, "start on the floor: the setpoint ramps from the floor gap "
                             "to g0 over this time; 0 = a step to g0 at t = 0", "s", ge=0.0,
                             le=100.0)
     step: tuple[SetpointStep, ...] = Field((), max_length=MAX_STEPS,
@@ -116,9 +116,9 @@ class BallSetpoint(Section):
 
 class GapSensor(Section):
     toml_path: ClassVar[str] = "sensors.gap"
-    noise_std: float = _num(2e-6, "white-noise standard deviation", "m", ge=0.0, le=1e-3)
-    adc_bits: Bits = _bits(12, "ADC word length")
-    range: float = _num(0.012, "ADC full scale [0, range], more than the floor gap", "m",
+    noise_std: float = number(2e-6, "white-noise standard deviation", "m", ge=0.0, le=1e-3)
+    adc_bits: Bits = bits(12, "ADC word length")
+    range: float = number(0.012, "ADC full scale [0, range], more than the floor gap", "m",
                         gt=0.0, le=0.1)
 
 
@@ -129,7 +129,7 @@ class BallSensors(Section):
 
 class BallActuators(Section):
     toml_path: ClassVar[str] = "actuators"
-    dac_bits: Bits = _bits(12, "DAC word length over [0, current_limit]")
+    dac_bits: Bits = bits(12, "DAC word length over [0, current_limit]")
 
 
 class BallSimulation(Section):
@@ -139,7 +139,7 @@ class BallSimulation(Section):
                           description="RK4 steps per control sample [1]",
                           json_schema_extra={"unit": "1"})
     engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
-    settle_time: float = _num(0.0, "metrics of the gap error from this time on", "s", ge=0.0,
+    settle_time: float = number(0.0, "metrics of the gap error from this time on", "s", ge=0.0,
                               le=3600.0)
 
 

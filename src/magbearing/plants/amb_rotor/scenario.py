@@ -16,8 +16,8 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
-from magbearing.scenario.base import (Bits, ParameterSetPlant, ScenarioHeader, ScenarioProblem,
-                                      Section, _bits, _num)
+from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
+from magbearing.scenario.section import (Bits, ScenarioProblem, Section, bits, number)
 
 from magbearing.plants.amb_rotor.params import DEFAULT_SET, AMBRotorParams
 
@@ -39,31 +39,31 @@ class AMBInitial(Section):
     start: Literal["levitated", "backup"] = Field(
         "levitated", description="levitated at the centre (operating point) or resting on "
         "the backup bearings, coils at bias")
-    speed: float = _num(0.0, "initial spin speed", "rad/s", ge=0.0, le=2e4)
+    speed: float = number(0.0, "initial spin speed", "rad/s", ge=0.0, le=2e4)
 
 
 class AMBTuning(Section):
     toml_path: ClassVar[str] = "controller.tuning"
-    frequency: float = _num(377.0, "closed-loop natural frequency w of the radial loops "
+    frequency: float = number(377.0, "closed-loop natural frequency w of the radial loops "
                             "(collocated, per axis or coordinate)", "rad/s", gt=0.0, le=2e4)
-    damping: float = _num(0.5, "damping ratio zeta of the radial and axial loops", "1",
+    damping: float = number(0.5, "damping ratio zeta of the radial and axial loops", "1",
                           gt=0.0, le=5.0)
-    integral_time: float = _num(0.05, "integral time T_i, ki = kp / T_i; 0 = none", "s",
+    integral_time: float = number(0.05, "integral time T_i, ki = kp / T_i; 0 = none", "s",
                                 ge=0.0, le=100.0)
-    filter_ratio: float = _num(5.0, "derivative filter T_f = 1 / (N w); 0 = none", "1",
+    filter_ratio: float = number(5.0, "derivative filter T_f = 1 / (N w); 0 = none", "1",
                                ge=0.0, le=1000.0)
-    axial_frequency: float = _num(314.0, "closed-loop natural frequency of the axial loop",
+    axial_frequency: float = number(314.0, "closed-loop natural frequency of the axial loop",
                                   "rad/s", gt=0.0, le=2e4)
-    gyro_feedback: float = _num(1.0, "centralized: share kappa of the gyroscopic coupling "
+    gyro_feedback: float = number(1.0, "centralized: share kappa of the gyroscopic coupling "
                                 "I_p Omega fed back across the tilt loops", "1", ge=0.0,
                                 le=2.0)
 
 
 class Notch(Section):
     toml_path: ClassVar[str] = "controller.notch[]"
-    frequency: float = _num(..., "centre frequency", "Hz", gt=0.0, le=1e5)
-    width: float = _num(..., "-3 dB width", "Hz", gt=0.0, le=1e5)
-    depth: float = _num(0.0, "gain at the centre (0: full notch)", "1", ge=0.0, lt=1.0)
+    frequency: float = number(..., "centre frequency", "Hz", gt=0.0, le=1e5)
+    width: float = number(..., "-3 dB width", "Hz", gt=0.0, le=1e5)
+    depth: float = number(0.0, "gain at the centre (0: full notch)", "1", ge=0.0, lt=1.0)
 
 
 class UnbalanceRejectionSection(Section):
@@ -71,11 +71,11 @@ class UnbalanceRejectionSection(Section):
     harmonics: tuple[int, ...] = Field((1,), min_length=1, max_length=4,
                                        description="harmonics of the measured speed (1: "
                                        "synchronous) [1]", json_schema_extra={"unit": "1"})
-    rate: float = _num(20.0, "decay rate of the rejected amplitude (mu = 2 rate Ts)", "1/s",
+    rate: float = number(20.0, "decay rate of the rejected amplitude (mu = 2 rate Ts)", "1/s",
                        gt=0.0, le=1000.0)
-    switch_on_time: float = _num(0.0, "time the internal model switches on", "s", ge=0.0,
+    switch_on_time: float = number(0.0, "time the internal model switches on", "s", ge=0.0,
                                  le=3600.0)
-    speed_min: float = _num(200.0, "lowest speed of the table (the model is off below)",
+    speed_min: float = number(200.0, "lowest speed of the table (the model is off below)",
                             "rad/s", gt=0.0, le=2e4)
     points: int = Field(10, strict=True, ge=2, le=64, description="speeds of the table "
                         "from speed_min to 1.05 top_speed [1]", json_schema_extra={"unit": "1"})
@@ -86,14 +86,14 @@ class AMBController(Section):
     type: Literal["decentralized", "centralized", "off"] = Field(
         "decentralized", description="PID per bearing axis, PID on translation and tilt with "
         "gyroscopic cross-feedback, or off (coils at bias)")
-    sample_time: float = _num(1e-4, "sample time Ts", "s", gt=0.0, le=0.01)
+    sample_time: float = number(1e-4, "sample time Ts", "s", gt=0.0, le=0.01)
     compute_delay: bool = Field(True, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
-    current_limit: float = _num(3.0, "limit of the radial control currents (+-)", "A", gt=0.0,
+    current_limit: float = number(3.0, "limit of the radial control currents (+-)", "A", gt=0.0,
                                 le=100.0)
-    current_limit_axial: float = _num(3.0, "limit of the axial control current (+-)", "A",
+    current_limit_axial: float = number(3.0, "limit of the axial control current (+-)", "A",
                                       gt=0.0, le=100.0)
-    lift_time: float = _num(0.05, "start on the backup bearings: the setpoints ramp to the "
+    lift_time: float = number(0.05, "start on the backup bearings: the setpoints ramp to the "
                             "centre over this time", "s", gt=0.0, le=100.0)
     tuning: AMBTuning = Field(default_factory=AMBTuning, description="tuning targets")
     notch: tuple[Notch, ...] = Field((), max_length=4, description="notch filters on every "
@@ -105,24 +105,24 @@ class AMBController(Section):
 class AMBSpeed(Section):
     toml_path: ClassVar[str] = "speed"
     profile: Literal["constant", "ramp"] = Field("constant", description="speed command")
-    omega: float = _num(0.0, "constant: the speed", "rad/s", ge=0.0, le=2e4)
-    omega_start: float = _num(0.0, "ramp: speed before t_start", "rad/s", ge=0.0, le=2e4)
-    omega_end: float = _num(0.0, "ramp: speed after t_ramp_end", "rad/s", ge=0.0, le=2e4)
-    t_start: float = _num(0.0, "ramp: start", "s", ge=0.0, le=3600.0)
-    t_ramp_end: float = _num(1.0, "ramp: end", "s", gt=0.0, le=3600.0)
+    omega: float = number(0.0, "constant: the speed", "rad/s", ge=0.0, le=2e4)
+    omega_start: float = number(0.0, "ramp: speed before t_start", "rad/s", ge=0.0, le=2e4)
+    omega_end: float = number(0.0, "ramp: speed after t_ramp_end", "rad/s", ge=0.0, le=2e4)
+    t_start: float = number(0.0, "ramp: start", "s", ge=0.0, le=3600.0)
+    t_ramp_end: float = number(1.0, "ramp: end", "s", gt=0.0, le=3600.0)
 
 
 class DisplacementSensors(Section):
     toml_path: ClassVar[str] = "sensors.displacement"
-    noise_std: float = _num(2e-7, "white noise of each displacement probe", "m", ge=0.0,
+    noise_std: float = number(2e-7, "white noise of each displacement probe", "m", ge=0.0,
                             le=1e-3)
-    adc_bits: Bits = _bits(14, "ADC word length over [-2 g0, 2 g0]")
+    adc_bits: Bits = bits(14, "ADC word length over [-2 g0, 2 g0]")
 
 
 class SpeedSensor(Section):
     toml_path: ClassVar[str] = "sensors.speed"
-    noise_std: float = _num(0.1, "white noise of the speed reading", "rad/s", ge=0.0, le=100.0)
-    adc_bits: Bits = _bits(0, "word length over [0, 1.25 top_speed]")
+    noise_std: float = number(0.1, "white noise of the speed reading", "rad/s", ge=0.0, le=100.0)
+    adc_bits: Bits = bits(0, "word length over [0, 1.25 top_speed]")
 
 
 class AMBSensors(Section):
@@ -134,7 +134,7 @@ class AMBSensors(Section):
 
 class AMBActuators(Section):
     toml_path: ClassVar[str] = "actuators"
-    dac_bits: Bits = _bits(12, "DAC word length of the current commands over their limits")
+    dac_bits: Bits = bits(12, "DAC word length of the current commands over their limits")
 
 
 class AMBInjection(Section):
@@ -145,7 +145,7 @@ class AMBInjection(Section):
 
     toml_path: ClassVar[str] = "injection"
     axis: Literal["Ax", "Ay", "Bx", "By", "z"] = Field("Ax", description="the axis excited")
-    amplitude: float = _num(0.02, "amplitude of each line", "A", gt=0.0, le=10.0)
+    amplitude: float = number(0.02, "amplitude of each line", "A", gt=0.0, le=10.0)
     period_samples: int = Field(1000, strict=True, ge=16, le=1_000_000,
                                 description="samples of one period of the multisine [1]",
                                 json_schema_extra={"unit": "1"})
@@ -161,8 +161,8 @@ class AMBSimulation(Section):
                           description="RK4 steps per control sample [1]",
                           json_schema_extra={"unit": "1"})
     engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
-    settle_time: float = _num(0.0, "metrics after this time", "s", ge=0.0, le=3600.0)
-    window_start: float | None = _num(None, "start of the analysis window of the synchronous "
+    settle_time: float = number(0.0, "metrics after this time", "s", ge=0.0, le=3600.0)
+    window_start: float | None = number(None, "start of the analysis window of the synchronous "
                                       "response (omitted: settle_time)", "s", ge=0.0, le=3600.0)
     compare_rejection: bool = Field(False, strict=True, description="also run the same "
                                     "scenario with the unbalance rejection off and compare the "

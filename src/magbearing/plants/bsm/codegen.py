@@ -14,7 +14,6 @@ import numpy as np
 
 from magbearing.codegen.render import (PRECISIONS, CodegenError, GeneratedCode, c_literal, check_request,
                                       template_environment)
-from magbearing.plants.bsm.controller import FAULT_REASONS, INPUT_BITS, BSMControllerForm
 
 PACKAGE = "magbearing.plants.bsm"
 
@@ -39,7 +38,7 @@ def _big(v: float, precision: str) -> str:
     return "3.0e38F" if precision == "float" else "1.0e308"
 
 
-def _sparse_program(form: BSMControllerForm, precision: str):
+def _sparse_program(form, precision: str):
     """The stacked matrix [[Cc, Dc], [Ac, Bc]] of every speed (on and off) reduced to its
     structurally nonzero entries: (table text, rows with their terms, nnz, dense size)."""
     on = np.concatenate([np.concatenate([form.tables(False)[2], form.tables(False)[3]], axis=2),
@@ -146,9 +145,10 @@ def _state_bytes(nxi: int, precision: str) -> int:
     return ctypes.sizeof(State)
 
 
-def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double",
+def generate_bsm(form, *, name: str, precision: str = "double",
                  fold: bool = True) -> GeneratedCode:
-    """Render NAME.h, NAME.c, NAME.md (and the SIL adapter) for the slice-motor controller.
+    """Render NAME.h, NAME.c, NAME.md (and the SIL adapter) for the slice-motor controller
+    ``form`` (a ``BSMControllerForm``, whose fault words it prints).
 
     ``fold=False`` keeps the model constants as a named struct (the built-in compiled step
     of the simulation); ``fold=True`` folds them into the expressions (firmware)."""
@@ -203,13 +203,13 @@ def generate_bsm(form: BSMControllerForm, *, name: str, precision: str = "double
         "trig": c_trig(name, precision),
         "trig_limit": f"{LIMIT[precision]:g}",
         "bounds": ", ".join(_big(v, precision) for v in form.plausible_bounds()),
-        "input_bits": ", ".join(f"{b}u" for b in INPUT_BITS),
+        "input_bits": ", ".join(f"{b}u" for b in form.input_bits),
         "initial": ", ".join(_lit(v, precision) for v in form.initial_readings()),
         "sigma_max": _big(form.sigma_limit(), precision),
         "bound_text": dict(zip(("current", "drive", "position", "speed", "sigma"),
                                (f"{v:.4g}" for v in (*[form.plausible_bounds()[k] for k in (0, 2, 3, 6)],
                                                     form.sigma_limit())))),
-        "fault_reasons": sorted(FAULT_REASONS.items()),
+        "fault_reasons": sorted(form.fault_reasons.items()),
         "recovery_time": RECOVERY_TIME_S,
         "speed_reference": (c_trig(f"{name}_sil", "double")
                             + c_speed_reference(f"{name}_sil_reference", trig=f"{name}_sil")

@@ -81,6 +81,8 @@ class BSMControllerForm:
     description: str = ""           # what the controller is (for generated documentation)
     source: str = ""                # the scenario it was designed for
 
+    fault_reasons: ClassVar[dict[int, str]] = FAULT_REASONS
+    input_bits: ClassVar[tuple[int, ...]] = INPUT_BITS
     counter_names: ClassVar[tuple[str, ...]] = ("speed_clamped_samples",)
 
     def __post_init__(self) -> None:

@@ -16,9 +16,8 @@ from pydantic import (AllowInfNan, Discriminator, Field, Strict, Tag, field_vali
 from magbearing.controllers.speed_profile import SpeedProfile as SpeedCommand
 from magbearing.plants.bsm.model import MAX_DISTURBANCES
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
-from magbearing.scenario.base import (RPM_TO_RAD_S, Bits, ParameterSetPlant, ScenarioHeader,
-                                      ScenarioProblem, Section, _bits, _like, _num,
-                                      _scalar_or_array)
+from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
+from magbearing.scenario.section import (Bits, RPM_TO_RAD_S, ScenarioProblem, Section, bits, like, number, scalar_or_array)
 
 MAX_RPM = 200_000.0
 """Largest rotor speed a scenario may ask for [rpm]."""
@@ -48,7 +47,7 @@ class ConstantSpeed(Section):
 
     toml_path: ClassVar[str] = "speed"
     profile: Literal["constant"] = Field(description="speed profile")
-    rpm: float = _num(..., "rotor speed", "rpm", gt=0.0, le=MAX_RPM)
+    rpm: float = number(..., "rotor speed", "rpm", gt=0.0, le=MAX_RPM)
 
     def command(self) -> SpeedCommand:
         """The speed command in rad/s (``controllers.speed_profile``)."""
@@ -64,10 +63,10 @@ class RampSpeed(Section):
 
     toml_path: ClassVar[str] = "speed"
     profile: Literal["ramp"] = Field(description="speed profile")
-    start_rpm: float = _num(..., "speed before the ramp", "rpm", gt=0.0, le=MAX_RPM)
-    end_rpm: float = _num(..., "speed after the ramp", "rpm", gt=0.0, le=MAX_RPM)
-    ramp_start: float = _num(..., "time the ramp begins", "s", ge=0.0)
-    ramp_end: float = _num(..., "time the ramp ends, > ramp_start", "s", gt=0.0)
+    start_rpm: float = number(..., "speed before the ramp", "rpm", gt=0.0, le=MAX_RPM)
+    end_rpm: float = number(..., "speed after the ramp", "rpm", gt=0.0, le=MAX_RPM)
+    ramp_start: float = number(..., "time the ramp begins", "s", ge=0.0)
+    ramp_end: float = number(..., "time the ramp ends, > ramp_start", "s", gt=0.0)
 
     @model_validator(mode="after")
     def _check_times(self) -> RampSpeed:
@@ -91,9 +90,9 @@ class HeartbeatSpeed(Section):
 
     toml_path: ClassVar[str] = "speed"
     profile: Literal["heartbeat"] = Field(description="speed profile")
-    mean_rpm: float = _num(..., "mean rotor speed", "rpm", gt=0.0, le=MAX_RPM)
-    swing_hz: float = _num(..., "amplitude of the rotation-frequency swing", "Hz", ge=0.0)
-    rate_hz: float = _num(..., "heartbeat rate", "Hz", gt=0.0, le=10.0)
+    mean_rpm: float = number(..., "mean rotor speed", "rpm", gt=0.0, le=MAX_RPM)
+    swing_hz: float = number(..., "amplitude of the rotation-frequency swing", "Hz", ge=0.0)
+    rate_hz: float = number(..., "heartbeat rate", "Hz", gt=0.0, le=10.0)
 
     @model_validator(mode="after")
     def _check_positive(self) -> HeartbeatSpeed:
@@ -126,11 +125,11 @@ class InitialState(Section):
     """Rotor state at t = 0 (the speed comes from the speed profile at t = 0)."""
 
     toml_path: ClassVar[str] = "initial"
-    x: float = _num(0.0, "radial position x", "m", ge=-0.01, le=0.01)
-    y: float = _num(0.0, "radial position y", "m", ge=-0.01, le=0.01)
-    vx: float = _num(0.0, "radial velocity x", "m/s", ge=-10.0, le=10.0)
-    vy: float = _num(0.0, "radial velocity y", "m/s", ge=-10.0, le=10.0)
-    phi: float = _num(0.0, "rotor angle", "rad")
+    x: float = number(0.0, "radial position x", "m", ge=-0.01, le=0.01)
+    y: float = number(0.0, "radial position y", "m", ge=-0.01, le=0.01)
+    vx: float = number(0.0, "radial velocity x", "m/s", ge=-10.0, le=10.0)
+    vy: float = number(0.0, "radial velocity y", "m/s", ge=-10.0, le=10.0)
+    phi: float = number(0.0, "rotor angle", "rad")
 
 
 # ----------------------------------------------------------------------------- disturbances
@@ -150,15 +149,15 @@ class Disturbance(Section):
     harmonic: int = Field(..., strict=True, ge=0, le=32, json_schema_extra={"unit": "1"},
                           description="multiple k of the rotor angle; 0: a constant "
                           "disturbance, in the direction phase_deg from the x axis [1]")
-    amplitude: float = _num(..., "amplitude A: N (force), A (current) or m (measurement)",
+    amplitude: float = number(..., "amplitude A: N (force), A (current) or m (measurement)",
                             "N | A | m", ge=0.0)
-    phase_deg: float = _num(0.0, "phase psi", "deg")
+    phase_deg: float = number(0.0, "phase psi", "deg")
     scaling: Literal["constant", "speed_squared"] = Field(
         "constant", description="constant amplitude, or A (omega / omega_ref)^2")
-    reference_rpm: float = _num(3000.0, "speed at which speed_squared amplitude equals A", "rpm",
+    reference_rpm: float = number(3000.0, "speed at which speed_squared amplitude equals A", "rpm",
                                 gt=0.0, le=MAX_RPM)
-    t_on: float = _num(0.0, "switch-on time", "s", ge=0.0)
-    t_off: float = _num(math.inf, "switch-off time, > t_on (inf = never)", "s", allow_inf=True)
+    t_on: float = number(0.0, "switch-on time", "s", ge=0.0)
+    t_off: float = number(math.inf, "switch-off time, > t_on (inf = never)", "s", allow_inf=True)
 
     @model_validator(mode="after")
     def _check_times(self) -> Disturbance:
@@ -175,9 +174,9 @@ class Disturbance(Section):
     def amplitude_at(self, omega: Any) -> Any:
         """Amplitude at angular speed ``omega`` [rad/s] (N for a force disturbance)."""
         if self.scaling == "constant":
-            return _like(omega, self.amplitude)
+            return like(omega, self.amplitude)
         ratio = np.asarray(omega, dtype=float) / (self.reference_rpm * RPM_TO_RAD_S)
-        return _scalar_or_array(self.amplitude * ratio * ratio)
+        return scalar_or_array(self.amplitude * ratio * ratio)
 
     def vector(self, t: Any, phi: Any, omega: Any) -> tuple[Any, Any]:
         """(F_x, F_y) at time t [s], rotor angle phi [rad] and speed omega [rad/s]."""
@@ -185,7 +184,7 @@ class Disturbance(Section):
         on = (t_arr >= self.t_on) & (t_arr < self.t_off)
         a = np.where(on, self.amplitude_at(omega), 0.0)
         arg = self.harmonic * np.asarray(phi, dtype=float) + self.phase_rad
-        return _scalar_or_array(a * np.cos(arg)), _scalar_or_array(a * np.sin(arg))
+        return scalar_or_array(a * np.cos(arg)), scalar_or_array(a * np.sin(arg))
 
 
 # ----------------------------------------------------------------------------- controller
@@ -233,7 +232,7 @@ class ControllerSpec(Section):
         "baseline", description="baseline (linearization + poles + observer), internal_model "
         "(plus output regulation of a constant and harmonics of the measured speed), notch "
         "(baseline that does not answer the harmonics: speed-tracking notch), off")
-    sample_time: float = _num(1e-4, "sample time Ts", "s", ge=MIN_SAMPLE_TIME, le=0.01)
+    sample_time: float = number(1e-4, "sample time Ts", "s", ge=MIN_SAMPLE_TIME, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
     state_poles: PoleList = _poles(((-1000.0, 0.0), (-700.0, 700.0), (-700.0, -700.0)), 3,
@@ -248,16 +247,16 @@ class ControllerSpec(Section):
         (1, 2, 3, 4), description="internal model: harmonics k of the rotor speed [1]")
     constant_mode: bool = Field(True, strict=True,
                                 description="internal model: also reject a constant disturbance")
-    omega_min_rpm: float | None = _num(None, "lowest scheduled speed (default: 0.9 x the "
+    omega_min_rpm: float | None = number(None, "lowest scheduled speed (default: 0.9 x the "
                                        "profile's lowest)", "rpm", gt=0.0, le=MAX_RPM)
-    omega_max_rpm: float | None = _num(None, "highest scheduled speed (default: 1.1 x the "
+    omega_max_rpm: float | None = number(None, "highest scheduled speed (default: 1.1 x the "
                                        "profile's highest)", "rpm", gt=0.0, le=MAX_RPM)
     schedule_points: int = Field(64, strict=True, ge=2, le=4097,
                                  description="speeds in the schedule tables [1]",
                                  json_schema_extra={"unit": "1"})
-    observer_zeta: float = _num(0.5, "damping of the default observer poles of each harmonic",
+    observer_zeta: float = number(0.5, "damping of the default observer poles of each harmonic",
                                 "1", gt=0.0, lt=1.0)
-    regulator_off_time: float = _num(math.inf, "the internal-model part is switched off from "
+    regulator_off_time: float = number(math.inf, "the internal-model part is switched off from "
                                      "this time on (inf = never)", "s", ge=0.0, allow_inf=True)
 
     _v_state = field_validator("state_poles")(lambda v: _check_poles(v, 3))
@@ -308,10 +307,10 @@ class Window(Section):
     """A time window of the run analysed on its own (metrics, spectrum, attenuation)."""
 
     toml_path: ClassVar[str] = "window[]"
-    t_start: float = _num(..., "window start", "s", ge=0.0)
-    t_end: float = _num(..., "window end, > t_start", "s", gt=0.0)
+    t_start: float = number(..., "window start", "s", ge=0.0)
+    t_end: float = number(..., "window end, > t_start", "s", gt=0.0)
     label: str = Field("", strict=True, description="what the window shows")
-    settle_time: float | None = _num(None, "time after t_start left out of the steady-state "
+    settle_time: float | None = number(None, "time after t_start left out of the steady-state "
                                      "metrics (default: measured, the time the residual "
                                      "takes to come within 6 dB of its level over the last "
                                      "quarter of the window)", "s", ge=0.0,
@@ -334,36 +333,36 @@ class PositionSensor(Section):
     """Radial position sensor (x and y); ADC full scale [-range, +range]."""
 
     toml_path: ClassVar[str] = "sensors.position"
-    noise_std: float = _num(0.0, "white-noise standard deviation", "m", ge=0.0)
-    adc_bits: Bits = _bits(0, "ADC word length")
-    range: float = _num(1e-3, "ADC full scale is [-range, +range], >= plant clearance", "m", gt=0.0)
+    noise_std: float = number(0.0, "white-noise standard deviation", "m", ge=0.0)
+    adc_bits: Bits = bits(0, "ADC word length")
+    range: float = number(1e-3, "ADC full scale is [-range, +range], >= plant clearance", "m", gt=0.0)
 
 
 class CurrentSensor(Section):
     """Bearing coil current sensor; ADC full scale [-range, +range]."""
 
     toml_path: ClassVar[str] = "sensors.current"
-    noise_std: float = _num(0.0, "white-noise standard deviation", "A", ge=0.0)
-    adc_bits: Bits = _bits(0, "ADC word length")
-    range: float = _num(10.0, "ADC full scale is [-range, +range]", "A", gt=0.0)
+    noise_std: float = number(0.0, "white-noise standard deviation", "A", ge=0.0)
+    adc_bits: Bits = bits(0, "ADC word length")
+    range: float = number(10.0, "ADC full scale is [-range, +range]", "A", gt=0.0)
 
 
 class SpeedSensor(Section):
     """Rotor speed sensor; ADC full scale [-range, +range]."""
 
     toml_path: ClassVar[str] = "sensors.speed"
-    noise_std: float = _num(0.0, "white-noise standard deviation", "rad/s", ge=0.0)
-    adc_bits: Bits = _bits(0, "ADC word length")
-    range: float = _num(2000.0, "ADC full scale is [-range, +range]", "rad/s", gt=0.0)
+    noise_std: float = number(0.0, "white-noise standard deviation", "rad/s", ge=0.0)
+    adc_bits: Bits = bits(0, "ADC word length")
+    range: float = number(2000.0, "ADC full scale is [-range, +range]", "rad/s", gt=0.0)
 
 
 class AngleSensor(Section):
     """Rotor angle sensor, measured modulo 2 pi in [0, 2 pi); its ADC covers [0, 2 pi)."""
 
     toml_path: ClassVar[str] = "sensors.angle"
-    noise_std: float = _num(0.0, "white-noise standard deviation", "rad", ge=0.0)
-    adc_bits: Bits = _bits(0, "ADC word length")
-    range: float = _num(4.0, "unused: the angle ADC always covers [0, 2 pi)", "rad", gt=0.0)
+    noise_std: float = number(0.0, "white-noise standard deviation", "rad", ge=0.0)
+    adc_bits: Bits = bits(0, "ADC word length")
+    range: float = number(4.0, "unused: the angle ADC always covers [0, 2 pi)", "rad", gt=0.0)
 
 
 class Sensors(Section):
@@ -381,8 +380,8 @@ class Actuators(Section):
     """Power stages: bearing and drive voltages saturate at +-voltage_limit."""
 
     toml_path: ClassVar[str] = "actuators"
-    voltage_limit: float = _num(24.0, "voltage saturation limit", "V", gt=0.0)
-    dac_bits: Bits = _bits(0, "DAC word length over [-voltage_limit, +voltage_limit]")
+    voltage_limit: float = number(24.0, "voltage saturation limit", "V", gt=0.0)
+    dac_bits: Bits = bits(0, "DAC word length over [-voltage_limit, +voltage_limit]")
 
 
 class SimulationSpec(Section):
@@ -393,7 +392,7 @@ class SimulationSpec(Section):
     substeps: int = Field(4, strict=True, ge=1, le=1000,
                           description="integrator steps per control sample [1]",
                           json_schema_extra={"unit": "1"})
-    settle_time: float = _num(0.05, "start of the after_settle metrics (whole_run: every "
+    settle_time: float = number(0.05, "start of the after_settle metrics (whole_run: every "
                               "sample), < t_end", "s", ge=0.0)
     engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
 

@@ -10,7 +10,6 @@ import re
 
 from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
                                       template_environment)
-from magbearing.plants.ems_wheel.controller import ANTI_WINDUP, FAULT_REASONS, EMSControllerForm
 
 _C_TYPES = {"double": ctypes.c_double, "float": ctypes.c_float, "int": ctypes.c_int,
             "unsigned int": ctypes.c_uint, "long": ctypes.c_long,
@@ -82,7 +81,7 @@ def _count_ops(source: str, start: str) -> dict:
 RECOVERY_TIME_S = 0.25
 
 
-def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double") -> GeneratedCode:
+def generate_ems(form, *, name: str, precision: str = "double") -> GeneratedCode:
     check_request(name, precision)
     real, _size = PRECISIONS[precision]
 
@@ -107,7 +106,7 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
         "ramp_time": form.ramp_time, "ramp_time_lit": lit(form.ramp_time) if form.ramp_time > 0 else "",
         "ramp_time_text": f"{form.ramp_time:g}",
         "tracking_time": lit(form.tracking_time),
-        "anti_windup": ANTI_WINDUP.index(form.anti_windup),
+        "anti_windup": form.anti_windup_modes.index(form.anti_windup),
         "deriv_on_measurement": form.derivative_on_measurement,
         "derivative_zero": form.derivative_start == "zero",
         "derivative_start": form.derivative_start,
@@ -122,7 +121,7 @@ def generate_ems(form: EMSControllerForm, *, name: str, precision: str = "double
                                                             else "1.0e308")
                           for v in form.integral_limits()),
         "ilim_text": ", ".join(f"{v:.3g}" for v in form.integral_limits()),
-        "fault_reasons": sorted(FAULT_REASONS.items()),
+        "fault_reasons": sorted(form.fault_reasons.items()),
         "recovery_time": RECOVERY_TIME_S,
         "accuracy": "", "target_sizes": "",
         # the built-in step's tolerance in double; in float the forces round at ~1e-7

@@ -101,6 +101,8 @@ class EMSControllerForm:
     derivative_start: str = "first_reading"   # x_-1: DERIVATIVE_STARTS
     source: str = ""                   # the scenario it was made for (generated comments)
 
+    anti_windup_modes: ClassVar[tuple[str, ...]] = ANTI_WINDUP
+    fault_reasons: ClassVar[dict[int, str]] = FAULT_REASONS
     counter_names: ClassVar[tuple[str, ...]] = ("samples", "shifted", "nnls", "clipped",
                                                 "gap_floor", "infeasible")
 

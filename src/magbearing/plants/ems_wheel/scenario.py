@@ -14,8 +14,8 @@ from pydantic import AfterValidator, AllowInfNan, Field, Strict, model_validator
 
 from magbearing.plants.ems_wheel.model import contact_modes, tilt_range
 from magbearing.plants.ems_wheel.params import DEFAULT_SET, EMSWheelParams
-from magbearing.scenario.base import (Bits, ParameterSetPlant, ScenarioError, ScenarioHeader,
-                                      ScenarioProblem, Section, _bits, _num)
+from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
+from magbearing.scenario.section import (Bits, ScenarioError, ScenarioProblem, Section, bits, number)
 
 __all__ = ["EMSActuators", "EMSControllerSpec", "EMSInitial", "EMSPlant", "EMSScenario",
            "EMSSensors", "EMSSimulation", "EMSTuning", "GapSensor", "PushSpec", "ScenarioError"]
@@ -77,26 +77,26 @@ class PushSpec(Section):
 
     toml_path: ClassVar[str] = "push[]"
     shape: Literal["half_sine"] = Field("half_sine", description="time course")
-    t_start: float = _num(..., "start of the push", "s", ge=0.0)
-    duration: float = _num(..., "duration of the push", "s", gt=0.0, le=100.0)
-    peak: float = _num(..., "peak force, positive up (a hand pressing down: negative)", "N",
+    t_start: float = number(..., "start of the push", "s", ge=0.0)
+    duration: float = number(..., "duration of the push", "s", gt=0.0, le=100.0)
+    peak: float = number(..., "peak force, positive up (a hand pressing down: negative)", "N",
                        ge=-1000.0, le=1000.0)
-    x: float = _num(0.0, "x of the point of application", "m", ge=-1.0, le=1.0)
-    y: float = _num(0.0, "y of the point of application", "m", ge=-1.0, le=1.0)
+    x: float = number(0.0, "x of the point of application", "m", ge=-1.0, le=1.0)
+    y: float = number(0.0, "y of the point of application", "m", ge=-1.0, le=1.0)
 
 
 class EMSTuning(Section):
     """Automatic PID tuning (``controller.gains = "tuned"``), see magbearing.synthesis.pid."""
 
     toml_path: ClassVar[str] = "controller.tuning"
-    phase_margin_deg: float = _num(45.0, "phase margin every loop must reach", "deg", gt=0.0,
+    phase_margin_deg: float = number(45.0, "phase margin every loop must reach", "deg", gt=0.0,
                                    lt=90.0)
-    gain_margin_db: float = _num(6.0, "gain margin up and down every loop must reach", "dB",
+    gain_margin_db: float = number(6.0, "gain margin up and down every loop must reach", "dB",
                                  ge=0.0, le=40.0)
-    crossover_hz: float = _num(0.0, "crossover; 0 = the tool picks the fastest loop", "Hz",
+    crossover_hz: float = number(0.0, "crossover; 0 = the tool picks the fastest loop", "Hz",
                                ge=0.0)
-    integral_ratio: float = _num(10.0, "T_i = integral_ratio / w_c", "1", gt=1.0, le=1000.0)
-    filter_ratio: float = _num(10.0, "derivative filter pole at filter_ratio * w_c", "1",
+    integral_ratio: float = number(10.0, "T_i = integral_ratio / w_c", "1", gt=1.0, le=1000.0)
+    filter_ratio: float = number(10.0, "derivative filter pole at filter_ratio * w_c", "1",
                                gt=1.0, le=1000.0)
 
 
@@ -105,20 +105,20 @@ class EMSControllerSpec(Section):
 
     toml_path: ClassVar[str] = "controller"
     type: Literal["pid", "off"] = Field("pid", description="controller (off: coils stay off)")
-    sample_time: float = _num(1e-3, "sample time Ts", "s", ge=MIN_SAMPLE_TIME, le=0.01)
+    sample_time: float = number(1e-3, "sample time Ts", "s", ge=MIN_SAMPLE_TIME, le=0.01)
     compute_delay: bool = Field(False, strict=True,
                                 description="false: output held from t_k; true: from t_k + Ts")
-    z_ref: float = _num(3e-4, "levitation height above the rest position", "m", gt=0.0)
-    phi_ref: float = _num(0.0, "tilt reference about X", "rad", ge=-0.01, le=0.01)
-    theta_ref: float = _num(0.0, "tilt reference about Y", "rad", ge=-0.01, le=0.01)
-    ramp_time: float = _num(0.0, "setpoint ramp from 0 to the reference; 0 = step at t = 0",
+    z_ref: float = number(3e-4, "levitation height above the rest position", "m", gt=0.0)
+    phi_ref: float = number(0.0, "tilt reference about X", "rad", ge=-0.01, le=0.01)
+    theta_ref: float = number(0.0, "tilt reference about Y", "rad", ge=-0.01, le=0.01)
+    ramp_time: float = number(0.0, "setpoint ramp from 0 to the reference; 0 = step at t = 0",
                             "s", ge=0.0)
     gains: Literal["explicit", "tuned"] = Field(
         "tuned", description="explicit kp, ki, kd, or tuned by the tool ([controller.tuning])")
     kp: Gains3 | None = _gains("proportional gains", "N/m, N m/rad, N m/rad")
     ki: Gains3 | None = _gains("integral gains", "N/(m s), N m/(rad s), N m/(rad s)")
     kd: Gains3 | None = _gains("derivative gains", "N s/m, N m s/rad, N m s/rad")
-    derivative_filter_time: float | None = _num(None, "derivative filter time constant T_f "
+    derivative_filter_time: float | None = number(None, "derivative filter time constant T_f "
                                                 "(explicit gains; omitted: 0; tuned gains "
                                                 "bring their own)", "s", ge=0.0, le=1.0)
     derivative: Literal["error", "measurement"] = Field(
@@ -131,7 +131,7 @@ class EMSControllerSpec(Section):
         "measured_gap", description="gap at which eq. (23) turns forces into currents: each "
         "magnet's measured gap (7), or one fixed nominal gap (leaves the negative stiffness "
         "uncompensated)")
-    nominal_gap: float | None = _num(None, "the fixed gap of force_law = 'nominal_gap' "
+    nominal_gap: float | None = number(None, "the fixed gap of force_law = 'nominal_gap' "
                                      "(omitted: the gap at the reference, gap_rest - z_ref)",
                                      "m", gt=0.0, le=0.05,
                                      allowed="a number > 0 and <= plant gap_rest [m]")
@@ -142,7 +142,7 @@ class EMSControllerSpec(Section):
         "continuous; misses the negative damping K Ts/2)")
     anti_windup: Literal["none", "clamp", "back_calculation"] = Field(
         "clamp", description="integrator anti-windup")
-    tracking_time: float = _num(0.01, "back-calculation tracking time T_t", "s", gt=0.0, le=100.0)
+    tracking_time: float = number(0.01, "back-calculation tracking time T_t", "s", gt=0.0, le=100.0)
     require_stable: bool = Field(True, strict=True,
                                  description="refuse gains whose discrete loop is unstable")
     tuning: EMSTuning | None = Field(None, description="automatic tuning (gains = 'tuned'; "
@@ -192,9 +192,9 @@ class GapSensor(Section):
     """The four gap sensors; each ADC covers [0, range]."""
 
     toml_path: ClassVar[str] = "sensors.gap"
-    noise_std: float = _num(0.0, "white-noise standard deviation", "m", ge=0.0, le=1e-3)
-    adc_bits: Bits = _bits(12, "ADC word length")
-    range: float = _num(2e-3, "ADC full scale [0, range], at least the gap at rest", "m",
+    noise_std: float = number(0.0, "white-noise standard deviation", "m", ge=0.0, le=1e-3)
+    adc_bits: Bits = bits(12, "ADC word length")
+    range: float = number(2e-3, "ADC full scale [0, range], at least the gap at rest", "m",
                         gt=0.0, le=0.05)
 
 
@@ -207,7 +207,7 @@ class EMSActuators(Section):
     """DAC of the four current commands over [0, plant current_limit]."""
 
     toml_path: ClassVar[str] = "actuators"
-    dac_bits: Bits = _bits(12, "DAC word length over [0, current_limit]")
+    dac_bits: Bits = bits(12, "DAC word length over [0, current_limit]")
 
 
 class EMSSimulation(Section):
