@@ -25,6 +25,11 @@ class KitError(ValueError):
     """A scenario names no installed kit, or a kit breaks its interface (one line)."""
 
 
+class DesignError(ValueError):
+    """A design request cannot be met (one-line message naming the quantity); what a kit's
+    ``build_case`` and ``check`` raise for a design that fails (exit status 2)."""
+
+
 # ----------------------------------------------------------------------------- plant
 @runtime_checkable
 class Plant(Protocol):

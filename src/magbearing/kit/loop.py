@@ -1,11 +1,93 @@
-"""The loop of a case as the engine runs it: the runner of a kit's loops."""
+"""The loop of a case as the engine runs it: its timing and converters from the scenario,
+its faults checked against the plant, and the runner of a kit's loops.
+
+Every kit's scenario has ``[controller]`` with ``sample_time`` [s] and ``compute_delay``
+(true: the output is held from t_k + Ts), ``[simulation]`` with ``substeps`` and
+``integrator`` (:class:`~magbearing.kit.sections.SimulationSection`), ``t_end``, ``seed``
+and ``[[faults]]`` (:class:`~magbearing.scenario.base.ScenarioHeader`); the functions here
+read them from there, so that a kit writes only what is its own: which sensor and
+actuator chains its plant has, and how the loop starts.
+"""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterable, Mapping
 
-from magbearing.interfaces import Run
-from magbearing.sim.engine import simulate
+import numpy as np
+
+from magbearing.interfaces import Plant, Run
+from magbearing.scenario.faults import check_fault_channels
+from magbearing.sim.blocks import ActuatorChannel, SensorChannel
+from magbearing.sim.engine import LoopSetup, Timing, simulate
+
+
+def loop_timing(scenario: Any) -> Timing:
+    """The sampling of a scenario's loop.
+
+    Parameters
+    ----------
+    scenario : ScenarioHeader
+        A scenario with ``controller.sample_time``, ``controller.compute_delay``,
+        ``simulation.substeps``, ``simulation.integrator`` and ``t_end``.
+
+    Returns
+    -------
+    Timing
+        Sample time, duration, RK4 substeps, computation delay and integrator.
+    """
+    c, sim = scenario.controller, scenario.simulation
+    return Timing(ts=c.sample_time, t_end=scenario.t_end, substeps=sim.substeps,
+                  delay=c.compute_delay, integrator=sim.integrator)
+
+
+def loop_setup(scenario: Any, plant: Plant, sensors: Iterable[SensorChannel],
+               actuators: Iterable[ActuatorChannel], *, controller_on: bool,
+               u_init: tuple[float, ...] | None = None,
+               injection: np.ndarray | None = None) -> LoopSetup:
+    """The sensor and actuator chains of a run, with the scenario's seed and faults.
+
+    Parameters
+    ----------
+    scenario : ScenarioHeader
+        Gives ``seed`` (of the sensor noise), ``faults`` and ``controller.sample_time``.
+    plant : Plant
+        The plant the faults' channels name (checked: one line naming the entry).
+    sensors : iterable of SensorChannel
+        One chain (noise, ADC) per plant output, in the plant's output order.
+    actuators : iterable of ActuatorChannel
+        One chain (saturation, DAC) per plant input, in the plant's input order.
+    controller_on : bool
+        False: the input stays at ``u_init`` (no controller runs).
+    u_init : tuple of float or None
+        The input held before the first command (None: zeros).
+    injection : numpy.ndarray or None
+        A test signal (n_samples, nu) added to the command, or None.
+
+    Returns
+    -------
+    LoopSetup
+        What the engine needs besides the plant, the controller and the timing.
+    """
+    return LoopSetup(sensors=tuple(sensors), actuators=tuple(actuators), seed=scenario.seed,
+                     controller_on=controller_on, u_init=u_init, injection=injection,
+                     faults=check_fault_channels(scenario.faults, plant,
+                                                 scenario.controller.sample_time))
+
+
+def single_loop(case: Any) -> dict[str, Any]:
+    """The loops of a run that is one loop and no companion.
+
+    Parameters
+    ----------
+    case : LoopCase
+        The case.
+
+    Returns
+    -------
+    dict
+        ``{"": case}``.
+    """
+    return {"": case}
 
 
 def run_simulations(sims: Mapping[str, Any], engine: str,

@@ -7,9 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import place_poles
 
-
-class DesignError(ValueError):
-    """A design request cannot be met (one-line message naming the quantity)."""
+from magbearing.interfaces import DesignError  # noqa: F401  (raised here, public here too)
 
 
 PLACEMENT_TOLERANCE = 1e-3
@@ -28,9 +26,24 @@ class Placement:
     max_relative_error: float
 
 
-def _match_error(wanted: np.ndarray, achieved: np.ndarray, *, z_plane: bool = False) -> float:
-    """Largest relative distance from each wanted pole to its nearest unused achieved pole
-    (in the z-plane relative to max(|z|, 0.1): poles at the origin compare absolutely)."""
+def pole_match_error(wanted: np.ndarray, achieved: np.ndarray, *, z_plane: bool = False
+                     ) -> float:
+    """How far achieved poles are from the wanted ones.
+
+    Parameters
+    ----------
+    wanted, achieved : array_like of complex
+        The poles asked for and the poles obtained (the same number).
+    z_plane : bool
+        Poles of a discrete system: distances relative to max(|z|, 0.1), so that poles at
+        the origin compare absolutely.
+
+    Returns
+    -------
+    float
+        The largest relative distance from each wanted pole to its nearest unused
+        achieved pole.
+    """
     left = list(achieved)
     worst = 0.0
     for w in sorted(wanted, key=lambda z: (z.real, z.imag)):
@@ -81,7 +94,7 @@ def place(A, B, poles, *, what: str = "poles", tolerance: float | None = PLACEME
         except ValueError as exc:
             raise DesignError(f"{what}: cannot be placed ({' '.join(str(exc).split())})") from None
     achieved = np.linalg.eigvals(A - B @ K)
-    err = _match_error(poles, achieved, z_plane=z_plane)
+    err = pole_match_error(poles, achieved, z_plane=z_plane)
     if tolerance is not None and not err <= tolerance:
         raise DesignError(f"{what}: the achieved poles miss the wanted ones by {err:.3g} "
                           f"(relative); allowed <= {tolerance:g}: the placement is "

@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import cont2discrete
 
-from magbearing_ball.params import BallParams
+from magbearing_ball.model import BallParams
 
 
 @dataclass(frozen=True)

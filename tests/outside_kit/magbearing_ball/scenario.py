@@ -1,8 +1,8 @@
 """Pydantic models of a ball scenario (``plant.model = "ball"``).
 
-Same rules as every magbearing scenario (``magbearing.scenario.base``): frozen, unknown
-keys forbidden, strict numbers, SI units (each description ends with its unit), a one-line
-``ScenarioError`` naming the key path. The ball starts resting on the floor pad (the
+Same rules as every magbearing scenario (the sections of ``magbearing.kit``): frozen,
+unknown keys forbidden, strict numbers, SI units (each description ends with its unit), a
+one-line ``ScenarioError`` naming the key path. The ball starts resting on the floor pad (the
 setpoint then ramps from the floor gap to g0 over ``setpoint.lift_time``) or levitated at
 g0; ``[[setpoint.step]]`` entries move the setpoint later on.
 """
@@ -13,10 +13,10 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
-from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
-from magbearing.scenario.section import (Bits, ScenarioProblem, Section, bits, number)
+from magbearing.kit import (Bits, ParameterSetPlant, ScenarioHeader, ScenarioProblem, Section,
+                            SettledSimulationSection, bits, number, substeps_field)
 
-from magbearing_ball.params import DEFAULT_SET, BallParams
+from magbearing_ball.model import DEFAULT_SET, BallParams
 
 MAX_STEPS = 7
 """Setpoint steps of one scenario (with the lift ramp: 15 breakpoints of the PID profile)."""
@@ -132,15 +132,12 @@ class BallActuators(Section):
     dac_bits: Bits = bits(12, "DAC word length over [0, current_limit]")
 
 
-class BallSimulation(Section):
-    toml_path: ClassVar[str] = "simulation"
-    integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
-    substeps: int = Field(10, strict=True, ge=1, le=1000,
-                          description="RK4 steps per control sample [1]",
-                          json_schema_extra={"unit": "1"})
-    engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
-    settle_time: float = number(0.0, "metrics of the gap error from this time on", "s", ge=0.0,
-                              le=3600.0)
+class BallSimulation(SettledSimulationSection):
+    """``[simulation]``: 10 RK4 steps per sample by default (the amplifier corner, 5000
+    rad/s, and the ring of the ball on the pad, 4.9e3 rad/s, times the step stay below
+    RK4_LIMIT at the default sample time)."""
+
+    substeps: int = substeps_field(10)
 
 
 class BallScenario(ScenarioHeader):

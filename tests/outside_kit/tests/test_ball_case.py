@@ -18,9 +18,8 @@ from magbearing.codegen.harness import ideal_converters
 from magbearing.scenario import ScenarioError, load_scenario_text, scenario_from_dict
 from magbearing.sim.engine import simulate
 
-from magbearing_ball import case as ball_case
 from magbearing_ball.kit import KIT
-from magbearing_ball.params import default_ball_params
+from magbearing_ball.model import default_ball_params
 
 SCENARIO = Path(__file__).resolve().parents[1] / "magbearing_ball" / "scenarios" / \
     "ball_levitation.toml"

@@ -15,8 +15,7 @@ from magbearing.kit import PlantKit, kit_for
 
 from magbearing_ball import design, model
 from magbearing_ball.kit import KIT
-from magbearing_ball.params import default_ball_params
-from magbearing_ball.plant import c_params, kit_library
+from magbearing_ball.model import c_params, default_ball_params, kit_library
 
 P = default_ball_params()
 JAC_RTOL = 1e-12          # closed-form linearization vs sympy, relative to the largest entry

@@ -29,7 +29,7 @@ from magbearing.plants.bsm.axis_model import axis_model, delayed
 from magbearing.plants.bsm.baseline import (ACCELERATION, CHAIN_C, POSITION, VELOCITY,
                                             _check_poles, closed_loop_design_model)
 from magbearing.synthesis.observer import ObserverControllerMatrices, observer_controller
-from magbearing.synthesis.place import DesignError, _match_error, place
+from magbearing.synthesis.place import DesignError, pole_match_error, place
 from magbearing.synthesis.regulator import (RegulatorSolution, harmonic_exosystem,
                                          solve_regulator_equations)
 
@@ -120,7 +120,7 @@ def _observer_gain(Phi, ts, measured, memory, unmeasured, poles_z):
         G = K.T                       # the scaled problem's gain is the delta-domain gain
         achieved = np.linalg.eigvals(Phi[np.ix_(unmeasured, unmeasured)]
                                      - G @ Phi[np.ix_(M, unmeasured)])
-        err = _match_error(np.asarray(poles_z, complex), achieved)
+        err = pole_match_error(np.asarray(poles_z, complex), achieved)
         if err < best_err:
             best, best_err, best_ach = G, err, achieved
     return best, best_ach, best_err

@@ -16,7 +16,7 @@ import numpy as np
 from magbearing.plants.bsm.baseline import closed_loop_design_model
 from magbearing.plants.bsm.internal_model import MEASURED, IMAxisDesign, design_im_axis
 from magbearing.synthesis.observer import ObserverControllerMatrices
-from magbearing.synthesis.place import DesignError, _match_error
+from magbearing.synthesis.place import DesignError, pole_match_error
 
 WARN_POLE_ERROR = 0.01
 """Relative pole error above which the design warns (observer placement, interpolation)."""
@@ -104,7 +104,7 @@ def schedule_im(*, ts: float, omega_min: float, omega_max: float, points: int, h
         idx_p = [0, 1, 2] + ([3 + s] if delay else [])
         cl = closed_loop_design_model(exact.Phi[np.ix_(idx_p, idx_p)], exact.Gamma_in[idx_p],
                                       ctrl, MEASURED)
-        pole_err = max(pole_err, _match_error(exact.closed_loop_poles_z, np.linalg.eigvals(cl),
+        pole_err = max(pole_err, pole_match_error(exact.closed_loop_poles_z, np.linalg.eigvals(cl),
                                               z_plane=True))
     worst = max(d.observer_relative_error for d in designs)
     remedy = ("use complex observer poles near the harmonic frequencies (leave "
