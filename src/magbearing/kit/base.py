@@ -82,8 +82,10 @@ class Kit:
         ``design_summary(case) -> dict``.
     study_row : callable
         ``study_row(case, run, summary, window) -> dict``.
-    examples : mapping of str to str
-        Label -> short scenario TOML (:meth:`example_scenarios`).
+    examples : mapping of str to str, or callable
+        Label -> short scenario TOML (:meth:`example_scenarios`); or a function of no
+        argument returning that mapping, for examples made from scenario files (called
+        when asked, not when the kit is loaded).
     simulations : callable
         ``simulations(case) -> {name: case}``: the loops of a run (default: the case
         alone, :func:`single_loop`); :meth:`run_case` runs them.
@@ -105,7 +107,7 @@ class Kit:
     figures: Callable[[Any, Run], dict]
     design_summary: Callable[[Any], dict]
     study_row: Callable[[Any, Run, dict, tuple[float, float]], dict]
-    examples: Mapping[str, str] = field(default_factory=dict)
+    examples: Mapping[str, str] | Callable[[], Mapping[str, str]] = field(default_factory=dict)
     simulations: Callable[[Any], dict] = single_loop
     report_sections: Callable[[ReportInput], list] = no_sections
     check: Callable[[Any], list] = no_warnings
@@ -139,6 +141,6 @@ class Kit:
         Returns
         -------
         dict
-            Label -> scenario TOML text (a copy of :attr:`examples`).
+            Label -> scenario TOML text (a copy of :attr:`examples`, or what it returns).
         """
-        return dict(self.examples)
+        return dict(self.examples() if callable(self.examples) else self.examples)

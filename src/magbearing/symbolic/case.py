@@ -25,17 +25,13 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
-from scipy.linalg import expm
 
-from magbearing.codegen.sil import GeneratedController
-from magbearing.controllers.pid import PIDChannel, PIDForm
-from magbearing.kit import Run, run_simulations
-from magbearing.scenario.faults import check_fault_channels
-from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing
+from magbearing.controllers import PIDChannel, PIDForm
+from magbearing.kit import (ActuatorChannel, DesignError, GeneratedController, LoopCase,
+                            SensorChannel, loop_setup, loop_timing)
 from magbearing.symbolic.description import Description, SymbolicError
 from magbearing.symbolic.plant import SymbolicPlant, build_plant
-from magbearing.synthesis.place import DesignError
+from magbearing.synthesis import zoh
 
 BAND = 0.05
 """A loop holds its setpoint at the end when |error| <= BAND x (high - low) of its output."""
@@ -64,13 +60,7 @@ class LoopSpec:
 
 
 @dataclass(frozen=True)
-class MachineCase:
-    scenario: Any
-    plant: SymbolicPlant
-    controller: GeneratedController | None
-    timing: Timing
-    setup: LoopSetup
-    x0: tuple[float, ...]
+class MachineCase(LoopCase):
     description: Description
     form: PIDForm | None
     x_op: tuple[float, ...]
@@ -135,15 +125,6 @@ def pid_form(d: Description, loops, profiles, u_op, ts: float) -> PIDForm:
 
 
 # ----------------------------------------------------------------------------- loop check
-def zoh(A: np.ndarray, B: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact zero-order-hold discretization: expm([[A, B], [0, 0]] ts)."""
-    nx, nu = B.shape
-    M = np.zeros((nx + nu, nx + nu))
-    M[:nx, :nx], M[:nx, nx:] = A, B
-    E = expm(M * ts)
-    return E[:nx, :nx], E[:nx, nx:]
-
-
 def loop_reaches(A, B, C, D, lp: LoopSpec) -> bool:
     """Whether the input of ``lp`` acts on its output in the linearization (a Markov
     parameter C A^k B or D nonzero, relative to the scales of the matrices)."""
@@ -253,36 +234,17 @@ def build_case(sc, controller_hook: Callable | None = None) -> MachineCase:
         x0 = np.array([q.initial for q in d.states], float)
     for name, v in sc.initial.states.items():
         x0[d.state_names.index(name)] = v
-    timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
-                    delay=c.compute_delay, integrator=sc.simulation.integrator)
     u_init = tuple(float(min(max(v, a.lo), a.hi)) for v, a in zip(u_start, actuators))
-    setup = LoopSetup(sensors=tuple(sensors), actuators=actuators, seed=sc.seed,
-                      controller_on=controller is not None, u_init=u_init,
-                      faults=check_fault_channels(sc.faults, plant, c.sample_time))
-    return MachineCase(scenario=sc, plant=plant, controller=controller, timing=timing,
+    setup = loop_setup(sc, plant, sensors, actuators, controller_on=controller is not None,
+                       u_init=u_init)
+    return MachineCase(scenario=sc, plant=plant, controller=controller, timing=loop_timing(sc),
                        setup=setup, x0=tuple(float(v) for v in x0), description=d, form=form,
                        x_op=tuple(map(float, x_op)), u_op=tuple(map(float, u_op)),
                        y_op=tuple(map(float, y_op)), loops=loops, profiles=profiles,
                        closed_loop=loop, design=(form, loops, loop))
 
 
-def simulations(case: MachineCase) -> dict[str, MachineCase]:
-    """The loops of a run: the case alone."""
-    return {"": case}
-
-
-def run_case(case: MachineCase, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> Run:
-    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
-                           progress)
-
-
 def setpoint(case: MachineCase, lp: LoopSpec, t) -> np.ndarray:
     """r(t) of the loop ``lp`` at the times ``t`` [s] (the PID's profile)."""
     ch = PIDChannel(0, 0, lp.setpoint, 0.0, 0.0, 0.0, profile=case.profiles.get(lp.output, ()))
     return np.array([ch.setpoint_at(float(v)) for v in np.atleast_1d(t)])
-
-
-def _f(v) -> float | None:
-    v = float(v)
-    return v if math.isfinite(v) else None

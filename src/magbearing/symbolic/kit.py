@@ -18,17 +18,17 @@ Hooks of :func:`build_kit` (each optional; a kit that needs more writes its own 
 
 from __future__ import annotations
 
+from functools import partial
 from typing import Any, Callable
 
 import numpy as np
 
-from magbearing.kit import ReportInput, Run
+from magbearing.kit import DesignError, Kit, ReportInput, Run
 from magbearing.symbolic import case as _case
 from magbearing.symbolic import results as _results
 from magbearing.symbolic.description import Description
 from magbearing.symbolic.scenario import (RK4_LIMIT, DescriptionScenario, fixed_plant_section,
                                           scenario_type)
-from magbearing.synthesis.place import DesignError
 
 SLOW_FRACTION = 1.0 / 3.0
 """``check`` warns when the slowest closed-loop mode's time constant exceeds this fraction
@@ -79,126 +79,128 @@ value = 5e-5
 }
 
 
-class MachineKit:
-    """A plant kit from a description (implements ``magbearing.kit.PlantKit``)."""
+def summarize_with(case, run: Run, hook: Callable | None = None) -> dict[str, Any]:
+    """The summary (``symbolic.results.summarize``), the hook's entries under ``"kit"``."""
+    out = _results.summarize(case, run)
+    if hook is not None:
+        out["kit"] = hook(case, run)
+    return out
 
-    def __init__(self, *, model: str, title: str, scenario_type: type, examples: dict[str, str],
-                 controller: Callable | None = None, summary: Callable | None = None,
-                 figures: Callable | None = None, report_sections: Callable | None = None,
-                 check: Callable | None = None) -> None:
-        self.model = model
-        self.title = title
-        self.scenario_type = scenario_type
-        self._examples = dict(examples)
-        self._hooks = {"controller": controller, "summary": summary, "figures": figures,
-                       "report_sections": report_sections, "check": check}
 
-    def build_case(self, scenario) -> _case.MachineCase:
-        return _case.build_case(scenario, self._hooks["controller"])
+def figures_with(case, run: Run, hook: Callable | None = None) -> dict[str, Any]:
+    """The outputs, states and inputs figures (``symbolic.figures``), and the hook's."""
+    from magbearing.symbolic.figures import figures
 
-    def run_case(self, case, *, engine: str | None = None,
-                 progress: Callable[[float], None] | None = None) -> Run:
-        return _case.run_case(case, engine=engine, progress=progress)
+    out = figures(case, run)
+    if hook is not None:
+        out.update(hook(case, run))
+    return out
 
-    def simulations(self, case) -> dict[str, Any]:
-        return _case.simulations(case)
 
-    def summarize(self, case, run: Run) -> dict[str, Any]:
-        out = _results.summarize(case, run)
-        if self._hooks["summary"] is not None:
-            out["kit"] = self._hooks["summary"](case, run)
+def sections_with(data: ReportInput, hook: Callable | None = None
+                  ) -> list[tuple[str, str, str]]:
+    """The description, loops and response sections (``symbolic.report``), and the hook's."""
+    from magbearing.symbolic.report import report_sections
+
+    out = report_sections(data)
+    if hook is not None:
+        out += hook(data)
+    return out
+
+
+def check_with(case, hook: Callable | None = None) -> list[str]:
+    """Beyond build_case's sampled-loop check: the integration step against the fastest
+    mode of the linearization, a closed loop too slow for the run, a bias at an input's
+    limit; then the hook's warnings."""
+    warnings: list[str] = []
+    A = case.plant.jacobians(0.0, case.x_op, case.u_op)[0]
+    fastest = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
+    h = case.timing.ts / case.timing.substeps
+    if fastest * h > RK4_LIMIT:
+        raise DesignError(f"simulation.substeps: {case.timing.substeps} is too few: the "
+                          f"fastest mode of the linearization ({fastest:.4g} rad/s) times "
+                          f"the RK4 step is {fastest * h:.3g}; allowed: an integer >= "
+                          f"{int(fastest * case.timing.ts / RK4_LIMIT) + 1}")
+    if fastest * h > 1.0:
+        warnings.append(f"the fastest mode of the linearization ({fastest:.4g} rad/s) times "
+                        f"the RK4 step is {fastest * h:.3g} (> 1): raise simulation.substeps "
+                        "for an accurate integration")
+    cl = case.closed_loop
+    if cl is not None and 0.0 < cl["max_pole_modulus"] < 1.0:
+        tau = -case.timing.ts / np.log(cl["max_pole_modulus"])
+        if tau > SLOW_FRACTION * case.timing.t_end:
+            warnings.append(f"the slowest closed-loop mode decays with a time constant of "
+                            f"{tau:.3g} s (largest |z| = {cl['max_pole_modulus']:.5f}), more "
+                            f"than a third of t_end = {case.timing.t_end:g} s: the run ends "
+                            "before the loop settles")
+    for lp in case.loops:
+        q = case.description.inputs[lp.u_index]
+        if not q.low < lp.bias < q.high:
+            warnings.append(f"loop {lp.output!r} -> {lp.input!r}: the bias {lp.bias:.6g} "
+                            f"{q.unit} is at the input's limit [{q.low:g}, {q.high:g}]")
+    if hook is not None:
+        warnings += list(hook(case))
+    return warnings
+
+
+def to_control(case) -> dict[str, Any]:
+    """The linearized plant at the operating point as a named python-control system
+    (``"plant"``), the PID form's channels as discrete transfer functions
+    (``"controller"``, one per loop) and the loop of the first channel (``"loop"``)."""
+    import control
+
+    plant = case.plant.linearize(np.array(case.x_op), np.array(case.u_op))
+    out: dict[str, Any] = {"plant": plant}
+    if case.form is None or not case.loops:
         return out
+    ctrls = []
+    for j, lp in enumerate(case.loops):
+        num, den = case.form.transfer_function(j)
+        ctrls.append(control.tf(num, den, case.form.ts, name=f"pid_{lp.output}",
+                                inputs=[f"e_{lp.output}"], outputs=[lp.input]))
+    out["controller"] = ctrls[0] if len(ctrls) == 1 else ctrls
+    lp = case.loops[0]
+    g = control.c2d(control.ss2tf(plant[lp.output, lp.input]), case.form.ts, "zoh")
+    out["loop"] = control.feedback(ctrls[0] * g, 1)
+    return out
 
-    def figures(self, case, run: Run) -> dict[str, Any]:
-        from magbearing.symbolic.figures import figures
 
-        out = figures(case, run)
-        if self._hooks["figures"] is not None:
-            out.update(self._hooks["figures"](case, run))
-        return out
+def machine_kit(*, model: str, title: str, scenario_type: type, examples: dict[str, str],
+                controller: Callable | None = None, summary: Callable | None = None,
+                figures: Callable | None = None, report_sections: Callable | None = None,
+                check: Callable | None = None) -> Kit:
+    """A kit of machines built from descriptions (a ``magbearing.kit.Kit``).
 
-    def design_summary(self, case) -> dict[str, Any]:
-        return _results.design_summary(case)
+    Parameters
+    ----------
+    model, title : str
+        The kit's ``plant.model`` and title.
+    scenario_type : type
+        The scenario schema (``symbolic.scenario.scenario_type``).
+    examples : dict
+        Label -> scenario TOML.
+    controller, summary, figures, report_sections, check : callable or None
+        The hooks of the module text (None: the default alone).
 
-    def controller_form(self, case):
-        return case.form
-
-    def study_row(self, case, run: Run, summary: dict[str, Any],
-                  window: tuple[float, float]) -> dict[str, Any]:
-        return _results.study_row(case, run, summary, window)
-
-    def report_sections(self, data: ReportInput) -> list[tuple[str, str, str]]:
-        from magbearing.symbolic.report import report_sections
-
-        out = report_sections(data)
-        if self._hooks["report_sections"] is not None:
-            out += self._hooks["report_sections"](data)
-        return out
-
-    def example_scenarios(self) -> dict[str, str]:
-        return dict(self._examples)
-
-    def check(self, case) -> list[str]:
-        """Beyond build_case's sampled-loop check: the integration step against the fastest
-        mode of the linearization, a closed loop too slow for the run, a bias at an input's
-        limit."""
-        warnings: list[str] = []
-        A = case.plant.jacobians(0.0, case.x_op, case.u_op)[0]
-        fastest = float(np.max(np.abs(np.linalg.eigvals(A)))) if A.size else 0.0
-        h = case.timing.ts / case.timing.substeps
-        if fastest * h > RK4_LIMIT:
-            raise DesignError(f"simulation.substeps: {case.timing.substeps} is too few: the "
-                              f"fastest mode of the linearization ({fastest:.4g} rad/s) times "
-                              f"the RK4 step is {fastest * h:.3g}; allowed: an integer >= "
-                              f"{int(fastest * case.timing.ts / RK4_LIMIT) + 1}")
-        if fastest * h > 1.0:
-            warnings.append(f"the fastest mode of the linearization ({fastest:.4g} rad/s) times "
-                            f"the RK4 step is {fastest * h:.3g} (> 1): raise simulation.substeps "
-                            "for an accurate integration")
-        cl = case.closed_loop
-        if cl is not None and 0.0 < cl["max_pole_modulus"] < 1.0:
-            tau = -case.timing.ts / np.log(cl["max_pole_modulus"])
-            if tau > SLOW_FRACTION * case.timing.t_end:
-                warnings.append(f"the slowest closed-loop mode decays with a time constant of "
-                                f"{tau:.3g} s (largest |z| = {cl['max_pole_modulus']:.5f}), more "
-                                f"than a third of t_end = {case.timing.t_end:g} s: the run ends "
-                                "before the loop settles")
-        for lp in case.loops:
-            q = case.description.inputs[lp.u_index]
-            if not q.low < lp.bias < q.high:
-                warnings.append(f"loop {lp.output!r} -> {lp.input!r}: the bias {lp.bias:.6g} "
-                                f"{q.unit} is at the input's limit [{q.low:g}, {q.high:g}]")
-        if self._hooks["check"] is not None:
-            warnings += list(self._hooks["check"](case))
-        return warnings
-
-    def to_control(self, case) -> dict[str, Any]:
-        """The linearized plant at the operating point as a named python-control system
-        (``"plant"``), the PID form's channels as discrete transfer functions
-        (``"controller"``, one per loop) and the loop of the first channel (``"loop"``)."""
-        import control
-
-        plant = case.plant.linearize(np.array(case.x_op), np.array(case.u_op))
-        out: dict[str, Any] = {"plant": plant}
-        if case.form is None or not case.loops:
-            return out
-        ctrls = []
-        for j, lp in enumerate(case.loops):
-            num, den = case.form.transfer_function(j)
-            ctrls.append(control.tf(num, den, case.form.ts, name=f"pid_{lp.output}",
-                                    inputs=[f"e_{lp.output}"], outputs=[lp.input]))
-        out["controller"] = ctrls[0] if len(ctrls) == 1 else ctrls
-        lp = case.loops[0]
-        g = control.c2d(control.ss2tf(plant[lp.output, lp.input]), case.form.ts, "zoh")
-        out["loop"] = control.feedback(ctrls[0] * g, 1)
-        return out
-
+    Returns
+    -------
+    magbearing.kit.Kit
+        The kit.
+    """
+    return Kit(model=model, title=title, scenario_type=scenario_type,
+               build_case=partial(_case.build_case, controller_hook=controller),
+               summarize=partial(summarize_with, hook=summary),
+               figures=partial(figures_with, hook=figures),
+               design_summary=_results.design_summary, study_row=_results.study_row,
+               examples=dict(examples), report_sections=partial(sections_with,
+                                                                hook=report_sections),
+               check=partial(check_with, hook=check), to_control=to_control)
 
 def build_kit(description: Description, *, model: str | None = None, title: str | None = None,
               examples: dict[str, str] | None = None, controller: Callable | None = None,
               summary: Callable | None = None, figures: Callable | None = None,
               report_sections: Callable | None = None,
-              check: Callable | None = None) -> MachineKit:
+              check: Callable | None = None) -> Kit:
     """A complete kit of ``description`` whose scenarios say ``[plant] model = MODEL``
     (default: the description's name); ``examples``: label -> scenario TOML (default: one
     short run at the operating point). Register it with an entry point of the group
@@ -211,12 +213,13 @@ def build_kit(description: Description, *, model: str | None = None, title: str 
         examples = {"hold": f'name = "{model}_hold"\ndescription = "200 samples at the '
                             f'operating point"\nt_end = 0.02\n\n[plant]\nmodel = "{model}"\n'
                             + off}
-    return MachineKit(model=model, title=title or d.title, scenario_type=st, examples=examples,
-                      controller=controller, summary=summary, figures=figures,
-                      report_sections=report_sections, check=check)
+    return machine_kit(model=model, title=title or d.title, scenario_type=st,
+                       examples=examples, controller=controller, summary=summary,
+                       figures=figures, report_sections=report_sections, check=check)
 
 
-KIT = MachineKit(model="symbolic", title="Your own machine from a sympy description "
-                 "(magbearing.symbolic)", scenario_type=DescriptionScenario, examples=EXAMPLES)
+KIT = machine_kit(model="symbolic", title="Your own machine from a sympy description "
+                  "(magbearing.symbolic)", scenario_type=DescriptionScenario, examples=EXAMPLES)
+"""The registered kit ``symbolic``: the description a scenario names."""
 
-__all__ = ["EXAMPLES", "KIT", "MachineKit", "build_kit"]
+__all__ = ["EXAMPLES", "KIT", "build_kit", "machine_kit"]

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 import sympy as sp
 
-from magbearing.sim.plant import PlantModel
+from magbearing.kit import PlantModel
 from magbearing.symbolic import sources
 from magbearing.symbolic.description import Description, SymbolicError
 
@@ -113,7 +113,7 @@ class _Artifacts:
 
     def library(self):
         if self._library is None:
-            from magbearing._core.build import load_kit_library
+            from magbearing.kit import load_kit_library
 
             self._library = load_kit_library(sources.PACKAGE, (sources.HEADER,), (),
                                              generated=((sources.SOURCE, self.c_text),))
@@ -310,7 +310,7 @@ class SymbolicPlant(PlantModel):
 
     def _c_binding(self, ffi, lib, p):
         """(mb_plant *, keepalive) for the compiled engine (``ffi``, ``lib``: the core's)."""
-        from magbearing._core.build import plant_descriptor
+        from magbearing.kit import plant_descriptor
 
         kit_ffi, kit_lib = self.c_library()
         cp = self.c_parameters(kit_ffi, p)

@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import html
 
-from magbearing.kit import ReportInput
-from magbearing.report.html import fmt as _fmt
-from magbearing.report.html import table as _table
+from magbearing.kit import ReportInput, fmt, table
 
 SECTION_TITLES = ("Machine description", "Operating point and loops", "Loop response")
 
@@ -28,7 +26,7 @@ def _machine(data: ReportInput) -> str:
     src = html.escape(str(getattr(sc.plant, "description", d.name)))
     return (f"<p>{html.escape(d.title)} (description <code>{src}</code>; a state's value is its "
             "initial value)</p>"
-            + _table(["kind", "name", "value", "unit", "range", "note"], rows))
+            + table(["kind", "name", "value", "unit", "range", "note"], rows))
 
 
 def _loops(s: dict) -> str:
@@ -41,10 +39,10 @@ def _loops(s: dict) -> str:
               lp.get("tf_s"), lp.get("setpoint"), lp.get("bias")] for lp in loops.values()]
     cl = dz.get("closed_loop") or {}
     text = (f"<p>Sampled loop at the operating point: largest closed-loop |z| = "
-            f"{_fmt(cl.get('max_pole_modulus'))} ({'stable' if cl.get('stable') else 'not checked or unstable'}; "
-            f"Ts = {_fmt(dz.get('sample_time_s'))} s).</p>") if cl else ""
-    return (_table(["", "name", "value at the operating point"], rows) + text
-            + (_table(["output", "input", "kp", "ki", "kd", "tf [s]", "setpoint", "bias"], lrows)
+            f"{fmt(cl.get('max_pole_modulus'))} ({'stable' if cl.get('stable') else 'not checked or unstable'}; "
+            f"Ts = {fmt(dz.get('sample_time_s'))} s).</p>") if cl else ""
+    return (table(["", "name", "value at the operating point"], rows) + text
+            + (table(["output", "input", "kp", "ki", "kd", "tf [s]", "setpoint", "bias"], lrows)
                if lrows else '<p class="muted">No loops (controller off).</p>'))
 
 
@@ -53,9 +51,9 @@ def _response(s: dict) -> str:
     rows = [[k, v.get("unit"), v.get("final"), v.get("final_setpoint"), v.get("final_error"),
              v.get("peak_error_after_settle"), v.get("rms_error_after_settle"),
              v.get("holds_setpoint_at_end")] for k, v in (m.get("loops") or {}).items()]
-    return (f"<p>Levitated at the end: {_fmt(m.get('levitated_at_end'))} (every loop within "
+    return (f"<p>Levitated at the end: {fmt(m.get('levitated_at_end'))} (every loop within "
             "5 % of its output's range of the setpoint).</p>"
-            + _table(["output", "unit", "final", "setpoint", "error", "peak |error| after settle",
+            + table(["output", "unit", "final", "setpoint", "error", "peak |error| after settle",
                       "RMS error after settle", "holds"], rows))
 
 

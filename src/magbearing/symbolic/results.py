@@ -7,8 +7,9 @@ from typing import Any
 
 import numpy as np
 
-from magbearing.kit import Run
-from magbearing.symbolic.case import BAND, MachineCase, _f, setpoint
+from magbearing.kit import (Run, controller_counts, finite, scenario_notes, study_window,
+                            summary_header)
+from magbearing.symbolic.case import BAND, MachineCase, setpoint
 
 
 def _loop_metrics(case: MachineCase, run: Run) -> dict[str, Any]:
@@ -28,12 +29,12 @@ def _loop_metrics(case: MachineCase, run: Run) -> dict[str, Any]:
         holds = (bool(res.completed and band is not None and abs(e[-1]) <= band)
                  if t.size else False)
         out[lp.output] = {
-            "unit": o.unit, "final": _f(y[-1]), "final_setpoint": _f(r[-1]),
-            "final_error": _f(e[-1]),
-            "peak_error_after_settle": _f(np.max(np.abs(e[after]))) if np.any(after) else None,
-            "rms_error_after_settle": (_f(np.sqrt(np.mean(e[after] ** 2))) if np.any(after)
+            "unit": o.unit, "final": finite(y[-1]), "final_setpoint": finite(r[-1]),
+            "final_error": finite(e[-1]),
+            "peak_error_after_settle": finite(np.max(np.abs(e[after]))) if np.any(after) else None,
+            "rms_error_after_settle": (finite(np.sqrt(np.mean(e[after] ** 2))) if np.any(after)
                                        else None),
-            "band": _f(band) if band is not None else None,
+            "band": finite(band) if band is not None else None,
             "holds_setpoint_at_end": holds}
     return out
 
@@ -56,12 +57,12 @@ def metrics(case: MachineCase, run: Run) -> dict[str, Any]:
     inputs = {}
     for j, q in enumerate(case.description.inputs):
         u = res.applied.data[:, j]
-        inputs[q.name] = {"unit": q.unit, "peak_abs": _f(np.max(np.abs(u))), "min": _f(np.min(u)),
-                          "max": _f(np.max(u)),
-                          "at_limit_fraction": _f(np.mean((u <= q.low) | (u >= q.high)))}
-    states = {q.name: {"unit": q.unit, "min": _f(np.min(res.states.data[:, j])),
-                       "max": _f(np.max(res.states.data[:, j])),
-                       "final": _f(res.states.data[-1, j])}
+        inputs[q.name] = {"unit": q.unit, "peak_abs": finite(np.max(np.abs(u))), "min": finite(np.min(u)),
+                          "max": finite(np.max(u)),
+                          "at_limit_fraction": finite(np.mean((u <= q.low) | (u >= q.high)))}
+    states = {q.name: {"unit": q.unit, "min": finite(np.min(res.states.data[:, j])),
+                       "max": finite(np.max(res.states.data[:, j])),
+                       "final": finite(res.states.data[-1, j])}
               for j, q in enumerate(case.description.states)}
     return {"settle_time_s": case.scenario.simulation.settle_time, "loops": loops,
             "levitated_at_end": bool(res.completed and loops and all(
@@ -98,27 +99,11 @@ def design_summary(case: MachineCase) -> dict[str, Any]:
     return out
 
 
-def run_summary(case, run: Run, metrics: dict[str, Any], design: dict[str, Any]
-                ) -> dict[str, Any]:
-    """The summary of a run of a case built on a description (this kit's and kits that
-    build on ``build_plant``, such as the AMB rotor): the fields every kit's summary has,
-    the controller's counters, ``metrics``, ``design`` and the scenario's faults."""
-    res = run.result
-    sc = case.scenario
-    counters = {k: int(v) for k, v in res.info.get("controller_counters", {}).items()}
-    return {
-        "scenario": sc.name, "status": res.status, "t_end": float(res.t_end),
-        "message": res.message, "engine": str(res.info.get("engine", "")),
-        "controller": sc.controller.type,
-        "controller_implementation": getattr(case.controller, "implementation", "none"),
-        "samples": int(res.t.size), "controller_faults": int(res.info.get("controller_faults", 0)),
-        "counters": counters, "metrics": metrics, "design": design,
-        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
-    }
-
-
 def summarize(case: MachineCase, run: Run) -> dict[str, Any]:
-    return run_summary(case, run, metrics(case, run), design_summary(case))
+    """The common header, the controller's counts, the metrics and the design facts."""
+    return {**summary_header(case, run), **controller_counts(run),
+            "metrics": metrics(case, run), "design": design_summary(case),
+            **scenario_notes(case.scenario)}
 
 
 def study_row(case: MachineCase, run: Run, summary: dict[str, Any],
@@ -126,16 +111,14 @@ def study_row(case: MachineCase, run: Run, summary: dict[str, Any],
     """Per loop the RMS and peak error over the window [t0, t1) [s], per input the RMS."""
     res = run.result
     t = res.t
-    w = (t >= window[0]) & (t < window[1])
-    row: dict[str, Any] = {"scenario": summary.get("scenario"), "status": summary.get("status"),
-                           "samples": int(np.count_nonzero(w))}
+    w, row = study_window(run, summary, window)
     if not np.any(w):
         return row
     Y = true_outputs(case, run)
     for lp in case.loops:
         e = Y[w, lp.y_index] - setpoint(case, lp, t[w])
-        row[f"rms_error_{lp.output}"] = _f(np.sqrt(np.mean(e ** 2)))
-        row[f"peak_error_{lp.output}"] = _f(np.max(np.abs(e)))
+        row[f"rms_error_{lp.output}"] = finite(np.sqrt(np.mean(e ** 2)))
+        row[f"peak_error_{lp.output}"] = finite(np.max(np.abs(e)))
     for j, q in enumerate(case.description.inputs):
-        row[f"rms_{q.name}"] = _f(np.sqrt(np.mean(res.applied.data[w, j] ** 2)))
+        row[f"rms_{q.name}"] = finite(np.sqrt(np.mean(res.applied.data[w, j] ** 2)))
     return row

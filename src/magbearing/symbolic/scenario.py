@@ -25,9 +25,9 @@ from typing import Annotated, Any, ClassVar, Literal
 from pydantic import (AfterValidator, Field, PrivateAttr, ValidationInfo, field_validator,
                       model_validator)
 
-from magbearing.params.base import ParameterError, build_params, param
-from magbearing.scenario.base import ScenarioHeader
-from magbearing.scenario.section import (Bits, FrozenMap, ScenarioProblem, Section, bits, number)
+from magbearing.kit import (Bits, FrozenMap, ParameterError, ScenarioHeader, ScenarioProblem,
+                            Section, SettledSimulationSection, bits, build_params, number,
+                            param)
 from magbearing.symbolic.description import Description, SymbolicError
 
 PARAMETER_SET = "description"
@@ -192,14 +192,11 @@ class ActuatorSpec(Section):
     dac_bits: Bits = bits(0, "DAC word length over the input's [low, high]")
 
 
-class SimulationSpec(Section):
-    toml_path: ClassVar[str] = "simulation"
-    integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
-    substeps: int = Field(4, strict=True, ge=1, le=1000, description="RK4 steps per control "
-                          "sample [1]", json_schema_extra={"unit": "1"})
-    engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
+class SimulationSpec(SettledSimulationSection):
+    """``[simulation]``: integration, engine and the start of the loop-error metrics."""
+
     settle_time: float = number(0.0, "metrics of the loop errors from this time on", "s",
-                              ge=0.0, le=3600.0)
+                                ge=0.0, le=3600.0)
 
 
 class MachineScenario(ScenarioHeader):

@@ -12,7 +12,8 @@ def zoh(A, B, ts: float) -> tuple[np.ndarray, np.ndarray]:
     Computed as the matrix exponential of the block matrix [[A, B], [0, 0]] * ts.
     """
     A = np.atleast_2d(np.asarray(A, float))
-    B = np.asarray(B, float).reshape(A.shape[0], -1)
+    B = np.asarray(B, float)
+    B = B.reshape(A.shape[0], B.size // max(A.shape[0], 1))      # (n, 0) for no input
     n, m = B.shape
     M = np.zeros((n + m, n + m))
     M[:n, :n] = A

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from magbearing.plants.amb_rotor import case as amb, linear
+from magbearing.plants.amb_rotor.kit import KIT
 from magbearing.scenario import load_scenario_text
 
 SHIPPED = Path(__file__).resolve().parents[3] / "src" / "magbearing" / "scenarios"
@@ -20,7 +21,7 @@ def unbalance_run():
     from magbearing.scenario import load_scenario
 
     case = amb.build_case(load_scenario(SHIPPED / "amb_unbalance.toml"))
-    run = amb.run_case(case)
+    run = KIT.run_case(case)
     return case, run
 
 
@@ -65,7 +66,7 @@ def test_measured_sensitivity_by_injection_matches_the_model():
     applied over injected at its lines, against linear.sensitivity."""
     sc = load_scenario_text(INJECTED, source="test")
     case = amb.build_case(sc)
-    run = amb.run_case(case)
+    run = KIT.run_case(case)
     assert run.result.status == "completed"
     m = amb.measured_sensitivity_of(case, run.result)
     assert m["periods"] == 2 and len(m["measured"]) == 5
@@ -78,7 +79,7 @@ def test_runup_reaches_top_speed_levitated_and_follows_the_linear_loop_there():
     from magbearing.scenario import load_scenario
 
     case = amb.build_case(load_scenario(SHIPPED / "amb_runup.toml"))
-    run = amb.run_case(case)
+    run = KIT.run_case(case)
     m = amb.metrics(case, run)
     assert run.result.status == "completed"
     assert m["time_to_99pct_top_speed_s"] is not None

@@ -13,7 +13,7 @@ from magbearing.plants.bsm.baseline import (CHAIN_A, CHAIN_B, axis_statespace, d
                                             design_model_statespace)
 from magbearing.plants.bsm.baseline_design import design_bsm_baseline
 from magbearing.synthesis.discretize import zoh
-from magbearing.synthesis.place import DesignError, _match_error, place
+from magbearing.synthesis.place import DesignError, pole_match_error, place
 from magbearing.plants.bsm.params import default_bsm_params
 
 POLE_RTOL = 1e-9
@@ -156,7 +156,7 @@ def test_sampled_loop_with_the_true_plant_has_the_designed_poles(ts, delay):
         got = np.linalg.eigvals(sampled_loop_matrix(form, 0.0, delay=delay))
         # each designed pole appears once per axis (besides poles near the origin: the
         # prediction of the measured states and, with the delay, the memory)
-        assert _match_error(np.repeat(want, 2), got) < tol
+        assert pole_match_error(np.repeat(want, 2), got) < tol
 
 
 def test_sample_time_too_long_is_refused():

@@ -9,7 +9,7 @@ from numpy.testing import assert_allclose
 from magbearing.plants.bsm.baseline import CHAIN_A, CHAIN_B, CHAIN_C
 from magbearing.plants.bsm.internal_model import (default_observer_poles, design_im_axis,
                                        disturbance_to_position)
-from magbearing.synthesis.place import DesignError, _match_error
+from magbearing.synthesis.place import DesignError, pole_match_error
 from magbearing.synthesis.regulator import (check_harmonics, harmonic_exosystem,
                                          solve_regulator_equations)
 from magbearing.plants.bsm.params import default_bsm_params
@@ -75,7 +75,7 @@ def test_closed_loop_eigenvalues_are_the_designed_ones(n, omega, params):
     got = d.closed_loop_poles_z
     got = got[np.abs(got) > 1e-6]          # the prediction of the measured states: z = 0
     assert got.size == want.size
-    assert _match_error(want, got) < 1e-6
+    assert pole_match_error(want, got) < 1e-6
     assert d.observer_relative_error < 1e-6
 
 

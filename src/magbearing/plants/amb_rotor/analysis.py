@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from magbearing.analysis.sensitivity import iso_zone
+from magbearing.analysis import iso_zone
 from magbearing.plants.amb_rotor import linear, physics
 from magbearing.plants.amb_rotor.controller import NCH, linear_controller
 
@@ -78,7 +78,7 @@ def write_bearing_tables(case, folder, f_hz: np.ndarray = TABLE_HZ) -> list:
     import secrets
     from pathlib import Path
 
-    from magbearing.jsonio import write_json
+    from magbearing.kit import write_json
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -197,8 +197,8 @@ def to_control(case) -> dict[str, Any]:
     bias; u = K y), ``loop`` (the discrete loop broken at the plant input: ZOH plant, then
     the controller; negative feedback means u = +L u, i.e. L here is the loop gain with its
     sign included: the return difference is I - L)."""
-    from magbearing.analysis.pycontrol import named_ss, open_loop
-    from magbearing.synthesis.discretize import zoh
+    from magbearing.analysis import named_ss, open_loop
+    from magbearing.synthesis import zoh
 
     speed = float(case.scenario.initial.speed)
     pm = linear.plant_matrices(case.plant, case.x_op, case.u_op, speed)

@@ -10,19 +10,15 @@ import dataclasses
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from magbearing.analysis.spectrum import angle_locked_amplitudes
-from magbearing.codegen.sil import GeneratedController
-from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.kit import Run, run_simulations
-from magbearing.scenario.faults import check_fault_channels
-from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing
-from magbearing.symbolic.results import run_summary
-
+from magbearing.analysis import angle_locked_amplitudes
+from magbearing.controllers import SpeedProfile
+from magbearing.kit import (ActuatorChannel, GeneratedController, LoopCase, Run, SensorChannel,
+                            controller_counts, finite, loop_setup, loop_timing, scenario_notes,
+                            study_window, summary_header)
 from magbearing.plants.amb_rotor import design, physics
 from magbearing.plants.amb_rotor.controller import AMBForm
 from magbearing.plants.amb_rotor.params import AMBRotorParams
@@ -44,13 +40,7 @@ def plant_for(overrides: tuple[tuple[str, float], ...]):
 
 
 @dataclass(frozen=True)
-class AMBCase:
-    scenario: AMBScenario
-    plant: Any
-    controller: GeneratedController | None
-    timing: Timing
-    setup: LoopSetup
-    x0: tuple[float, ...]
+class AMBCase(LoopCase):
     params: AMBRotorParams
     form: AMBForm | None
     x_op: tuple[float, ...]
@@ -147,12 +137,10 @@ def build_case(sc: AMBScenario) -> AMBCase:
     actuators = tuple(ActuatorChannel(-c.current_limit, c.current_limit, dac) for _ in range(4))
     actuators += (ActuatorChannel(-c.current_limit_axial, c.current_limit_axial, dac),
                   ActuatorChannel(0.0, 1.2 * p.top_speed, 0))
-    timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
-                    delay=c.compute_delay, integrator=sc.simulation.integrator)
-    setup = LoopSetup(sensors=sensors, actuators=actuators, seed=sc.seed,
-                      controller_on=c.type != "off", u_init=tuple(float(v) for v in u_init),
-                      injection=injection_signal(sc, timing.n_samples),
-                      faults=check_fault_channels(sc.faults, plant, c.sample_time))
+    timing = loop_timing(sc)
+    setup = loop_setup(sc, plant, sensors, actuators, controller_on=c.type != "off",
+                       u_init=tuple(float(v) for v in u_init),
+                       injection=injection_signal(sc, timing.n_samples))
     return AMBCase(scenario=sc, plant=plant, controller=controller, timing=timing, setup=setup,
                    x0=tuple(float(v) for v in x0), params=p, form=form,
                    x_op=tuple(float(v) for v in x_op), u_op=tuple(float(v) for v in u_op),
@@ -186,7 +174,7 @@ def injection_signal(sc: AMBScenario, n: int) -> np.ndarray | None:
 def measured_sensitivity_of(case: AMBCase, res) -> dict[str, Any] | None:
     """|S| of the injected axis at its lines from the last whole periods of the run (at
     least two), against the model (``analysis.sensitivity_per_axis``'s loop)."""
-    from magbearing.analysis.sensitivity import measured_sensitivity
+    from magbearing.analysis import measured_sensitivity
 
     sc = case.scenario
     inj = sc.injection
@@ -226,17 +214,6 @@ def simulations(case: AMBCase) -> dict[str, AMBCase]:
         sims["rejection_off"] = dataclasses.replace(case, form=off,
                                                     controller=GeneratedController(off))
     return sims
-
-
-def run_case(case: AMBCase, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> Run:
-    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
-                           progress)
-
-
-def _f(v) -> float | None:
-    v = float(v)
-    return v if math.isfinite(v) else None
 
 
 def true_readings(case: AMBCase, res) -> np.ndarray:
@@ -279,7 +256,7 @@ def synchronous(case: AMBCase, res, window: tuple[float, float]) -> dict[str, An
     out = {}
     for j, name in enumerate(RADIAL):
         amps = angle_locked_amplitudes(y[:, j], phi, ks, envelope=res.states["Omega"][w])
-        out[name] = {f"h{k}_m": _f(amps[k]) for k in ks}
+        out[name] = {f"h{k}_m": finite(amps[k]) for k in ks}
     return out
 
 
@@ -293,27 +270,27 @@ def metrics(case: AMBCase, run: Run) -> dict[str, Any]:
     after = t >= case.scenario.simulation.settle_time
     om = res.states["Omega"]
     out: dict[str, Any] = {
-        "peak_radial_displacement_m": {"A": _f(r[:, 0].max()), "B": _f(r[:, 1].max())},
+        "peak_radial_displacement_m": {"A": finite(r[:, 0].max()), "B": finite(r[:, 1].max())},
         "backup_clearance_m": p.backup_clearance,
-        "peak_axial_displacement_m": _f(np.abs(res.states["zc"]).max()),
-        "final_speed_rad_s": _f(om[-1]), "peak_speed_rad_s": _f(om.max()),
+        "peak_axial_displacement_m": finite(np.abs(res.states["zc"]).max()),
+        "final_speed_rad_s": finite(om[-1]), "peak_speed_rad_s": finite(om.max()),
         "top_speed_rad_s": p.top_speed,
-        "peak_coil_current_A": _f(max(res.states[n].max() for n in res.states.names
+        "peak_coil_current_A": finite(max(res.states[n].max() for n in res.states.names
                                       if n.startswith("i_"))),
-        "peak_control_current_A": _f(np.abs(res.applied.data[:, :5]).max()),
+        "peak_control_current_A": finite(np.abs(res.applied.data[:, :5]).max()),
     }
     if np.any(after):
         out["after_settle"] = {"settle_time_s": case.scenario.simulation.settle_time,
-                               "peak_radial_A_m": _f(r[after, 0].max()),
-                               "peak_radial_B_m": _f(r[after, 1].max()),
-                               "rms_radial_A_m": _f(np.sqrt(np.mean(r[after, 0] ** 2))),
-                               "rms_radial_B_m": _f(np.sqrt(np.mean(r[after, 1] ** 2)))}
+                               "peak_radial_A_m": finite(r[after, 0].max()),
+                               "peak_radial_B_m": finite(r[after, 1].max()),
+                               "rms_radial_A_m": finite(np.sqrt(np.mean(r[after, 0] ** 2))),
+                               "rms_radial_B_m": finite(np.sqrt(np.mean(r[after, 1] ** 2)))}
     if case.scenario.initial.start == "backup":
         off = np.nonzero(np.all(r < 0.5 * p.backup_clearance, axis=1))[0]
-        out["lift_off_time_s"] = _f(t[off[0]]) if off.size else None
+        out["lift_off_time_s"] = finite(t[off[0]]) if off.size else None
         out["levitating_at_end"] = bool(res.completed and r[-1].max() < 0.2 * p.backup_clearance)
     reach = np.nonzero(om >= 0.99 * p.top_speed)[0]
-    out["time_to_99pct_top_speed_s"] = _f(t[reach[0]]) if reach.size else None
+    out["time_to_99pct_top_speed_s"] = finite(t[reach[0]]) if reach.size else None
     out["measured_sensitivity"] = measured_sensitivity_of(case, res)
     window = window_of(case)
     sync = synchronous(case, res, window)
@@ -326,10 +303,10 @@ def metrics(case: AMBCase, run: Run) -> dict[str, Any]:
             drops = {}
             for name in RADIAL:
                 on, o = sync[name]["h1_m"], ref[name]["h1_m"]
-                drops[name] = _f(20 * math.log10(o / on)) if on and o else None
+                drops[name] = finite(20 * math.log10(o / on)) if on and o else None
             out["rejection_off"] = {"status": off.status, "synchronous_response": ref,
                                     "attenuation_db": drops,
-                                    "min_attenuation_db": _f(min(v for v in drops.values()
+                                    "min_attenuation_db": finite(min(v for v in drops.values()
                                                                  if v is not None))
                                     if any(v is not None for v in drops.values()) else None}
     return out
@@ -342,22 +319,20 @@ def design_summary(case: AMBCase) -> dict[str, Any]:
 
 
 def summarize(case: AMBCase, run: Run) -> dict[str, Any]:
-    sc = case.scenario
-    return {**run_summary(case, run, metrics(case, run), design_summary(case)),
-            **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
-               else {})}
+    """The common header, the controller's counts, the metrics and the design facts."""
+    return {**summary_header(case, run), **controller_counts(run),
+            "metrics": metrics(case, run), "design": design_summary(case),
+            **scenario_notes(case.scenario)}
 
 
 def study_row(case: AMBCase, run: Run, summary: dict[str, Any],
               window: tuple[float, float]) -> dict[str, Any]:
     res = run.result
-    w = (res.t >= window[0]) & (res.t < window[1])
-    row: dict[str, Any] = {"scenario": summary.get("scenario"), "status": summary.get("status"),
-                           "samples": int(np.count_nonzero(w))}
+    w, row = study_window(run, summary, window)
     if np.any(w):
         r = bearing_radii(case, res)[w]
-        row.update({"peak_radial_A_m": _f(r[:, 0].max()), "peak_radial_B_m": _f(r[:, 1].max()),
-                    "rms_radial_A_m": _f(np.sqrt(np.mean(r[:, 0] ** 2)))})
+        row.update({"peak_radial_A_m": finite(r[:, 0].max()), "peak_radial_B_m": finite(r[:, 1].max()),
+                    "rms_radial_A_m": finite(np.sqrt(np.mean(r[:, 0] ** 2)))})
         sync = synchronous(case, res, window)
         if sync is not None:
             row["sync_s_Ax_m"] = sync["s_Ax"]["h1_m"]

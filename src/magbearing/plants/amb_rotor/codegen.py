@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import ctypes
 
-from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
-                                       template_environment)
-from magbearing.controllers.speed_profile import c_speed_reference
+from magbearing.controllers import c_speed_reference
+from magbearing.kit import PRECISIONS, GeneratedCode, c_literal, check_request, template_environment
 
 
 def _state_bytes(precision: str, form) -> int:

@@ -52,10 +52,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from magbearing.codegen.render import GeneratedCode
-from magbearing.controllers.pid import PIDChannel
-from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.synthesis.sampled_loop import central_jacobian
+from magbearing.controllers import PIDChannel, SpeedProfile
+from magbearing.kit import GeneratedCode
+from magbearing.synthesis import central_jacobian
 
 NY, NU, NCH, NR = 6, 6, 5, 4
 SPEED_INDEX = 5

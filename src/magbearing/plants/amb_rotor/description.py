@@ -43,7 +43,7 @@ import dataclasses
 
 import sympy as sp
 
-from magbearing.params.base import load_parameter_set, parameter_set_notes
+from magbearing.kit import load_parameter_set, parameter_set_notes
 from magbearing.symbolic import Description
 
 from magbearing.plants.amb_rotor.params import DEFAULT_SET, AMBRotorParams

@@ -28,12 +28,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.controllers.pid import PIDChannel
-from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.controllers import PIDChannel, SpeedProfile
 from magbearing.plants.amb_rotor import linear, physics
 from magbearing.plants.amb_rotor.controller import NCH, NR, AMBForm, Biquad, InternalModel
-from magbearing.synthesis.place import DesignError
-from magbearing.synthesis.regulator import harmonic_exosystem, solve_regulator_equations
+from magbearing.synthesis import DesignError, harmonic_exosystem, solve_regulator_equations
 
 
 @dataclass(frozen=True)

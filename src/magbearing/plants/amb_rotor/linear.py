@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from magbearing.plants.amb_rotor.controller import NCH, linear_controller
-from magbearing.synthesis.discretize import zoh
+from magbearing.synthesis import zoh
 
 MECH = ("xc", "yc", "theta", "psi", "vxc", "vyc", "wtheta", "wpsi", "zc", "vzc")
 DROPPED = ("phi", "Omega")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from magbearing.params.base import load_parameter_set, param, validate_dataclass
+from magbearing.kit import load_parameter_set, param, validate_dataclass
 
 DEFAULT_SET = "amb_assumed"
 

@@ -16,8 +16,8 @@ from typing import ClassVar, Literal
 
 from pydantic import Field, model_validator
 
-from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
-from magbearing.scenario.section import (Bits, ScenarioProblem, Section, bits, number)
+from magbearing.kit import (Bits, ParameterSetPlant, ScenarioHeader, ScenarioProblem, Section,
+                            SettledSimulationSection, bits, number)
 
 from magbearing.plants.amb_rotor.params import DEFAULT_SET, AMBRotorParams
 
@@ -154,16 +154,12 @@ class AMBInjection(Section):
                                    json_schema_extra={"unit": "1"})
 
 
-class AMBSimulation(Section):
-    toml_path: ClassVar[str] = "simulation"
-    integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
-    substeps: int = Field(4, strict=True, ge=1, le=1000,
-                          description="RK4 steps per control sample [1]",
-                          json_schema_extra={"unit": "1"})
-    engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
-    settle_time: float = number(0.0, "metrics after this time", "s", ge=0.0, le=3600.0)
+class AMBSimulation(SettledSimulationSection):
+    """``[simulation]`` with the analysis window of the synchronous response."""
+
     window_start: float | None = number(None, "start of the analysis window of the synchronous "
-                                      "response (omitted: settle_time)", "s", ge=0.0, le=3600.0)
+                                        "response (omitted: settle_time)", "s", ge=0.0,
+                                        le=3600.0)
     compare_rejection: bool = Field(False, strict=True, description="also run the same "
                                     "scenario with the unbalance rejection off and compare the "
                                     "synchronous response in the window")

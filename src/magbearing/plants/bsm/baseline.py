@@ -19,8 +19,8 @@ import numpy as np
 
 from magbearing.plants.bsm.axis_model import (ACCELERATION, CHAIN_A, CHAIN_B, CHAIN_C, POSITION,
                                           VELOCITY, axis_model, delayed)
-from magbearing.synthesis.observer import ObserverControllerMatrices, observer_controller, observer_gain
-from magbearing.synthesis.place import DesignError, place
+from magbearing.synthesis import (DesignError, ObserverControllerMatrices, observer_controller,
+                                  observer_gain, place)
 from magbearing.plants.bsm.params import BSMParams
 
 __all__ = ["ACCELERATION", "CHAIN_A", "CHAIN_B", "CHAIN_C", "POSITION", "VELOCITY", "AxisDesign",

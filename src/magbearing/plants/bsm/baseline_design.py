@@ -13,10 +13,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from magbearing.plants.bsm.controller import BSMControllerForm
-from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.controllers import SpeedProfile
 from magbearing.plants.bsm.baseline import AxisDesign, design_axis
 from magbearing.plants.bsm.drive import DriveDesign, design_drive
-from magbearing.synthesis.place import DesignError
+from magbearing.synthesis import DesignError
 from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 from magbearing.plants.bsm.params import BSMParams
 

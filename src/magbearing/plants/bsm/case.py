@@ -6,44 +6,33 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, replace
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
-from magbearing.codegen.sil import GeneratedController
-from magbearing.controllers.speed_profile import SpeedProfile
-from magbearing.kit import Run, run_simulations
+from magbearing.controllers import SpeedProfile
+from magbearing.kit import (RPM_TO_RAD_S, ActuatorChannel, DesignError, GeneratedController,
+                            LoopCase, Run, SensorChannel, controller_counts, loop_setup,
+                            loop_timing, scenario_notes, summary_header)
 from magbearing.plants.bsm.baseline_design import BSMBaselineDesign, design_bsm_baseline
 from magbearing.plants.bsm.internal_model_design import (BSMInternalModelDesign,
                                                          design_bsm_internal_model)
 from magbearing.plants.bsm.model import AngleLockedDisturbance, BSMPlantInputs, bsm_plant_model
 from magbearing.plants.bsm.scenario import BSMScenario
-from magbearing.scenario.faults import check_fault_channels
-from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing
-from magbearing.sim.plant import PlantModel
-
-RPM = 2.0 * math.pi / 60.0
 
 
 @dataclass(frozen=True)
-class Case:
+class Case(LoopCase):
     """Everything one run needs, built once from a scenario."""
 
-    scenario: BSMScenario
-    plant: PlantModel
-    controller: GeneratedController | None
     design: BSMBaselineDesign | BSMInternalModelDesign | None
-    timing: Timing
-    setup: LoopSetup
-    x0: tuple[float, ...]
     speed_profile: SpeedProfile
 
 
 def _disturbances(sc: BSMScenario) -> tuple[AngleLockedDisturbance, ...]:
     return tuple(AngleLockedDisturbance(
         location=d.location, harmonic=d.harmonic, amplitude=d.amplitude, phase=d.phase_rad,
-        speed_squared=d.scaling == "speed_squared", omega_ref=d.reference_rpm * RPM,
+        speed_squared=d.scaling == "speed_squared", omega_ref=d.reference_rpm * RPM_TO_RAD_S,
         t_on=d.t_on, t_off=d.t_off) for d in sc.disturbance)
 
 
@@ -102,19 +91,16 @@ def build_case(sc: BSMScenario) -> Case:
             description=_description(sc), source=sc.name))
         controller = GeneratedController(design.form)
     v = sc.actuators.voltage_limit
-    act = tuple(ActuatorChannel(-v, v, sc.actuators.dac_bits) for _ in range(3))
+    act = [ActuatorChannel(-v, v, sc.actuators.dac_bits)] * 3
     w0, w0_dot = profile.omega_and_rate(0.0)
     i_m0 = (p.k_load * w0 * abs(w0) + p.inertia * w0_dot) / p.k_torque
     u_init = (0.0, 0.0, p.R_A * i_m0 + p.k_emf * w0) if ctl.type == "off" else None
     x0 = (0.0, 0.0, i_m0, sc.initial.x, sc.initial.y, sc.initial.phi, sc.initial.vx,
           sc.initial.vy, w0)
-    timing = Timing(ts=ctl.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
-                    delay=ctl.compute_delay, integrator=sc.simulation.integrator)
-    setup = LoopSetup(sensors=_sensors(sc), actuators=act, seed=sc.seed,
-                      controller_on=ctl.type != "off", u_init=u_init,
-                      faults=check_fault_channels(sc.faults, plant, ctl.sample_time))
-    return Case(scenario=sc, plant=plant, controller=controller, design=design, timing=timing,
-                setup=setup, x0=x0, speed_profile=profile)
+    setup = loop_setup(sc, plant, _sensors(sc), act, controller_on=ctl.type != "off",
+                       u_init=u_init)
+    return Case(scenario=sc, plant=plant, controller=controller, design=design,
+                timing=loop_timing(sc), setup=setup, x0=x0, speed_profile=profile)
 
 
 def reference_case(case: Case) -> Case:
@@ -134,40 +120,21 @@ def simulations(case: Case) -> dict[str, Case]:
     return sims
 
 
-def run_case(case: Case, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> Run:
-    """Simulate the loops of :func:`simulations`."""
-    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
-                           progress)
-
-
 def summarize(case: Case, run: Run) -> dict[str, Any]:
+    """The summary: the common header, the metrics (whole run and after the settle time),
+    the controller's counters, the design, the warnings, the windows and the sensitivity
+    rating."""
     from magbearing.plants.bsm.metrics import bsm_metrics
 
-    result = run.result
-    counters = dict(result.info.get("controller_counters", {}))
-    ran = case.controller.implementation if case.controller is not None else "built-in"
-    extra = {}
-    if case.scenario.design is not None:
-        extra["design_parameters"] = case.scenario.design_parameters_summary()
-    if case.scenario.faults:
-        extra["faults"] = [f.model_dump() for f in case.scenario.faults]
     return {
-        "scenario": case.scenario.name,
-        "status": result.status,
-        "t_end": result.t_end,
-        "message": result.message,
-        "engine": result.info.get("engine"),
-        "controller": case.scenario.controller.type,
-        "controller_implementation": ran,
-        "samples": int(result.t.size),
-        "metrics": bsm_metrics(result, case.scenario.simulation.settle_time),
-        "counters": counters,
+        **summary_header(case, run),
+        "metrics": bsm_metrics(run.result, case.scenario.simulation.settle_time),
+        "counters": controller_counts(run)["counters"],
         "design": case.design.summary() if case.design is not None else None,
         "warnings": list(getattr(case.design, "warnings", ())) + run_warnings(case, run),
         "windows": window_summaries(case, run),
         "sensitivity_iso14839_3": sensitivity_summary(case),
-        **extra,
+        **scenario_notes(case.scenario),
     }
 
 
@@ -287,7 +254,6 @@ def check(case: Case) -> list[str]:
     loop with the true plant (c_s included) at every speed of the schedule and every
     midpoint between two of them, where the controller runs on interpolated tables (a run
     checks only the ends of the speed profile). DesignError when it is unstable anywhere."""
-    from magbearing.synthesis.place import DesignError
     from magbearing.plants.bsm.sampled_loop import sampled_loop_poles
 
     if case.design is None:

@@ -12,8 +12,8 @@ import math
 
 import numpy as np
 
-from magbearing.codegen.render import (PRECISIONS, CodegenError, GeneratedCode, c_literal, check_request,
-                                      template_environment)
+from magbearing.kit import (CodegenError, GeneratedCode, PRECISIONS, c_literal, check_request,
+                            template_environment)
 
 PACKAGE = "magbearing.plants.bsm"
 
@@ -152,8 +152,8 @@ def generate_bsm(form, *, name: str, precision: str = "double",
 
     ``fold=False`` keeps the model constants as a named struct (the built-in compiled step
     of the simulation); ``fold=True`` folds them into the expressions (firmware)."""
-    from magbearing.codegen.cmath import LIMIT, c_trig
-    from magbearing.controllers.speed_profile import c_speed_reference
+    from magbearing.kit import TRIG_LIMIT as LIMIT, c_trig
+    from magbearing.controllers import c_speed_reference
 
     check_request(name, precision)
     if not math.isfinite(form.voltage_limit):

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from magbearing.analysis.pycontrol import named_ss, open_loop
+from magbearing.analysis import named_ss, open_loop
 from magbearing.kit import KitError
 from magbearing.plants.bsm.sensitivity import axis_loop_matrices
 

@@ -35,7 +35,7 @@ from typing import ClassVar
 
 import numpy as np
 
-from magbearing.controllers.speed_profile import SpeedProfile
+from magbearing.controllers import SpeedProfile
 from magbearing.plants.bsm.params import BSMParams
 
 MAX_XI = 40

@@ -13,8 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from magbearing.synthesis.discretize import zoh
-from magbearing.synthesis.place import DesignError, place
+from magbearing.synthesis import DesignError, place, zoh
 from magbearing.plants.bsm.params import BSMParams
 
 

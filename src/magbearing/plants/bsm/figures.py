@@ -7,7 +7,7 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-from magbearing.sim.result import SimResult
+from magbearing.kit import SimResult
 
 
 def _figure(rows: int, title: str) -> tuple[Figure, list]:

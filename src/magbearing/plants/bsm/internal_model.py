@@ -28,10 +28,9 @@ from scipy.signal import place_poles
 from magbearing.plants.bsm.axis_model import axis_model, delayed
 from magbearing.plants.bsm.baseline import (ACCELERATION, CHAIN_C, POSITION, VELOCITY,
                                             _check_poles, closed_loop_design_model)
-from magbearing.synthesis.observer import ObserverControllerMatrices, observer_controller
-from magbearing.synthesis.place import DesignError, pole_match_error, place
-from magbearing.synthesis.regulator import (RegulatorSolution, harmonic_exosystem,
-                                         solve_regulator_equations)
+from magbearing.synthesis import (DesignError, ObserverControllerMatrices, RegulatorSolution,
+                                  harmonic_exosystem, observer_controller, place, pole_match_error,
+                                  solve_regulator_equations)
 
 
 MEASURED = [POSITION, ACCELERATION]

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from magbearing.sim.result import SimResult
+from magbearing.kit import SimResult
 
 
 def _peak_rms(v: np.ndarray) -> dict:

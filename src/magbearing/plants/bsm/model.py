@@ -152,8 +152,7 @@ PARAMETER_FIELDS = (("inv_mass", "mass", True), ("k_s", "k_s", False), ("c_s", "
 
 @functools.lru_cache(maxsize=1)
 def _kit_library():
-    from magbearing._core.build import load_kit_library
-    from magbearing._core.block import core_text
+    from magbearing.kit import core_text, load_kit_library
 
     return load_kit_library("magbearing.plants.bsm", ("model.h",), ("model.c",),
                             tuple((n, core_text(n)) for n in ("mb_sincos.h", "mb_advance.h")))
@@ -204,7 +203,7 @@ def c_block_params(kffi, runs: "list[BSMPlantInputs]"):
 def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
     """The core's mb_plant descriptor for the compiled engine: the kit's block kernels
     with a block of one run."""
-    from magbearing._core.build import plant_descriptor
+    from magbearing.kit import plant_descriptor
 
     kffi, klib = _kit_library()
     cp, keep = c_block_params(kffi, [inputs])
@@ -215,7 +214,7 @@ def c_plant_binding(ffi, lib, inputs: BSMPlantInputs):
 
 def c_block_binding(ffi, lib, runs: "list[BSMPlantInputs]"):
     """The batched core's mb_block_plant descriptor for a block of runs."""
-    from magbearing._core.block import block_plant_descriptor
+    from magbearing.kit import block_plant_descriptor
 
     kffi, klib = _kit_library()
     cp, keep = c_block_params(kffi, list(runs))
@@ -227,7 +226,7 @@ def c_block_binding(ffi, lib, runs: "list[BSMPlantInputs]"):
 
 def bsm_plant_model(inputs: BSMPlantInputs):
     """The slice motor as a PlantModel for the engine."""
-    from magbearing.sim.plant import PlantModel
+    from magbearing.kit import PlantModel
 
     return PlantModel(name="bsm", state_names=STATE_NAMES, state_units=STATE_UNITS,
                       input_names=INPUT_NAMES, input_units=INPUT_UNITS,

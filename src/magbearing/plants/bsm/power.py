@@ -5,8 +5,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from magbearing.analysis.power import coil_power
-from magbearing.sim.result import SimResult
+from magbearing.analysis import coil_power
+from magbearing.kit import SimResult
 
 
 def bsm_resistances(params) -> dict[str, float]:

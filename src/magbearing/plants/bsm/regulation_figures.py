@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.figure import Figure
 
-from magbearing.sim.result import SimResult
+from magbearing.kit import SimResult
 
 
 def position_scale(result: SimResult, reference: SimResult | None,

@@ -5,9 +5,8 @@ from __future__ import annotations
 
 import math
 
-from magbearing.kit import ReportInput
-from magbearing.report.html import (esc, fmt, png_section, power_section, power_table, table,
-                                    try_section)
+from magbearing.kit import (ReportInput, esc, fmt, png_section, power_section, power_table, table,
+                            try_section)
 
 
 def _windows(s: dict) -> str:

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from magbearing.synthesis.sampled_loop import central_jacobian, held_input_step
+from magbearing.synthesis import central_jacobian, held_input_step
 from magbearing.plants.bsm.controller import BSMControllerForm, BSMControllerState
 from magbearing.plants.bsm.model import BSMPlantInputs, rhs
 

@@ -13,11 +13,12 @@ import numpy as np
 from pydantic import (AllowInfNan, Discriminator, Field, Strict, Tag, field_validator,
                       model_validator)
 
-from magbearing.controllers.speed_profile import SpeedProfile as SpeedCommand
+from magbearing.controllers import SpeedProfile as SpeedCommand
+from magbearing.kit import (RPM_TO_RAD_S, Bits, ParameterSetPlant, ScenarioHeader,
+                            ScenarioProblem, Section, SettledSimulationSection, bits, like,
+                            number, scalar_or_array)
 from magbearing.plants.bsm.model import MAX_DISTURBANCES
 from magbearing.plants.bsm.params import DEFAULT_SET, BSMParams
-from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
-from magbearing.scenario.section import (Bits, RPM_TO_RAD_S, ScenarioProblem, Section, bits, like, number, scalar_or_array)
 
 MAX_RPM = 200_000.0
 """Largest rotor speed a scenario may ask for [rpm]."""
@@ -335,7 +336,8 @@ class PositionSensor(Section):
     toml_path: ClassVar[str] = "sensors.position"
     noise_std: float = number(0.0, "white-noise standard deviation", "m", ge=0.0)
     adc_bits: Bits = bits(0, "ADC word length")
-    range: float = number(1e-3, "ADC full scale is [-range, +range], >= plant clearance", "m", gt=0.0)
+    range: float = number(1e-3, "ADC full scale is [-range, +range], >= plant clearance", "m",
+                          gt=0.0)
 
 
 class CurrentSensor(Section):
@@ -384,17 +386,11 @@ class Actuators(Section):
     dac_bits: Bits = bits(0, "DAC word length over [-voltage_limit, +voltage_limit]")
 
 
-class SimulationSpec(Section):
+class SimulationSpec(SettledSimulationSection):
     """Numerical integration settings."""
 
-    toml_path: ClassVar[str] = "simulation"
-    integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
-    substeps: int = Field(4, strict=True, ge=1, le=1000,
-                          description="integrator steps per control sample [1]",
-                          json_schema_extra={"unit": "1"})
     settle_time: float = number(0.05, "start of the after_settle metrics (whole_run: every "
-                              "sample), < t_end", "s", ge=0.0)
-    engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
+                                "sample), < t_end", "s", ge=0.0)
 
 
 # ----------------------------------------------------------------------------- scenario

@@ -15,8 +15,7 @@ import numpy as np
 
 from magbearing.plants.bsm.baseline import closed_loop_design_model
 from magbearing.plants.bsm.internal_model import MEASURED, IMAxisDesign, design_im_axis
-from magbearing.synthesis.observer import ObserverControllerMatrices
-from magbearing.synthesis.place import DesignError, pole_match_error
+from magbearing.synthesis import DesignError, ObserverControllerMatrices, pole_match_error
 
 WARN_POLE_ERROR = 0.01
 """Relative pole error above which the design warns (observer placement, interpolation)."""

@@ -14,8 +14,8 @@ import math
 
 import numpy as np
 
-from magbearing.analysis.sensitivity import SensitivityResult, freq_response, iso_zone
-from magbearing.synthesis.discretize import zoh
+from magbearing.analysis import SensitivityResult, freq_response, iso_zone
+from magbearing.synthesis import zoh
 from magbearing.plants.bsm.axis_model import physical_axis
 from magbearing.plants.bsm.controller import BSMControllerForm
 

@@ -30,8 +30,8 @@ import math
 
 import numpy as np
 
-from magbearing.analysis.spectrum import angle_locked_amplitudes
-from magbearing.sim.result import SimResult
+from magbearing.analysis import angle_locked_amplitudes
+from magbearing.kit import SimResult
 
 SETTLE_FACTOR = 2.0            # 6 dB: the transient is over within a factor 2 of the level
 STEADY_FRACTION = 0.25         # the level is the RMS over the last quarter of the window

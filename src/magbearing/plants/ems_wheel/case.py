@@ -13,42 +13,32 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any
 
-from magbearing.codegen.sil import GeneratedController
-from magbearing.kit import Run, run_simulations
+from magbearing.kit import (ActuatorChannel, DesignError, GeneratedController, LoopCase, Run,
+                            SensorChannel, loop_setup, loop_timing, scenario_notes,
+                            summary_header)
 from magbearing.plants.ems_wheel.controller import EMSControllerForm
 from magbearing.plants.ems_wheel.loops import (LOOPS, LoopModel, alternative_models, analyze,
                                               loop_models, tune_loops)
-from magbearing.synthesis.pid import PIDGains
-from magbearing.synthesis.place import DesignError
 from magbearing.plants.ems_wheel.model import (RIM_NODES, EMSPlantInputs, LevitationPoint, Push,
                                               ems_plant_model, levitated_state,
                                               levitation_point, rest_state, tilt_range)
 from magbearing.plants.ems_wheel.scenario import EMSScenario
-from magbearing.scenario.faults import check_fault_channels
-from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-from magbearing.sim.engine import LoopSetup, Timing
-from magbearing.sim.plant import PlantModel
+from magbearing.synthesis import PIDGains
 
 
 @dataclass(frozen=True)
-class Case:
+class Case(LoopCase):
     """Everything one run needs, built once from a scenario."""
 
-    scenario: EMSScenario
-    plant: PlantModel
     inputs: EMSPlantInputs
-    controller: GeneratedController | None
     form: EMSControllerForm | None
     levitation: LevitationPoint
     loops: dict[str, LoopModel]
     gains: dict[str, PIDGains]
     loop_analysis: dict[str, dict]
     tuning: dict[str, Any] | None
-    timing: Timing
-    setup: LoopSetup
-    x0: tuple[float, ...]
 
 
 def _gains_of(c, loops: dict[str, LoopModel]):
@@ -126,30 +116,16 @@ def build_case(sc: EMSScenario) -> Case:
         sc.design_params(), sc.plant.amplifier, c, sc.name)
     controller = GeneratedController(form) if form is not None else None
     g = sc.sensors.gap
-    sensors = tuple(SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range) for _ in range(4))
-    act = tuple(ActuatorChannel(0.0, p.current_limit, sc.actuators.dac_bits) for _ in range(4))
+    sensors = [SensorChannel(g.noise_std, g.adc_bits, 0.0, g.range)] * 4
+    act = [ActuatorChannel(0.0, p.current_limit, sc.actuators.dac_bits)] * 4
     levitated = sc.initial.start == "levitated"
     x0 = levitated_state(inputs, c.z_ref) if levitated else rest_state(inputs)
     u_hold = levitation_point(p, c.z_ref).current      # the plant's levitation current
     u_init = (u_hold,) * 4 if levitated else (0.0,) * 4
-    timing = Timing(ts=c.sample_time, t_end=sc.t_end, substeps=sc.simulation.substeps,
-                    delay=c.compute_delay, integrator=sc.simulation.integrator)
-    setup = LoopSetup(sensors=sensors, actuators=act, seed=sc.seed, controller_on=c.type == "pid",
-                      u_init=u_init, faults=check_fault_channels(sc.faults, plant, c.sample_time))
+    setup = loop_setup(sc, plant, sensors, act, controller_on=c.type == "pid", u_init=u_init)
     return Case(scenario=sc, plant=plant, inputs=inputs, controller=controller, form=form,
                 levitation=lev, loops=loops, gains=gains, loop_analysis=analysis, tuning=tuning,
-                timing=timing, setup=setup, x0=tuple(float(v) for v in x0))
-
-
-def simulations(case: Case) -> dict[str, Case]:
-    """The loops of a run: the case alone."""
-    return {"": case}
-
-
-def run_case(case: Case, *, engine: str | None = None,
-             progress: Callable[[float], None] | None = None) -> Run:
-    return run_simulations(simulations(case), engine or case.scenario.simulation.engine,
-                           progress)
+                timing=loop_timing(sc), setup=setup, x0=tuple(float(v) for v in x0))
 
 
 def _overall_loop_verdict(analysis: dict[str, dict]) -> str:
@@ -215,18 +191,11 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
     verdict = _verdict(case.loop_analysis, m, status)
     status = run_status(case, run)
     return {
-        "scenario": sc.name,
+        **summary_header(case, run),
         "status": status,
         "engine_status": result.status,
         "verdict": verdict,
         "loops_verdict": _overall_loop_verdict(case.loop_analysis),
-        "t_end": result.t_end,
-        "message": result.message,
-        "engine": engine,
-        "samples": int(result.t.size),
-        "controller": sc.controller.type,
-        "controller_implementation": (case.controller.implementation
-                                      if case.controller is not None else "built-in"),
         "gains": sc.controller.gains,
         "levitation": {k: m[k] for k in ("lifted_off", "lift_off_time_s", "levitating_at_end")},
         "z_ref_m": sc.controller.z_ref,
@@ -243,9 +212,7 @@ def summarize(case: Case, run: Run) -> dict[str, Any]:
         "stops": stops_summary(case),
         "loop_model": loop_model_summary(case),
         "loops": case.loop_analysis,
-        **({"design_parameters": sc.design_parameters_summary()} if sc.design is not None
-           else {}),
-        **({"faults": [f.model_dump() for f in sc.faults]} if sc.faults else {}),
+        **scenario_notes(sc),
     }
 
 

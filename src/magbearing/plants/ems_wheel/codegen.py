@@ -8,8 +8,7 @@ import ctypes
 import math
 import re
 
-from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
-                                      template_environment)
+from magbearing.kit import GeneratedCode, PRECISIONS, c_literal, check_request, template_environment
 
 _C_TYPES = {"double": ctypes.c_double, "float": ctypes.c_float, "int": ctypes.c_int,
             "unsigned int": ctypes.c_uint, "long": ctypes.c_long,

@@ -14,9 +14,9 @@ S = 1 / (1 + L), as the loop analysis (margins in the summary's ``loops``).
 
 from __future__ import annotations
 
-from magbearing.analysis.pycontrol import block_diagonal, named_ss, open_loop
-from magbearing.synthesis.pid import PIDGains
+from magbearing.analysis import block_diagonal, named_ss, open_loop
 from magbearing.kit import KitError
+from magbearing.synthesis import PIDGains
 from magbearing.plants.ems_wheel.loops import LOOPS, LoopModel
 
 

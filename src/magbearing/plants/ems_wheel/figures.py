@@ -10,7 +10,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from magbearing.plants.ems_wheel.metrics import coil_currents
-from magbearing.sim.result import SimResult
+from magbearing.kit import SimResult
 
 RAD_TO_DEG = 180.0 / math.pi
 
@@ -83,7 +83,7 @@ def push_figure(result: SimResult, z_ref: float, t_push: float, duration: float,
 
 def loops_figure(loops: dict, gains: dict, analysis: dict, title: str = "") -> Figure:
     """|L| in dB and phase of the three discrete loops, crossover and phase margin marked."""
-    from magbearing.synthesis.pid import pid_response
+    from magbearing.synthesis import pid_response
 
     fig = Figure(figsize=(8, 5.5), layout="constrained")
     ax1, ax2 = fig.add_subplot(2, 1, 1), fig.add_subplot(2, 1, 2)

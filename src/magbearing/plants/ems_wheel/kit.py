@@ -9,98 +9,86 @@ from importlib import resources
 
 import numpy as np
 
-from magbearing.kit import ReportInput, Run
+from magbearing.kit import Kit, ReportInput, Run, dump_scenario, scenario_from_dict
 from magbearing.plants.ems_wheel import case as ems_case
 from magbearing.plants.ems_wheel import control as ems_control
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 
 
-class WheelSuspensionKit:
-    model = "ems_wheel"
-    title = "Electromagnetic suspension of a magnetic-bearing wheel (Park et al.)"
-    scenario_type = EMSScenario
+def summarize(case, run: Run) -> dict:
+    """The case's summary (``plants.ems_wheel.case.summarize``) with ``after_settle``
+    beside the whole-run ``peak_coil_current_A``: peak coil currents and current
+    commands after the lift-off settled (``plants.ems_wheel.metrics.SETTLE_RULE``)."""
+    from magbearing.plants.ems_wheel.metrics import after_settle_metrics
 
-    build_case = staticmethod(ems_case.build_case)
-    to_control = staticmethod(ems_control.to_control)
-    run_case = staticmethod(ems_case.run_case)
-    simulations = staticmethod(ems_case.simulations)
-    @staticmethod
-    def summarize(case, run: Run) -> dict:
-        """The case's summary (``plants.ems_wheel.case.summarize``) with ``after_settle``
-        beside the whole-run ``peak_coil_current_A``: peak coil currents and current
-        commands after the lift-off settled (``plants.ems_wheel.metrics.SETTLE_RULE``)."""
-        from magbearing.plants.ems_wheel.metrics import after_settle_metrics
-
-        summary = ems_case.summarize(case, run)
-        settled = (summary.get("z_step") or {}).get("settling_time_2pct_s")
-        block = after_settle_metrics(run.result, settled)
-        out = {}
-        for key, value in summary.items():
-            out[key] = value
-            if key == "peak_coil_current_A":
-                out["after_settle"] = block
-        out.setdefault("after_settle", block)
-        return out
-
-    figures = staticmethod(ems_case.figures)
-    design_summary = staticmethod(ems_case.design_summary)
-
-    @staticmethod
-    def controller_form(case):
-        return case.form
-
-    @staticmethod
-    def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dict:
-        """RMS deviation of z from z_ref after 1 s [m], peak coil current [A], contact
-        entries, and the worst loop sensitivity (null for an unstable loop; the slice
-        motor's window does not apply to this machine's lift-off scenario)."""
-        from magbearing.plants.ems_wheel.loops import ems_loop_sensitivity
-
-        peaks = {name: ems_loop_sensitivity(loop, case.gains[name])
-                 for name, loop in case.loops.items()}
-        worst = max(peaks.values(), key=lambda s: s.peak)
-        # RMS deviation from the reference (not the standard deviation: a rotor wedged on
-        # the stops hardly moves but sits far from z_ref)
-        z = run.result.states["z"] - case.scenario.controller.z_ref
-        after = run.result.t >= 1.0
-        return {
-            "status": summary["status"],
-            "controller": f"PID ({summary.get('loops_verdict')})",
-            "z_rms_m": float(np.sqrt(np.mean(z[after] ** 2))) if after.any() else None,
-            "peak_coil_current_A": max(summary["peak_coil_current_A"].values()),
-            "contacts": (summary.get("contacts") or {}).get("total_entries"),
-            "sensitivity_peak": worst.peak if worst.stable else None,   # strict JSON
-            "sensitivity_zone": worst.zone if worst.stable else "unstable loop",
-        }
-
-    @staticmethod
-    def check(case) -> list[str]:
-        """The loop analysis's verdicts that are not "stable", one line each (a design with
-        an unstable loop is refused already unless ``require_stable = false``)."""
-        def num(v) -> str:
-            return "n/a" if v is None else f"{v:.4g}"
-
-        return [f"the {name} loop is {lp['verdict']} (phase margin "
-                f"{num(lp.get('phase_margin_deg'))} deg, largest closed-loop |z| = "
-                f"{num(lp.get('max_pole_modulus'))})"
-                for name, lp in case.loop_analysis.items() if lp.get("verdict") != "stable"]
-
-    @staticmethod
-    def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
-        from magbearing.plants.ems_wheel.report import report_sections
-
-        return report_sections(data)
-
-    @staticmethod
-    def example_scenarios() -> dict[str, str]:
-        """The levitation scenario (tuned gains), lift-off and first 0.3 s."""
-        from magbearing.scenario import dump_scenario, scenario_from_dict
-
-        text = resources.files("magbearing").joinpath("scenarios", "ems_levitation.toml").read_text()
-        data = tomllib.loads(text)
-        data["t_end"] = 0.3
-        data.pop("push", None)
-        return {"levitation": dump_scenario(scenario_from_dict(data))}
+    summary = ems_case.summarize(case, run)
+    settled = (summary.get("z_step") or {}).get("settling_time_2pct_s")
+    block = after_settle_metrics(run.result, settled)
+    out = {}
+    for key, value in summary.items():
+        out[key] = value
+        if key == "peak_coil_current_A":
+            out["after_settle"] = block
+    out.setdefault("after_settle", block)
+    return out
 
 
-KIT = WheelSuspensionKit()
+def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dict:
+    """RMS deviation of z from z_ref after 1 s [m], peak coil current [A], contact
+    entries, and the worst loop sensitivity (null for an unstable loop; the slice
+    motor's window does not apply to this machine's lift-off scenario)."""
+    from magbearing.plants.ems_wheel.loops import ems_loop_sensitivity
+
+    peaks = {name: ems_loop_sensitivity(loop, case.gains[name])
+             for name, loop in case.loops.items()}
+    worst = max(peaks.values(), key=lambda s: s.peak)
+    # RMS deviation from the reference (not the standard deviation: a rotor wedged on
+    # the stops hardly moves but sits far from z_ref)
+    z = run.result.states["z"] - case.scenario.controller.z_ref
+    after = run.result.t >= 1.0
+    return {
+        "status": summary["status"],
+        "controller": f"PID ({summary.get('loops_verdict')})",
+        "z_rms_m": float(np.sqrt(np.mean(z[after] ** 2))) if after.any() else None,
+        "peak_coil_current_A": max(summary["peak_coil_current_A"].values()),
+        "contacts": (summary.get("contacts") or {}).get("total_entries"),
+        "sensitivity_peak": worst.peak if worst.stable else None,   # strict JSON
+        "sensitivity_zone": worst.zone if worst.stable else "unstable loop",
+    }
+
+
+def check(case) -> list[str]:
+    """The loop analysis's verdicts that are not "stable", one line each (a design with
+    an unstable loop is refused already unless ``require_stable = false``)."""
+    def num(v) -> str:
+        return "n/a" if v is None else f"{v:.4g}"
+
+    return [f"the {name} loop is {lp['verdict']} (phase margin "
+            f"{num(lp.get('phase_margin_deg'))} deg, largest closed-loop |z| = "
+            f"{num(lp.get('max_pole_modulus'))})"
+            for name, lp in case.loop_analysis.items() if lp.get("verdict") != "stable"]
+
+
+def report_sections(data: ReportInput) -> list[tuple[str, str, str]]:
+    """The EMS wheel's sections of a run's report (``plants.ems_wheel.report``)."""
+    from magbearing.plants.ems_wheel.report import report_sections
+
+    return report_sections(data)
+
+
+def examples() -> dict[str, str]:
+    """The levitation scenario (tuned gains), lift-off and first 0.3 s."""
+    text = resources.files("magbearing").joinpath("scenarios", "ems_levitation.toml").read_text()
+    data = tomllib.loads(text)
+    data["t_end"] = 0.3
+    data.pop("push", None)
+    return {"levitation": dump_scenario(scenario_from_dict(data))}
+
+
+KIT = Kit(model="ems_wheel",
+          title="Electromagnetic suspension of a magnetic-bearing wheel (Park et al.)",
+          scenario_type=EMSScenario, build_case=ems_case.build_case, summarize=summarize,
+          figures=ems_case.figures, design_summary=ems_case.design_summary,
+          study_row=study_row, examples=examples, report_sections=report_sections,
+          check=check, to_control=ems_control.to_control)
+"""The EMS wheel as a plant kit, registered as the entry point ``ems_wheel``."""

@@ -44,9 +44,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from magbearing.analysis.sensitivity import SensitivityResult, iso_zone
-from magbearing.synthesis.discretize import zoh
-from magbearing.synthesis.pid import LoopMargins, PIDGains, pid_response, pid_tf_coeffs
+from magbearing.analysis import SensitivityResult, iso_zone
+from magbearing.synthesis import LoopMargins, PIDGains, pid_response, pid_tf_coeffs, zoh
 from magbearing.plants.ems_wheel.params import EMSWheelParams
 from magbearing.plants.ems_wheel.model import levitation_point
 
@@ -508,7 +507,7 @@ def tune_loops(loops: dict[str, LoopModel], *, phase_margin_deg: float, gain_mar
     with the margins re-evaluated by :func:`margins_dense`."""
     from dataclasses import replace
 
-    from magbearing.synthesis.pid import tune_pid
+    from magbearing.synthesis import tune_pid
 
     out = {}
     done: dict[LoopModel, object] = {}

@@ -14,7 +14,7 @@ import math
 
 import numpy as np
 
-from magbearing.sim.result import SimResult
+from magbearing.kit import SimResult
 
 BAND = 0.02                 # settling / recovery band, fraction of z_ref
 IMPULSE_TOL = 1e-12         # N s: impulse growth below this is not a contact

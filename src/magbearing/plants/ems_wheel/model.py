@@ -360,7 +360,7 @@ def levitated_state(inputs: EMSPlantInputs, z_ref: float) -> np.ndarray:
 def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
     """Fill the C parameter struct (in this kit's library) and the core's mb_plant
     descriptor for the compiled engine."""
-    from magbearing._core.build import load_kit_library, plant_descriptor
+    from magbearing.kit import load_kit_library, plant_descriptor
 
     kffi, klib = load_kit_library("magbearing.plants.ems_wheel", ("model.h",), ("model.c",))
     p = inputs.params
@@ -388,7 +388,7 @@ def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
 
 def ems_plant_model(inputs: EMSPlantInputs):
     """The EMS wheel as a PlantModel for the engine."""
-    from magbearing.sim.plant import PlantModel
+    from magbearing.kit import PlantModel
 
     return PlantModel(name="ems_wheel", state_names=state_names(inputs.amplifier),
                       state_units=state_units(inputs.amplifier), input_names=INPUT_NAMES,

@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from magbearing.params.base import load_parameter_set, param, validate_dataclass
+from magbearing.kit import load_parameter_set, param, validate_dataclass
 
 DEFAULT_SET = "park_ems_assumed"
 MU0 = 4e-7 * math.pi
@@ -58,7 +58,7 @@ class EMSWheelParams:
 
     def __post_init__(self) -> None:
         validate_dataclass(self, "plant.")
-        from magbearing.params.base import ParameterError
+        from magbearing.kit import ParameterError
         if not self.cover_clearance < self.gap_rest:
             raise ParameterError(f"plant.overrides.cover_clearance: {self.cover_clearance!r} is "
                                  f"out of range; allowed: a finite number > 0 and < gap_rest = "

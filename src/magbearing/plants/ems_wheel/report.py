@@ -3,8 +3,8 @@ currents, and the warnings of allocation, contacts and loops."""
 
 from __future__ import annotations
 
-from magbearing.kit import ReportInput
-from magbearing.report.html import fmt, nested_html, power_section, power_table, table, try_section
+from magbearing.kit import (ReportInput, fmt, nested_html, power_section, power_table, table,
+                            try_section)
 
 RESULT_KEYS = ("levitation", "z_step", "peak_abs_phi_rad", "peak_abs_theta_rad",
                "peak_coil_current_A", "coil_currents_within_limit", "current_limit_A", "push",

@@ -12,10 +12,11 @@ from typing import Annotated, Any, ClassVar, Literal
 
 from pydantic import AfterValidator, AllowInfNan, Field, Strict, model_validator
 
+from magbearing.kit import (Bits, ParameterSetPlant, ScenarioError, ScenarioHeader,
+                            ScenarioProblem, Section, SimulationSection, bits, number,
+                            substeps_field)
 from magbearing.plants.ems_wheel.model import contact_modes, tilt_range
 from magbearing.plants.ems_wheel.params import DEFAULT_SET, EMSWheelParams
-from magbearing.scenario.base import ParameterSetPlant, ScenarioHeader
-from magbearing.scenario.section import (Bits, ScenarioError, ScenarioProblem, Section, bits, number)
 
 __all__ = ["EMSActuators", "EMSControllerSpec", "EMSInitial", "EMSPlant", "EMSScenario",
            "EMSSensors", "EMSSimulation", "EMSTuning", "GapSensor", "PushSpec", "ScenarioError"]
@@ -210,13 +211,10 @@ class EMSActuators(Section):
     dac_bits: Bits = bits(12, "DAC word length over [0, current_limit]")
 
 
-class EMSSimulation(Section):
-    toml_path: ClassVar[str] = "simulation"
-    integrator: Literal["rk4"] = Field("rk4", description="fixed-step integrator")
-    substeps: int = Field(20, strict=True, ge=1, le=1000,
-                          description="RK4 steps per control sample [1]",
-                          json_schema_extra={"unit": "1"})
-    engine: Literal["compiled", "python"] = Field("compiled", description="simulation engine")
+class EMSSimulation(SimulationSection):
+    """``[simulation]``: 20 RK4 steps per sample by default (the contacts ring fast)."""
+
+    substeps: int = substeps_field(20)
 
 
 class EMSScenario(ScenarioHeader):
