@@ -350,6 +350,13 @@ def version() -> str:
 SCENARIO_HELP = "scenario TOML file"
 
 
+def _add_force(p: argparse.ArgumentParser) -> None:
+    """The ``--force`` of the commands that write a run folder."""
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files not written by magbearing "
+                   "(a previous run's folder is always replaced as a whole)")
+
+
 def parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="magbearing", description="Magnetic-bearing control toolkit")
     ap.add_argument("--version", action="version", version=f"magbearing {version()}",
@@ -370,9 +377,7 @@ def parser() -> argparse.ArgumentParser:
                    "timeseries.nc (netCDF) or timeseries.parquet")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (reads timeseries.npz: --format npz only)")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files not written by magbearing "
-                   "(a previous run's folder is always replaced as a whole)")
+    _add_force(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="write report.html for the results in a folder")
     p.add_argument("dir", help="run folder holding summary.json (written by magbearing run)")
@@ -406,18 +411,14 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("demo", help="run the default demo scenario")
     p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files not written by magbearing "
-                   "(a previous run's folder is always replaced as a whole)")
+    _add_force(p)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("compare", help="run a comparison study and tabulate it")
     p.add_argument("study", help="study TOML file (base scenario and the runs to compare)")
     p.add_argument("--out", required=True, help="output folder (one folder per run and the "
                    "comparison table)")
     p.add_argument("--report", action="store_true", help="also write a report per run")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files not written by magbearing "
-                   "(a previous run's folder is always replaced as a whole)")
+    _add_force(p)
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("design", help="print a short summary of the controller design")
     p.add_argument("scenario", help=SCENARIO_HELP)

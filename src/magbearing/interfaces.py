@@ -378,14 +378,13 @@ class PlantKit(Protocol):
         """
 
     def figures(self, case: Any, run: Run) -> dict[str, Any]:
-        """The figures of a run, without side effects.
+        """The figures of a run, without side effects (build them with
+        ``matplotlib.figure.Figure``, not pyplot).
 
         Parameters
         ----------
-        case
-            The case that ran.
-        run : Run
-            What it produced.
+        case, run
+            The case that ran and its :class:`Run`.
 
         Returns
         -------
@@ -399,7 +398,7 @@ class PlantKit(Protocol):
         Parameters
         ----------
         case
-            A case of :meth:`build_case`.
+            The designed case.
 
         Returns
         -------
@@ -413,7 +412,7 @@ class PlantKit(Protocol):
         Parameters
         ----------
         case
-            A case of :meth:`build_case`.
+            The case whose controller ``magbearing codegen`` writes.
 
         Returns
         -------
@@ -471,7 +470,7 @@ class PlantKit(Protocol):
         Parameters
         ----------
         case
-            A case of :meth:`build_case`.
+            The case to check (its design on the scenario's whole operating range).
 
         Returns
         -------

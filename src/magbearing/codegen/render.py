@@ -45,13 +45,37 @@ def c_literal(v: float, precision: str) -> str:
     return repr(float(v)) + ("F" if precision == "float" else "")
 
 
+SHARED_PREFIX = "shared/"
+"""Template names under this prefix are the shared C pieces of ``codegen/templates``."""
+
+
+def template_text(package: str, name: str) -> str:
+    """The text of template ``name``: from the ``templates/`` folder of ``package``, or,
+    for a name ``shared/FILE``, from magbearing's own ``codegen/templates``."""
+    if name.startswith(SHARED_PREFIX):
+        package, name = "magbearing.codegen", name[len(SHARED_PREFIX):]
+    return resources.files(package).joinpath("templates", name).read_text()
+
+
 def template_environment(package: str):
-    """Jinja2 environment over the ``templates/`` folder of ``package`` (a kit), strict about
-    undefined names."""
+    """Jinja2 environment over the ``templates/`` folder of ``package`` (a kit), with the
+    shared C pieces under ``shared/`` (``shared/shared.c.j2``: the finiteness test, the
+    hold and the init of a step, the fault reasons, the setpoint profiles and the counters
+    of a software-in-the-loop adapter), strict about undefined names.
+
+    Parameters
+    ----------
+    package : str
+        The dotted name of the package whose ``templates/`` folder holds the templates.
+
+    Returns
+    -------
+    jinja2.Environment
+        The environment (``get_template(name).render(context)``).
+    """
     import jinja2
 
-    loader = jinja2.FunctionLoader(
-        lambda n: resources.files(package).joinpath("templates", n).read_text())
+    loader = jinja2.FunctionLoader(lambda n: template_text(package, n))
     return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
                               keep_trailing_newline=True, trim_blocks=False)
 

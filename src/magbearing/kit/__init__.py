@@ -32,9 +32,10 @@ The door holds, by what a kit writes:
 - **the controller's C**: ``GeneratedController`` (a form in the loop: its twin in the
   Python engine, its C in the compiled one), ``GeneratedCode``, ``template_environment``,
   ``c_literal``, ``check_request``, ``PRECISIONS``, ``c_trig``, ``TRIG_LIMIT``;
-- **the summary and the report**: ``summary_header``, ``controller_counts``,
-  ``scenario_notes``, ``study_window``, ``finite``, ``write_json``; ``table``, ``fmt``, ``esc``,
-  ``nested_html``, ``png_section``, ``power_section``, ``power_table``, ``try_section``;
+- **the summary and the report**: ``run_summary`` (``summary_header``, ``controller_counts``,
+  the kit's metrics and design, ``scenario_notes``), ``study_window``, ``finite``,
+  ``write_json``; ``table``, ``fmt``, ``esc``, ``nested_html``, ``png_section``,
+  ``power_section``, ``power_table``, ``try_section``;
 - **the errors** (one line each, exit status 2): ``DesignError``, ``ScenarioError``,
   ``ScenarioProblem`` (raised in validators), ``ParameterError``, ``KitError``,
   ``CodegenError``.
@@ -56,8 +57,8 @@ from magbearing.jsonio import write_json
 from magbearing.kit.base import Kit, LoopCase
 from magbearing.kit.loop import loop_setup, loop_timing, run_simulations
 from magbearing.kit.sections import SettledSimulationSection, SimulationSection, substeps_field
-from magbearing.kit.summary import (controller_counts, finite, scenario_notes, study_window,
-                                    summary_header)
+from magbearing.kit.summary import (controller_counts, finite, run_summary, scenario_notes,
+                                    study_window, summary_header)
 from magbearing.params.base import (ParameterError, build_params, load_parameter_set, param,
                                     parameter_set_notes, validate_dataclass)
 from magbearing.registry import (DEFAULT_MODEL, ENTRY_POINT_GROUP, broken_kits, kit_for, kit_of,
@@ -98,8 +99,8 @@ __all__ = [
     "check_request", "template_environment",
     # the summary and the report
     "controller_counts", "esc", "finite", "fmt", "nested_html", "png_section",
-    "power_section", "power_table", "scenario_notes", "study_window", "summary_header",
-    "table",
+    "power_section", "power_table", "run_summary", "scenario_notes", "study_window",
+    "summary_header", "table",
     "try_section", "write_json",
     # the errors
     "CodegenError", "DesignError", "KitError", "ParameterError", "ScenarioError",

@@ -99,6 +99,30 @@ def scenario_notes(scenario: Any) -> dict[str, Any]:
     return out
 
 
+def run_summary(case: Any, run: Run, metrics: dict[str, Any], design: dict[str, Any]
+                ) -> dict[str, Any]:
+    """The summary most kits write: the header, the controller's counts, the kit's metrics
+    and design facts, the scenario's notes.
+
+    Parameters
+    ----------
+    case, run
+        The case that ran and its :class:`Run`.
+    metrics : dict
+        The kit's metrics of the run (JSON-ready).
+    design : dict
+        The kit's design facts (its ``design_summary``).
+
+    Returns
+    -------
+    dict
+        :func:`summary_header`, :func:`controller_counts`, ``metrics``, ``design`` and
+        :func:`scenario_notes`, in this order.
+    """
+    return {**summary_header(case, run), **controller_counts(run), "metrics": metrics,
+            "design": design, **scenario_notes(case.scenario)}
+
+
 def study_window(run: Run, summary: dict[str, Any], window: tuple[float, float]
                  ) -> tuple[np.ndarray, dict[str, Any]]:
     """The samples of a study's window and the first columns of the run's row (what a

@@ -26,6 +26,7 @@ import annotated_types
 from pydantic import BaseModel, Tag
 
 from magbearing import jsonio
+from magbearing.scenario.load import _value as toml_value
 
 __all__ = ["KeyRow", "SectionRows", "json_schema", "reference_markdown", "sections"]
 
@@ -218,17 +219,11 @@ def _plural(word: str, n: int) -> str:
 
 
 def _toml(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, float):
-        return _number(value)
-    if isinstance(value, (tuple, list)):
-        return "[" + ", ".join(_toml(v) for v in value) + "]"
-    if isinstance(value, dict):
-        return "{" + ", ".join(f"{k} = {_toml(v)}" for k, v in value.items()) + "}"
-    return repr(value)
+    """A default as a scenario file writes it (``scenario.load``), else its repr."""
+    try:
+        return toml_value(value)
+    except TypeError:
+        return repr(value)
 
 
 def _default(field: Any) -> str:

@@ -10,10 +10,21 @@ from matplotlib.figure import Figure
 from magbearing.symbolic.case import MachineCase, setpoint
 
 
-def _grid(n: int, height: float) -> tuple[Figure, list]:
+def _stacked(signals, height: float, title: str, draw, *, legend: bool = True) -> Figure:
+    """One axis per signal (with ``name``, ``unit``), ``draw(ax, j, signal)`` plotting the
+    j-th; labels, grid, legend and title added here."""
+    n = len(signals)
     fig = Figure(figsize=(8, max(2.4, height * n)), layout="constrained")
     axes = [fig.add_subplot(n, 1, j + 1) for j in range(n)]
-    return fig, axes
+    for j, (ax, q) in enumerate(zip(axes, signals)):
+        draw(ax, j, q)
+        ax.set_ylabel(f"{q.name} [{q.unit}]")
+        ax.grid(True, alpha=0.3)
+        if legend:
+            ax.legend(loc="upper right", fontsize=7)
+    axes[-1].set_xlabel("t [s]")
+    axes[0].set_title(title)
+    return fig
 
 
 def _limits(ax, lo: float, hi: float) -> None:
@@ -27,56 +38,46 @@ def outputs_figure(case: MachineCase, run, title: str = "") -> Figure:
     from magbearing.symbolic.results import true_outputs
 
     res = run.result
-    d = case.description
-    fig, axes = _grid(len(d.outputs), 2.2)
     Y = true_outputs(case, run)
     loops = {lp.y_index: lp for lp in case.loops}
-    for j, (ax, o) in enumerate(zip(axes, d.outputs)):
+
+    def draw(ax, j, o):
         ax.plot(res.t, res.measured.data[:, j], lw=0.5, color="0.65", label="measured")
         ax.plot(res.t, Y[:, j], lw=1.0, color="C0", label=o.name)
         if j in loops:
             ax.plot(res.t, setpoint(case, loops[j], res.t), lw=0.9, ls="--", color="k",
                     label="setpoint")
         _limits(ax, o.low, o.high)
-        ax.set_ylabel(f"{o.name} [{o.unit}]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title or "Outputs")
-    return fig
+
+    return _stacked(case.description.outputs, 2.2, title or "Outputs", draw)
 
 
 def states_figure(case: MachineCase, run, title: str = "") -> Figure:
+    """Each state and its value at the operating point (dashed)."""
     res = run.result
-    d = case.description
-    fig, axes = _grid(len(d.states), 1.6)
-    for j, (ax, q) in enumerate(zip(axes, d.states)):
+
+    def draw(ax, j, q):
         ax.plot(res.t, res.states.data[:, j], lw=1.0, color=f"C{j % 10}")
         ax.axhline(case.x_op[j], lw=0.8, ls="--", color="k")
-        ax.set_ylabel(f"{q.name} [{q.unit}]")
-        ax.grid(True, alpha=0.3)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title or "States (dashed: operating point)")
-    return fig
+
+    return _stacked(case.description.states, 1.6,
+                    title or "States (dashed: operating point)", draw, legend=False)
 
 
 def inputs_figure(case: MachineCase, run, title: str = "") -> Figure:
+    """Each input: the command and the input applied, the saturation (dotted)."""
     res = run.result
-    d = case.description
-    fig, axes = _grid(len(d.inputs), 2.0)
-    for j, (ax, q) in enumerate(zip(axes, d.inputs)):
+
+    def draw(ax, j, q):
         ax.plot(res.t, res.commands.data[:, j], lw=0.6, color="0.6", label="command")
         ax.plot(res.t, res.applied.data[:, j], lw=1.0, color="C1", label="applied")
         _limits(ax, q.low, q.high)
-        ax.set_ylabel(f"{q.name} [{q.unit}]")
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=7)
-    axes[-1].set_xlabel("t [s]")
-    axes[0].set_title(title or "Inputs (dotted: saturation)")
-    return fig
+
+    return _stacked(case.description.inputs, 2.0, title or "Inputs (dotted: saturation)", draw)
 
 
 def figures(case: MachineCase, run) -> dict[str, Figure]:
+    """The outputs, states and inputs figures of a run (none for an empty run)."""
     title = f"{case.scenario.name}: {run.result.status}"
     if run.result.t.size == 0:
         return {}

@@ -7,8 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from magbearing.kit import (Run, controller_counts, finite, scenario_notes, study_window,
-                            summary_header)
+from magbearing.kit import Run, finite, run_summary, study_window
 from magbearing.symbolic.case import BAND, MachineCase, setpoint
 
 
@@ -100,10 +99,8 @@ def design_summary(case: MachineCase) -> dict[str, Any]:
 
 
 def summarize(case: MachineCase, run: Run) -> dict[str, Any]:
-    """The common header, the controller's counts, the metrics and the design facts."""
-    return {**summary_header(case, run), **controller_counts(run),
-            "metrics": metrics(case, run), "design": design_summary(case),
-            **scenario_notes(case.scenario)}
+    """The summary: header, counts, metrics, design facts (``magbearing.kit.run_summary``)."""
+    return run_summary(case, run, metrics(case, run), design_summary(case))
 
 
 def study_row(case: MachineCase, run: Run, summary: dict[str, Any],

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import sympy as sp
 from sympy.printing.c import C99CodePrinter
@@ -50,20 +51,29 @@ class _ExactConstants:
         return _float_text(math.e)
 
 
+def _roots_and_reciprocal(printer, expr, sqrt: str, one: str) -> tuple[str | None, Any]:
+    """The text of b^(1/2), b^(-1/2) and b^-1 as ``sqrt(b)``, ``(one/sqrt(b))`` and
+    ``(one/b)`` in the printer's language (the same operations in C and Python), or None
+    for another power; and the parenthesized base."""
+    b, e = expr.as_base_exp()
+    base = printer.parenthesize(b, 100) if b.is_Atom else f"({printer._print(b)})"
+    if e == sp.Rational(1, 2):
+        return f"{sqrt}({printer._print(b)})", base
+    if e == sp.Rational(-1, 2):
+        return f"({one}/{sqrt}({printer._print(b)}))", base
+    if e == -1:
+        return f"({one}/{base})", base
+    return None, base
+
+
 class _CPrinter(_ExactConstants, C99CodePrinter):
     def _print_Piecewise(self, expr):
         return " ".join(super()._print_Piecewise(expr).split())
 
     def _print_Pow(self, expr):
+        text, _ = _roots_and_reciprocal(self, expr, "sqrt", "1.0")
         b, e = expr.as_base_exp()
-        base = self.parenthesize(b, 100) if b.is_Atom else f"({self._print(b)})"
-        if e == sp.Rational(1, 2):
-            return f"sqrt({self._print(b)})"
-        if e == sp.Rational(-1, 2):
-            return f"(1.0/sqrt({self._print(b)}))"
-        if e == -1:
-            return f"(1.0/{base})"
-        return f"pow({self._print(b)}, {self._print(e)})"
+        return text or f"pow({self._print(b)}, {self._print(e)})"
 
 
 class _PyPrinter(_ExactConstants, PythonCodePrinter):
@@ -71,14 +81,10 @@ class _PyPrinter(_ExactConstants, PythonCodePrinter):
         super().__init__({"fully_qualified_modules": True})
 
     def _print_Pow(self, expr, rational=False):
+        text, base = _roots_and_reciprocal(self, expr, "math.sqrt", "1")
+        if text is not None:
+            return text
         b, e = expr.as_base_exp()
-        base = self.parenthesize(b, 100) if b.is_Atom else f"({self._print(b)})"
-        if e == sp.Rational(1, 2):
-            return f"math.sqrt({self._print(b)})"
-        if e == sp.Rational(-1, 2):
-            return f"(1/math.sqrt({self._print(b)}))"
-        if e == -1:
-            return f"(1/{base})"
         if e.is_Integer:
             return f"{base}**{self._print(e)}" if e > 0 else f"{base}**({self._print(e)})"
         return f"math.pow({self._print(b)}, {self._print(e)})"

@@ -22,9 +22,8 @@ import numpy as np
 
 from magbearing.controllers import PIDChannel, PIDForm
 from magbearing.kit import (ActuatorChannel, DesignError, GeneratedController, Kit, LoopCase,
-                            ReportInput, Run, SensorChannel, controller_counts, finite, fmt,
-                            loop_setup, loop_timing, scenario_notes, study_window, summary_header,
-                            table)
+                            ReportInput, Run, SensorChannel, finite, fmt, loop_setup, loop_timing,
+                            run_summary, study_window, table)
 
 from magbearing_ball import design
 from magbearing_ball.model import BallParams, ball_plant, levitated_state, rest_state
@@ -208,9 +207,7 @@ def design_summary(case: BallCase) -> dict[str, Any]:
 
 def summarize(case: BallCase, run: Run) -> dict[str, Any]:
     """The summary: the common header, the controller's counts, the metrics, the design."""
-    return {**summary_header(case, run), **controller_counts(run),
-            "metrics": metrics(case, run), "design": design_summary(case),
-            **scenario_notes(case.scenario)}
+    return run_summary(case, run, metrics(case, run), design_summary(case))
 
 
 def study_row(case: BallCase, run: Run, summary: dict[str, Any],

@@ -17,8 +17,7 @@ import numpy as np
 from magbearing.analysis import angle_locked_amplitudes
 from magbearing.controllers import SpeedProfile
 from magbearing.kit import (ActuatorChannel, GeneratedController, LoopCase, Run, SensorChannel,
-                            controller_counts, finite, loop_setup, loop_timing, scenario_notes,
-                            study_window, summary_header)
+                            finite, loop_setup, loop_timing, run_summary, study_window)
 from magbearing.plants.amb_rotor import design, physics
 from magbearing.plants.amb_rotor.controller import AMBForm
 from magbearing.plants.amb_rotor.params import AMBRotorParams
@@ -319,10 +318,8 @@ def design_summary(case: AMBCase) -> dict[str, Any]:
 
 
 def summarize(case: AMBCase, run: Run) -> dict[str, Any]:
-    """The common header, the controller's counts, the metrics and the design facts."""
-    return {**summary_header(case, run), **controller_counts(run),
-            "metrics": metrics(case, run), "design": design_summary(case),
-            **scenario_notes(case.scenario)}
+    """The summary: header, counts, metrics, design facts (``magbearing.kit.run_summary``)."""
+    return run_summary(case, run, metrics(case, run), design_summary(case))
 
 
 def study_row(case: AMBCase, run: Run, summary: dict[str, Any],

@@ -44,6 +44,10 @@ def _body(form, name: str, precision: str, fold: bool) -> tuple[str, str]:
     def const(tag: str, idx: int, value: float) -> str:
         return lit(value) if fold else f"{name}_{tag}[{idx}]"
 
+    def kept(row) -> list[tuple[int, float]]:
+        """(index, weight) of a row of a matrix, its zeros left out when folding."""
+        return [(i, m) for i, m in enumerate(row) if not (fold and m == 0.0)]
+
     chans = form.channels
     ts = form.ts
     mix_in = [v for row in form.mix_in for v in row]
@@ -66,11 +70,8 @@ def _body(form, name: str, precision: str, fold: bool) -> tuple[str, str]:
         s.append(f"    {{   /* channel {c}: kp {ch.kp:.6g}, ki {ch.ki:.6g}, kd {ch.kd:.6g}, "
                  f"tf {ch.tf:.6g} s */")
         s.append(f"        {real} sc = {lit(0.0)};")
-        for i in range(5):
-            m = form.mix_in[c][i]
-            if fold and m == 0.0:
-                continue
-            s.append(f"        sc = sc + {const('mix_in', 5 * c + i, m)} * in->y[{i}];")
+        s += [f"        sc = sc + {const('mix_in', 5 * c + i, m)} * in->y[{i}];"
+              for i, m in kept(form.mix_in[c])]
         s.append(f"        e[{c}] = in->setpoint[{c}] - sc;")
         s.append(f"        x[{c}] = -sc;")
         s.append(f"        {{ const {real} xp = s->started ? s->xprev[{c}] : x[{c}];")
@@ -82,20 +83,16 @@ def _body(form, name: str, precision: str, fold: bool) -> tuple[str, str]:
                  f"* integ[{c}] + {const('kd', c, ch.kd)} * dfilt[{c}];")
         s.append("    }")
     for c in range(5):
-        terms = [(k, form.gyro[c][k]) for k in range(5) if not (fold and form.gyro[c][k] == 0.0)]
-        if not terms:
-            continue
-        s.append(f"    {{ {real} g = {lit(0.0)};")
-        for k, gk in terms:
-            s.append(f"      g = g + {const('gyro', 5 * c + k, gk)} * dfilt[{k}];")
-        s.append(f"      v[{c}] = v[{c}] + om * g; }}")
+        terms = kept(form.gyro[c])
+        if terms:
+            s.append(f"    {{ {real} g = {lit(0.0)};")
+            s += [f"      g = g + {const('gyro', 5 * c + k, gk)} * dfilt[{k}];"
+                  for k, gk in terms]
+            s.append(f"      v[{c}] = v[{c}] + om * g; }}")
     for o in range(5):
         s.append(f"    {{ {real} w = {lit(0.0)};")
-        for c in range(5):
-            m = form.mix_out[o][c]
-            if fold and m == 0.0:
-                continue
-            s.append(f"      w = w + {const('mix_out', 5 * o + c, m)} * v[{c}];")
+        s += [f"      w = w + {const('mix_out', 5 * o + c, m)} * v[{c}];"
+              for c, m in kept(form.mix_out[o])]
         for j, b in enumerate(form.notches[o]):
             k0 = 2 * (o * form.nb + j)
             q = 5 * (o * form.nb + j)
