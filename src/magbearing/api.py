@@ -46,6 +46,11 @@ class Design:
         """The design as python-control systems (``control.StateSpace`` with named inputs,
         outputs and states, sample time in s), made by the kit's ``to_control(case)``.
 
+        Parameters
+        ----------
+        **options
+            The kit's options (the slice motor's ``omega=`` [rad/s]); none for the others.
+
         Returns
         -------
         dict
@@ -119,22 +124,27 @@ class Result:
 
     @property
     def t(self):
+        """The sample instants t_k [s] (``result.t``)."""
         return self.result.t
 
     @property
     def states(self):
+        """The plant states at the samples (``result.states``)."""
         return self.result.states
 
     @property
     def measured(self):
+        """What the controller read (``result.measured``)."""
         return self.result.measured
 
     @property
     def commands(self):
+        """The controller's commands (``result.commands``)."""
         return self.result.commands
 
     @property
     def applied(self):
+        """The inputs applied to the plant (``result.applied``)."""
         return self.result.applied
 
 
@@ -322,6 +332,8 @@ def compare(study_path: str | Path, out: str | Path, *, force: bool = False
         Output folder: one run folder per variant, ``comparison.json`` and
         ``comparison.md``. A folder of an earlier run is replaced as a whole; a folder
         holding other files is refused unless ``force``.
+    force : bool
+        Replace ``out`` even when it holds files not written by magbearing.
 
     Returns
     -------

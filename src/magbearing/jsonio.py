@@ -76,7 +76,22 @@ def dumps(data: Any, *, indent: int | None = 2) -> str:
 
 
 def write_json(path: str | Path, data: Any, *, indent: int | None = 2) -> Path:
-    """Write ``data`` as strict JSON (with a final newline) to ``path``, atomically."""
+    """Write ``data`` as strict JSON (with a final newline) to ``path``, atomically.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file.
+    data : object
+        JSON-ready data (numpy types, complex as [re, im]; non-finite numbers as null).
+    indent : int or None
+        The indentation (None: one line).
+
+    Returns
+    -------
+    pathlib.Path
+        The file written.
+    """
     path = Path(path)
     text = dumps(data, indent=indent) + "\n"     # serialize first: a failure leaves no file
     # opened with mode "x" (not mkstemp) so that the file gets the usual umask permissions

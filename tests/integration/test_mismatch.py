@@ -99,7 +99,7 @@ def test_ems_wheel_designs_on_the_design_parameters():
 
 def test_outside_kit_honours_the_design_section():
     pytest.importorskip("magbearing_ball")
-    from magbearing_ball import case as ball_case
+    from magbearing_ball import kit as ball_case
 
     sc = mb.load_scenario(str(ROOT / "tests/outside_kit/magbearing_ball/scenarios/"
                                      "ball_levitation.toml"))

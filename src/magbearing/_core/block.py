@@ -17,7 +17,18 @@ BATCH_SOURCES = ("engine.c", "batch.c", "quantize.h", "mb_advance.h")
 
 
 def core_text(name: str) -> str:
-    """The text of one of the core's C files (for a kit that compiles it with its own)."""
+    """The text of one of the core's C files (for a kit that compiles it with its own).
+
+    Parameters
+    ----------
+    name : str
+        The file name (``mb_advance.h``, ``mb_sincos.h``, ...).
+
+    Returns
+    -------
+    str
+        Its text.
+    """
     return resources.files("magbearing._core").joinpath(name).read_text()
 
 
@@ -33,8 +44,19 @@ def load_batch_core():
 def block_plant_descriptor(ffi, kit_ffi, kit_lib, *, prefix: str, params, nx: int, nu: int,
                            ny: int, event: bool = True):
     """The batched core's ``mb_block_plant`` pointing at a kit library's
-    ``PREFIX_rhs_block``, ``PREFIX_output_block`` and (``event``) ``PREFIX_event_block``,
-    with ``params`` (the kit's block parameters, a struct of the kit's ffi)."""
+    ``PREFIX_rhs_block``, ``PREFIX_output_block`` and (``event``) ``PREFIX_event_block``.
+
+    Parameters
+    ----------
+    ffi, kit_ffi, kit_lib, prefix, params, nx, nu, ny, event
+        As for :func:`magbearing._core.build.plant_descriptor`, with the batched core's
+        ffi, the block kernels' prefix and the kit's block parameters.
+
+    Returns
+    -------
+    cdata
+        ``mb_block_plant *`` for ``mb_run_block``.
+    """
 
     def address(obj) -> int:
         return int(kit_ffi.cast("uintptr_t", obj))

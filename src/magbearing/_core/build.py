@@ -229,10 +229,31 @@ def load_core():
 @functools.lru_cache(maxsize=None)
 def load_kit_library(package: str, headers: tuple[str, ...], sources: tuple[str, ...],
                      generated: tuple[tuple[str, str], ...] = ()):
-    """(ffi, lib) of a kit's C: ``headers`` and ``sources`` are file names in the kit's
-    package folder, ``generated`` (file name, text) pairs made by the kit (for example by a
-    sympy code printer). ``magbearing.h`` is available to include; the cffi declarations
-    are the kit's headers."""
+    """(ffi, lib) of a kit's C, built on first use and cached by the hash of every input.
+
+    ``magbearing.h`` is available to include; the cffi declarations are the kit's headers.
+
+    Parameters
+    ----------
+    package : str
+        The kit's package; ``headers`` and ``sources`` are file names in its folder.
+    headers : tuple of str
+        The headers cffi reads (plain declarations).
+    sources : tuple of str
+        The C files.
+    generated : tuple of (str, str)
+        (file name, text) pairs made by the kit (for example by a sympy code printer).
+
+    Returns
+    -------
+    tuple
+        (ffi, lib) of the library.
+
+    Raises
+    ------
+    BuildError
+        The compiler is missing or failed, or the cache cannot be written.
+    """
     folder = resources.files(package)
     tag = package.replace(".", "_")
     head = {n: folder.joinpath(n).read_text() for n in headers}
@@ -245,8 +266,29 @@ def load_kit_library(package: str, headers: tuple[str, ...], sources: tuple[str,
 def plant_descriptor(ffi, kit_ffi, kit_lib, *, prefix: str, params, nx: int, nu: int, ny: int,
                      event: bool = True):
     """The core's ``mb_plant`` pointing at a kit library's ``PREFIX_rhs``, ``PREFIX_output``
-    and (``event``) ``PREFIX_event``, with ``params`` (a struct of the kit's ffi); also at
-    ``PREFIX_advance`` where the kit has one (the fused loop of ``mb_advance.h``)."""
+    and (``event``) ``PREFIX_event``; also at ``PREFIX_advance`` where the kit has one (the
+    fused loop of ``mb_advance.h``).
+
+    Parameters
+    ----------
+    ffi : cffi.FFI
+        The core's ffi.
+    kit_ffi, kit_lib : cffi objects
+        The kit's library (``load_kit_library``).
+    prefix : str
+        The prefix of the kit's C functions.
+    params : cdata
+        The kit's parameter struct (in the kit's ffi), kept alive by the caller.
+    nx, nu, ny : int
+        The plant's numbers of states, inputs and outputs.
+    event : bool
+        Whether the kit has ``PREFIX_event``.
+
+    Returns
+    -------
+    cdata
+        ``mb_plant *`` for the compiled engine.
+    """
 
     def address(obj) -> int:
         return int(kit_ffi.cast("uintptr_t", obj))

@@ -27,17 +27,26 @@ def _window(t: np.ndarray, t0: float | None, t1: float | None) -> np.ndarray:
 
 def coil_power(result: SimResult, resistances: dict[str, float | None],
                t0: float | None = None, t1: float | None = None) -> dict[str, Any]:
-    """RMS current, copper loss per coil and in total, and peak |applied input| per input.
+    """RMS current and copper loss per coil and in total, and the peak |applied input| per
+    input, over a window of a run.
 
-    ``resistances`` maps the state name of each coil current to its resistance [ohm];
-    ``None`` (resistance unknown) gives the RMS current with a loss of ``None``, left out
-    of the total. ``t0 = None`` starts at the first sample, ``t1 = None`` takes every
-    sample to the end. An empty window gives NaN values.
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    resistances : dict
+        The state name of each coil current -> its resistance [ohm]; None (unknown) gives
+        the RMS current with a loss of None, left out of the total.
+    t0, t1 : float or None
+        The window [t0, t1) [s]; None: from the first sample, to the end.
 
-    Returns ``{"t0", "t1", "samples", "coils": {name: {"rms_A", "peak_A",
-    "resistance_ohm", "copper_loss_W"}}, "total_copper_loss_W", "peak_applied":
-    {input: {"peak", "unit"}}, "peak_voltage_V": {input: peak}}`` (the last only for the
-    inputs whose unit is V).
+    Returns
+    -------
+    dict
+        ``t0``, ``t1``, ``samples``, ``coils`` (name -> ``rms_A``, ``peak_A``,
+        ``resistance_ohm``, ``copper_loss_W``), ``total_copper_loss_W``, ``peak_applied``
+        (input -> ``peak``, ``unit``) and ``peak_voltage_V`` (the inputs in V); NaN values
+        for an empty window.
     """
     t = np.asarray(result.t)
     sel = _window(t, t0, t1)

@@ -18,7 +18,24 @@ from scipy.linalg import block_diag
 
 def named_ss(A, B, C, D, dt, *, inputs: Sequence[str], outputs: Sequence[str],
              states: Sequence[str], name: str):
-    """``control.StateSpace`` with named signals; ``dt`` the sample time [s] (0: continuous)."""
+    """A ``control.StateSpace`` with named signals.
+
+    Parameters
+    ----------
+    A, B, C, D : array_like
+        The matrices.
+    dt : float
+        The sample time [s] (0: continuous).
+    inputs, outputs, states : sequence of str
+        The signal names.
+    name : str
+        The system's name.
+
+    Returns
+    -------
+    control.StateSpace
+        The system (python-control imported here, lazily).
+    """
     import control
 
     return control.ss(np.asarray(A, float), np.asarray(B, float), np.asarray(C, float),
@@ -27,9 +44,25 @@ def named_ss(A, B, C, D, dt, *, inputs: Sequence[str], outputs: Sequence[str],
 
 
 def open_loop(plant, controller, *, outputs: Sequence[str], name: str):
-    """L = controller * plant, states [plant; controller], inputs those of the plant: the
-    plant's outputs drive the controller's inputs in order (with negative feedback the
-    controller's input is the error, minus the plant's output)."""
+    """The loop L = controller * plant, states [plant; controller], inputs those of the plant.
+
+    The plant's outputs drive the controller's inputs in order (with negative feedback the
+    controller's input is the error, minus the plant's output).
+
+    Parameters
+    ----------
+    plant, controller : control.StateSpace
+        Discrete systems of one sample time; as many plant outputs as controller inputs.
+    outputs : sequence of str
+        The names of the loop's outputs (the controller's outputs).
+    name : str
+        The loop's name.
+
+    Returns
+    -------
+    control.StateSpace
+        The open loop, named.
+    """
     if plant.noutputs != controller.ninputs:
         raise ValueError(f"{name}: {plant.noutputs} plant outputs, {controller.ninputs} "
                          "controller inputs")
@@ -45,7 +78,20 @@ def open_loop(plant, controller, *, outputs: Sequence[str], name: str):
 
 
 def block_diagonal(systems: Sequence, *, name: str):
-    """The decoupled systems side by side (one sample time), names kept."""
+    """Decoupled systems side by side (one sample time), their signal names kept.
+
+    Parameters
+    ----------
+    systems : sequence of control.StateSpace
+        The systems.
+    name : str
+        The name of the whole.
+
+    Returns
+    -------
+    control.StateSpace
+        The block-diagonal system.
+    """
     dt = systems[0].dt
     return named_ss(block_diag(*(s.A for s in systems)), block_diag(*(s.B for s in systems)),
                     block_diag(*(s.C for s in systems)), block_diag(*(s.D for s in systems)),

@@ -49,10 +49,29 @@ def _basis(envelope: np.ndarray | None, n: int, degree: int) -> np.ndarray:
 def angle_locked_amplitudes(signal: np.ndarray, phi: np.ndarray, harmonics, *,
                             envelope: np.ndarray | None = None,
                             degree: int | None = None) -> dict[int, float]:
-    """{k: amplitude} of ``signal`` at the harmonics k of the angle ``phi`` (rad); k = 0 is
-    the constant component. ``envelope``: the speed over the window, to let the amplitudes
-    vary with it; ``degree`` of the envelope polynomial (None: the largest the window
-    supports, see the module docstring; 0: constant amplitudes)."""
+    """The amplitudes of a signal at harmonics of a rotor angle (least squares, with an
+    amplitude envelope that may follow the speed).
+
+    Parameters
+    ----------
+    signal : numpy.ndarray
+        The samples.
+    phi : numpy.ndarray
+        The rotor angle at the samples [rad].
+    harmonics : iterable of int
+        The harmonics k; k = 0 is the constant component.
+    envelope : numpy.ndarray or None
+        The speed over the window, to let the amplitudes vary with it; None: constant.
+    degree : int or None
+        The degree of the envelope polynomial (None: the largest the window supports, see
+        the module text; 0: constant amplitudes).
+
+    Returns
+    -------
+    dict
+        k -> RMS amplitude over the window, in the signal's unit (NaN for a window too
+        short for the fit).
+    """
     ks = list(harmonics)
     signal = np.asarray(signal, float)
     n = signal.size
@@ -81,10 +100,27 @@ def angle_locked_amplitudes(signal: np.ndarray, phi: np.ndarray, harmonics, *,
 
 def order_spectrum(signal: np.ndarray, phi: np.ndarray, *, samples_per_rev: int = 64,
                    max_order: int | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Order tracking: resample ``signal`` at equal steps of the unwrapped rotor angle
-    (linear interpolation), over the whole number of revolutions the record holds, then FFT.
-    Returns (orders, amplitudes): the amplitude of each multiple k of the rotation
-    frequency, sharp even while the speed varies."""
+    """Order tracking: the signal resampled at equal steps of the unwrapped rotor angle
+    (linear interpolation) over the whole revolutions the record holds, then its FFT.
+
+    Parameters
+    ----------
+    signal : numpy.ndarray
+        The samples.
+    phi : numpy.ndarray
+        The rotor angle at the samples [rad] (at least one revolution).
+    samples_per_rev : int
+        Resampled points per revolution.
+    max_order : int or None
+        Highest order kept (None: all).
+
+    Returns
+    -------
+    orders : numpy.ndarray
+        Multiples of the rotation frequency.
+    amplitudes : numpy.ndarray
+        Their amplitudes, sharp even while the speed varies.
+    """
     phi = np.unwrap(np.asarray(phi, float))
     signal = np.asarray(signal, float)
     if phi[-1] < phi[0]:
@@ -106,7 +142,22 @@ def order_spectrum(signal: np.ndarray, phi: np.ndarray, *, samples_per_rev: int 
 
 
 def fft_spectrum(signal: np.ndarray, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Plain single-sided amplitude spectrum (Hann window, amplitude-corrected)."""
+    """The single-sided amplitude spectrum (Hann window, amplitude-corrected, mean removed).
+
+    Parameters
+    ----------
+    signal : numpy.ndarray
+        The samples.
+    ts : float
+        The sample time [s].
+
+    Returns
+    -------
+    freqs : numpy.ndarray
+        [Hz].
+    amplitudes : numpy.ndarray
+        In the signal's unit.
+    """
     signal = np.asarray(signal, float)
     w = np.hanning(signal.size)
     spec = np.fft.rfft((signal - signal.mean()) * w) / w.sum() * 2.0

@@ -52,7 +52,20 @@ def _horner(coeffs: list[str], var: str) -> str:
 
 def c_trig(prefix: str, precision: str) -> str:
     """C99 text of ``static REAL PREFIX_sin(REAL x)`` and ``static REAL PREFIX_cos(REAL x)``
-    (REAL: ``float`` or ``double``), with their common argument reduction."""
+    (REAL: ``float`` or ``double``), with their common argument reduction.
+
+    Parameters
+    ----------
+    prefix : str
+        The prefix of the two functions.
+    precision : {"double", "float"}
+        Their arithmetic.
+
+    Returns
+    -------
+    str
+        The C text.
+    """
     real = {"float": "float", "double": "double"}[precision]
     k = _CONST[precision]
     one, half = ("1.0F", "0.5F") if precision == "float" else ("1.0", "0.5")

@@ -20,7 +20,21 @@ class CodegenError(ValueError):
 @dataclass(frozen=True)
 class GeneratedCode:
     """Generated controller code: the firmware files, the software-in-the-loop adapter (the
-    engine's step signature around the generated step; not for firmware), and facts."""
+    engine's step signature around the generated step; not for firmware), and facts.
+
+    Attributes
+    ----------
+    name : str
+        The symbol prefix.
+    precision : {"double", "float"}
+        The arithmetic.
+    files : dict
+        File name -> text (``NAME.h``, ``NAME.c``, ...).
+    sil_source : str
+        The test-harness adapter.
+    info : dict
+        Sizes, operation counts, and the ``context`` of the templates.
+    """
 
     name: str
     precision: str
@@ -30,7 +44,20 @@ class GeneratedCode:
 
 
 def check_request(name: str, precision: str) -> None:
-    """One-line errors for a bad symbol prefix or precision."""
+    """One-line errors for a bad symbol prefix or precision.
+
+    Parameters
+    ----------
+    name : str
+        The C symbol prefix: a lower-case letter, then up to 30 of [a-z0-9_].
+    precision : str
+        "double" or "float".
+
+    Raises
+    ------
+    CodegenError
+        Naming the value and what is allowed.
+    """
     if not NAME_RE.match(name):
         raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
                            "1 to 31 characters, starting with a letter")
@@ -39,7 +66,25 @@ def check_request(name: str, precision: str) -> None:
 
 
 def c_literal(v: float, precision: str) -> str:
-    """A C literal that reads back as exactly ``v`` (``F`` suffix in float)."""
+    """A C literal that reads back as exactly ``v`` (``F`` suffix in float).
+
+    Parameters
+    ----------
+    v : float
+        A finite number.
+    precision : {"double", "float"}
+        The arithmetic.
+
+    Returns
+    -------
+    str
+        The literal.
+
+    Raises
+    ------
+    CodegenError
+        For a non-finite constant.
+    """
     if not np.isfinite(v):
         raise CodegenError(f"controller constant {v!r} is not finite")
     return repr(float(v)) + ("F" if precision == "float" else "")

@@ -141,6 +141,13 @@ class GeneratedController:
     With ``code`` (what ``magbearing codegen`` wrote, folded, float or double) it is that
     code in the loop, and the Python engine is refused, since the twin is not
     what would run.
+
+    Parameters
+    ----------
+    form : ControllerForm
+        The form.
+    code : GeneratedCode or None
+        Generated code to put in the loop (None: the built-in step).
     """
 
     def __init__(self, form, code: GeneratedCode | None = None):
@@ -153,19 +160,57 @@ class GeneratedController:
 
     # -- Python engine: the readable twin
     def init(self):
+        """The twin's initial state (the Python engine).
+
+        Returns
+        -------
+        object
+            The state.
+        """
         if self.code is not None:
             raise ValueError("controller c: the generated controller runs in the compiled "
                              "engine only (simulation.engine = \"compiled\")")
         return self._twin.init()
 
     def step(self, t, y, state):
+        """One sample of the twin (the Python engine): ``form.twin().step``.
+
+        Parameters
+        ----------
+        t, y, state
+            As for ``DiscreteController.step``.
+
+        Returns
+        -------
+        tuple
+            (u, state, flags).
+        """
         return self._twin.step(t, y, state)
 
     def counters(self, state) -> dict:
+        """The twin's counters of a state.
+
+        Parameters
+        ----------
+        state : object
+            A state of the twin.
+
+        Returns
+        -------
+        dict
+            Counter name -> count.
+        """
         return self._twin.counters(state)
 
     # -- compiled engine: the generated step
     def library(self) -> SILLibrary:
+        """The compiled adapter, built on first use.
+
+        Returns
+        -------
+        SILLibrary
+            The loaded library of the built-in step or of ``code``.
+        """
         if self._library is None:
             if self.code is None:
                 code = self.form.c_source(name="mb_builtin", precision="double", fold=False)
@@ -175,11 +220,36 @@ class GeneratedController:
         return self._library
 
     def c_binding(self, ffi, lib) -> ControllerBinding:
+        """The compiled step for the compiled engine.
+
+        Parameters
+        ----------
+        ffi, lib : cffi objects
+            The core's.
+
+        Returns
+        -------
+        ControllerBinding
+            One instance.
+        """
         return self.c_bindings(ffi, lib, 1)[0]
 
     def c_bindings(self, ffi, lib, n: int) -> list[ControllerBinding]:
-        """``n`` independent compiled instances at once (the batched core), their states
-        in one buffer: each what :meth:`c_binding` gives."""
+        """Independent compiled instances at once (the batched core), their states in one
+        buffer: each what :meth:`c_binding` gives.
+
+        Parameters
+        ----------
+        ffi, lib : cffi objects
+            The core's.
+        n : int
+            The number of instances.
+
+        Returns
+        -------
+        list of ControllerBinding
+            One per instance.
+        """
         sil = self.library()
         states, config, size = sil.new_instances(self.form.sil_config(), n)
         step = ffi.cast("mb_step_fn", sil.step_address())

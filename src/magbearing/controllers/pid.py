@@ -62,6 +62,7 @@ import numpy as np
 
 from magbearing.codegen.render import (PRECISIONS, GeneratedCode, c_literal, check_request,
                                        template_environment)
+from magbearing.synthesis.pid import PIDGains, pid_tf_coeffs
 
 MAX_CHANNELS = 16
 MAX_PROFILE_POINTS = 16
@@ -76,7 +77,25 @@ def _finite(v: float) -> bool:
 
 @dataclass(frozen=True)
 class PIDChannel:
-    """One loop: reads ``y[y_index]``, writes ``u[u_index]``; units as in the module text."""
+    """One PID loop: reads ``y[y_index]``, writes ``u[u_index]``; units as in the module text.
+
+    Attributes
+    ----------
+    y_index, u_index : int
+        The measured signal read and the command written.
+    setpoint : float
+        r(0), in the unit of y.
+    kp, ki, kd : float
+        Gains: unit of u per unit of y, per (unit of y s), unit of u s per unit of y.
+    tf : float
+        The derivative filter time constant [s] (0: a plain difference).
+    bias : float
+        The constant feedforward, in the unit of u.
+    lo, hi : float
+        The finite output limits (hi > lo), in the unit of u.
+    profile : tuple of (float, float)
+        Setpoint breakpoints (t [s], r), piecewise linear from (0, setpoint).
+    """
 
     y_index: int                  # 1, index of the measured signal
     u_index: int                  # 1, index of the command
@@ -97,6 +116,20 @@ class PIDChannel:
                            tuple((float(t), float(r)) for t, r in self.profile))
 
     def check(self, j: int, ny: int, nu: int) -> None:
+        """The channel checked against the signals of its form.
+
+        Parameters
+        ----------
+        j : int
+            Its index (named in the errors).
+        ny, nu : int
+            The number of measured signals and commands.
+
+        Raises
+        ------
+        ValueError
+            One line naming the channel and the field out of range.
+        """
         where = f"controller channel {j}"
         if not (isinstance(self.y_index, int) and 0 <= self.y_index < ny):
             raise ValueError(f"{where}: y_index {self.y_index!r}; allowed 0 to {ny - 1}")
@@ -121,7 +154,19 @@ class PIDChannel:
             t_prev = t
 
     def setpoint_at(self, t: float) -> float:
-        """r(t), piecewise linear (same operations as the adapter's C)."""
+        """The setpoint, piecewise linear through (0, setpoint) and the breakpoints (the same
+        operations as the adapter's C).
+
+        Parameters
+        ----------
+        t : float
+            The sample instant [s]; before 0: r(0).
+
+        Returns
+        -------
+        float
+            r(t), in the unit of y.
+        """
         t0, r0 = 0.0, float(self.setpoint)
         if t < 0.0:
             return r0
@@ -132,12 +177,35 @@ class PIDChannel:
         return r0
 
     def limited_bias(self) -> float:
+        """The bias within the output limits: the channel's output before the first sample.
+
+        Returns
+        -------
+        float
+            min(max(bias, lo), hi).
+        """
         return min(max(self.bias, self.lo), self.hi)
 
 
 @dataclass(frozen=True)
 class PIDState:
-    """Explicit state of the twin (immutable: a step returns a new one)."""
+    """Explicit state of the twin (immutable: a step returns a new one).
+
+    Attributes
+    ----------
+    integ : tuple of float
+        The integral s_k per channel [unit of y s].
+    dfilt : tuple of float
+        The filtered derivative d_k per channel [unit of y / s].
+    xprev : tuple of float
+        x_k-1 = -y_k-1 per channel [unit of y].
+    started : bool
+        Whether a sample was taken.
+    last_u : tuple of float
+        The last output [units of u].
+    samples, saturated, rejected : int
+        Counters: samples, samples with a limited output, samples held (non-finite).
+    """
 
     integ: tuple[float, ...]      # s_k per channel [unit of y * s]
     dfilt: tuple[float, ...]      # d_k per channel [unit of y / s]
@@ -150,15 +218,27 @@ class PIDState:
 
 
 class PIDTwin:
-    """The readable reference step of a :class:`PIDForm` (implements
-    ``magbearing.interfaces.DiscreteController``; ``c_binding`` is None: the engines run it through
-    ``magbearing.codegen.sil.GeneratedController``)."""
+    """The readable reference step of a :class:`PIDForm` (a ``DiscreteController``; its
+    ``c_binding`` is None: the engines run it through ``magbearing.kit.GeneratedController``).
+
+    Parameters
+    ----------
+    form : PIDForm
+        The form it steps.
+    """
 
     def __init__(self, form: PIDForm):
         self.form = form
         self.ts = form.ts
 
     def init(self) -> PIDState:
+        """The state before the first sample: zeros, the outputs at their limited biases.
+
+        Returns
+        -------
+        PIDState
+            The initial state.
+        """
         f = self.form
         n = len(f.channels)
         u = [0.0] * f.nu
@@ -168,6 +248,26 @@ class PIDTwin:
                         last_u=tuple(u))
 
     def step(self, t: float, y, state: PIDState) -> tuple[np.ndarray, PIDState, int]:
+        """One sample of every channel (the module text's equations; clamping anti-windup).
+
+        Parameters
+        ----------
+        t : float
+            The sample instant [s] (for the setpoint profiles).
+        y : array_like
+            The measured signals.
+        state : PIDState
+            The state before the sample.
+
+        Returns
+        -------
+        u : numpy.ndarray
+            The commands.
+        state : PIDState
+            The state after the sample.
+        flags : int
+            0, or the fault of a non-finite input or step (the last output held).
+        """
         f = self.form
         ts = f.ts
         yv = [float(v) for v in y]
@@ -211,17 +311,53 @@ class PIDTwin:
         return np.array(u), new, 0
 
     def counters(self, state: PIDState) -> dict[str, int]:
+        """The counters of a state.
+
+        Parameters
+        ----------
+        state : PIDState
+            A state of this twin.
+
+        Returns
+        -------
+        dict
+            ``samples``, ``saturated``, ``rejected``.
+        """
         return {"samples": state.samples, "saturated": state.saturated,
                 "rejected": state.rejected}
 
     def c_binding(self, ffi: Any, lib: Any) -> None:
+        """No compiled step of its own: the generated C is, through ``GeneratedController``.
+
+        Parameters
+        ----------
+        ffi, lib : cffi objects
+            The core's (unused).
+
+        Returns
+        -------
+        None
+            Always.
+        """
         return None
 
 
 @dataclass(frozen=True)
 class PIDForm:
-    """Sample time ``ts`` [s], the channels, the number of commands ``nu`` and of measured
-    signals ``ny`` the step reads (implements ``magbearing.interfaces.ControllerForm``)."""
+    """The canonical per-channel PID form (a ``ControllerForm``): its twin and its C99 come
+    from these data.
+
+    Attributes
+    ----------
+    ts : float
+        The sample time [s].
+    channels : tuple of PIDChannel
+        1 to ``MAX_CHANNELS`` loops, one per command.
+    nu, ny : int
+        The number of commands and of measured signals the step reads.
+    title : str
+        One line naming the controller in the generated files.
+    """
 
     ts: float
     channels: tuple[PIDChannel, ...]
@@ -246,11 +382,23 @@ class PIDForm:
                              f"{written}); allowed: one channel per command")
 
     def twin(self) -> PIDTwin:
+        """The readable reference step.
+
+        Returns
+        -------
+        PIDTwin
+            The twin of this form.
+        """
         return PIDTwin(self)
 
     def sil_config(self) -> list[float]:
-        """Run-time values of the adapter: per channel the setpoint, the number of
-        breakpoints, then (t_i, r_i) pairs."""
+        """The run-time values of the software-in-the-loop adapter.
+
+        Returns
+        -------
+        list of float
+            Per channel the setpoint, the number of breakpoints, then the (t_i, r_i) pairs.
+        """
         out: list[float] = []
         for ch in self.channels:
             out += [float(ch.setpoint), float(len(ch.profile))]
@@ -259,18 +407,42 @@ class PIDForm:
         return out
 
     def transfer_function(self, j: int = 0) -> tuple[np.ndarray, np.ndarray]:
-        """Numerator and denominator of C(z) of channel ``j`` (descending powers of z)."""
+        """C(z) of one channel (``magbearing.synthesis.pid_tf_coeffs`` of its gains).
+
+        Parameters
+        ----------
+        j : int
+            The channel.
+
+        Returns
+        -------
+        num, den : numpy.ndarray
+            Numerator and denominator in descending powers of z.
+        """
         ch = self.channels[j]
-        c = ch.tf + self.ts
-        den = np.polymul([1.0, -1.0], [c, -ch.tf])
-        num = (ch.kp * den + ch.ki * self.ts * np.polymul([1.0, 0.0], [c, -ch.tf])
-               + ch.kd * np.polymul([1.0, -1.0], [1.0, -1.0]))
-        return num, den
+        return pid_tf_coeffs(PIDGains(ch.kp, ch.ki, ch.kd, ch.tf), self.ts)
 
     # ------------------------------------------------------------------ code generation
     def c_source(self, *, name: str, precision: str, fold: bool = True,
                  scenario: str = "") -> GeneratedCode:
-        """``NAME.h``, ``NAME.c`` (C99) and the software-in-the-loop adapter."""
+        """``NAME.h`` and ``NAME.c`` (C99) and the software-in-the-loop adapter.
+
+        Parameters
+        ----------
+        name : str
+            The symbol prefix.
+        precision : {"double", "float"}
+            The arithmetic.
+        fold : bool
+            Constants folded (firmware) or named (rounds as the twin).
+        scenario : str
+            The scenario named in the files' first line.
+
+        Returns
+        -------
+        magbearing.kit.GeneratedCode
+            The files, the adapter and the template context.
+        """
         check_request(name, precision)
         real, _size = PRECISIONS[precision]
 

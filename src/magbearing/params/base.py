@@ -32,8 +32,24 @@ def param(unit: str, description: str, *, gt: float | None = None, ge: float | N
           structural: bool = False) -> Any:
     """Declare a parameter field with its unit and allowed range.
 
-    ``structural`` marks a value that changes the structure of a design
-    (a redesign is needed), as opposed to one a sweep may vary freely.
+    Parameters
+    ----------
+    unit : str
+        The SI unit ("kg", "N m^2/A^2", "1").
+    description : str
+        What the value is.
+    gt, ge, lt, le : float or None
+        Bounds (None: none).
+    integer : bool
+        Whether the value is an integer.
+    structural : bool
+        A value that changes the structure of a design (a redesign is needed), as opposed
+        to one a sweep may vary freely.
+
+    Returns
+    -------
+    dataclasses.Field
+        The field (no default: every value comes from a set or an override).
     """
     meta = {"unit": unit, "description": description, "gt": gt, "ge": ge, "lt": lt,
             "le": le, "integer": integer, "structural": structural}
@@ -77,7 +93,21 @@ def _fields(cls: type) -> tuple[tuple[str, dict[str, Any]], ...]:
 
 
 def validate_dataclass(obj: Any, prefix: str = "") -> None:
-    """Check every field of a parameter dataclass against its declared range."""
+    """Check every field of a parameter dataclass against its declared range (call it from
+    ``__post_init__``).
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        The parameters.
+    prefix : str
+        The key path the errors start with ("plant.").
+
+    Raises
+    ------
+    ParameterError
+        One line naming the field, the value and the range.
+    """
     for name, meta in _fields(type(obj)):
         if "unit" in meta:
             check_value(f"{prefix}{name}", getattr(obj, name), meta)
@@ -91,7 +121,28 @@ def unknown_key_message(where: str, key: str, known: list[str]) -> str:
 
 
 def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
-    """Build a frozen params dataclass from a mapping, validating names and ranges."""
+    """A frozen parameter dataclass from a mapping, names and ranges validated.
+
+    Parameters
+    ----------
+    cls : type
+        The parameter dataclass.
+    values : dict
+        Field name -> value in the field's SI unit (every field).
+    where : str
+        The key path the errors start with.
+
+    Returns
+    -------
+    object
+        The instance.
+
+    Raises
+    ------
+    ParameterError
+        An unknown or missing name (with a did-you-mean), a non-number, a value out of
+        range.
+    """
     fields = _fields(cls)
     known = [name for name, _ in fields]
     for key in values:
@@ -107,7 +158,29 @@ def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
 
 def load_parameter_set(cls: type[T], name: str, overrides: dict[str, Any] | None = None,
                        *, where: str = "plant.") -> T:
-    """Load a shipped named parameter set and apply overrides (validated)."""
+    """A shipped named parameter set with overrides applied, validated.
+
+    Parameters
+    ----------
+    cls : type
+        The parameter dataclass; its sets are ``sets/NAME.toml`` beside its module.
+    name : str
+        The set's name.
+    overrides : dict or None
+        Field name -> value replacing the set's.
+    where : str
+        The key path the errors start with ("plant.", "design.").
+
+    Returns
+    -------
+    object
+        The instance of ``cls``.
+
+    Raises
+    ------
+    ParameterError
+        An unknown set or override, a value out of range.
+    """
     available = _set_names(cls)
     if name not in available:
         raise ParameterError(unknown_key_message(f"{where}parameter_set=", name, list(available))
@@ -138,12 +211,37 @@ def _set_table(cls: type, name: str) -> dict[str, Any]:
 
 
 def parameter_set_notes(cls: type, name: str) -> dict[str, dict[str, Any]]:
-    """The per-value notes (unit, source or assumed) of a shipped parameter set of ``cls``."""
+    """The per-value notes (unit, source or assumed) of a shipped parameter set.
+
+    Parameters
+    ----------
+    cls : type
+        The parameter dataclass.
+    name : str
+        The set's name.
+
+    Returns
+    -------
+    dict
+        Field name -> the set's entry (``value``, ``unit``, ``source`` or ``assumed``,
+        ``note``), a copy.
+    """
     return copy.deepcopy(dict(_set_table(cls, name).get("values", {})))
 
 
 def describe(obj: Any) -> list[dict[str, Any]]:
-    """Rows (name, value, unit, description) for reports."""
+    """The rows of a parameter table.
+
+    Parameters
+    ----------
+    obj : dataclass instance
+        The parameters.
+
+    Returns
+    -------
+    list of dict
+        ``name``, ``value``, ``unit``, ``description`` per field.
+    """
     return [{"name": f.name, "value": getattr(obj, f.name), "unit": f.metadata.get("unit", ""),
              "description": f.metadata.get("description", "")}
             for f in dataclasses.fields(obj)]

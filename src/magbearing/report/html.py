@@ -67,10 +67,37 @@ def render(template: str, **context: Any) -> str:
 
 # ----------------------------------------------------------------------------- primitives
 def esc(v: Any) -> str:
+    """A value as escaped HTML text (quotes too).
+
+    Parameters
+    ----------
+    v : object
+        Anything; its ``str``.
+
+    Returns
+    -------
+    str
+        The escaped text.
+    """
     return html.escape(str(v), quote=True)
 
 
 def fmt(v: Any, digits: int = 5) -> str:
+    """A value as a report shows it: numbers to ``digits`` significant digits, booleans as
+    yes / no, None as a dash.
+
+    Parameters
+    ----------
+    v : object
+        A number, a boolean, None or anything with a ``str``.
+    digits : int
+        Significant digits of a float.
+
+    Returns
+    -------
+    str
+        The text (not escaped).
+    """
     if v is None:
         return "—"
     if isinstance(v, bool):
@@ -88,6 +115,20 @@ def _cell(v: Any) -> str:
 
 
 def table(headers: list[str], rows: list[list[Any]]) -> str:
+    """An HTML table; numbers right-aligned (``class="num"``), every cell escaped.
+
+    Parameters
+    ----------
+    headers : list of str
+        The column headings.
+    rows : list of list
+        The rows, values as :func:`fmt` shows them.
+
+    Returns
+    -------
+    str
+        The table's HTML.
+    """
     head = "".join(f"<th>{esc(h)}</th>" for h in headers)
     body = "".join("<tr>" + "".join(_cell(v) for v in r) + "</tr>" for r in rows)
     return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
@@ -122,7 +163,20 @@ def _flat(v: list, complex_pair: bool = False) -> str:
 def nested_html(obj: Any, key: str = "") -> str:
     """A JSON-like value as nested tables; long lists are truncated ("… (n in all)"), pairs
     under a key naming poles are shown as complex numbers, and tables of tables with the
-    same keys as one table with a column each."""
+    same keys as one table with a column each.
+
+    Parameters
+    ----------
+    obj : object
+        A summary's value (dict, list, scalar).
+    key : str
+        The key it stands under (poles are recognised by it).
+
+    Returns
+    -------
+    str
+        The HTML.
+    """
     if isinstance(obj, dict):
         if not obj:
             return '<span class="muted">empty</span>'
@@ -186,7 +240,22 @@ def _status(s: dict) -> str:
 def power_table(result, resistances: dict[str, float | None],
                 windows: list[tuple[str, float | None, float | None]]) -> str:
     """Coil RMS currents, copper losses (where the resistance is known) and peak applied
-    inputs of ``result`` over labelled windows [t0, t1) (None: open end)."""
+    inputs of a run over labelled windows.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run.
+    resistances : dict
+        Coil current state name -> resistance [ohm] (None: unknown).
+    windows : list of (str, float or None, float or None)
+        (label, t0, t1) [s] of [t0, t1) (None: open end).
+
+    Returns
+    -------
+    str
+        The table and a note on the resistances, as HTML.
+    """
     from magbearing.analysis.power import coil_power
 
     known = any(r is not None for r in resistances.values())
@@ -207,7 +276,22 @@ def power_table(result, resistances: dict[str, float | None],
 
 
 def png_section(folder: Path, name: str, caption: str) -> str:
-    """A figure of the run folder, or a note that it is missing."""
+    """A figure of the run folder, or a note that it is missing.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        The run folder.
+    name : str
+        The figure's file name.
+    caption : str
+        Its caption.
+
+    Returns
+    -------
+    str
+        The figure embedded as a data URI, as HTML.
+    """
     path = Path(folder) / name
     if not path.exists():
         return f'<p class="muted">{esc(name)} is not in the folder.</p>'
@@ -271,6 +355,25 @@ def _figures(run_dir: Path) -> str:
 
 # ----------------------------------------------------------------------------- report
 def try_section(notes: list[str], what: str, fn, *args) -> str:
+    """A section's HTML, or a note when making it failed (one failed section must not stop
+    the report).
+
+    Parameters
+    ----------
+    notes : list of str
+        Where the failure is noted (``ReportInput.notes``).
+    what : str
+        The section's name in the note.
+    fn : callable
+        ``fn(*args) -> str`` making the HTML.
+    *args
+        Its arguments.
+
+    Returns
+    -------
+    str
+        The HTML, or a muted note.
+    """
     try:
         return fn(*args)
     except Exception as exc:  # noqa: BLE001 - one failed section must not stop the report
@@ -279,8 +382,21 @@ def try_section(notes: list[str], what: str, fn, *args) -> str:
 
 
 def power_section(data, fn) -> str:
-    """The coil currents and power section of a kit (``fn(data)`` -> HTML), or a note when
-    the run folder has no time series."""
+    """A kit's coil currents and power section, or a note when the run folder has no time
+    series.
+
+    Parameters
+    ----------
+    data : ReportInput
+        The run folder's contents.
+    fn : callable
+        ``fn(data) -> str`` making the section (usually with :func:`power_table`).
+
+    Returns
+    -------
+    str
+        The HTML.
+    """
     if data.result is None:
         return '<p class="muted">No time series.</p>'
     return try_section(data.notes, "coil power", fn, data)

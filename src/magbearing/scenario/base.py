@@ -30,9 +30,23 @@ class ScenarioHeader(Section):
     """The keys every scenario file starts with, whatever its plant. A kit's scenario
     subclasses it and adds ``plant`` (a section with ``model``, the kit's name) and the rest.
 
-    ``[design]`` (optional) holds the parameters the controller is designed on
-    (:meth:`design_params`; absent: the plant's), ``[[faults]]`` the sensor and actuator
-    faults of the run (``magbearing.scenario.faults``)."""
+    Attributes
+    ----------
+    name : str
+        The scenario's name.
+    description : str
+        Free text.
+    t_end : float
+        The simulated duration [s].
+    seed : int
+        The seed of the sensor noise.
+    design : DesignParameters or None
+        ``[design]``: the parameters the controller is designed on (:meth:`design_params`;
+        absent: the plant's).
+    faults : tuple of FaultSpec
+        ``[[faults]]``: the sensor and actuator faults of the run
+        (``magbearing.scenario.faults``).
+    """
 
     toml_path: ClassVar[str] = ""
     name: str = Field(..., strict=True, min_length=1, description="scenario name")
@@ -53,8 +67,14 @@ class ScenarioHeader(Section):
         return self
 
     def design_params(self) -> Any:
-        """The parameters the controller is designed on: those of ``[design]`` when the
-        scenario has it, else the plant's (``plant.params()``)."""
+        """The parameters the controller is designed on.
+
+        Returns
+        -------
+        object
+            Those of ``[design]`` when the scenario has it, else the plant's
+            (``plant.params()``).
+        """
         if self.design is None:
             return self.plant.params()
         if self._design_params is None:
@@ -62,7 +82,14 @@ class ScenarioHeader(Section):
         return self._design_params
 
     def design_parameters_summary(self) -> dict[str, Any] | None:
-        """What the design used, for a run's summary: None without ``[design]``."""
+        """What the design used, for a run's summary.
+
+        Returns
+        -------
+        dict or None
+            The design's and the plant's parameter sets and overrides; None without
+            ``[design]``.
+        """
         if self.design is None:
             return None
         return {"parameter_set": (self.design.parameter_set if self.design.parameter_set
@@ -190,7 +217,15 @@ class ParameterSetPlant(Section):
     A subclass sets ``params_type`` and declares ``model`` (its kit's name) and
     ``parameter_set`` (with its default set); an unknown set name, an unknown override or
     a value out of range is a one-line error naming ``plant.parameter_set`` or
-    ``plant.overrides.<field>``."""
+    ``plant.overrides.<field>``.
+
+    Attributes
+    ----------
+    overrides : dict
+        Parameter field name -> value in that field's SI unit.
+    params_type : type
+        The kit's parameter dataclass (class level).
+    """
 
     toml_path: ClassVar[str] = "plant"
     params_type: ClassVar[type]
@@ -208,7 +243,13 @@ class ParameterSetPlant(Section):
         return self
 
     def params(self):
-        """The validated plant parameters (set + overrides), built once."""
+        """The validated plant parameters (set + overrides), built once.
+
+        Returns
+        -------
+        object
+            The instance of ``params_type``.
+        """
         if self._params is None:
             self._params = load_parameter_set(self.params_type, self.parameter_set,
                                               dict(self.overrides), where="plant.overrides.")

@@ -27,7 +27,23 @@ __all__ = ["dump_scenario", "load_scenario", "load_scenario_text", "scenario_fro
 
 # ----------------------------------------------------------------------------- loading
 def load_scenario(path: str | Path) -> Section:
-    """Read and validate a scenario TOML file."""
+    """Read and validate a scenario TOML file.
+
+    Parameters
+    ----------
+    path : str or pathlib.Path
+        The file; relative paths inside it start from its folder.
+
+    Returns
+    -------
+    ScenarioHeader
+        The scenario, validated by the schema of the kit its ``plant.model`` names.
+
+    Raises
+    ------
+    ScenarioError
+        One line: the file, the TOML syntax, or the key path, value and allowed range.
+    """
     return load_scenario_text(read_toml_text(path, "scenario file"), source=str(path),
                               base_dir=Path(path).resolve().parent)
 
@@ -63,10 +79,24 @@ def read_toml_text(path: str | Path, what: str = "file") -> str:
 
 def load_scenario_text(text: str, source: str = "<string>", *,
                        base_dir: str | Path | None = None) -> Section:
-    """Parse and validate scenario TOML text; ``source`` names it in syntax errors.
-    ``base_dir``: the folder that relative paths in the scenario start from (a kit's
-    validators read it from the validation context); default the folder of ``source``
-    when that is a file, else the working directory."""
+    """Parse and validate scenario TOML text.
+
+    Parameters
+    ----------
+    text : str
+        The TOML.
+    source : str
+        What names it in syntax errors (a file name).
+    base_dir : str or pathlib.Path or None
+        The folder that relative paths in the scenario start from (a kit's validators read
+        it from the validation context); None: the folder of ``source`` when that is a
+        file, else the working directory.
+
+    Returns
+    -------
+    ScenarioHeader
+        The validated scenario.
+    """
     if base_dir is None and source != "<string>" and Path(source).is_file():
         base_dir = Path(source).resolve().parent
     return scenario_from_dict(parse_toml(text, source), base_dir=base_dir)
@@ -158,7 +188,19 @@ def scenario_from_dict(data: dict[str, Any], *,
                        base_dir: str | Path | None = None) -> Section:
     """Validate a plain mapping (as parsed from TOML) with the schema of the plant kit that
     its ``plant.model`` names (``magbearing.registry.DEFAULT_MODEL`` when it names none).
-    ``base_dir`` (validation context ``"base_dir"``): where relative paths start."""
+
+    Parameters
+    ----------
+    data : dict
+        The scenario's table.
+    base_dir : str or pathlib.Path or None
+        Where relative paths start (validation context ``"base_dir"``).
+
+    Returns
+    -------
+    ScenarioHeader
+        The validated scenario.
+    """
     if not isinstance(data, dict):
         raise ScenarioError(f"scenario: {_show(data)} is not a table; allowed: a TOML table")
     check_limits(data)
@@ -264,7 +306,19 @@ def _emit(model: BaseModel, header: str, lines: list[str]) -> None:
 
 
 def dump_scenario(sc: Section) -> str:
-    """Write a scenario as TOML text; ``load_scenario_text(dump_scenario(sc)) == sc``."""
+    """A scenario as TOML text, units as comments: ``load_scenario_text(dump_scenario(sc))
+    == sc``.
+
+    Parameters
+    ----------
+    sc : ScenarioHeader
+        The scenario.
+
+    Returns
+    -------
+    str
+        The TOML text.
+    """
     lines: list[str] = []
     _emit(sc, "", lines)
     return "\n".join(lines).lstrip("\n") + "\n"

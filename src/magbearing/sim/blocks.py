@@ -22,7 +22,17 @@ def quantize(v: float, bits: int, lo: float, hi: float) -> float:
 
 @dataclass(frozen=True)
 class SensorChannel:
-    """One measured signal: y = ADC(y_true + noise), noise ~ N(0, noise_std^2)."""
+    """One measured signal: y = ADC(y_true + noise), noise ~ N(0, noise_std^2).
+
+    Attributes
+    ----------
+    noise_std : float
+        The white noise's standard deviation, in the signal's unit (>= 0).
+    adc_bits : int
+        The ADC word length (0: ideal).
+    lo, hi : float
+        The ADC range, in the signal's unit.
+    """
 
     noise_std: float = 0.0      # unit of the signal
     adc_bits: int = 0           # 0 = ideal
@@ -38,7 +48,15 @@ class SensorChannel:
 
 @dataclass(frozen=True)
 class ActuatorChannel:
-    """One actuator input: saturation to [lo, hi], then DAC quantization over that range."""
+    """One actuator input: saturation to [lo, hi], then DAC quantization over that range.
+
+    Attributes
+    ----------
+    lo, hi : float
+        The saturation limits, in the input's unit (finite with a DAC).
+    dac_bits : int
+        The DAC word length (0: ideal).
+    """
 
     lo: float = -math.inf
     hi: float = math.inf
@@ -51,6 +69,18 @@ class ActuatorChannel:
             raise ValueError("actuator DAC needs a finite range")
 
     def apply(self, v: float) -> float:
+        """A command through the chain: NaN to 0, saturated, quantized.
+
+        Parameters
+        ----------
+        v : float
+            The command, in the input's unit.
+
+        Returns
+        -------
+        float
+            What reaches the plant.
+        """
         if v != v:
             v = 0.0
         v = min(max(v, self.lo), self.hi)

@@ -51,7 +51,21 @@ from magbearing.sim.result import SimResult, Signals
 
 @dataclass(frozen=True)
 class Timing:
-    """Sampling of the loop."""
+    """Sampling of the loop (``magbearing.kit.loop_timing`` makes it from a scenario).
+
+    Attributes
+    ----------
+    ts : float
+        The control sample time [s].
+    t_end : float
+        The duration [s] (>= ts).
+    substeps : int
+        RK4 steps per sample (1 to 1000).
+    delay : bool
+        A one-sample computation delay.
+    integrator : {"rk4", "solve_ivp"}
+        Fixed-step RK4, or scipy's DOP853 (the oracle; Python engine only).
+    """
 
     ts: float                     # s, control sample time
     t_end: float                  # s
@@ -71,12 +85,34 @@ class Timing:
 
     @property
     def n_samples(self) -> int:
+        """The number of samples, round(t_end / ts)."""
         return int(round(self.t_end / self.ts))
 
 
 @dataclass(frozen=True)
 class LoopSetup:
-    """Sensor and actuator chains and switches of one run."""
+    """Sensor and actuator chains and switches of one run (``magbearing.kit.loop_setup``
+    makes it from a scenario).
+
+    Attributes
+    ----------
+    sensors : tuple of SensorChannel
+        One per plant output.
+    actuators : tuple of ActuatorChannel
+        One per plant input.
+    seed : int
+        The seed of the sensor noise.
+    controller_on : bool
+        False: the input stays at ``u_init``.
+    u_init : tuple of float or None
+        The input before the first command (None: zeros).
+    injection : numpy.ndarray or None
+        A test signal (n_samples, nu) added to the command.
+    info : dict
+        Entries copied into the result's ``info``.
+    faults : tuple
+        The sensor and actuator faults (``magbearing.sim.faults``), checked.
+    """
 
     sensors: tuple[SensorChannel, ...]
     actuators: tuple[ActuatorChannel, ...]
@@ -88,8 +124,20 @@ class LoopSetup:
     faults: tuple = ()                        # fault specs (magbearing.sim.faults)
 
     def noise(self, n: int, out: np.ndarray | None = None) -> np.ndarray | None:
-        """The additive sensor noise of the run, (n, sensors), or None when no sensor is
-        noisy; ``out``: an array of that shape to draw it into (the same numbers)."""
+        """The additive sensor noise of the run.
+
+        Parameters
+        ----------
+        n : int
+            The number of samples.
+        out : numpy.ndarray or None
+            An array (n, sensors) to draw it into (the same numbers).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            (n, sensors), or None when no sensor is noisy.
+        """
         std = np.array([s.noise_std for s in self.sensors])
         if not np.any(std > 0):
             return None
@@ -121,7 +169,31 @@ def _result(plant: Plant, t, X, Y, U, UA, status: int, t_end: float, info) -> Si
 def simulate(plant: Plant, controller, timing: Timing, setup: LoopSetup, x0: Sequence[float],
              *, engine: str = "compiled", progress: Callable[[float], None] | None = None
              ) -> SimResult:
-    """Run the closed loop; ``engine`` is "compiled" (C core) or "python" (readable twin)."""
+    """Run the closed loop of a plant and a controller (the timing contract of the module
+    text).
+
+    Parameters
+    ----------
+    plant : Plant
+        The plant (its ``c_binding`` for the compiled engine).
+    controller : DiscreteController or None
+        The controller (None only with ``setup.controller_on`` false).
+    timing : Timing
+        The sampling.
+    setup : LoopSetup
+        Sensors, actuators, seed, faults.
+    x0 : sequence of float
+        The initial state, in the plant's state units.
+    engine : {"compiled", "python"}
+        The C core or the readable twin.
+    progress : callable or None
+        Called with the fraction done.
+
+    Returns
+    -------
+    SimResult
+        The sampled signals, the status and the controller's counters in ``info``.
+    """
     if len(setup.sensors) != plant.ny or len(setup.actuators) != plant.nu:
         raise ValueError(f"loop setup: {len(setup.sensors)} sensors / {len(setup.actuators)} "
                          f"actuators for a plant with {plant.ny} outputs / {plant.nu} inputs")

@@ -9,15 +9,31 @@ from typing import Any, Callable
 
 @dataclass(frozen=True)
 class PlantModel:
-    """A continuous plant: named signals, pure functions, frozen parameters.
+    """A continuous plant: named signals, pure functions, frozen parameters (implements
+    ``magbearing.interfaces.Plant``).
 
-    ``rhs(t, x, u, p)`` -> dx/dt, ``output(t, x, u, p)`` -> measured signals,
-    ``event(t, x, p)`` -> g, the run stops when g <= 0 (None: no event) with status
-    ``event_status`` and the message "``event_name`` at t = ...".
-    ``c_binding(ffi, lib, p)`` -> (mb_plant cdata, keepalive) for the compiled engine;
-    ``c_block_binding(ffi, lib, [p, ...])`` -> (mb_block_plant cdata, keepalive), the kit's
-    block kernels for a block of runs (``magbearing.sim.batch``; None: the batched core
-    runs the single-run functions one run at a time).
+    Attributes
+    ----------
+    name : str
+        The plant's name.
+    state_names, state_units, input_names, input_units, output_names, output_units : tuple
+        The signals and their SI units.
+    rhs : callable
+        ``rhs(t, x, u, p) -> dx/dt``.
+    output : callable
+        ``output(t, x, u, p) -> y``, what the sensors see.
+    event : callable or None
+        ``event(t, x, p) -> g``: the run stops when g <= 0 (None: no event).
+    params : object
+        The frozen parameters ``p``.
+    c_binding : callable or None
+        ``c_binding(ffi, lib, p) -> (mb_plant *, keepalive)`` for the compiled engine.
+    event_name, event_status : str
+        The message "``event_name`` at t = ..." and the run's status when the event fires.
+    c_block_binding : callable or None
+        ``c_block_binding(ffi, lib, [p, ...]) -> (mb_block_plant *, keepalive)``: the kit's
+        block kernels for a block of runs (``magbearing.sim.batch``; None: the batched
+        core runs the single-run functions one run at a time).
     """
 
     name: str
@@ -38,12 +54,15 @@ class PlantModel:
 
     @property
     def nx(self) -> int:
+        """Number of states."""
         return len(self.state_names)
 
     @property
     def nu(self) -> int:
+        """Number of inputs."""
         return len(self.input_names)
 
     @property
     def ny(self) -> int:
+        """Number of outputs."""
         return len(self.output_names)

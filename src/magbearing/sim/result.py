@@ -40,11 +40,26 @@ class Signals:
 class SimResult:
     """What a sampled-data run produced.
 
-    ``t[k]`` are the control sample instants t_k = k*Ts (s). ``states`` holds the plant
-    state x(t_k) (before the sample's update), ``measured`` the sensor values the
-    controller read at t_k (after noise and ADC), ``commands`` the controller output
-    computed at t_k (after DAC and saturation), ``applied`` the input actually held on
-    [t_k, t_k+1) (equal to ``commands`` without computation delay).
+    Attributes
+    ----------
+    t : numpy.ndarray
+        The control sample instants t_k = k Ts [s].
+    states : Signals
+        The plant state x(t_k), before the sample's update.
+    measured : Signals
+        What the controller read at t_k (after noise and ADC).
+    commands : Signals
+        The controller output computed at t_k (after DAC and saturation).
+    applied : Signals
+        The input held on [t_k, t_k+1) (``commands`` without computation delay).
+    status : str
+        "completed", "diverged" or the plant's event status.
+    t_end : float
+        Where the run ended [s].
+    message : str
+        Why it ended early ("" when it completed).
+    info : dict
+        The engine, the integrator, the controller's counters and faults.
     """
 
     t: np.ndarray
@@ -64,22 +79,45 @@ class SimResult:
 
     @property
     def completed(self) -> bool:
+        """Whether the run reached t_end."""
         return self.status == "completed"
 
     def to_xarray(self):
-        """An ``xarray.Dataset``: coordinate ``t`` [s], one variable ``<group>__<name>`` per
-        signal with ``units`` and ``group`` attributes; status, t_end, message as dataset
-        attributes (the naming of :mod:`magbearing.sim.formats`)."""
+        """The result as an ``xarray.Dataset``: coordinate ``t`` [s], one variable
+        ``<group>__<name>`` per signal with ``units`` and ``group`` attributes; status,
+        t_end, message as dataset attributes (the naming of :mod:`magbearing.sim.formats`).
+
+        Returns
+        -------
+        xarray.Dataset
+            The dataset.
+        """
         return to_xarray(self)
 
     def to_pandas(self):
-        """A ``pandas.DataFrame`` indexed by ``t`` [s], one column ``<group>__<name>`` per
-        signal; units, status, t_end, message in ``DataFrame.attrs``
-        (the naming of :mod:`magbearing.sim.formats`)."""
+        """The result as a ``pandas.DataFrame`` indexed by ``t`` [s], one column
+        ``<group>__<name>`` per signal; units, status, t_end, message in ``DataFrame.attrs``.
+
+        Returns
+        -------
+        pandas.DataFrame
+            The table.
+        """
         return to_pandas(self)
 
     def save_npz(self, path: str | Path) -> Path:
-        """Write every signal with its name and unit to a compressed npz file."""
+        """Write every signal with its name and unit to a compressed npz file.
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            The file.
+
+        Returns
+        -------
+        pathlib.Path
+            The file written.
+        """
         path = Path(path)
         arrays: dict[str, Any] = {"t": self.t}
         names, units = ["t"], ["s"]
@@ -99,7 +137,18 @@ class SimResult:
 
     @classmethod
     def load_npz(cls, path: str | Path) -> "SimResult":
-        """The result written by :meth:`save_npz` (signals, names, units, status)."""
+        """The result written by :meth:`save_npz` (signals, names, units, status).
+
+        Parameters
+        ----------
+        path : str or pathlib.Path
+            An npz file of :meth:`save_npz`.
+
+        Returns
+        -------
+        SimResult
+            The result; its ``info`` is not stored, so it is empty.
+        """
         with np.load(path) as d:
             units = dict(zip((str(v) for v in d["signal_names"]), (str(v) for v in d["signal_units"])))
             meta = json.loads(str(d["meta"])) if "meta" in d else {}

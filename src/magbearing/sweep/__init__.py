@@ -23,10 +23,34 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
               workers: int | None = None, progress: bool = True,
               log=lambda line: print(line, file=sys.stderr)) -> dict[str, Any]:
     """Run (or resume) a sweep into ``out`` and write its results: ``summary.json``,
-    ``sweep.html``, ``series/`` for the kept runs. Returns the summary.
+    ``sweep.html``, ``series/`` for the kept runs.
 
-    Raises ScenarioError (one line) for a bad sweep file, a key path the base scenario
-    lacks, a criterion on a metric the summary lacks, or a folder of another sweep."""
+    Parameters
+    ----------
+    sweep_file : str or pathlib.Path
+        The sweep TOML file (docs/sweeps.md).
+    out : str or pathlib.Path
+        The output folder (resumed when it holds the same sweep).
+    scheduler : str or None
+        A Dask scheduler address (None: a local cluster or threads, chosen by size).
+    workers : int or None
+        Local workers (None: the machine's cores).
+    progress : bool
+        Show a progress bar.
+    log : callable
+        Where the one-line notes go (stderr).
+
+    Returns
+    -------
+    dict
+        The sweep's summary (as written to ``summary.json``).
+
+    Raises
+    ------
+    ScenarioError
+        One line: a bad sweep file, a key path the base scenario lacks, a criterion on a
+        metric the summary lacks, or a folder of another sweep.
+    """
     from magbearing.scenario import load_scenario
     from magbearing.sweep.execute import execute
     from magbearing.sweep.plan import make_plan
@@ -78,8 +102,21 @@ def _finish(plan, out: Path, ex, df, kept, log) -> dict[str, Any]:
 
 
 def scenario_of(folder: str | Path, run: int) -> str:
-    """Run ``run`` of the sweep in ``folder`` as plain scenario TOML text
-    (``magbearing run`` on it reproduces the run)."""
+    """One run of a sweep as plain scenario TOML (``magbearing run`` on it reproduces the
+    run).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        The sweep's output folder.
+    run : int
+        The run's index.
+
+    Returns
+    -------
+    str
+        The scenario TOML text.
+    """
     from magbearing.scenario import dump_scenario
     from magbearing.sweep.execute import plan_from_folder
 

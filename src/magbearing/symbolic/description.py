@@ -147,7 +147,15 @@ def _bound(where: str, value: Any, default: float) -> float:
 
 class Description:
     """A machine: build it with the methods below, then hand it to
-    :func:`magbearing.symbolic.build_plant` or :func:`magbearing.symbolic.build_kit`."""
+    :func:`magbearing.symbolic.build_plant` or :func:`magbearing.symbolic.build_kit`.
+
+    Parameters
+    ----------
+    name : str
+        A C identifier: the prefix of the generated library and the default ``model``.
+    title : str
+        One line naming the machine (default: ``name``).
+    """
 
     def __init__(self, name: str, title: str = "") -> None:
         if not isinstance(name, str) or not _C_NAME.match(name):
@@ -192,8 +200,27 @@ class Description:
 
     def parameter(self, name: str, *, unit: str | None = None, value: float, low: float = None,
                   high: float = None, note: str = "") -> sp.Symbol:
-        """A parameter [unit] with its value and allowed range [low, high] (a scenario's
-        override must lie in it too); ``note``: where the value comes from."""
+        """Declare a parameter with its value and allowed range (a scenario's override must lie
+        in it too).
+
+        Parameters
+        ----------
+        name : str
+            A C identifier.
+        unit : str
+            Its SI unit.
+        value : float
+            Its value.
+        low, high : float or None
+            The allowed range (None: unbounded).
+        note : str
+            Where the value comes from.
+
+        Returns
+        -------
+        sympy.Symbol
+            The parameter's symbol, for the expressions.
+        """
         self._new_name("parameter", name, unit)
         where = self._where("parameter", name)
         v = _finite_number(f"{where}: value", value)
@@ -208,8 +235,23 @@ class Description:
 
     def state(self, name: str, *, unit: str | None = None, initial: float = 0.0,
               doc: str = "") -> sp.Symbol:
-        """A state [unit] with its initial value (the run starts there when the scenario
-        says ``initial.start = "initial"``)."""
+        """Declare a state with its initial value (the run starts there when the scenario says
+        ``initial.start = "initial"``).
+
+        Parameters
+        ----------
+        name, unit : str
+            A C identifier and the state's SI unit.
+        initial : float
+            The initial value.
+        doc : str
+            What it is.
+
+        Returns
+        -------
+        sympy.Symbol
+            The state's symbol.
+        """
         self._new_name("state", name, unit)
         v = _finite_number(f"{self._where('state', name)}: initial", initial)
         sym = sp.Symbol(name, real=True)
@@ -218,7 +260,22 @@ class Description:
 
     def input(self, name: str, *, unit: str | None = None, low: float = None, high: float = None,
               doc: str = "") -> sp.Symbol:
-        """An input [unit] with its saturation range [low, high] (the actuator's)."""
+        """Declare an input with its saturation range (the actuator's).
+
+        Parameters
+        ----------
+        name, unit : str
+            A C identifier and the input's SI unit.
+        low, high : float or None
+            The saturation range (finite for an input a PID loop drives).
+        doc : str
+            What the input is.
+
+        Returns
+        -------
+        sympy.Symbol
+            The input's symbol, for the expressions.
+        """
         self._new_name("input", name, unit)
         where = self._where("input", name)
         lo, hi = _bound(f"{where}: low", low, -math.inf), _bound(f"{where}: high", high, math.inf)
@@ -229,7 +286,15 @@ class Description:
         return sym
 
     def rhs(self, state: sp.Symbol, expr: Any) -> None:
-        """d state / dt = expr (in the state's unit per second)."""
+        """The right-hand side of one state: d state / dt = expr (the state's unit per second).
+
+        Parameters
+        ----------
+        state : sympy.Symbol
+            The symbol :meth:`state` returned.
+        expr : sympy expression
+            Of states, inputs, parameters and t.
+        """
         self._validated = False
         name = getattr(state, "name", None)
         if name is None or self._names.get(name) != "state" or \
@@ -242,7 +307,19 @@ class Description:
 
     def output(self, name: str, expr: Any, *, unit: str | None = None, low: float = None,
                high: float = None, doc: str = "") -> None:
-        """A sensor signal y = expr [unit], with its plausible (ADC) range [low, high]."""
+        """A sensor signal y = expr, with its plausible (ADC) range.
+
+        Parameters
+        ----------
+        name, unit : str
+            A C identifier and the output's SI unit.
+        expr : sympy expression
+            Of states, inputs, parameters and t.
+        low, high : float or None
+            The plausible range (the ADC's full scale).
+        doc : str
+            What the sensor reads.
+        """
         self._new_name("output", name, unit)
         where = self._where("output", name)
         lo, hi = _bound(f"{where}: low", low, -math.inf), _bound(f"{where}: high", high, math.inf)
@@ -252,7 +329,17 @@ class Description:
                                    str(doc)))
 
     def event(self, name: str, expr: Any, *, status: str = "touchdown") -> None:
-        """The run stops with ``status`` when expr (states, parameters, t; no inputs) <= 0."""
+        """The event that stops a run: when expr reaches <= 0.
+
+        Parameters
+        ----------
+        name : str
+            Its name in the run's message.
+        expr : sympy expression
+            Of states, parameters and t (no inputs).
+        status : str
+            The run's status word when it fires (a lower-case word, "touchdown").
+        """
         self._validated = False
         if self.events:
             raise SymbolicError(f"{self.name}: event {name!r}: the description has an event "
@@ -264,10 +351,17 @@ class Description:
 
     def operating_point(self, *, states: dict | None = None, inputs: dict | None = None,
                         guess: dict | None = None) -> None:
-        """The equilibrium the loops hold: a number fixes a state or an input, None (or
-        leaving it out) has it solved for from rhs = 0; ``guess``: starting values of
-        the solved ones (default: a state's initial value, the middle of an input's range
-        or 0)."""
+        """The equilibrium the loops hold.
+
+        Parameters
+        ----------
+        states, inputs : dict or None
+            Symbol -> a number (fixed) or None (solved for from rhs = 0); one left out is
+            solved for.
+        guess : dict or None
+            Symbol -> the starting value of a solved one (default: a state's initial value,
+            the middle of an input's range, or 0).
+        """
         self._validated = False
         op = OperatingPoint()
         for kind, given, target in (("state", states, op.states), ("input", inputs, op.inputs)):
@@ -285,9 +379,23 @@ class Description:
 
     def loop(self, *, output: str, input: str, kp: float, ki: float = 0.0, kd: float = 0.0,
              tf: float = 0.0, setpoint: float | None = None, bias: float | None = None) -> None:
-        """A PID loop of the default controller from ``output`` (its name) to ``input``
-        (its name or symbol); gains in the units of ``magbearing.controllers.pid``
-        (kp [u/y], ki [u/(y s)], kd [u s/y], tf [s])."""
+        """A PID loop of the default controller, gains in the units of
+        ``magbearing.controllers.PIDChannel``.
+
+        Parameters
+        ----------
+        output : str
+            The output's name.
+        input : str or sympy.Symbol
+            The input's name or symbol (one loop per input; a finite range).
+        kp, ki, kd : float
+            Gains [u/y], [u/(y s)], [u s/y].
+        tf : float
+            The derivative filter time constant [s].
+        setpoint, bias : float or None
+            The setpoint and the bias (None: the output and the input at the operating
+            point).
+        """
         self._validated = False
         in_name = getattr(input, "name", input)
         where = f"{self.name}: loop {output!r} -> {in_name!r}"
@@ -312,6 +420,23 @@ class Description:
 
     # ------------------------------------------------------------------ queries
     def quantity(self, name: str) -> Quantity:
+        """A state or an input by name.
+
+        Parameters
+        ----------
+        name : str
+            Its name.
+
+        Returns
+        -------
+        Quantity
+            The declaration.
+
+        Raises
+        ------
+        KeyError
+            No state or input of that name.
+        """
         for q in (*self.states, *self.inputs):
             if q.name == name:
                 return q
@@ -336,22 +461,32 @@ class Description:
 
     @property
     def state_names(self) -> tuple[str, ...]:
+        """The states' names, in order."""
         return tuple(q.name for q in self.states)
 
     @property
     def input_names(self) -> tuple[str, ...]:
+        """The inputs' names, in order."""
         return tuple(q.name for q in self.inputs)
 
     @property
     def output_names(self) -> tuple[str, ...]:
+        """The outputs' names, in order."""
         return tuple(o.name for o in self.outputs)
 
     @property
     def parameter_names(self) -> tuple[str, ...]:
+        """The parameters' names, in order."""
         return tuple(p.name for p in self.parameters)
 
     def symbols(self) -> dict[str, sp.Symbol]:
-        """Every declared symbol by name (parameters, states, inputs and t)."""
+        """Every declared symbol by name.
+
+        Returns
+        -------
+        dict
+            Name -> sympy symbol (parameters, states, inputs and t).
+        """
         out = {p.name: p.symbol for p in self.parameters}
         out.update({q.name: q.symbol for q in (*self.states, *self.inputs)})
         out["t"] = self.time
@@ -381,8 +516,13 @@ class Description:
         return expr
 
     def validate(self) -> "Description":
-        """Check the whole description (one-line :class:`SymbolicError` naming the
-        symbol); return it."""
+        """Check the whole description (one-line :class:`SymbolicError` naming the symbol).
+
+        Returns
+        -------
+        Description
+            The description itself.
+        """
         if self._validated:
             return self
         if not self.states:
@@ -418,7 +558,13 @@ class Description:
         return self
 
     def content_key(self) -> str:
-        """A text that changes whenever anything the generated code depends on changes."""
+        """A text that changes whenever anything the generated code depends on changes.
+
+        Returns
+        -------
+        str
+            The key (its hash names the cached library).
+        """
         self.validate()
         parts = [self.name, "|".join(self.parameter_names), "|".join(self.state_names),
                  "|".join(self.input_names), "|".join(self.output_names)]

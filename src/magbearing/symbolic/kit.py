@@ -201,10 +201,25 @@ def build_kit(description: Description, *, model: str | None = None, title: str 
               summary: Callable | None = None, figures: Callable | None = None,
               report_sections: Callable | None = None,
               check: Callable | None = None) -> Kit:
-    """A complete kit of ``description`` whose scenarios say ``[plant] model = MODEL``
-    (default: the description's name); ``examples``: label -> scenario TOML (default: one
-    short run at the operating point). Register it with an entry point of the group
-    ``magbearing.plants`` named MODEL. Hooks: see the module text."""
+    """A complete kit of a description whose scenarios say ``[plant] model = MODEL``; register
+    it with an entry point of the group ``magbearing.plants`` named MODEL.
+
+    Parameters
+    ----------
+    description : Description
+        The machine.
+    model, title : str or None
+        The kit's ``plant.model`` and title (default: the description's name and title).
+    examples : dict or None
+        Label -> scenario TOML (default: one short run at the operating point).
+    controller, summary, figures, report_sections, check : callable or None
+        The hooks of the module text.
+
+    Returns
+    -------
+    magbearing.kit.Kit
+        The kit.
+    """
     d = description.validate()
     model = model or d.name
     st = scenario_type(fixed_plant_section(model, d))

@@ -53,8 +53,24 @@ def _exec_error(path: Path, exc: BaseException) -> SymbolicError:
 
 
 def load_description(source: str | Path) -> Description:
-    """The ``DESCRIPTION`` of a description file (a path ending in ``.py``) or of an
-    importable module (a dotted name), validated. A file is read again when it changed."""
+    """The ``DESCRIPTION`` of a description file or of an importable module, validated (a file
+    is read again when it changed).
+
+    Parameters
+    ----------
+    source : str or pathlib.Path
+        A path ending in ``.py``, or a dotted module name.
+
+    Returns
+    -------
+    Description
+        The validated description.
+
+    Raises
+    ------
+    SymbolicError
+        One line: the file or module is missing, fails, or holds no valid ``DESCRIPTION``.
+    """
     text = str(source)
     if isinstance(source, Path) or _looks_like_path(text) or Path(text).is_file():
         path = Path(text).expanduser().resolve()
@@ -288,9 +304,15 @@ def _newton(d, eqs, J, qsyms, start: np.ndarray) -> np.ndarray:
 # ----------------------------------------------------------------------------- plant
 @dataclass(frozen=True, eq=False)
 class SymbolicPlant(PlantModel):
-    """A plant from a description (a ``magbearing.sim.plant.PlantModel``, so a
-    ``magbearing.kit.Plant``); ``params`` is the parameter vector in the order of
-    ``description.parameters``."""
+    """A plant from a description (a ``magbearing.kit.PlantModel``, so a
+    ``magbearing.kit.Plant``) with its Jacobians and operating point; ``params`` is the
+    parameter vector in the order of ``description.parameters``.
+
+    Attributes
+    ----------
+    description : Description
+        The machine it was generated from.
+    """
 
     description: Description | None = None
     _artifacts: _Artifacts | None = field(default=None, repr=False)
@@ -301,10 +323,30 @@ class SymbolicPlant(PlantModel):
 
     # -- compiled twin
     def c_library(self):
-        """(ffi, lib) of the generated C (built on first use, cached by content hash)."""
+        """The generated C, built on first use and cached by content hash.
+
+        Returns
+        -------
+        tuple
+            (ffi, lib) of the library.
+        """
         return self._artifacts.library()
 
     def c_parameters(self, kit_ffi, p=None):
+        """The parameter vector as the generated C reads it.
+
+        Parameters
+        ----------
+        kit_ffi : cffi.FFI
+            The library's ffi.
+        p : array_like or None
+            A parameter vector (None: this plant's).
+
+        Returns
+        -------
+        cdata
+            ``double[]``.
+        """
         return kit_ffi.new("double[]", [float(v) for v in (self.params if p is None else p)]
                            or [0.0])
 
@@ -319,7 +361,18 @@ class SymbolicPlant(PlantModel):
         return desc, (cp, kit_ffi, kit_lib)
 
     def c_jacobians(self, t: float, x, u) -> tuple[np.ndarray, ...]:
-        """(A, B, C, D) computed by the generated C (for the tests of the twins)."""
+        """:meth:`jacobians` computed by the generated C (for the tests of the twins).
+
+        Parameters
+        ----------
+        t, x, u
+            As for :meth:`jacobians`.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            A, B, C, D from the C.
+        """
         kffi, klib = self.c_library()
         cp = self.c_parameters(kffi)
         bufs = [kffi.new("double[]", max(1, r * c)) for r, c in
@@ -332,20 +385,49 @@ class SymbolicPlant(PlantModel):
 
     # -- analysis
     def jacobians(self, t: float, x, u) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(A, B, C, D) = d(rhs, output)/d(x, u) at (t, x, u), from the symbolic Jacobians."""
+        """(A, B, C, D) = d(rhs, output)/d(x, u), from the symbolic Jacobians.
+
+        Parameters
+        ----------
+        t : float
+            The time [s].
+        x, u : array_like
+            The state and the input.
+
+        Returns
+        -------
+        tuple of numpy.ndarray
+            A, B, C, D.
+        """
         return self._artifacts.python["jacobians"](float(t), np.asarray(x, float),
                                                    np.asarray(u, float), self.params)
 
     def operating_point(self) -> tuple[np.ndarray, np.ndarray]:
-        """(x0, u0) of the description's operating point with this plant's parameters."""
+        """The description's operating point with this plant's parameters (solved once).
+
+        Returns
+        -------
+        x0, u0 : numpy.ndarray
+            The state and the input there (copies).
+        """
         if not self._op:
             self._op.append(solve_operating_point(self.description, self.params))
         x0, u0 = self._op[0]
         return x0.copy(), u0.copy()
 
     def linearize(self, x0=None, u0=None):
-        """The linearization at (x0, u0) (default: the operating point) as a named
-        python-control ``StateSpace``."""
+        """The linearization as a named python-control ``StateSpace``.
+
+        Parameters
+        ----------
+        x0, u0 : array_like or None
+            Where (None: the operating point).
+
+        Returns
+        -------
+        control.StateSpace
+            Named states, inputs and outputs.
+        """
         import control
 
         if x0 is None or u0 is None:
@@ -357,21 +439,42 @@ class SymbolicPlant(PlantModel):
                           inputs=list(self.input_names), outputs=list(self.output_names))
 
     def parameter_values(self) -> dict[str, float]:
+        """The parameters by name.
+
+        Returns
+        -------
+        dict
+            Name -> value in its unit.
+        """
         return {p.name: float(v) for p, v in zip(self.description.parameters, self.params)}
 
     @property
     def python_source(self) -> str:
+        """The generated Python of rhs, output, event and Jacobians."""
         return self._artifacts.python["source"]
 
     @property
     def c_source(self) -> str:
+        """The generated C99 of the same functions."""
         return self._artifacts.c_text
 
 
 def build_plant(description: Description, overrides: dict[str, float] | None = None
                 ) -> SymbolicPlant:
-    """The plant of ``description`` with parameter ``overrides`` (name -> value in the
-    parameter's unit, checked against its [low, high])."""
+    """The plant of a description.
+
+    Parameters
+    ----------
+    description : Description
+        The machine (validated here).
+    overrides : dict or None
+        Parameter name -> value in the parameter's unit, checked against its [low, high].
+
+    Returns
+    -------
+    SymbolicPlant
+        The plant with its generated Python and C.
+    """
     d = description.validate()
     pvals = parameter_vector(d, overrides)
     art = generated_artifacts(d)

@@ -7,9 +7,23 @@ from scipy.linalg import expm
 
 
 def zoh(A, B, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """(Phi, Gamma) of x_{k+1} = Phi x_k + Gamma u_k for u held over [t_k, t_k + ts).
+    """Exact zero-order-hold discretization of x' = A x + B u.
 
     Computed as the matrix exponential of the block matrix [[A, B], [0, 0]] * ts.
+
+    Parameters
+    ----------
+    A : array_like, (n, n)
+        The system matrix [1/s].
+    B : array_like, (n, m)
+        The input matrix (a vector for one input; m = 0 allowed).
+    ts : float
+        The sample time [s] over which u is held.
+
+    Returns
+    -------
+    Phi, Gamma : numpy.ndarray
+        x_{k+1} = Phi x_k + Gamma u_k for u held over [t_k, t_k + ts).
     """
     A = np.atleast_2d(np.asarray(A, float))
     B = np.asarray(B, float)

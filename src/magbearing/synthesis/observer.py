@@ -31,7 +31,17 @@ from magbearing.synthesis.place import DesignError, place
 
 @dataclass(frozen=True)
 class ObserverControllerMatrices:
-    """State-space matrices of the combined state-feedback and reduced-observer controller."""
+    """State-space matrices of the combined state-feedback and reduced-observer controller.
+
+    Attributes
+    ----------
+    Ac, Bc, Cc, Dc : numpy.ndarray
+        xi_{k+1} = Ac xi_k + Bc y_k, out_k = Cc xi_k + Dc y_k.
+    G : numpy.ndarray
+        The observer gain (unmeasured x (measured + memory)).
+    observer_achieved : numpy.ndarray of complex
+        eig(Phi_uu - G Phi_Mu), the observer's poles as achieved.
+    """
 
     Ac: np.ndarray
     Bc: np.ndarray
@@ -43,10 +53,29 @@ class ObserverControllerMatrices:
 
 def observer_gain(Phi, measured, memory, unmeasured, poles_z, *, innovation=None,
                   what="observer_poles"):
-    """G placing eig(Phi_uu - G Phi_Mu) at ``poles_z``; returns (G, achieved).
+    """The gain G placing eig(Phi_uu - G Phi_Mu) at ``poles_z``.
 
-    ``innovation`` limits the measured states whose innovation corrects the estimate (the
-    other columns of G are zero); default: all measured states.
+    Parameters
+    ----------
+    Phi : numpy.ndarray, (n, n)
+        The discrete system matrix.
+    measured, memory, unmeasured : sequence of int
+        The partition of the state: measured states, the one-sample memory (at most one)
+        and the states to estimate.
+    poles_z : array_like of complex
+        The observer poles in the z-plane.
+    innovation : sequence of int or None
+        The measured states whose innovation corrects the estimate (the other columns of G
+        are zero); None: all measured states.
+    what : str
+        The key path the one-line errors name.
+
+    Returns
+    -------
+    G : numpy.ndarray
+        |unmeasured| x (|measured| + |memory|).
+    achieved : numpy.ndarray of complex
+        The observer's poles as achieved.
     """
     M = list(measured) + list(memory)
     rows = list(innovation) if innovation is not None else list(measured)
@@ -59,14 +88,33 @@ def observer_gain(Phi, measured, memory, unmeasured, poles_z, *, innovation=None
 
 def observer_controller(Phi, Gamma, K, G, measured, memory, unmeasured, estimate_out,
                         nu_output_offset=None):
-    """Assemble the controller matrices; K follows nu = K z (closed loop Phi + Gamma K).
+    """The controller matrices of state feedback nu = K z on the reduced observer's estimate.
 
-    ``nu_output_offset`` (a row over z) is subtracted from the nu output only (not from the
-    input the prediction uses): the output is K z^ - offset z^.
+    The closed loop is Phi + Gamma K; the estimate is z^ = xi + L (y - xi_m).
 
-    ``G`` is |unmeasured| x (|measured| + |memory|) (the memory columns are not used: the
-    memory is known exactly). ``estimate_out`` lists the indices (into z) of the states
-    whose estimate is output after nu.
+    Parameters
+    ----------
+    Phi : numpy.ndarray, (n, n)
+        The discrete system matrix.
+    Gamma : numpy.ndarray, (n,)
+        The input column.
+    K : numpy.ndarray, (n,)
+        The state-feedback row.
+    G : numpy.ndarray
+        The observer gain of :func:`observer_gain` (its memory columns are not used: the
+        memory is known exactly).
+    measured, memory, unmeasured : sequence of int
+        The partition of the state.
+    estimate_out : sequence of int
+        The indices (into z) of the states whose estimate is output after nu.
+    nu_output_offset : array_like or None
+        A row over z subtracted from the nu output only (not from the input the
+        prediction uses): the output is K z^ - offset z^.
+
+    Returns
+    -------
+    ObserverControllerMatrices
+        Ac, Bc, Cc, Dc, G and the achieved observer poles.
     """
     Phi = np.asarray(Phi, float)
     n = Phi.shape[0]

@@ -30,7 +30,16 @@ from magbearing.synthesis.place import DesignError
 
 @dataclass(frozen=True)
 class PIDGains:
-    """One loop, parallel form; units are those of the loop (e.g. N/m, N/(m s), N s/m)."""
+    """One loop's PID gains, parallel form; units are those of the loop (for a force per
+    metre: N/m, N/(m s), N s/m).
+
+    Attributes
+    ----------
+    kp, ki, kd : float
+        Proportional, integral and derivative gains.
+    tf : float
+        The derivative filter time constant [s].
+    """
 
     kp: float
     ki: float
@@ -38,15 +47,50 @@ class PIDGains:
     tf: float = 0.0         # s, derivative filter time constant
 
     def as_dict(self) -> dict:
+        """The gains for a summary.
+
+        Returns
+        -------
+        dict
+            ``kp``, ``ki``, ``kd``, ``tf_s``.
+        """
         return {"kp": self.kp, "ki": self.ki, "kd": self.kd, "tf_s": self.tf}
 
     def scaled(self, g: float) -> PIDGains:
+        """The gains multiplied by ``g`` (the filter unchanged).
+
+        Parameters
+        ----------
+        g : float
+            The factor.
+
+        Returns
+        -------
+        PIDGains
+            kp g, ki g, kd g, tf.
+        """
         return PIDGains(self.kp * g, self.ki * g, self.kd * g, self.tf)
 
 
 @dataclass(frozen=True)
 class LoopMargins:
-    """Margins of a discrete loop L(e^{j w Ts}) broken at the controller output."""
+    """Margins of a discrete loop L(e^{j w Ts}) broken at the controller output.
+
+    Attributes
+    ----------
+    phase_margin_deg : float
+        The smallest over the gain crossovers [deg] (nan: no crossover).
+    crossover_rad_s : float
+        Where it is [rad/s].
+    gain_margin_db, gain_margin_rad_s : float
+        The gain increase to instability [dB] (inf: none) and where [rad/s].
+    gain_margin_lower_db, gain_margin_lower_rad_s : float
+        The gain decrease to instability [dB] (negative; -inf: none) and where [rad/s].
+    stable : bool
+        Whether the closed loop is stable (from its poles).
+    max_pole_modulus : float
+        The largest |z| of the closed-loop poles.
+    """
 
     phase_margin_deg: float          # smallest over the gain crossovers (nan: no crossover)
     crossover_rad_s: float
@@ -59,7 +103,20 @@ class LoopMargins:
 
 
 def series_to_parallel(k: float, ti: float, td: float, tf: float) -> PIDGains:
-    """K (1 + 1/(T_i s))(1 + T_d s)/(1 + T_f s) as K_P + K_I/s + K_D s/(T_f s + 1)."""
+    """K (1 + 1/(T_i s)) (1 + T_d s) / (1 + T_f s) as K_P + K_I/s + K_D s/(T_f s + 1).
+
+    Parameters
+    ----------
+    k : float
+        The series gain K.
+    ti, td, tf : float
+        The integral, derivative and filter time constants [s].
+
+    Returns
+    -------
+    PIDGains
+        The parallel gains (exact).
+    """
     ki = k / ti
     kp = k * (ti + td - tf) / ti
     kd = k * td - kp * tf
@@ -67,7 +124,20 @@ def series_to_parallel(k: float, ti: float, td: float, tf: float) -> PIDGains:
 
 
 def pid_tf_coeffs(g: PIDGains, ts: float) -> tuple[np.ndarray, np.ndarray]:
-    """Numerator and denominator of C(z) in descending powers of z."""
+    """The PID's C(z) of the module text as polynomials.
+
+    Parameters
+    ----------
+    g : PIDGains
+        The gains.
+    ts : float
+        The sample time [s].
+
+    Returns
+    -------
+    num, den : numpy.ndarray
+        Numerator and denominator in descending powers of z.
+    """
     c = g.tf + ts
     den = np.polymul([1.0, -1.0], [c, -g.tf])
     num = (g.kp * den
@@ -77,13 +147,40 @@ def pid_tf_coeffs(g: PIDGains, ts: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def pid_response(g: PIDGains, ts: float, w) -> np.ndarray:
-    """C(e^{j w Ts}) evaluated from the formula (not from the polynomials)."""
+    """C(e^{j w Ts}) evaluated from the formula (not from the polynomials of
+    :func:`pid_tf_coeffs`).
+
+    Parameters
+    ----------
+    g, ts
+        The gains and the sample time [s], as for :func:`pid_tf_coeffs`.
+    w : array_like
+        Angular frequencies [rad/s].
+
+    Returns
+    -------
+    numpy.ndarray of complex
+        The frequency response.
+    """
     z = np.exp(1j * np.asarray(w, float) * ts)
     return g.kp + g.ki * ts * z / (z - 1.0) + g.kd * (z - 1.0) / ((g.tf + ts) * z - g.tf)
 
 
 @dataclass(frozen=True)
 class PIDTuning:
+    """The result of :func:`tune_pid`.
+
+    Attributes
+    ----------
+    gains : PIDGains
+        The tuned gains.
+    crossover_rad_s : float
+        The crossover they were scaled to [rad/s].
+    lead_ratio : float
+        The chosen alpha (T_d = alpha / w_c).
+    margins : LoopMargins
+        The margins of the discrete loop with them.
+    """
     gains: PIDGains
     crossover_rad_s: float
     lead_ratio: float
@@ -96,9 +193,44 @@ def tune_pid(plant_response: Callable[[np.ndarray], np.ndarray],
              integral_ratio: float = 10.0, filter_ratio: float = 10.0,
              lead_ratios=(1.5, 2.0, 2.5, 3.0, 4.0, 5.0, 6.0, 8.0), n_grid: int = 48,
              field: str = "controller.tuning") -> PIDTuning:
-    """Best PID of the shape above for a discrete plant (see the module text).
+    """The best PID of the shape of the module text for a discrete plant.
 
-    Raises DesignError naming ``field`` when no candidate reaches ``phase_margin_deg``.
+    Parameters
+    ----------
+    plant_response : callable
+        ``plant_response(w) -> P(e^{j w Ts})`` at angular frequencies w [rad/s].
+    evaluate : callable
+        ``evaluate(gains) -> LoopMargins`` of the discrete loop with those gains.
+    ts : float
+        The sample time [s].
+    name : str
+        The loop's name in the errors.
+    phase_margin_deg, gain_margin_db : float
+        The margins every candidate must reach [deg], [dB] (up and down).
+    crossover_rad_s : float or None
+        A given crossover [rad/s] (only the lead ratio is searched); None: a logarithmic
+        grid from 0.005 to 0.5 of the Nyquist frequency.
+    integral_ratio : float
+        beta of T_i = beta / w_c.
+    filter_ratio : float
+        N of T_f = 1 / (N w_c).
+    lead_ratios : sequence of float
+        The alphas of T_d = alpha / w_c tried.
+    n_grid : int
+        Crossovers of the grid.
+    field : str
+        The key path the errors name.
+
+    Returns
+    -------
+    PIDTuning
+        The candidate with the fastest slowest closed-loop pole among those with the
+        margins.
+
+    Raises
+    ------
+    DesignError
+        Naming ``field`` when no candidate reaches ``phase_margin_deg``.
     """
     w_nyq = math.pi / ts
     if crossover_rad_s is not None:

@@ -18,7 +18,17 @@ one to 1e-4: below this a miss is rounding, above it the controller has other po
 
 @dataclass(frozen=True)
 class Placement:
-    """Gain ``K`` with ``eig(A - B K)`` at ``wanted``; ``achieved`` as computed."""
+    """The gain of a pole placement with the poles it achieved.
+
+    Attributes
+    ----------
+    K : numpy.ndarray
+        The gain, eig(A - B K) at ``wanted``.
+    wanted, achieved : numpy.ndarray of complex
+        The poles asked for and those of A - B K as computed.
+    max_relative_error : float
+        :func:`pole_match_error` of the two.
+    """
 
     K: np.ndarray
     wanted: np.ndarray
@@ -65,14 +75,38 @@ def _ackermann(A: np.ndarray, b: np.ndarray, poles: np.ndarray) -> np.ndarray:
 
 def place(A, B, poles, *, what: str = "poles", tolerance: float | None = PLACEMENT_TOLERANCE,
           z_plane: bool = False) -> Placement:
-    """Return K with eig(A - B K) = poles (complex poles in conjugate pairs).
+    """The gain K with eig(A - B K) = poles (complex poles in conjugate pairs).
 
     Uses scipy's robust placement; a single-input system with repeated poles falls back to
-    Ackermann's formula. Raises DesignError when an achieved pole is farther than
-    ``tolerance`` (relative) from the wanted one; ``tolerance=None`` returns the placement
-    as achieved, for callers that judge it themselves (``max_relative_error``).
-    ``z_plane``: the poles are those of a discrete system; the error is taken relative to
-    max(|z|, 0.1), so poles at the origin compare absolutely.
+    Ackermann's formula.
+
+    Parameters
+    ----------
+    A : array_like, (n, n)
+        The system matrix.
+    B : array_like, (n, m)
+        The input matrix.
+    poles : array_like of complex
+        n poles, complex ones in conjugate pairs.
+    what : str
+        The key path the one-line errors name.
+    tolerance : float or None
+        Largest relative miss accepted (DesignError beyond); None: return the placement as
+        achieved, for callers that judge ``max_relative_error`` themselves.
+    z_plane : bool
+        The poles are those of a discrete system: the miss is taken relative to
+        max(|z|, 0.1), so poles at the origin compare absolutely.
+
+    Returns
+    -------
+    Placement
+        The gain, the wanted and the achieved poles.
+
+    Raises
+    ------
+    DesignError
+        A wrong number of poles, poles not in conjugate pairs, a placement that fails or
+        misses by more than ``tolerance``.
     """
     A = np.atleast_2d(np.asarray(A, float))
     B = np.asarray(B, float).reshape(A.shape[0], -1)

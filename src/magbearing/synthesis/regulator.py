@@ -26,6 +26,15 @@ from magbearing.synthesis.place import DesignError
 
 @dataclass(frozen=True)
 class RegulatorSolution:
+    """A solution of the regulator (Francis) equations.
+
+    Attributes
+    ----------
+    Pi, Gamma : numpy.ndarray
+        Pi S = A Pi + B Gamma + P and 0 = C Pi + Q.
+    relative_residual : float
+        The backward error of the equilibrated system (:func:`backward_error`).
+    """
     Pi: np.ndarray
     Gamma: np.ndarray
     relative_residual: float
@@ -37,7 +46,20 @@ def equilibrate(M: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray
 
     The regulator equations mix quantities of very different size (positions in m next to
     a delayed input of 1e7 m/s^2 per unit): without this, their matrix looks singular to a
-    test on its singular values although the equations are well posed."""
+    test on its singular values although the equations are well posed.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        The matrix.
+    sweeps : int
+        Most iterations.
+
+    Returns
+    -------
+    r, c : numpy.ndarray
+        Row and column factors: ``M * r[:, None] * c[None, :]`` is equilibrated.
+    """
     A = np.abs(np.asarray(M, float))
     r, c = np.ones(A.shape[0]), np.ones(A.shape[1])
     for _ in range(sweeps):
@@ -52,17 +74,44 @@ def equilibrate(M: np.ndarray, sweeps: int = 20) -> tuple[np.ndarray, np.ndarray
 
 
 def backward_error(M: np.ndarray, x: np.ndarray, b: np.ndarray) -> float:
-    """Normwise relative backward error of ``x`` for M x = b:
-    ||M x - b|| / (||M|| ||x|| + ||b||) (2-norms; the smallest relative change of M and b
-    that makes ``x`` exact). Taken on the equilibrated system, it judges each residual
-    against terms of its own size, whatever the units of the states."""
+    """The normwise relative backward error of ``x`` for M x = b.
+
+    ||M x - b|| / (||M|| ||x|| + ||b||) (2-norms): the smallest relative change of M and b
+    that makes ``x`` exact. Taken on the equilibrated system, it judges each residual
+    against terms of its own size, whatever the units of the states.
+
+    Parameters
+    ----------
+    M : numpy.ndarray
+        The matrix.
+    x, b : numpy.ndarray
+        The solution and the right-hand side.
+
+    Returns
+    -------
+    float
+        The backward error.
+    """
     res = np.linalg.norm(M @ x - b)
     size = np.linalg.norm(M, 2) * np.linalg.norm(x) + np.linalg.norm(b)
     return float(res / size) if size > 0 else float(res)
 
 
 def tau_of(A: np.ndarray, S: np.ndarray) -> float:
-    """Time scale 1 / max(|eig S|, ||A||) of the first block of equations."""
+    """The time scale of the first block of the regulator equations.
+
+    Parameters
+    ----------
+    A : numpy.ndarray
+        The plant's system matrix.
+    S : numpy.ndarray
+        The exosystem.
+
+    Returns
+    -------
+    float
+        1 / max(|eig S|, ||A||) [s] (1 when that is not a positive finite number).
+    """
     tau = 1.0 / max(np.abs(np.linalg.eigvals(S)).max(), np.linalg.norm(A, 2), 1e-300)
     return tau if np.isfinite(tau) and tau > 0 else 1.0
 
@@ -81,10 +130,31 @@ def solve_regulator_equations(A, B, C, P, Q, S, *, rtol: float = 1e-10) -> Regul
 
     The vectorized system is equilibrated (:func:`equilibrate`) before it is solved, and a
     solution is accepted when the backward error of the equilibrated system
-    (:func:`backward_error`, the ``relative_residual`` returned) is below ``rtol``; the
-    equilibration takes out the units of the states, so a well-posed problem is not
-    refused for its scaling (before it was, with a residual relative to the largest term
-    of all the equations: a delayed input of 1e7 per unit beside positions in m)."""
+    (:func:`backward_error`) is below ``rtol``: the equilibration takes out the units of
+    the states, so a well-posed problem is not refused for its scaling.
+
+    Parameters
+    ----------
+    A, B, C : array_like
+        The plant x' = A x + B u (or its discrete form), the regulated output e = C x + Q w.
+    P, Q : array_like
+        How the exosystem state w enters the plant and the regulated output.
+    S : array_like
+        The exosystem w' = S w.
+    rtol : float
+        Largest backward error accepted.
+
+    Returns
+    -------
+    RegulatorSolution
+        Pi, Gamma and the backward error.
+
+    Raises
+    ------
+    DesignError
+        Inconsistent sizes, a non-finite model, or no solution (an exosystem frequency at
+        a transmission zero of the plant).
+    """
     A, B, C, P, Q, S = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, P, Q, S))
     n, m, p, s = A.shape[0], B.shape[1], C.shape[0], S.shape[0]
     if B.shape[0] != n or C.shape[1] != n or P.shape != (n, s) or Q.shape != (p, s):
@@ -118,9 +188,26 @@ def solve_regulator_equations(A, B, C, P, Q, S, *, rtol: float = 1e-10) -> Regul
 
 
 def harmonic_exosystem(omega: float, harmonics, *, constant: bool = True) -> np.ndarray:
-    """S(omega): one 2x2 block k omega [[0, -1], [1, 0]] per harmonic k, then a zero (the
-    constant mode) when ``constant``. State order per block: (w_c, w_s) with
-    w_c' = -k omega w_s, w_s' = k omega w_c, as in the paper's (15)."""
+    """The exosystem S(omega) of harmonics of a speed.
+
+    One 2x2 block k omega [[0, -1], [1, 0]] per harmonic k, then a zero (the constant
+    mode) when ``constant``. State order per block: (w_c, w_s) with w_c' = -k omega w_s,
+    w_s' = k omega w_c, as in the slice-motor paper's (15).
+
+    Parameters
+    ----------
+    omega : float
+        The speed [rad/s].
+    harmonics : iterable of int
+        The harmonics k.
+    constant : bool
+        Whether to add the constant mode.
+
+    Returns
+    -------
+    numpy.ndarray
+        S, (2 len(harmonics) + constant) square.
+    """
     ks = list(harmonics)
     s = 2 * len(ks) + (1 if constant else 0)
     S = np.zeros((s, s))
@@ -131,6 +218,25 @@ def harmonic_exosystem(omega: float, harmonics, *, constant: bool = True) -> np.
 
 
 def check_harmonics(harmonics, *, where: str = "controller.harmonics") -> tuple[int, ...]:
+    """The harmonics of an internal model, checked.
+
+    Parameters
+    ----------
+    harmonics : iterable of int
+        1 to 8 distinct integers 1..32.
+    where : str
+        The key path the error names.
+
+    Returns
+    -------
+    tuple of int
+        The harmonics.
+
+    Raises
+    ------
+    DesignError
+        One line naming ``where`` for too many, repeated or out-of-range harmonics.
+    """
     ks = tuple(int(k) for k in harmonics)
     if not 1 <= len(ks) <= 8:
         raise DesignError(f"{where}: {list(ks)}; allowed: 1 to 8 harmonics")

@@ -20,14 +20,48 @@ from magbearing.sim.integrators import rk4
 
 def held_input_step(rhs: Callable, params, x: np.ndarray, u: np.ndarray, *, t0: float, ts: float,
                     substeps: int) -> np.ndarray:
-    """x(t0 + ts) from x(t0) under the input u held over the sample."""
+    """The state one sample later under the input held over the sample (classical RK4).
+
+    Parameters
+    ----------
+    rhs : callable
+        ``rhs(t, x, u, params) -> dx/dt``.
+    params : object
+        The plant's parameters.
+    x, u : numpy.ndarray
+        The state at t0 and the held input.
+    t0, ts : float
+        The sample instant and the sample time [s].
+    substeps : int
+        RK4 steps over the sample.
+
+    Returns
+    -------
+    numpy.ndarray
+        x(t0 + ts).
+    """
     return rk4.integrate(lambda t, xx: np.asarray(rhs(t, xx, u, params), float), t0, x,
                          t0 + ts, substeps)
 
 
 def central_jacobian(fn: Callable[[np.ndarray], np.ndarray], n: int, *,
                      scale: float) -> np.ndarray:
-    """d fn / d z at z = 0 by central differences of step ``scale``."""
+    """d fn / d z at z = 0 by central differences.
+
+    Parameters
+    ----------
+    fn : callable
+        ``fn(z) -> vector``.
+    n : int
+        The length of z.
+    scale : float
+        The difference step.
+
+    Returns
+    -------
+    numpy.ndarray
+        The Jacobian (len(fn(z)), n).
+    """
     J = None
     for j in range(n):
         e = np.zeros(n)
