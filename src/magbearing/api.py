@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -122,30 +123,11 @@ class Result:
         """``completed``, ``touchdown``, ``diverged`` (or a kit's word, e.g. ``unstable``)."""
         return str(self.summary.get("status", self.result.status))
 
-    @property
-    def t(self):
-        """The sample instants t_k [s] (``result.t``)."""
-        return self.result.t
-
-    @property
-    def states(self):
-        """The plant states at the samples (``result.states``)."""
-        return self.result.states
-
-    @property
-    def measured(self):
-        """What the controller read (``result.measured``)."""
-        return self.result.measured
-
-    @property
-    def commands(self):
-        """The controller's commands (``result.commands``)."""
-        return self.result.commands
-
-    @property
-    def applied(self):
-        """The inputs applied to the plant (``result.applied``)."""
-        return self.result.applied
+    t = property(attrgetter("result.t"), doc="The sample instants t_k [s].")
+    states = property(attrgetter("result.states"), doc="The plant states at the samples.")
+    measured = property(attrgetter("result.measured"), doc="What the controller read.")
+    commands = property(attrgetter("result.commands"), doc="The controller's commands.")
+    applied = property(attrgetter("result.applied"), doc="The inputs applied to the plant.")
 
 
 def _scenario(scenario):

@@ -45,38 +45,45 @@ _FUNCTION_TYPES = (sp.Piecewise, sp.Max, sp.Min, sp.Abs, sp.sin, sp.cos, sp.tan,
                    sp.floor, sp.ceiling, sp.sign)
 
 
+def _names(declared) -> tuple[str, ...]:
+    return tuple(q.name for q in declared)
+
+
 class SymbolicError(ValueError):
     """A machine description is wrong; the message is one line naming the symbol."""
 
 
 @dataclass(frozen=True)
-class Parameter:
+class Declared:
+    """A declared symbol with its unit (a parameter, a state or an input)."""
+
     symbol: sp.Symbol
     unit: str
+
+    @property
+    def name(self) -> str:
+        """The symbol's name."""
+        return self.symbol.name
+
+
+@dataclass(frozen=True)
+class Parameter(Declared):
+    """A parameter: its value and the range [low, high] an override must lie in."""
+
     value: float
     low: float
     high: float
     note: str = ""
 
-    @property
-    def name(self) -> str:
-        return self.symbol.name
-
 
 @dataclass(frozen=True)
-class Quantity:
+class Quantity(Declared):
     """A state (``initial``) or an input (``low``, ``high``: its saturation range)."""
 
-    symbol: sp.Symbol
-    unit: str
     initial: float = 0.0
     low: float = -math.inf
     high: float = math.inf
     doc: str = ""
-
-    @property
-    def name(self) -> str:
-        return self.symbol.name
 
 
 @dataclass(frozen=True)
@@ -179,6 +186,17 @@ class Description:
     def _where(self, kind: str, name: str) -> str:
         return f"{self.name}: {kind} {name!r}"
 
+    def _new_range(self, kind: str, name: Any, unit: Any, low: Any, high: Any, *,
+                   strict: bool = True) -> tuple[str, float, float]:
+        """A new name of ``kind`` and its range [low, high], checked (empty: a one-line
+        error; ``strict``: low < high, else low <= high); (where, low, high)."""
+        self._new_name(kind, name, unit)
+        where = self._where(kind, name)
+        lo, hi = _bound(f"{where}: low", low, -math.inf), _bound(f"{where}: high", high, math.inf)
+        if not (lo < hi if strict else lo <= hi):
+            raise SymbolicError(f"{where}: the range [{lo:g}, {hi:g}] {unit} is empty")
+        return where, lo, hi
+
     def _new_name(self, kind: str, name: Any, unit: Any) -> None:
         self._validated = False
         if not isinstance(name, str) or not _C_NAME.match(name):
@@ -221,12 +239,8 @@ class Description:
         sympy.Symbol
             The parameter's symbol, for the expressions.
         """
-        self._new_name("parameter", name, unit)
-        where = self._where("parameter", name)
+        where, lo, hi = self._new_range("parameter", name, unit, low, high, strict=False)
         v = _finite_number(f"{where}: value", value)
-        lo, hi = _bound(f"{where}: low", low, -math.inf), _bound(f"{where}: high", high, math.inf)
-        if not lo <= hi:
-            raise SymbolicError(f"{where}: the range [{lo:g}, {hi:g}] {unit} is empty")
         if not lo <= v <= hi:
             raise SymbolicError(f"{where} = {v:g} is outside [{lo:g}, {hi:g}] {unit}")
         sym = sp.Symbol(name, real=True)
@@ -276,11 +290,7 @@ class Description:
         sympy.Symbol
             The input's symbol, for the expressions.
         """
-        self._new_name("input", name, unit)
-        where = self._where("input", name)
-        lo, hi = _bound(f"{where}: low", low, -math.inf), _bound(f"{where}: high", high, math.inf)
-        if not lo < hi:
-            raise SymbolicError(f"{where}: the range [{lo:g}, {hi:g}] {unit} is empty")
+        _, lo, hi = self._new_range("input", name, unit, low, high)
         sym = sp.Symbol(name, real=True)
         self.inputs.append(Quantity(sym, unit, low=lo, high=hi, doc=str(doc)))
         return sym
@@ -320,11 +330,7 @@ class Description:
         doc : str
             What the sensor reads.
         """
-        self._new_name("output", name, unit)
-        where = self._where("output", name)
-        lo, hi = _bound(f"{where}: low", low, -math.inf), _bound(f"{where}: high", high, math.inf)
-        if not lo < hi:
-            raise SymbolicError(f"{where}: the range [{lo:g}, {hi:g}] {unit} is empty")
+        _, lo, hi = self._new_range("output", name, unit, low, high)
         self.outputs.append(Output(name, self._sympify(f"output {name!r}", expr), unit, lo, hi,
                                    str(doc)))
 
@@ -459,25 +465,12 @@ class Description:
             raise SymbolicError(f"{self.name}: {where}: {e!r} is not an expression")
         return e
 
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        """The states' names, in order."""
-        return tuple(q.name for q in self.states)
-
-    @property
-    def input_names(self) -> tuple[str, ...]:
-        """The inputs' names, in order."""
-        return tuple(q.name for q in self.inputs)
-
-    @property
-    def output_names(self) -> tuple[str, ...]:
-        """The outputs' names, in order."""
-        return tuple(o.name for o in self.outputs)
-
-    @property
-    def parameter_names(self) -> tuple[str, ...]:
-        """The parameters' names, in order."""
-        return tuple(p.name for p in self.parameters)
+    state_names = property(lambda self: _names(self.states), doc="The states' names, in order.")
+    input_names = property(lambda self: _names(self.inputs), doc="The inputs' names, in order.")
+    output_names = property(lambda self: _names(self.outputs),
+                            doc="The outputs' names, in order.")
+    parameter_names = property(lambda self: _names(self.parameters),
+                               doc="The parameters' names, in order.")
 
     def symbols(self) -> dict[str, sp.Symbol]:
         """Every declared symbol by name.
