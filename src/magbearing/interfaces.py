@@ -336,7 +336,7 @@ class PlantKit(Protocol):
 
         Returns
         -------
-        case
+        LoopCase
             The case (see the class text); a ``DesignError`` (one line) for a bad design.
         """
 

@@ -49,7 +49,7 @@ def check_request(name: str, precision: str) -> None:
     Parameters
     ----------
     name : str
-        The C symbol prefix: a lower-case letter, then up to 30 of [a-z0-9_].
+        The C symbol prefix: a lower-case letter, then up to 30 of ``[a-z0-9_]``.
     precision : str
         "double" or "float".
 

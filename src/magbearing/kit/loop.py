@@ -96,7 +96,7 @@ def run_simulations(sims: Mapping[str, Any], engine: str,
 
     Parameters
     ----------
-    sims : mapping of str to case
+    sims : mapping of str to LoopCase
         Name -> case; ``""`` the main run, the others its companions. Each is simulated
         with its own plant, controller, timing, setup and initial state.
     engine : {"compiled", "python"}
