@@ -14,9 +14,7 @@ heavy modules (python-control, matplotlib, the kits) until one of them is called
 
 from magbearing.api import (Design, Result, compare, design, generate_code, load_result,
                             load_scenario, simulate)
-
-
-__version__ = "0.1.0"
+from magbearing.version import __version__
 
 __all__ = ["Design", "Result", "__version__", "compare", "design", "generate_code",
            "load_result", "load_scenario", "simulate"]

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass, field
+from operator import attrgetter
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -46,6 +47,11 @@ class Design:
         """The design as python-control systems (``control.StateSpace`` with named inputs,
         outputs and states, sample time in s), made by the kit's ``to_control(case)``.
 
+        Parameters
+        ----------
+        **options
+            The kit's options (the slice motor's ``omega=`` [rad/s]); none for the others.
+
         Returns
         -------
         dict
@@ -75,7 +81,8 @@ class Design:
         >>> sys = mb.design(sc).to_control()                       # doctest: +SKIP
         >>> control.stability_margins(sys["loops"]["z"]["loop"])   # doctest: +SKIP
         """
-        from magbearing.kit import KitError, kit_of
+        from magbearing.interfaces import KitError
+        from magbearing.registry import kit_of
 
         kit = kit_of(self.case.scenario)
         convert = getattr(kit, "to_control", None)
@@ -364,6 +371,8 @@ def compare(study_path: str | Path, out: str | Path, *, force: bool = False
         Output folder: one run folder per variant, ``comparison.json`` and
         ``comparison.md``. A folder of an earlier run is replaced as a whole; a folder
         holding other files is refused unless ``force``.
+    force : bool
+        Replace ``out`` even when it holds files not written by magbearing.
 
     Returns
     -------

@@ -42,7 +42,7 @@ def _load(path: str):
 
 def cmd_check(args) -> int:
     sc = _load(args.scenario)
-    from magbearing.kit import kit_of
+    from magbearing.registry import kit_of
     from magbearing.run import build_case, estimate_line
 
     with cli_habits.activity("check: designing the controller",
@@ -347,7 +347,7 @@ def cmd_verify(args) -> int:
 
 def cmd_schema(args) -> int:
     from magbearing import jsonio
-    from magbearing.kit import kits
+    from magbearing.registry import kits
     from magbearing.scenario.reference import json_schema
 
     if args.model is not None and args.out is None:
@@ -368,12 +368,19 @@ def cmd_schema(args) -> int:
 def version() -> str:
     """The package's version, ``magbearing.__version__`` (the one source: the packaging
     metadata is read from it when a wheel is built)."""
-    from magbearing import __version__
+    from magbearing.version import __version__
 
     return __version__
 
 
 SCENARIO_HELP = "scenario TOML file"
+
+
+def _add_force(p: argparse.ArgumentParser) -> None:
+    """The ``--force`` of the commands that write a run folder."""
+    p.add_argument("--force", action="store_true",
+                   help="replace --out even when it holds files not written by magbearing "
+                   "(a previous run's folder is always replaced as a whole)")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -396,9 +403,7 @@ def parser() -> argparse.ArgumentParser:
                    "timeseries.nc (netCDF), timeseries.parquet or timeseries.mat (MATLAB)")
     p.add_argument("--report", action="store_true",
                    help="also write report.html (reads timeseries.npz: --format npz only)")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files not written by magbearing "
-                   "(a previous run's folder is always replaced as a whole)")
+    _add_force(p)
     p.set_defaults(func=cmd_run)
     p = sub.add_parser("report", help="write report.html for the results in a folder")
     p.add_argument("dir", help="run folder holding summary.json (written by magbearing run)")
@@ -434,18 +439,14 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_check)
     p = sub.add_parser("demo", help="run the default demo scenario")
     p.add_argument("--out", default="demo_out", help="output folder (default: demo_out)")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files not written by magbearing "
-                   "(a previous run's folder is always replaced as a whole)")
+    _add_force(p)
     p.set_defaults(func=cmd_demo)
     p = sub.add_parser("compare", help="run a comparison study and tabulate it")
     p.add_argument("study", help="study TOML file (base scenario and the runs to compare)")
     p.add_argument("--out", required=True, help="output folder (one folder per run and the "
                    "comparison table)")
     p.add_argument("--report", action="store_true", help="also write a report per run")
-    p.add_argument("--force", action="store_true",
-                   help="replace --out even when it holds files not written by magbearing "
-                   "(a previous run's folder is always replaced as a whole)")
+    _add_force(p)
     p.set_defaults(func=cmd_compare)
     p = sub.add_parser("design", help="print a short summary of the controller design")
     p.add_argument("scenario", help=SCENARIO_HELP)
@@ -482,7 +483,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--out", default=None, metavar="FILE", help="output file with --model "
                    "(default: stdout); output folder without it (default: schemas)")
     p.set_defaults(func=cmd_schema)
-    cli_habits.register_commands(sub)
+    cli_habits.register_commands(ap, sub)
     cli_habits.add_habit_options(ap, sub)     # after every sub-command: -v, -q, --no-progress
     return ap
 
@@ -563,7 +564,7 @@ def _main(argv: list[str] | None) -> int:
                  " ".join(sys.argv[:1] + list(sys.argv[1:] if argv is None else argv)))
     from magbearing._core.build import BuildError
     from magbearing.codegen.render import CodegenError
-    from magbearing.kit import KitError
+    from magbearing.interfaces import KitError
     from magbearing.outputs import OutputError
     from magbearing.params.base import ParameterError
     from magbearing.scenario import ScenarioError

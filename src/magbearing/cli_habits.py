@@ -357,10 +357,9 @@ def completion_script(parser: argparse.ArgumentParser, shell: str) -> str:
 
 
 def cmd_completion(args: argparse.Namespace) -> int:
-    """Print the completion script of ``magbearing`` for ``args.shell``."""
-    from magbearing.cli import parser
-
-    print(completion_script(parser(), args.shell), end="")
+    """Print the completion script of ``magbearing`` for ``args.shell`` (of the parser the
+    sub-command was registered on, ``args.completion_of``)."""
+    print(completion_script(args.completion_of, args.shell), end="")
     return 0
 
 
@@ -430,18 +429,20 @@ def cmd_scenarios_copy(args: argparse.Namespace) -> int:
     return 0
 
 
-def register_commands(sub) -> None:
+def register_commands(root: argparse.ArgumentParser, sub) -> None:
     """Add the sub-commands ``completion`` and ``scenarios {list, copy}``.
 
     Parameters
     ----------
+    root : argparse.ArgumentParser
+        The ``magbearing`` parser (the one ``completion`` writes the script of).
     sub : argparse._SubParsersAction
         The sub-commands of the ``magbearing`` parser.
     """
     p = sub.add_parser("completion", help="print the shell completion script (bash: "
                        "eval \"$(magbearing completion bash)\")")
     p.add_argument("shell", choices=COMPLETION_SHELLS, help="the shell")
-    p.set_defaults(func=cmd_completion)
+    p.set_defaults(func=cmd_completion, completion_of=root)
     p = sub.add_parser("scenarios", help="list the shipped scenarios, or copy one to edit")
     actions = p.add_subparsers(dest="scenarios_command", required=True, metavar="ACTION",
                                help="list, or copy NAME DIR")

@@ -59,7 +59,7 @@ RENAME_EXCHANGE = 2
 """``renameat2`` flag of Linux (since 3.15): exchange the two names atomically."""
 AT_FDCWD = -100
 TEST_EVENT_ENV = "MAGBEARING_TEST_OUTPUT_EVENT"
-"""Test hook (see :mod:`magbearing._testpoints`): kill or hold the process at the N-th
+"""Test hook (see :mod:`magbearing.output_events`): kill or hold the process at the N-th
 write or rename of an output folder."""
 
 
@@ -102,7 +102,7 @@ def check_target(out: Path, *, force: bool = False) -> None:
                               "--force to replace it", EXIT_BAD_INPUT)
 
 
-class _Lock:
+class FolderLock:
     """An exclusive, non-blocking ``flock`` on ``path`` (created if needed, removed on
     release); the lock is on the file that is at ``path`` when it is taken. A file left
     by a killed process holds no lock: it is taken over (and removed on release)."""
@@ -303,7 +303,7 @@ def output_folder(out: str | Path, *, force: bool = False) -> Iterator[Path]:
 
     Raises :class:`OutputError` (one line, with the exit status) for an ``out`` that may
     not be written and while another process holds the lock ``.NAME.lock`` beside it."""
-    from magbearing import _testpoints
+    from magbearing import output_events
 
     out = Path(out)
     check_target(out, force=force)
@@ -316,8 +316,8 @@ def output_folder(out: str | Path, *, force: bool = False) -> Iterator[Path]:
                           EXIT_ENVIRONMENT) from None
     if not parent.is_dir():
         raise OutputError(f"--out {out}: {parent} is not a folder", EXIT_BAD_INPUT)
-    lock = _Lock(parent / f".{full.name}.lock", out)
-    with _testpoints.watching(parent, full.name):
+    lock = FolderLock(parent / f".{full.name}.lock", out)
+    with output_events.watching(parent, full.name):
         try:
             recover(full)
             check_target(out, force=force)          # again, now that no one else writes

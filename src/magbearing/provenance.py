@@ -127,7 +127,7 @@ def code_identity(package: str = "magbearing") -> dict[str, Any]:
     """Version, commit (``None`` outside a checkout) and source hash of a package."""
     version = _version(package) or _version(package.replace("_", "-"))
     if version is None and package == "magbearing":
-        from magbearing import __version__ as version
+        from magbearing.version import __version__ as version
     git = git_checkout(package)
     return {"package": package, "version": version,
             "commit": git["commit"] if git else None,

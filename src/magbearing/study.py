@@ -72,7 +72,7 @@ def _merge(base: dict, extra: dict) -> dict:
 
 
 def load_study(path: str | Path) -> tuple[Study, Path]:
-    from magbearing.scenario.load import _shorten, parse_toml, read_toml_text
+    from magbearing.scenario.load import parse_toml, read_toml_text, shorten
 
     path = Path(path)
     raw = parse_toml(read_toml_text(path, "study file"), str(path))
@@ -81,7 +81,7 @@ def load_study(path: str | Path) -> tuple[Study, Path]:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ".".join(str(p) for p in err["loc"])
-        shown = _shorten(" ".join(repr(err.get("input")).split()), 60)
+        shown = shorten(" ".join(repr(err.get("input")).split()), 60)
         raise ScenarioError(f"study {loc}: {shown}: {err['msg']}") from None
     if not study.analysis.t_end > study.analysis.t_start:
         raise ScenarioError("study analysis.t_end: must exceed analysis.t_start")
@@ -116,7 +116,7 @@ def _scenario(run: StudyRun, base: Path, j: int):
 def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dict]:
     """Run every case of the study; write per-run results (summary with its provenance,
     time series, figures, scenario) and the comparison table."""
-    from magbearing.kit import kit_of
+    from magbearing.registry import kit_of
     from magbearing.run import build_case, figures, run_case, summarize
     from magbearing.scenario import dump_scenario
 

@@ -4,7 +4,7 @@ run, the exit status says which (SIGINT: 130 only for the previous run), and the
 on that folder leaves no leftovers (docs/exit-codes.md, magbearing.outputs).
 
 The points are the events of the test hook ``MAGBEARING_TEST_OUTPUT_EVENT``
-(magbearing._testpoints): every file opened for writing, every mkdir, rename, removal and
+(magbearing.output_events): every file opened for writing, every mkdir, rename, removal and
 the folder exchange, counted from the first one after the lock is taken."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from magbearing._testpoints import ENV
+from magbearing.output_events import ENV
 from magbearing.cli import demo_path, main
 from magbearing.outputs import output_folder
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from magbearing._testpoints import ENV
+from magbearing.output_events import ENV
 from magbearing.cli import demo_path, main
 from magbearing.outputs import OutputError, output_folder
 
@@ -196,7 +196,7 @@ def test_sigint_exits_130_with_one_line_and_leaves_out_as_it_was(tmp_path, previ
 
 def test_a_concurrent_second_run_is_refused_and_the_first_completes(tmp_path):
     # the first run is held at its first write into the output folder (the test hook of
-    # magbearing._testpoints), after it took the lock, until the second has been refused:
+    # magbearing.output_events), after it took the lock, until the second has been refused:
     # no dependence on how fast either runs
     out, release = tmp_path / "out", tmp_path / "release"
     env = {**os.environ, "PYTHONUNBUFFERED": "1", ENV: f"1:HOLD={release}"}

@@ -26,13 +26,15 @@ import hashlib
 import os
 import shutil
 import subprocess
-import sys
-import tempfile
 import platform
 from importlib import resources
 from pathlib import Path
 
 from cffi import FFI
+
+# the cache's primitives; BuildError, cache_dir and notice are part of this module's API too
+from magbearing._core.cache import (BuildError, build_cached, cache_dir, dlopen_checked,
+                                    load_library, notice)
 
 CORE_SOURCES = ("engine.c", "quantize.h", "mb_advance.h")   # .h: beside the sources
 CORE_HEADER = "magbearing.h"
@@ -62,97 +64,8 @@ def compile_timeout() -> float:
     return value if value > 0 and value == value else COMPILE_TIMEOUT_S
 
 
-class BuildError(RuntimeError):
-    """The C compiler is missing or failed."""
-
-
 def _core_file(name: str) -> Path:
     return Path(str(resources.files("magbearing._core").joinpath(name)))
-
-
-_FALLBACK: dict[str, Path] = {}
-
-
-def cache_dir() -> Path:
-    """The cache folder: ``$MAGBEARING_CACHE``, else ``~/.cache/magbearing``; for the rest
-    of the process a private temporary folder once the configured one proved unwritable."""
-    root = os.environ.get("MAGBEARING_CACHE") or os.path.join(Path.home(), ".cache", "magbearing")
-    return _FALLBACK.get(root, Path(root))
-
-
-def notice(text: str) -> None:
-    """A one-line notice on stderr (the cache rebuilt or moved)."""
-    print(f"notice: {text}", file=sys.stderr, flush=True)
-
-
-def _writable_cache(folder: Path) -> Path:
-    """``folder`` created if needed, or (unwritable) the private fallback cache."""
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / f".probe-{os.getpid()}"
-        probe.write_bytes(b"")
-        probe.unlink()
-        return folder
-    except OSError as exc:
-        root = os.environ.get("MAGBEARING_CACHE") or os.path.join(Path.home(), ".cache",
-                                                                  "magbearing")
-        if root in _FALLBACK:
-            raise BuildError(f"cache {folder}: cannot be written ({exc.strerror or exc}); "
-                             "set MAGBEARING_CACHE to a writable folder") from None
-        try:
-            private = Path(tempfile.mkdtemp(prefix="magbearing-cache-"))
-        except OSError as exc2:
-            raise BuildError(f"cache {folder}: cannot be written ({exc.strerror or exc}), nor "
-                             f"a temporary cache ({exc2.strerror or exc2}); set "
-                             "MAGBEARING_CACHE to a writable folder") from None
-        _FALLBACK[root] = private
-        import atexit
-
-        atexit.register(shutil.rmtree, private, ignore_errors=True)
-        notice(f"cache {root} cannot be written ({exc.strerror or exc}); using the private "
-               f"temporary cache {private} for this run (set MAGBEARING_CACHE to keep builds)")
-        return private / folder.relative_to(root) if folder.is_relative_to(root) else private
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
-def _record_of(lib: Path) -> Path:
-    return lib.with_name(lib.name + ".sha256")
-
-
-def verified(lib: Path) -> bool:
-    """True when ``lib`` exists and its content hash equals the one recorded beside it
-    when it was built. False (with a one-line notice naming the reason) for a library
-    that is missing its record, truncated, empty or replaced."""
-    if not lib.exists():
-        return False
-    try:
-        want = _record_of(lib).read_text(encoding="ascii").strip()
-        got = _sha256(lib)
-    except (OSError, UnicodeDecodeError):
-        notice(f"cached library {lib} has no readable content hash; rebuilding it")
-        return False
-    if got != want:
-        size = lib.stat().st_size
-        notice(f"cached library {lib} ({size} bytes) does not match its recorded content "
-               "hash (truncated, empty or replaced); rebuilding it")
-        return False
-    return True
-
-
-def install_library(built: Path, lib: Path) -> None:
-    """Move a freshly built library into its cache place with its content-hash record
-    (the record first, so that a library is never found without one)."""
-    record = built.with_name(_record_of(lib).name)
-    record.write_text(_sha256(built) + "\n", encoding="ascii")
-    os.replace(record, _record_of(lib))
-    os.replace(built, lib)
 
 
 @functools.lru_cache(maxsize=None)
@@ -266,8 +179,6 @@ def _load(tag: str, headers: dict[str, str], sources: dict[str, str]):
     """(ffi, lib) of the library made of ``sources`` (file name -> text), declared by
     ``headers`` (file name -> text, also written beside the sources), built on first use
     (:mod:`magbearing._core.cache`)."""
-    from magbearing._core.cache import build_cached, dlopen_checked, load_library
-
     h = hashlib.sha256()
     for group in (headers, sources):
         for name in sorted(group):
@@ -302,10 +213,31 @@ def load_core():
 @functools.lru_cache(maxsize=None)
 def load_kit_library(package: str, headers: tuple[str, ...], sources: tuple[str, ...],
                      generated: tuple[tuple[str, str], ...] = ()):
-    """(ffi, lib) of a kit's C: ``headers`` and ``sources`` are file names in the kit's
-    package folder, ``generated`` (file name, text) pairs made by the kit (for example by a
-    sympy code printer). ``magbearing.h`` is available to include; the cffi declarations
-    are the kit's headers."""
+    """(ffi, lib) of a kit's C, built on first use and cached by the hash of every input.
+
+    ``magbearing.h`` is available to include; the cffi declarations are the kit's headers.
+
+    Parameters
+    ----------
+    package : str
+        The kit's package; ``headers`` and ``sources`` are file names in its folder.
+    headers : tuple of str
+        The headers cffi reads (plain declarations).
+    sources : tuple of str
+        The C files.
+    generated : tuple of (str, str)
+        (file name, text) pairs made by the kit (for example by a sympy code printer).
+
+    Returns
+    -------
+    tuple
+        (ffi, lib) of the library.
+
+    Raises
+    ------
+    BuildError
+        The compiler is missing or failed, or the cache cannot be written.
+    """
     folder = resources.files(package)
     tag = package.replace(".", "_")
     head = {n: folder.joinpath(n).read_text() for n in headers}
@@ -318,8 +250,29 @@ def load_kit_library(package: str, headers: tuple[str, ...], sources: tuple[str,
 def plant_descriptor(ffi, kit_ffi, kit_lib, *, prefix: str, params, nx: int, nu: int, ny: int,
                      event: bool = True):
     """The core's ``mb_plant`` pointing at a kit library's ``PREFIX_rhs``, ``PREFIX_output``
-    and (``event``) ``PREFIX_event``, with ``params`` (a struct of the kit's ffi); also at
-    ``PREFIX_advance`` where the kit has one (the fused loop of ``mb_advance.h``)."""
+    and (``event``) ``PREFIX_event``; also at ``PREFIX_advance`` where the kit has one (the
+    fused loop of ``mb_advance.h``).
+
+    Parameters
+    ----------
+    ffi : cffi.FFI
+        The core's ffi.
+    kit_ffi, kit_lib : cffi objects
+        The kit's library (``load_kit_library``).
+    prefix : str
+        The prefix of the kit's C functions.
+    params : cdata
+        The kit's parameter struct (in the kit's ffi), kept alive by the caller.
+    nx, nu, ny : int
+        The plant's numbers of states, inputs and outputs.
+    event : bool
+        Whether the kit has ``PREFIX_event``.
+
+    Returns
+    -------
+    cdata
+        ``mb_plant *`` for the compiled engine.
+    """
 
     def address(obj) -> int:
         return int(kit_ffi.cast("uintptr_t", obj))

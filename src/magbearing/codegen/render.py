@@ -20,7 +20,21 @@ class CodegenError(ValueError):
 @dataclass(frozen=True)
 class GeneratedCode:
     """Generated controller code: the firmware files, the software-in-the-loop adapter (the
-    engine's step signature around the generated step; not for firmware), and facts."""
+    engine's step signature around the generated step; not for firmware), and facts.
+
+    Attributes
+    ----------
+    name : str
+        The symbol prefix.
+    precision : {"double", "float"}
+        The arithmetic.
+    files : dict
+        File name -> text (``NAME.h``, ``NAME.c``, ...).
+    sil_source : str
+        The test-harness adapter.
+    info : dict
+        Sizes, operation counts, and the ``context`` of the templates.
+    """
 
     name: str
     precision: str
@@ -30,7 +44,20 @@ class GeneratedCode:
 
 
 def check_request(name: str, precision: str) -> None:
-    """One-line errors for a bad symbol prefix or precision."""
+    """One-line errors for a bad symbol prefix or precision.
+
+    Parameters
+    ----------
+    name : str
+        The C symbol prefix: a lower-case letter, then up to 30 of ``[a-z0-9_]``.
+    precision : str
+        "double" or "float".
+
+    Raises
+    ------
+    CodegenError
+        Naming the value and what is allowed.
+    """
     if not NAME_RE.match(name):
         raise CodegenError(f"--name: {name!r}; allowed: a C identifier in lower case, "
                            "1 to 31 characters, starting with a letter")
@@ -39,19 +66,61 @@ def check_request(name: str, precision: str) -> None:
 
 
 def c_literal(v: float, precision: str) -> str:
-    """A C literal that reads back as exactly ``v`` (``F`` suffix in float)."""
+    """A C literal that reads back as exactly ``v`` (``F`` suffix in float).
+
+    Parameters
+    ----------
+    v : float
+        A finite number.
+    precision : {"double", "float"}
+        The arithmetic.
+
+    Returns
+    -------
+    str
+        The literal.
+
+    Raises
+    ------
+    CodegenError
+        For a non-finite constant.
+    """
     if not np.isfinite(v):
         raise CodegenError(f"controller constant {v!r} is not finite")
     return repr(float(v)) + ("F" if precision == "float" else "")
 
 
+SHARED_PREFIX = "shared/"
+"""Template names under this prefix are the shared C pieces of ``codegen/templates``."""
+
+
+def template_text(package: str, name: str) -> str:
+    """The text of template ``name``: from the ``templates/`` folder of ``package``, or,
+    for a name ``shared/FILE``, from magbearing's own ``codegen/templates``."""
+    if name.startswith(SHARED_PREFIX):
+        package, name = "magbearing.codegen", name[len(SHARED_PREFIX):]
+    return resources.files(package).joinpath("templates", name).read_text()
+
+
 def template_environment(package: str):
-    """Jinja2 environment over the ``templates/`` folder of ``package`` (a kit), strict about
-    undefined names."""
+    """Jinja2 environment over the ``templates/`` folder of ``package`` (a kit), with the
+    shared C pieces under ``shared/`` (``shared/shared.c.j2``: the finiteness test, the
+    hold and the init of a step, the fault reasons, the setpoint profiles and the counters
+    of a software-in-the-loop adapter), strict about undefined names.
+
+    Parameters
+    ----------
+    package : str
+        The dotted name of the package whose ``templates/`` folder holds the templates.
+
+    Returns
+    -------
+    jinja2.Environment
+        The environment (``get_template(name).render(context)``).
+    """
     import jinja2
 
-    loader = jinja2.FunctionLoader(
-        lambda n: resources.files(package).joinpath("templates", n).read_text())
+    loader = jinja2.FunctionLoader(lambda n: template_text(package, n))
     return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
                               keep_trailing_newline=True, trim_blocks=False)
 

@@ -49,7 +49,7 @@ def _version() -> str:
 
         return version("magbearing")
     except Exception:                           # noqa: BLE001 - a source tree without metadata
-        from magbearing import __version__
+        from magbearing.version import __version__
 
         return __version__
 

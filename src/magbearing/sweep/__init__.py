@@ -24,12 +24,38 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
               allow_version_change: bool = False,
               log=lambda line: print(line, file=sys.stderr)) -> dict[str, Any]:
     """Run (or resume) a sweep into ``out`` and write its results: ``summary.json`` (with
-    the provenance), ``sweep.html``, ``series/`` for the kept runs. Returns the summary.
+    the provenance), ``sweep.html``, ``series/`` for the kept runs.
 
-    Raises ScenarioError (one line) for a bad sweep file, a key path the base scenario
-    lacks, a criterion on a metric the summary lacks, a folder of another sweep, or one
-    whose chunks another version of the code computed (unless ``allow_version_change``:
-    then both versions are recorded)."""
+    Parameters
+    ----------
+    sweep_file : str or pathlib.Path
+        The sweep TOML file (docs/sweeps.md).
+    out : str or pathlib.Path
+        The output folder (resumed when it holds the same sweep).
+    scheduler : str or None
+        A Dask scheduler address (None: a local cluster or threads, chosen by size).
+    workers : int or None
+        Local workers (None: the machine's cores).
+    progress : bool
+        Show a progress bar.
+    allow_version_change : bool
+        Resume a folder whose chunks another version of the code computed (both versions
+        are recorded); without it such a resume is refused.
+    log : callable
+        Where the one-line notes go (stderr).
+
+    Returns
+    -------
+    dict
+        The sweep's summary (as written to ``summary.json``).
+
+    Raises
+    ------
+    ScenarioError
+        One line: a bad sweep file, a key path the base scenario lacks, a criterion on a
+        metric the summary lacks, a folder of another sweep, or one whose chunks another
+        version of the code computed (unless ``allow_version_change``).
+    """
     from magbearing.provenance import now
 
     started = now()
@@ -39,7 +65,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
     from magbearing.sweep.results import kept_runs, read_rows, save_series
     from magbearing.sweep.spec import load_sweep
 
-    from magbearing.outputs import OutputError, _Lock
+    from magbearing.outputs import OutputError, FolderLock
 
     spec, scenario_path = load_sweep(sweep_file)
     plan = make_plan(spec, load_scenario(scenario_path))
@@ -49,7 +75,7 @@ def run_sweep(sweep_file: str | Path, out: str | Path, *, scheduler: str | None 
     except OSError as exc:
         raise OutputError(f"--out {out}: cannot create the folder ({exc.strerror or exc})",
                           2 if out.exists() else 3) from None
-    lock = _Lock(out / LOCK, out)       # one sweep per folder at a time (exit 3 otherwise)
+    lock = FolderLock(out / LOCK, out)       # one sweep per folder at a time (exit 3 otherwise)
     try:
         ex = execute(plan, out, scheduler=scheduler, workers=workers, progress=progress,
                      allow_version_change=allow_version_change, log=log)
@@ -88,9 +114,24 @@ def _finish(plan, out: Path, ex, df, kept, log, started: str) -> dict[str, Any]:
 
 def check_sweep(sweep_file: str | Path) -> str:
     """Validate a sweep file without running it (``magbearing sweep FILE --check``): its
-    schema, its base scenario, every key path and value against that scenario; one line
-    saying so, or ScenarioError (one line). The criteria are checked against a run's
-    summary when the sweep runs (its pilot run)."""
+    schema, its base scenario, every key path and value against that scenario. The
+    criteria are checked against a run's summary when the sweep runs (its pilot run).
+
+    Parameters
+    ----------
+    sweep_file : str or pathlib.Path
+        The sweep TOML file.
+
+    Returns
+    -------
+    str
+        One line: the file is valid, with the number of runs and the base scenario.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming what is wrong.
+    """
     from magbearing.scenario import load_scenario
     from magbearing.sweep.plan import make_plan
     from magbearing.sweep.spec import load_sweep
@@ -102,8 +143,21 @@ def check_sweep(sweep_file: str | Path) -> str:
 
 
 def scenario_of(folder: str | Path, run: int) -> str:
-    """Run ``run`` of the sweep in ``folder`` as plain scenario TOML text
-    (``magbearing run`` on it reproduces the run)."""
+    """One run of a sweep as plain scenario TOML (``magbearing run`` on it reproduces the
+    run).
+
+    Parameters
+    ----------
+    folder : str or pathlib.Path
+        The sweep's output folder.
+    run : int
+        The run's index.
+
+    Returns
+    -------
+    str
+        The scenario TOML text.
+    """
     from magbearing.scenario import dump_scenario
     from magbearing.sweep.execute import plan_from_folder
 

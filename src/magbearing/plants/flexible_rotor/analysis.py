@@ -11,7 +11,7 @@ from typing import Iterable
 import numpy as np
 import scipy.linalg as la
 
-from magbearing.params.base import ParameterError
+from magbearing.kit import ParameterError
 
 from .loop_model import LoopModel, whirl_of
 

@@ -27,7 +27,7 @@ import numpy as np
 import scipy.linalg as la
 import scipy.signal as sig
 
-from magbearing.params.base import ParameterError
+from magbearing.kit import ParameterError
 
 from .electromagnet import pair_coefficients
 from .reduction import ReducedRotor

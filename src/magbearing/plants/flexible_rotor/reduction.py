@@ -42,7 +42,7 @@ from typing import Any, Iterable
 import numpy as np
 import scipy.linalg as la
 
-from magbearing.params.base import ParameterError
+from magbearing.kit import ParameterError
 
 #: ROSS's lateral DOF names of one node, in the order kept here
 LATERAL = ("x", "y", "alpha", "beta")

@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from magbearing.params.base import ParameterError, check_value, param, validate_dataclass
+from magbearing.kit import ParameterError, check_value, param, validate_dataclass
 
 #: ROSS's example rotors that are built without arguments and carry magnetic bearings or
 #: ordinary bearings; the flexible-rotor model reads any of them.

@@ -29,7 +29,7 @@ import scipy.linalg as la
 import scipy.optimize as opt
 import scipy.signal as sig
 
-from magbearing.params.base import ParameterError
+from magbearing.kit import ParameterError
 
 from .analysis import ModeTable, closed_loop_modes, mode_table
 from .loop_model import LoopModel
