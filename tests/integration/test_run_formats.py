@@ -40,7 +40,9 @@ def test_run_writes_the_chosen_format(runs, fmt):
 def test_load_result_reads_every_format_bit_for_bit(runs, fmt):
     folder, _ = runs
     ref, got = mb.load_result(folder / "npz"), mb.load_result(folder / fmt)
-    assert got.summary == ref.summary
+    # two runs: the same numbers, their own provenance (start and end times)
+    assert ({k: v for k, v in got.summary.items() if k != "provenance"}
+            == {k: v for k, v in ref.summary.items() if k != "provenance"})
     np.testing.assert_array_equal(got.t, ref.t)
     for g in GROUPS:
         a, b = getattr(ref.result, g), getattr(got.result, g)

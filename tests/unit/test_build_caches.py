@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from magbearing._core import build, cache
+from magbearing._core import build
+from magbearing._core import cache as core_cache
 from magbearing.codegen.render import GeneratedCode
 from magbearing.codegen.sil import SILLibrary, build_sil_library
 from magbearing.pil.harness import HarnessSpec, build_host
@@ -49,9 +50,9 @@ CODE = GeneratedCode(name="tinyctl", precision="double",
 def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("MAGBEARING_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("CC", raising=False)
-    cache._FALLBACK.clear()
+    core_cache._FALLBACK.clear()
     yield tmp_path / "cache"
-    cache._FALLBACK.clear()
+    core_cache._FALLBACK.clear()
 
 
 def _sil_works() -> Path:
@@ -103,7 +104,7 @@ def test_a_damaged_library_is_rebuilt_with_one_notice(cache, capsys, kind, damag
     err = capsys.readouterr().err
     assert err.count("\n") == 1, err
     assert err.startswith(f"notice: cached library {lib}") and "rebuilding it" in err
-    assert lib.read_bytes() == good or cache.verified(lib)
+    assert lib.read_bytes() == good or core_cache.verified(lib)
 
 
 @pytest.mark.parametrize("kind", sorted(KINDS))
@@ -117,7 +118,7 @@ def test_a_foreign_library_with_a_matching_record_is_rebuilt(cache, capsys, kind
     foreign = FOREIGN.read_bytes()
     _replace(lib, foreign)
     lib.with_name(lib.name + ".sha256").write_text(_sha(foreign) + "\n")
-    assert cache.verified(lib)
+    assert core_cache.verified(lib)
     assert KINDS[kind]() == lib
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "matches its recorded hash but cannot be used" in err, err
@@ -151,14 +152,14 @@ def test_a_cache_that_cannot_be_written_falls_back_for_every_kind(tmp_path, monk
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     monkeypatch.setenv("MAGBEARING_CACHE", str(blocker / "cache"))   # cannot be created
-    cache._FALLBACK.clear()
+    core_cache._FALLBACK.clear()
     try:
         ({"kit": _kit_works} | KINDS)[kind]()
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and "cannot be written" in err and "private" in err
         assert build.cache_dir() != blocker / "cache"
     finally:
-        cache._FALLBACK.clear()
+        core_cache._FALLBACK.clear()
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="permissions do not bind the superuser")

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import pytest
 
-from magbearing._core import build, cache
+from magbearing._core import build
+from magbearing._core import cache as core_cache
 
 HEADER = {"tiny.h": "double tiny_twice(double x);\n"}
 SOURCE = {"tiny.c": '#include "tiny.h"\ndouble tiny_twice(double x) { return 2.0 * x; }\n'}
@@ -24,10 +25,10 @@ def cache(tmp_path, monkeypatch):
     monkeypatch.setenv("MAGBEARING_CACHE", str(tmp_path / "cache"))
     monkeypatch.delenv("CC", raising=False)
     build.compiler_identity.cache_clear()
-    cache._FALLBACK.clear()
+    core_cache._FALLBACK.clear()
     yield tmp_path / "cache"
     build.compiler_identity.cache_clear()
-    cache._FALLBACK.clear()
+    core_cache._FALLBACK.clear()
 
 
 def _lib(cache: Path) -> Path:
@@ -55,7 +56,7 @@ def test_a_built_library_has_its_content_hash_recorded(cache):
     import hashlib
 
     assert record == hashlib.sha256(lib.read_bytes()).hexdigest()
-    assert cache.verified(lib)
+    assert core_cache.verified(lib)
 
 
 @pytest.mark.parametrize("damage", ["truncated", "empty", "foreign", "no record"])
@@ -75,7 +76,7 @@ def test_a_damaged_cached_library_is_rebuilt_with_one_notice(cache, capsys, dama
     _works()
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("notice: cached library") and "rebuilding" in err
-    assert cache.verified(lib)
+    assert core_cache.verified(lib)
 
 
 def test_a_truncated_core_in_the_cache_is_no_crash_in_a_new_process(tmp_path):
@@ -138,7 +139,7 @@ def test_an_unwritable_cache_falls_back_to_a_private_one(tmp_path, monkeypatch, 
     blocker = tmp_path / "a-file"
     blocker.write_text("not a folder")
     monkeypatch.setenv("MAGBEARING_CACHE", str(blocker / "cache"))   # cannot be created
-    cache._FALLBACK.clear()
+    core_cache._FALLBACK.clear()
     try:
         _works()
         err = capsys.readouterr().err
@@ -147,7 +148,7 @@ def test_an_unwritable_cache_falls_back_to_a_private_one(tmp_path, monkeypatch, 
         _works()                                      # the fallback holds the build now
         assert capsys.readouterr().err == ""
     finally:
-        cache._FALLBACK.clear()
+        core_cache._FALLBACK.clear()
 
 
 def test_cli_with_a_failing_compiler_exits_3_with_one_line(tmp_path):
@@ -173,12 +174,12 @@ def test_a_truncated_controller_library_is_rebuilt_with_one_notice(cache, capsys
     case = build_case(load_scenario_text(demo_path().read_text()))
     code = case.controller.form.c_source(name="mbtest", precision="double", fold=True)
     lib = build_sil_library(code)
-    assert cache.verified(lib)
+    assert core_cache.verified(lib)
     _replace(lib, lib.read_bytes()[:1000])
     capsys.readouterr()
     again = build_sil_library(code)
     err = capsys.readouterr().err
-    assert again == lib and cache.verified(lib)
+    assert again == lib and core_cache.verified(lib)
     assert err.count("\n") == 1 and "rebuilding" in err
     sil = SILLibrary(code)
     state, config = sil.new_instance(case.controller.form.sil_config())

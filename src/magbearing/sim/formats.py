@@ -104,14 +104,14 @@ def _mat_save(result: SimResult, path: Path) -> None:
 
     groups: dict[str, dict] = {g: {} for g in GROUPS}
     units: dict[str, dict] = {g: {} for g in GROUPS}
-    for g, n, u, x in _signals(result):
+    for g, n, u, x in signal_columns(result):
         if not MATLAB_NAME.fullmatch(n):
             raise ValueError(f"{g} signal {n!r}: not a MATLAB name (a letter, then letters, "
                              "digits or _, at most 63); allowed formats for it: npz, netcdf, "
                              "parquet")
         groups[g][n], units[g][n] = x, u
     savemat(path, {"t": np.asarray(result.t, dtype=float), **groups, "units": units,
-                   **_meta(result)}, do_compression=True, oned_as="column",
+                   **result_meta(result)}, do_compression=True, oned_as="column",
             long_field_names=True)
 
 
