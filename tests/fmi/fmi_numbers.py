@@ -20,7 +20,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_runs import (MACHINES, columns, exporting_case, fmpy_run, generated,  # noqa: E402
+from fmu_runs import (MACHINES, columns, fmpy_run, generated,  # noqa: E402
                       machine_case, run_engine)
 from test_controller_unit import sil_replay  # noqa: E402
 from test_plant_and_loop_units import clearance  # noqa: E402
@@ -44,7 +44,7 @@ def _controller(model, folder):
 
 
 def _plant(model, folder):
-    case, run = exporting_case(model), run_engine(machine_case(model))
+    case, run = machine_case(model), run_engine(machine_case(model))
     info = export_case(case, part="plant", out=folder / f"p_{model}.fmu")
     p = case.plant
     out = fmpy_run(info.path, case, n_rows=run.t.size,
@@ -56,7 +56,7 @@ def _plant(model, folder):
 
 
 def _loop(model, folder):
-    case, plain = exporting_case(model), machine_case(model)
+    case, plain = machine_case(model), machine_case(model)
     builtin = run_engine(plain)
     sil = run_engine(plain, generated=generated(plain, CODE_NAME))
     info = export_case(case, part="loop", out=folder / f"l_{model}.fmu")
@@ -77,7 +77,7 @@ def table() -> str:
             "samples | against the engine |", "|---|---|---|---|---|---|"]
     with tempfile.TemporaryDirectory() as tmp:
         for model in sorted(MACHINES):
-            path, t_end, _ = MACHINES[model]
+            path, t_end = MACHINES[model]
             for part, fn in (("controller", _controller), ("plant", _plant), ("loop", _loop)):
                 info, n, text = fn(model, Path(tmp))
                 problems = validate_fmu(str(info.path))

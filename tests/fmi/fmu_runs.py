@@ -12,12 +12,11 @@ import magbearing as mb
 from magbearing.run import build_case, generate_code, with_generated_controller
 from magbearing.sim.engine import simulate
 
-# scenario, simulated time [s] (the first part of each run), test-side C export of the plant
-# (None: the kit's plant exports by itself) and the clearance the loop is compared against
+# scenario and simulated time [s] (the first part of each run)
 MACHINES = {
-    "bsm": ("scenarios/bsm_fig6.toml", 0.4, "bsm_export"),
-    "ems_wheel": ("scenarios/ems_levitation.toml", 2.0, "ems_export"),
-    "amb_rotor": ("scenarios/amb_levitation.toml", 0.15, None),
+    "bsm": ("scenarios/bsm_fig6.toml", 0.4),
+    "ems_wheel": ("scenarios/ems_levitation.toml", 2.0),
+    "amb_rotor": ("scenarios/amb_levitation.toml", 0.15),
 }
 
 
@@ -31,17 +30,8 @@ def quiet(case):
 @functools.lru_cache(maxsize=None)
 def machine_case(model: str):
     """The noise-free case of a machine's scenario (built once per process)."""
-    path, t_end, _ = MACHINES[model]
+    path, t_end = MACHINES[model]
     return quiet(build_case(mb.load_scenario(path).replace("t_end", t_end)))
-
-
-def exporting_case(model: str):
-    """The case whose plant gives ``c_export`` (test-side for the hand-written kits)."""
-    import kit_exports
-
-    case = machine_case(model)
-    export = MACHINES[model][2]
-    return case if export is None else kit_exports.with_export(case, getattr(kit_exports, export))
 
 
 def run_engine(case, *, generated=None):

@@ -181,3 +181,59 @@ def test_a_float_controller_unit_equals_its_float_step(tmp_path):
                    inputs={f"y.{n}": y[:, j] for j, n in enumerate(case.plant.output_names)},
                    outputs=[f"u.{n}" for n in case.plant.input_names])
     assert np.array_equal(columns(out, [f"u.{n}" for n in case.plant.input_names])[1:], u_ref)
+
+
+def test_the_run_time_values_carry_names_and_units(tmp_path):
+    """config.* are named after what they are, with their units; a profile's kind and the
+    breakpoint counts are constants (they fix the meaning and the number of the others)."""
+    bsm = export_case(machine_case("bsm"), part="controller", out=tmp_path / "b.fmu")
+    amb = export_case(machine_case("amb_rotor"), part="controller", out=tmp_path / "a.fmu")
+    for info in (bsm, amb):
+        assert validate_fmu(str(info.path)) == []
+    vb = {v.name: v for v in read_model_description(str(bsm.path)).modelVariables}
+    # bsm_fig6: the heartbeat speed command and the internal model's switch-off time
+    assert (vb["config.speed.w_mean"].unit, vb["config.speed.f_rate"].unit) == ("rad/s", "Hz")
+    assert vb["config.regulator_off_time"].unit == "s"
+    assert float(vb["config.regulator_off_time"].start) == 0.26
+    assert vb["config.speed.profile"].variability == "constant"
+    va = {v.name: v for v in read_model_description(str(amb.path)).modelVariables}
+    assert va["config.speed_max"].unit == "rad/s" and va["config.im_start"].unit == "s"
+    assert va["config.setpoint.s_Ax"].unit == "m"
+    assert va["config.setpoint.s_Ax.n_points"].variability == "constant"
+    assert not [n for n in list(vb) + list(va) if n.startswith("config[")]
+
+
+def test_the_regulator_input_switches_the_internal_model(tmp_path):
+    """The Integer input ``regulator`` (0 off, 1 on, -1 the schedule) does what moving the
+    scheduled switch-off time does: off from the start equals regulator_off_time = 0, on
+    throughout equals an off time after the run, bit for bit; the schedule (-1) differs
+    from both after the scheduled 0.26 s."""
+    case = machine_case("bsm")
+    code = generated(case, CODE_NAME)
+    run = run_engine(case, generated=code)
+    info = export_case(case, part="controller", out=tmp_path / "reg.fmu")
+    names = case.plant.output_names
+    y = {f"y.{n}": run.measured.data[:, j] for j, n in enumerate(names)}
+    outs = [f"u.{n}" for n in case.plant.input_names]
+
+    def simulate(mode, off_time=None):
+        import fmpy
+
+        ts, n = case.timing.ts, run.t.size
+        sig = np.zeros(n, dtype=[("time", float)] + [(k, float) for k in y] + [("regulator", int)])
+        sig["time"] = np.arange(n) * ts
+        for k, v in y.items():
+            sig[k] = v
+        sig["regulator"] = mode
+        start = {} if off_time is None else {"config.regulator_off_time": off_time}
+        out = fmpy.simulate_fmu(str(info.path), stop_time=(n - 1) * ts, output_interval=ts,
+                                input=sig, output=outs, start_values=start)
+        return columns(out, outs)
+
+    forced_off, forced_on, scheduled = simulate(0), simulate(1), simulate(-1)
+    assert np.array_equal(forced_off, simulate(-1, off_time=0.0))
+    assert np.array_equal(forced_on, simulate(-1, off_time=1e9))
+    k_off = int(round(0.26 / case.timing.ts))
+    assert np.array_equal(scheduled[:k_off], forced_on[:k_off])
+    assert not np.array_equal(scheduled[k_off + 2:], forced_on[k_off + 2:])
+    assert not np.array_equal(forced_off[:k_off], forced_on[:k_off])

@@ -17,11 +17,12 @@ import argparse
 import subprocess
 import zipfile
 from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 import pytest
 from fmpy.validation import validate_fmu
-from fmu_runs import (MACHINES, columns, exporting_case, fmpy_run, generated, machine_case,
+from fmu_runs import (MACHINES, columns, fmpy_run, generated, machine_case,
                       run_engine)
 
 from magbearing.fmi import CODE_NAME, FMIError, export_case
@@ -49,7 +50,7 @@ def assert_states_close(got, want, tol):
 
 @pytest.mark.parametrize("model", sorted(MACHINES))
 def test_plant_unit_driven_by_recorded_inputs_reproduces_the_run(model, tmp_path):
-    case = exporting_case(model)
+    case = machine_case(model)
     run = run_engine(machine_case(model))
     info = export_case(case, part="plant", out=tmp_path / f"plant_{model}.fmu")
     assert validate_fmu(str(info.path)) == []
@@ -67,7 +68,7 @@ def test_plant_unit_driven_by_recorded_inputs_reproduces_the_run(model, tmp_path
 def test_plant_unit_stops_at_the_engines_touchdown(model, tmp_path):
     """Without the controller the rotor falls onto its backup bearing: the unit stops
     there, with the engine's event time."""
-    case = exporting_case(model)
+    case = machine_case(model)
     case = replace(case, setup=replace(case.setup, controller_on=False))
     run = run_engine(case)
     assert run.status == "touchdown"
@@ -82,7 +83,7 @@ def test_plant_unit_stops_at_the_engines_touchdown(model, tmp_path):
 
 @pytest.mark.parametrize("model", sorted(MACHINES))
 def test_loop_unit_equals_magbearing_run(model, tmp_path):
-    case = exporting_case(model)
+    case = machine_case(model)
     plain = machine_case(model)
     builtin = run_engine(plain)
     code = generated(plain, CODE_NAME)
@@ -116,8 +117,25 @@ def assert_strict_compile(info, folder):
 
 
 def test_plant_without_c_export_is_refused_in_one_line(tmp_path):
+    case = machine_case("ems_wheel")
+    bare = replace(case, plant=replace(case.plant, c_export=None))
     with pytest.raises(FMIError, match="c_export"):
-        export_case(machine_case("ems_wheel"), part="loop", out=tmp_path / "x.fmu")
+        export_case(bare, part="loop", out=tmp_path / "x.fmu")
+
+
+@pytest.mark.parametrize("model", ["bsm", "ems_wheel"])
+def test_the_hand_written_kits_export_their_plant(model):
+    """The slice motor and the EMS wheel give PlantModel.c_export (the AMB rotor through
+    its sympy description): the kit's own model.c, and one unit parameter per value."""
+    from magbearing.fmi import plant_c_source
+
+    case = machine_case(model)
+    src = plant_c_source(case.plant)
+    assert src.compile == ("model.c",) and "model.c" in src.files
+    assert src.files["model.c"] == (Path(__file__).parents[2] / "src" / "magbearing" / "plants"
+                                    / model / "model.c").read_text()
+    assert len({q.name for q in src.parameters}) == len(src.parameters)
+    assert all(np.isfinite(q.value) and q.unit for q in src.parameters)
 
 
 @pytest.mark.parametrize("out, match", [("x.zip", "ending in .fmu"), ("1x.fmu", "modelIdentifier")])

@@ -4,7 +4,7 @@ inside), ``modelDescription.xml`` naming every variable with its unit (``docs/fm
 
 ``export_fmu(scenario, part=, out=)`` exports a unit of a scenario (``magbearing fmu``);
 ``export_case(case, part=, out=)`` one of a case built already; ``PlantCSource`` is what
-a plant gives (``Plant.c_export()``) to be exported. The names are imported on first use,
+a plant gives (``PlantModel.c_export(p)``) to be exported. The names are imported on first use,
 so that the command line stays fast.
 """
 

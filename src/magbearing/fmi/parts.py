@@ -19,10 +19,10 @@ their C templates need.
 
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field
 
+from magbearing.codegen.plant_export import c_double
 from magbearing.fmi.plant_source import FMIError, PlantCSource
 from magbearing.fmi.variables import VariableTable, structured_name
 
@@ -62,16 +62,6 @@ class UnitSpec:
     documents: dict[str, str] = field(default_factory=dict)
 
 
-def c_double(v: float) -> str:
-    """A C double literal that reads back as exactly ``v`` (HUGE_VAL for infinities)."""
-    v = float(v)
-    if math.isnan(v):
-        raise FMIError(f"a start value is NaN: {v!r}")
-    if math.isinf(v):
-        return "HUGE_VAL" if v > 0 else "(-HUGE_VAL)"
-    return repr(v)
-
-
 def c_string(text: str) -> str:
     """A C string literal of ``text`` (printable ASCII kept, the rest escaped)."""
     out = []
@@ -87,6 +77,10 @@ def c_string(text: str) -> str:
 
 def _sil_has_fault(code) -> bool:
     return re.search(rf"\bunsigned int {code.name}_sil_fault\s*\(", code.sil_source) is not None
+
+
+def _sil_has_regulator(code) -> bool:
+    return re.search(rf"\bvoid {code.name}_sil_regulator\s*\(", code.sil_source) is not None
 
 
 # ----------------------------------------------------------------------------- pieces
@@ -116,12 +110,45 @@ def _controller_outputs(table: VariableTable, form, code_name: str) -> None:
                                            "return; the engine counts these samples)")
 
 
-def _config_parameters(table: VariableTable, form) -> None:
-    for j, v in enumerate(form.sil_config()):
-        table.add("config", structured_name(f"config[{j + 1}]"), "Real", "parameter", "fixed",
-                  start=float(v), description=f"run-time value {j + 1} of the controller's "
-                  "adapter (ControllerForm.sil_config: speed command, switching times, "
-                  "setpoints, in the form's order)")
+def runtime_values(form, code, plant) -> list:
+    """The names, units and meanings of ``form.sil_config()`` (``RuntimeValue``): the
+    generated code's own (``code.info["runtime_values"]``), for the generic PID form the
+    setpoint profiles named after the plant's outputs, else ``config[j]`` without unit."""
+    from magbearing.codegen.runtime_values import RuntimeValue, setpoint_profile_values
+    from magbearing.controllers import PIDForm
+
+    values = [float(v) for v in form.sil_config()]
+    named = code.info.get("runtime_values")
+    if named is None and isinstance(form, PIDForm):
+        names = [plant.output_names[ch.y_index] for ch in form.channels]
+        units = [plant.output_units[ch.y_index] for ch in form.channels]
+        named = setpoint_profile_values(form.channels, names, units)
+    if named is None or len(named) != len(values):
+        named = [RuntimeValue(f"config[{j + 1}]", "", f"run-time value {j + 1} of the "
+                              "controller's adapter (ControllerForm.sil_config)")
+                 for j in range(len(values))]
+    return list(zip(named, values))
+
+
+def _config_parameters(table: VariableTable, form, code, plant) -> None:
+    """The run-time values as parameters ``config.NAME`` with their units; the structural
+    ones (a profile's kind, a count of breakpoints) as constants."""
+    for rv, v in runtime_values(form, code, plant):
+        name = rv.name if rv.name.startswith("config[") else f"config.{rv.name}"
+        causality, variability = (("local", "constant") if rv.structural
+                                  else ("parameter", "fixed"))
+        unit = rv.unit if rv.unit not in ("", "1") else None
+        table.add("config", structured_name(*name.split(".")), "Real", causality,
+                  variability, start=v, unit=unit,
+                  description=rv.description + (f" [{rv.unit}]" if unit else ""))
+
+
+def _regulator_input(table: VariableTable, code) -> None:
+    """The regulator switch as an input, where the adapter has one."""
+    if _sil_has_regulator(code):
+        table.add("regulator", "regulator", "Integer", "input", "discrete", start=-1,
+                  description="the internal model (regulator): -1 on and off as the run-time "
+                              "values schedule it, 0 off, 1 on (read at every sample)")
 
 
 def _plant_parameters(table: VariableTable, src: PlantCSource) -> None:
@@ -172,7 +199,8 @@ def controller_spec(case, code, form) -> UnitSpec:
              "measured output (after the converters)")
     _signals(t, "u", plant.input_names, plant.input_units, "output", "discrete",
              "command", starts=u_init, dependencies=())
-    _config_parameters(t, form)
+    _regulator_input(t, code)
+    _config_parameters(t, form, code, plant)
     t.add("ts", "sample_time", "Real", "local", "constant", start=float(form.ts), unit="s",
           description="the controller's sample time [s]: one step at every multiple from "
                       "the start time")
@@ -192,6 +220,7 @@ def _controller_context(t: VariableTable, code, form) -> dict:
     has_fault = _sil_has_fault(code)
     return {
         "sil": code.name, "has_fault": has_fault,
+        "has_regulator": _sil_has_regulator(code), "i_regulator": t.first("regulator"),
         "fault_expr": f"{code.name}_sil_fault(sil_state(m))" if has_fault else "faulted",
         "ts_c": c_double(form.ts), "y0": t.first("y"), "ny": len(t.group("y")),
         "u0": t.first("u"), "nu": len(t.group("u")), "cfg0": t.first("config"),
@@ -294,7 +323,7 @@ def loop_spec(case, code, form, src: PlantCSource) -> UnitSpec:
              "command (after saturation and DAC)", starts=u_init, dependencies=())
     _signals(t, "u_applied", plant.input_names, plant.input_units, "output", "discrete",
              "input applied to the plant", starts=u_init, dependencies=())
-    _loop_parameters(t, case, src, form, u_init)
+    _loop_parameters(t, case, src, form, code, u_init)
     event_name = _event_outputs(t, plant)
     t.add("faults", "faulted_samples", "Integer", "output", "discrete", start=0,
           dependencies=(), description="samples in which the controller raised its fault "
@@ -313,7 +342,7 @@ def loop_spec(case, code, form, src: PlantCSource) -> UnitSpec:
                     [n for n in files if n.endswith(".c")], summary)
 
 
-def _loop_parameters(t: VariableTable, case, src: PlantCSource, form, u_init) -> None:
+def _loop_parameters(t: VariableTable, case, src: PlantCSource, form, code, u_init) -> None:
     plant, setup, timing = case.plant, case.setup, case.timing
     _signals(t, "x_start", plant.state_names, plant.state_units, "parameter", "fixed",
              "initial state", starts=list(case.x0))
@@ -334,7 +363,8 @@ def _loop_parameters(t: VariableTable, case, src: PlantCSource, form, u_init) ->
             t.add(group, structured_name(group, name), "Integer", "parameter", "fixed",
                   start=bits, description=f"{what} bits of {name} (0: ideal)")
     _plant_parameters(t, src)
-    _config_parameters(t, form)
+    _config_parameters(t, form, code, plant)
+    _regulator_input(t, code)
     t.add("ts", "sample_time", "Real", "local", "constant", start=float(timing.ts), unit="s",
           description="the sample time of the loop [s] (the controller's design)")
     t.add("substeps", "substeps", "Integer", "parameter", "fixed", start=int(timing.substeps),

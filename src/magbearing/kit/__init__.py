@@ -28,10 +28,14 @@ The door holds, by what a kit writes:
   ``Timing``, ``LoopSetup``, ``loop_timing`` (from the sample time), ``loop_setup``
   (seed and faults from the scenario), ``run_simulations``, ``simulate``, ``SimResult``;
 - **the C of the plant**: ``load_kit_library`` (gcc through cffi, cached by content),
-  ``plant_descriptor``, ``block_plant_descriptor``, ``core_text``;
+  ``plant_descriptor``, ``block_plant_descriptor``, ``core_text``; for programs that
+  compile the plant themselves (FMI units) ``PlantCSource``, ``PlantParameter`` and
+  ``c_double`` (what ``PlantModel.c_export`` returns);
 - **the controller's C**: ``GeneratedController`` (a form in the loop: its twin in the
   Python engine, its C in the compiled one), ``GeneratedCode``, ``template_environment``,
-  ``c_literal``, ``check_request``, ``PRECISIONS``, ``c_trig``, ``TRIG_LIMIT``;
+  ``c_literal``, ``check_request``, ``PRECISIONS``, ``c_trig``, ``TRIG_LIMIT``; the names
+  and units of the adapter's run-time values (``GeneratedCode.info["runtime_values"]``):
+  ``RuntimeValue``, ``speed_profile_values``, ``setpoint_profile_values``;
 - **the summary and the report**: ``run_summary`` (``summary_header``, ``controller_counts``,
   the kit's metrics and design, ``scenario_notes``), ``study_window``, ``finite``,
   ``write_json``; ``table``, ``fmt``, ``esc``, ``nested_html``, ``png_section``,
@@ -46,7 +50,10 @@ Units are SI throughout.
 from magbearing._core.block import block_plant_descriptor, core_text
 from magbearing._core.build import load_kit_library, plant_descriptor
 from magbearing.codegen.cmath import LIMIT as TRIG_LIMIT
+from magbearing.codegen.plant_export import PlantCSource, PlantParameter, c_double
 from magbearing.codegen.cmath import c_trig
+from magbearing.codegen.runtime_values import (RuntimeValue, setpoint_profile_values,
+                                               speed_profile_values)
 from magbearing.codegen.render import (PRECISIONS, CodegenError, GeneratedCode, c_literal,
                                        check_request, template_environment)
 from magbearing.codegen.sil import GeneratedController
@@ -94,10 +101,12 @@ __all__ = [
     "ActuatorChannel", "LoopSetup", "PlantModel", "SensorChannel", "SimResult", "Timing",
     "loop_setup", "loop_timing", "run_simulations", "simulate",
     # the C of the plant
-    "block_plant_descriptor", "core_text", "load_kit_library", "plant_descriptor",
+    "PlantCSource", "PlantParameter", "block_plant_descriptor", "c_double", "core_text",
+    "load_kit_library", "plant_descriptor",
     # the controller's C
-    "GeneratedCode", "GeneratedController", "PRECISIONS", "TRIG_LIMIT", "c_literal", "c_trig",
-    "check_request", "template_environment",
+    "GeneratedCode", "GeneratedController", "PRECISIONS", "RuntimeValue", "TRIG_LIMIT",
+    "c_literal", "c_trig", "check_request", "setpoint_profile_values", "speed_profile_values",
+    "template_environment",
     # the summary and the report
     "controller_counts", "esc", "finite", "fmt", "nested_html", "png_section",
     "power_section", "power_table", "run_summary", "scenario_notes", "study_window",

@@ -34,6 +34,10 @@ class PlantModel:
         ``c_block_binding(ffi, lib, [p, ...]) -> (mb_block_plant *, keepalive)``: the kit's
         block kernels for a block of runs (``magbearing.sim.batch``; None: the batched
         core runs the single-run functions one run at a time).
+    c_export : callable or None
+        ``c_export(p) -> magbearing.kit.PlantCSource``: the plant's C sources, prefix and
+        parameter object as C statements, for programs that compile the plant themselves
+        (the FMI plant and loop units, ``magbearing fmu``; None: not offered).
     """
 
     name: str
@@ -51,6 +55,7 @@ class PlantModel:
     event_name: str = "event"
     event_status: str = "touchdown"
     c_block_binding: Callable | None = None
+    c_export: Callable | None = None
 
     @property
     def nx(self) -> int:

@@ -124,6 +124,29 @@ def _table(form, name: str, precision: str) -> tuple[str, list]:
     return text, [{"j": hj, "h": h} for hj, h in enumerate(im.harmonics)]
 
 
+# the controlled coordinates of the five channels, decentralized (the sensor axes) and
+# centralized (translation and tilt of the centre of mass, the axial position)
+_COORDINATES = {"decentralized": (("s_Ax", "m"), ("s_Ay", "m"), ("s_Bx", "m"), ("s_By", "m"),
+                                  ("s_z", "m")),
+                "centralized": (("x", "m"), ("y", "m"), ("theta", "rad"), ("psi", "rad"),
+                                ("z", "m"))}
+
+
+def runtime_values(form) -> list:
+    """Names and units of ``form.sil_config()``: the speed command, its upper limit, the
+    internal model's switch-on time and the channels' setpoint profiles."""
+    from magbearing.kit import RuntimeValue, setpoint_profile_values, speed_profile_values
+
+    identity = all(form.mix_in[i][j] == (1.0 if i == j else 0.0)
+                   for i in range(len(form.mix_in)) for j in range(len(form.mix_in)))
+    coords = _COORDINATES["decentralized" if identity else "centralized"]
+    return [*speed_profile_values(form.speed),
+            RuntimeValue("speed_max", "rad/s", "largest speed command passed to the drive"),
+            RuntimeValue("im_start", "s", "time the internal model is switched on (-1: never)"),
+            *setpoint_profile_values(form.channels, [c for c, _ in coords],
+                                     [u for _, u in coords])]
+
+
 def render(form, *, name: str, precision: str, fold: bool, scenario: str = "") -> GeneratedCode:
     check_request(name, precision)
     real, _ = PRECISIONS[precision]
@@ -150,6 +173,6 @@ def render(form, *, name: str, precision: str, fold: bool, scenario: str = "") -
              f"{name}.c": env.get_template("amb.c.j2").render(ctx)}
     info = {"precision": precision, "fold": bool(fold), "state_bytes": ctx["state_bytes"],
             "context": ctx, "template_package": "magbearing.plants.amb_rotor",
-            "md_template": "amb.md.j2"}
+            "md_template": "amb.md.j2", "runtime_values": runtime_values(form)}
     return GeneratedCode(name=name, precision=precision, files=files,
                          sil_source=env.get_template("amb_sil.c.j2").render(ctx), info=info)

@@ -223,4 +223,14 @@ def generate_bsm(form, *, name: str, precision: str = "double",
     sil = env.get_template("bsm_sil.c.j2").render(ctx)
     return GeneratedCode(name=name, precision=precision, files=files, sil_source=sil,
                          info={**info, "context": ctx, "template_package": PACKAGE,
-                               "md_template": "bsm.md.j2"})
+                               "md_template": "bsm.md.j2",
+                               "runtime_values": runtime_values(form)})
+
+
+def runtime_values(form) -> list:
+    """Names and units of ``form.sil_config()``: the speed command, the switch-off time."""
+    from magbearing.kit import RuntimeValue, speed_profile_values
+
+    return [*speed_profile_values(form.speed_profile),
+            RuntimeValue("regulator_off_time", "s", "time the internal model is switched off "
+                         "(the regulator runs while t < this time)")]

@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from importlib import resources
 
 import numpy as np
 
@@ -224,6 +225,69 @@ def c_block_binding(ffi, lib, runs: "list[BSMPlantInputs]"):
     return plant, (keep, klib)
 
 
+def c_export_source(inputs: BSMPlantInputs):
+    """The plant's C for a program that compiles it (an FMI unit): ``model.c``,
+    ``model.h`` and ``bsm_plant_params`` for a block of one run, filled from the unit's
+    parameters ``v`` (the fields of ``PARAMETER_FIELDS``, then amplitude, phase and
+    reference speed of each disturbance) with the reciprocals taken in C as
+    :func:`c_block_params` takes them in Python; the per-run arrays live in the same
+    object, so it may be copied and refilled.
+
+    Parameters
+    ----------
+    inputs : BSMPlantInputs
+        The plant's parameters and disturbances.
+
+    Returns
+    -------
+    magbearing.kit.PlantCSource
+    """
+    from dataclasses import fields
+
+    from magbearing.kit import PlantCSource, PlantParameter, c_double
+
+    p, dist = inputs.params, inputs.disturbances
+    units = {f.name: f.metadata.get("unit", "1") for f in fields(type(p))}
+    units.update(k_torque="N m/A", k_emf="V s/rad")          # derived ones
+    params = [PlantParameter(name, units[name], float(getattr(p, name)))
+              for _, name, _ in PARAMETER_FIELDS]
+    lines = ["    P->p.n = 1;"]
+    for i, (cfield, _, reciprocal) in enumerate(PARAMETER_FIELDS):
+        lines.append(f"    P->v[{i}] = {'1.0 / ' if reciprocal else ''}v[{i}];"
+                     f" P->p.{cfield} = &P->v[{i}];")
+    lines.append(f"    P->p.n_dist = {len(dist)};")
+    n0 = len(PARAMETER_FIELDS)
+    for j, d in enumerate(dist):
+        a, k = n0 + 3 * j, n0 + 4 * j
+        params += [PlantParameter(f"dist{j + 1}_amplitude", LOCATION_UNITS[d.location],
+                                  float(d.amplitude), f"disturbance {j + 1}: amplitude"),
+                   PlantParameter(f"dist{j + 1}_phase", "rad", float(d.phase),
+                                  f"disturbance {j + 1}: phase"),
+                   PlantParameter(f"dist{j + 1}_omega_ref", "rad/s", float(d.omega_ref),
+                                  f"disturbance {j + 1}: reference speed of its amplitude")]
+        lines += [f"    P->p.dist_location[{j}] = {LOCATIONS.index(d.location)};"
+                  f" P->p.dist_harmonic[{j}] = {int(d.harmonic)};"
+                  f" P->p.dist_speed_squared[{j}] = {int(d.speed_squared)};",
+                  f"    P->p.dist_t_on[{j}] = {c_double(d.t_on)};"
+                  f" P->p.dist_t_off[{j}] = {c_double(d.t_off)};",
+                  f"    P->v[{k}] = v[{a}]; P->v[{k + 1}] = cos(v[{a + 1}]);"
+                  f" P->v[{k + 2}] = sin(v[{a + 1}]); P->v[{k + 3}] = 1.0 / v[{a + 2}];",
+                  f"    P->p.dist_amplitude[{j}] = &P->v[{k}];"
+                  f" P->p.dist_cos_phase[{j}] = &P->v[{k + 1}];",
+                  f"    P->p.dist_sin_phase[{j}] = &P->v[{k + 2}];"
+                  f" P->p.dist_inv_omega_ref[{j}] = &P->v[{k + 3}];"]
+    header = ("#ifndef PLANT_EXPORT_H\n#define PLANT_EXPORT_H\n#include \"model.h\"\n"
+              "typedef struct {\n    bsm_plant_params p;   /* first: the kernels read it */\n"
+              f"    double v[{n0 + 4 * MAX_DISTURBANCES}];\n}} plant_export_params;\n#endif\n")
+    folder = resources.files("magbearing.plants.bsm")
+    files = {n: folder.joinpath(n).read_text() for n in ("model.c", "model.h")}
+    files["plant_export.h"] = header      # the core's headers come with every unit
+    return PlantCSource(files=files, compile=("model.c",), header="plant_export.h",
+                        prefix="bsm", params_type="plant_export_params", params_slots=1,
+                        params_setup="\n".join(lines), parameters=tuple(params),
+                        has_event=True, has_advance=True)
+
+
 def bsm_plant_model(inputs: BSMPlantInputs):
     """The slice motor as a PlantModel for the engine."""
     from magbearing.kit import PlantModel
@@ -233,5 +297,5 @@ def bsm_plant_model(inputs: BSMPlantInputs):
                       output_names=OUTPUT_NAMES, output_units=OUTPUT_UNITS, rhs=rhs,
                       output=output, event=touchdown_margin, params=inputs,
                       c_binding=c_plant_binding, c_block_binding=c_block_binding,
-                      event_name="touchdown",
+                      c_export=c_export_source, event_name="touchdown",
                       event_status="touchdown")

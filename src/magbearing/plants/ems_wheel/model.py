@@ -386,6 +386,74 @@ def c_plant_binding(ffi, lib, inputs: EMSPlantInputs):
     return plant, (cp, klib)
 
 
+# the scalar fields of ems_plant_params a unit exposes as parameters (C field, unit, what)
+EXPORTED_SCALARS = (
+    ("mass", "kg", "rotor mass"), ("inertia", "kg m^2", "rotor tilt inertia"),
+    ("gravity", "m/s^2", "acceleration of gravity"),
+    ("k_mag", "N m^2/A^2", "magnet constant of F = k i^2 / l^2"),
+    ("gap_rest", "m", "magnet gap with the rotor at rest, L_e"),
+    ("sensor_gap_rest", "m", "sensor gap with the rotor at rest, L_s"),
+    ("cover_clearance", "m", "rise at which the rim touches the cover"),
+    ("contact_k", "N/m", "stiffness of one rim node"),
+    ("contact_c", "N s/m", "damping of one rim node"),
+    ("contact_depth", "m", "penetration over which the contact damping fades in"),
+    ("amp_omega", "rad/s", "amplifier bandwidth"),
+    ("gap_floor", "m", "smallest gap of the force law"),
+    ("bound", "m", "divergence bound of the stopping event"),
+    ("rotor_radius", "m", "rotor radius"), ("contact_radius", "m", "radius of the rim nodes"))
+
+
+def c_export_source(inputs: EMSPlantInputs):
+    """The plant's C for a program that compiles it (an FMI unit): ``model.c``,
+    ``model.h`` and ``ems_plant_params`` filled as :func:`c_plant_binding` fills it, the
+    scalars of ``EXPORTED_SCALARS`` from the unit's parameters ``v``, the geometry, the rim
+    nodes and the pushes as constants.
+
+    Parameters
+    ----------
+    inputs : EMSPlantInputs
+        The plant's parameters, amplifier model and pushes.
+
+    Returns
+    -------
+    magbearing.kit.PlantCSource
+    """
+    from importlib import resources
+
+    from magbearing.kit import PlantCSource, PlantParameter, c_double
+
+    p = inputs.params
+    values = {"mass": p.mass, "inertia": p.inertia, "gravity": p.gravity, "k_mag": p.k_mag,
+              "gap_rest": p.gap_rest, "sensor_gap_rest": p.sensor_gap_rest,
+              "cover_clearance": p.cover_clearance, "contact_k": node_stiffness(p),
+              "contact_c": node_damping(p), "contact_depth": p.contact_damping_depth,
+              "amp_omega": p.amp_omega, "gap_floor": GAP_FLOOR, "bound": DIVERGENCE_BOUND,
+              "rotor_radius": p.rotor_radius, "contact_radius": p.contact_radius}
+    params = tuple(PlantParameter(n, u, float(values[n]), what)
+                   for n, u, what in EXPORTED_SCALARS)
+    lines = [f"    P->{n} = v[{i}];" for i, (n, _, _) in enumerate(EXPORTED_SCALARS)]
+    lines.append(f"    P->amp_lag = {int(inputs.lag)};")
+    for name, pts in (("m", magnet_xy(p)), ("s", sensor_xy(p))):
+        for j, (x, y) in enumerate(pts):
+            lines.append(f"    P->{name}x[{j}] = {c_double(x)}; P->{name}y[{j}] = {c_double(y)};")
+    lines.append(f"    P->n_rim = {RIM_NODES};")
+    for j in range(RIM_NODES):
+        lines.append(f"    P->rim_cos[{j}] = {c_double(RIM_COS[j])};"
+                     f" P->rim_sin[{j}] = {c_double(RIM_SIN[j])};")
+    lines.append(f"    P->n_push = {len(inputs.pushes)};")
+    for j, q in enumerate(inputs.pushes):
+        lines.append(f"    P->push_t0[{j}] = {c_double(q.t_start)}; P->push_T[{j}] = "
+                     f"{c_double(q.duration)}; P->push_peak[{j}] = {c_double(q.peak)};"
+                     f" P->push_x[{j}] = {c_double(q.x)}; P->push_y[{j}] = {c_double(q.y)};")
+    folder = resources.files("magbearing.plants.ems_wheel")
+    files = {n: folder.joinpath(n).read_text() for n in ("model.c", "model.h")}
+    files["plant_export.h"] = "#include \"model.h\"\n"
+    return PlantCSource(files=files, compile=("model.c",), header="plant_export.h",
+                        prefix="ems", params_type="ems_plant_params", params_slots=1,
+                        params_setup="\n".join(lines), parameters=params, has_event=True,
+                        has_advance=False)
+
+
 def ems_plant_model(inputs: EMSPlantInputs):
     """The EMS wheel as a PlantModel for the engine."""
     from magbearing.kit import PlantModel
@@ -395,5 +463,6 @@ def ems_plant_model(inputs: EMSPlantInputs):
                       input_units=INPUT_UNITS, output_names=OUTPUT_NAMES,
                       output_units=OUTPUT_UNITS, rhs=rhs, output=output,
                       event=divergence_margin, params=inputs, c_binding=c_plant_binding,
+                      c_export=c_export_source,
                       event_name="divergence bound (rotor far beyond the stops)",
                       event_status="diverged")
