@@ -191,7 +191,8 @@ def cmd_codegen(args) -> int:
         (out / fname).write_text(text)
     (out / f"{args.name}.md").write_text(render_markdown(code, accuracy=accuracy,
                                                          target_sizes=target))
-    print(f"wrote {out}/{args.name}.h, {args.name}.c, {args.name}.md "
+    print(f"wrote {out}/{args.name}.h, {args.name}.c, {args.name}.md, {args.name}.mk, "
+          f"{args.name}.cmake "
           f"(closed-loop deviation from the built-in controller {dev:.2e})")
     return EXIT_OK
 

@@ -197,7 +197,20 @@ def generate_code(case, *, name: str, precision: str):
     if form is None:
         raise CodegenError(f"controller: scenario {case.scenario.name!r} has no controller to "
                            "generate")
-    return form.c_source(name=name, precision=precision, fold=True)
+    return stated(form.c_source(name=name, precision=precision, fold=True), case.scenario)
+
+
+def stated(code, scenario):
+    """Generated code with its build stated (``magbearing.codegen.stated_build``): the
+    generator's version, the scenario's SHA-256 (as written, as a run's provenance records
+    it) and the tables' SHA-256 stamped, the build guard, ``NAME.mk`` and ``NAME.cmake``."""
+    from magbearing.codegen.stated_build import state_build
+    from magbearing.provenance import text_sha256
+    from magbearing.scenario import dump_scenario
+    from magbearing.version import __version__
+
+    return state_build(code, tool=f"magbearing {__version__}", scenario=str(scenario.name),
+                       scenario_sha256=text_sha256(dump_scenario(scenario)))
 
 
 def with_generated_controller(case, code):

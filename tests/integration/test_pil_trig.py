@@ -45,19 +45,42 @@ def test_sine_and_cosine_agree_with_mpmath(trig_exe):
     mpmath.mp.dps = 30
     rng = np.random.default_rng(7)
     xs = np.concatenate([rng.uniform(-7, 7, 1500), rng.uniform(-8000, 8000, 1500),
-                         rng.uniform(-1e6, 1e6, 500),    # float: the double reduction path
+                         [LIMIT["float"], -LIMIT["float"]],
+                         rng.uniform(-1e6, 1e6, 500),    # double only: beyond the float range
                          np.linspace(-np.pi, np.pi, 401), [0.0, 1e-30, -1e-30]])
     vals = _run(trig_exe, xs)
     xf = xs.astype(np.float32).astype(float)
+    in_float = np.abs(xf) <= LIMIT["float"]
     for col, (fn, args, prec) in enumerate([(mpmath.sin, xs, "double"),
                                             (mpmath.cos, xs, "double"),
                                             (mpmath.sin, xf, "float"),
                                             (mpmath.cos, xf, "float")]):
-        exact = np.array([float(fn(mpmath.mpf(float(v)))) for v in args])
-        err = np.max(np.abs(vals[:, col] - exact))
+        keep = in_float if prec == "float" else np.ones(xs.size, bool)
+        exact = np.array([float(fn(mpmath.mpf(float(v)))) for v in args[keep]])
+        err = np.max(np.abs(vals[keep, col] - exact))
         assert err <= ABS_TOL[prec], (col, err)
 
 
 def test_arguments_beyond_the_range_are_taken_as_zero(trig_exe):
     vals = _run(trig_exe, [-LIMIT["double"] * 4, 1e300])
     assert np.all(vals[:, [0, 2]] == 0.0) and np.all(vals[:, [1, 3]] == 1.0)
+    # the float functions: beyond 2^13 rad (where the float reduction loses accuracy)
+    vals = _run(trig_exe, [LIMIT["float"] * 1.5, -1e6])
+    assert np.all(vals[:, 2] == 0.0) and np.all(vals[:, 3] == 1.0)
+
+
+def test_the_float_functions_have_no_double_operation(tmp_path):
+    """The float sine and cosine compile for the Cortex-M4F without one double-precision
+    library call (the M4F has no double unit); skipped without the cross compiler."""
+    import shutil
+
+    cc = shutil.which("arm-none-eabi-gcc")
+    if cc is None:
+        pytest.skip("arm-none-eabi-gcc not installed")
+    src = tmp_path / "t.c"
+    src.write_text(c_trig("tf", "float") + "float tf_both(float x) { return tf_sin(x) + tf_cos(x); }\n")
+    subprocess.run([cc, "-mcpu=cortex-m4", "-mthumb", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard",
+                    "-O2", "-std=c99", "-c", str(src), "-o", str(tmp_path / "t.o")], check=True)
+    nm = subprocess.run([shutil.which("arm-none-eabi-nm"), "-u", str(tmp_path / "t.o")],
+                        capture_output=True, text=True, check=True).stdout
+    assert "__aeabi_d" not in nm and "__aeabi_f2d" not in nm

@@ -10,10 +10,11 @@ Method (Cephes' ``sin``/``cos`` and ``sinf``/``cosf``, S. L. Moshier): the argum
 reduced to [-pi/4, pi/4] by the octant j = round-to-even of |x| 4/pi and
 z = ((|x| - y DP1) - y DP2) - y DP3 with pi/4 split into three parts DP1 + DP2 + DP3 whose
 products with y are exact; on that interval a minimax polynomial of sin or cos. Accuracy:
-about 1 ulp against the exact value (tested against mpmath). The float functions reduce
-arguments beyond ``LIMIT["float"]`` (where the float reduction would lose accuracy) in
-double, a slower path that keeps them accurate; arguments beyond ``LIMIT["double"]``
-(2^30 rad) are taken as 0.
+about 1 ulp against the exact value (tested against mpmath). Arguments beyond ``LIMIT``
+(2^13 rad in float, where the float reduction would lose accuracy; 2^30 rad in double)
+are taken as 0: a step that calls them keeps its arguments inside (the slice motor's step
+wraps a larger rotor angle into one turn first). The float functions use float arithmetic
+only (no double operation: a Cortex-M4F has no double-precision unit).
 """
 
 from __future__ import annotations
@@ -70,26 +71,13 @@ def c_trig(prefix: str, precision: str) -> str:
     k = _CONST[precision]
     one, half = ("1.0F", "0.5F") if precision == "float" else ("1.0", "0.5")
     lim = f"{LIMIT[precision]:.1f}" + ("F" if precision == "float" else "")
-    wide = ""
-    if precision == "float":       # beyond the float reduction's range: reduce in double
-        d = _CONST["double"]
-        wide = f"""    if (x > {lim} && x <= {LIMIT["double"]:.1f}F) {{
-        const double xd = x;
-        double yd;
-        j = (int)(xd * {d["FOPI"]});
-        yd = (double)j;
-        if (j & 1) {{ j += 1; yd += 1.0; }}
-        *octant = j & 7;
-        return (float)(((xd - yd * {d["DP1"]}) - yd * {d["DP2"]}) - yd * {d["DP3"]});
-    }}
-"""
     return f"""/* sine and cosine of the generated code itself (Cephes' method): the same bits on
- * every IEEE target; |x| beyond {LIMIT["double"]:g} rad is taken as 0 */
+ * every IEEE target; |x| beyond {LIMIT[precision]:g} rad is taken as 0 */
 static {real} {prefix}_reduce({real} x, int *octant)
 {{
     {real} y;
     int j;
-{wide}    if (!(x <= {lim})) x = 0;
+    if (!(x <= {lim})) x = 0;
     j = (int)(x * {k["FOPI"]});
     y = ({real})j;
     if (j & 1) {{ j += 1; y += {one}; }}

@@ -15,11 +15,13 @@ from magbearing.codegen.sil import STRICT_FLAGS, write_sources
 
 FLOAT_RELATIVE_BOUND = 1e-4    # float vs built-in double loop, max over positions and currents
 ARM_FLAGS = ("-mcpu=cortex-m4", "-mfpu=fpv4-sp-d16", "-mfloat-abi=hard", "-mthumb", "-O2",
-             "-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
+             "-ffp-contract=off", *STRICT_FLAGS)
 
 
 def strict_compile(code, *, extra=()) -> None:
-    """Compile the generated C as an object with -std=c99 -Wall -Wextra -Werror -pedantic."""
+    """Compile the generated C as an object with the strict flags (``STRICT_FLAGS``: C99,
+    -Wall -Wextra -pedantic -Wconversion -Wdouble-promotion -Wfloat-conversion -Wshadow,
+    every warning an error)."""
     with tempfile.TemporaryDirectory() as tmp:
         sources = write_sources(code, Path(tmp))
         for src in sources:

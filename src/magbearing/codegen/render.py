@@ -108,6 +108,10 @@ def template_environment(package: str):
     hold and the init of a step, the fault reasons, the setpoint profiles and the counters
     of a software-in-the-loop adapter), strict about undefined names.
 
+    The filter ``real`` writes a number as a literal of the template's ``precision``
+    (``{{ 0.25 | real }}``: ``0.25`` in double, ``0.25F`` in float), so that a float step
+    computes in float only.
+
     Parameters
     ----------
     package : str
@@ -121,14 +125,27 @@ def template_environment(package: str):
     import jinja2
 
     loader = jinja2.FunctionLoader(lambda n: template_text(package, n))
-    return jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
-                              keep_trailing_newline=True, trim_blocks=False)
+    env = jinja2.Environment(loader=loader, undefined=jinja2.StrictUndefined,
+                             keep_trailing_newline=True, trim_blocks=False)
+
+    @jinja2.pass_context
+    def real(context, value) -> str:
+        return c_literal(float(value), context["precision"])
+
+    env.filters["real"] = real
+    return env
 
 
 def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: str = "") -> str:
     """NAME.md of generated code from its kit's template (``info["template_package"]``,
-    ``info["md_template"]``), with the measured accuracy and the target sizes filled in."""
+    ``info["md_template"]``), with the measured accuracy and the target sizes filled in,
+    and the "Build" section of a stated build (``info["build"]``,
+    :func:`magbearing.codegen.stated_build.state_build`) at its end."""
     ctx = dict(code.info["context"])
     ctx["accuracy"], ctx["target_sizes"] = accuracy, target_sizes
     env = template_environment(code.info["template_package"])
-    return env.get_template(code.info["md_template"]).render(ctx)
+    text = env.get_template(code.info["md_template"]).render(ctx)
+    build = code.info.get("build")
+    if build:
+        text = text.rstrip("\n") + "\n\n" + build["markdown"]
+    return text

@@ -36,7 +36,11 @@ from magbearing._core.cache import build_cached, dlopen_checked, load_library
 from magbearing.codegen.render import GeneratedCode
 from magbearing.interfaces import ControllerBinding
 
-STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic")
+STRICT_FLAGS = ("-std=c99", "-Wall", "-Wextra", "-Werror", "-pedantic", "-Wconversion",
+                "-Wdouble-promotion", "-Wfloat-conversion", "-Wshadow")
+"""The strict compile of generated code: C99, every warning an error, no implicit
+conversion that may change a value (a float step promoted to double, an integer narrowed),
+no shadowed name."""
 SIL_FLAGS = ("-O2", "-fPIC", "-shared", "-ffp-contract=off", "-std=c99", "-Wall", "-Wextra")
 # the built-in compiled controller: optimized for this machine like the core (no fused
 # multiply-add and no fast-math, so the rounding is the same as with SIL_FLAGS)

@@ -68,7 +68,9 @@ def _one_precision(case, form, precision, name, tools, emulator, t, Y, U_sim, cl
     from magbearing.pil.emulator import UnicornTarget
 
     ny, nu = case.plant.ny, case.plant.nu
-    code = form.c_source(name=name, precision=precision, fold=True)
+    from magbearing.run import stated
+
+    code = stated(form.c_source(name=name, precision=precision, fold=True), case.scenario)
     spec = HarnessSpec(code, ny=ny, nu=nu)
     elf = build_target(spec, tools)
     values = form.sil_config()

@@ -35,7 +35,10 @@ def test_bounds_follow_the_scenario(case):
     p = f.params
     b = f.plausible_bounds()
     assert b[:3] == (2 * f.voltage_limit / p.R, 2 * f.voltage_limit / p.R, 2 * f.voltage_limit / p.R_A)
-    assert b[3] == b[4] == 2 * p.clearance and b[5] == math.inf
+    assert b[3] == b[4] == 2 * p.clearance
+    # the angle: where one step of the number is 2 rad (no angle left in it)
+    assert b[5] == 2.0 ** 53 and np.spacing(b[5]) == 2.0
+    assert f.plausible_bounds("float")[5] == 2.0 ** 24 and np.spacing(np.float32(2.0 ** 24)) == 2.0
     assert b[6] == 2 * max(abs(f.omega_grid[-1]), *map(abs, f.speed_profile.range()))
     assert f.sigma_limit() * abs(f.k_drive[2]) == pytest.approx(f.voltage_limit, rel=1e-15)
 

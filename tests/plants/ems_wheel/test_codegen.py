@@ -109,7 +109,8 @@ def test_nominal_gap_and_zero_start_variants_compile_strictly(case, precision):
     code = form.c_source(name="nz", precision=precision)
     strict_compile(code)
     text = code.files["nz.c"]
-    assert "gaps[j] = 0.0005" in text and "s->xprev[j] : 0.0;" in text
+    suffix = "F" if precision == "float" else ""
+    assert f"gaps[j] = 0.0005{suffix}" in text and f"s->xprev[j] : 0.0{suffix};" in text
 
 
 @pytest.mark.parametrize("precision", ["double", "float"])

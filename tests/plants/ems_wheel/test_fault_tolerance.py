@@ -33,7 +33,11 @@ def case():
 def test_plausible_range_and_integral_bounds_follow_the_geometry(case):
     f = case.form
     lo, hi = f.gap_range()
-    assert (lo, hi) == (f.sensor_gap_rest - f.gap_rest, f.sensor_gap_rest + f.gap_rest)
+    p = case.plant.params.params
+    # the lower end halfway between the reading on the cover stop and at the magnets' faces
+    on_stop, at_faces = p.sensor_gap_rest - p.cover_clearance, p.sensor_gap_rest - p.gap_rest
+    assert lo == pytest.approx(0.5 * (on_stop + at_faces), rel=1e-14) and lo > 1e-4
+    assert hi == f.sensor_gap_rest + f.gap_rest
     authority_z = 4 * f.k_mag * (f.current_limit / f.gap_rest) ** 2       # N at the rest gap
     assert math.isclose(f.integral_limits()[0] * f.ki[0], authority_z, rel_tol=1e-14)
     assert authority_z > 5 * f.mass * f.gravity     # the bound leaves room to levitate

@@ -10,7 +10,8 @@ from __future__ import annotations
 import ctypes
 
 from magbearing.controllers import c_speed_reference
-from magbearing.kit import PRECISIONS, GeneratedCode, c_literal, check_request, template_environment
+from magbearing.kit import (PRECISIONS, GeneratedCode, c_literal, c_trig, check_request,
+                            template_environment)
 
 
 def _state_bytes(precision: str, form) -> int:
@@ -165,6 +166,10 @@ def render(form, *, name: str, precision: str, fold: bool, scenario: str = "") -
         "lo": [lit(v) for v in form.lo], "hi": [lit(v) for v in form.hi],
         "init_u": ", ".join(lit(v) for v in init_u), "state_bytes": _state_bytes(precision, form),
         "speed_reference": c_speed_reference(f"{name}_sil_reference"),
+        # the float step's own sine and cosine (no double arithmetic, the same bits on the
+        # host and the target); the double step keeps the C library's, as its twin's
+        **({"trig": c_trig(name, "float"), "sin": f"{name}_sin", "cos": f"{name}_cos"}
+           if precision == "float" and form.nh else {"trig": "", "sin": "sin", "cos": "cos"}),
         "max_points": 16, "fault_input": 1, "fault_step": 2,
         "accuracy": "", "target_sizes": "",
     }

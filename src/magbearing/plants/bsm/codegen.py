@@ -107,7 +107,11 @@ def _sympy_block(assignments, params, precision: str, fold: bool,
         trig = {sp.cos(2 * phi): sp.Symbol("c2"), sp.sin(2 * phi): sp.Symbol("s2")}
         named = {s: sp.Symbol(f"c->{s.name}") for s in pars}
         exprs = [sp.sympify(d[key]).subs(trig).subs(named) for _, key in assignments]
-        ccode = sp.ccode
+        if precision == "float":        # float literals: the float variant computes in float
+            def ccode(e):
+                return sp.ccode(e, type_aliases={real: float32})
+        else:
+            ccode = sp.ccode
     temps, reduced = sp.cse(exprs, symbols=sp.numbered_symbols("t_"))
     lines = ["    {"]
     lines += [f"        const {ctype} {t} = {ccode(e)};" for t, e in temps]
@@ -154,6 +158,7 @@ def generate_bsm(form, *, name: str, precision: str = "double",
     of the simulation); ``fold=True`` folds them into the expressions (firmware)."""
     from magbearing.kit import TRIG_LIMIT as LIMIT, c_trig
     from magbearing.controllers import c_speed_reference
+    from magbearing.plants.bsm.controller import ANGLE_WRAP
 
     check_request(name, precision)
     if not math.isfinite(form.voltage_limit):
@@ -197,18 +202,25 @@ def generate_bsm(form, *, name: str, precision: str = "double",
         "table_entries": table_entries, "table_bytes": table_entries * size,
         "state_bytes": _state_bytes(nxi, precision),
         "accuracy": "", "target_sizes": "", "fold": fold,
-        "model": {n: repr(float(getattr(p, n))) for n in ("mass", "k_s", "c_s", "k_i", "R", "L")},
+        "model": {n: _lit(float(getattr(p, n)), precision)
+                  for n in ("mass", "k_s", "c_s", "k_i", "R", "L")},
         # the generated code carries its own sin/cos (the same bits on host and target),
         # the built-in step (fold=False) too: the C library's cost several times as much
         "trig": c_trig(name, precision),
         "trig_limit": f"{LIMIT[precision]:g}",
-        "bounds": ", ".join(_big(v, precision) for v in form.plausible_bounds()),
+        "bounds": ", ".join(_big(v, precision) for v in form.plausible_bounds(precision)),
+        "angle_wrap": _lit(ANGLE_WRAP[precision], precision),
+        "angle_wrap_text": f"{ANGLE_WRAP[precision]:g}",
+        "fmod": "fmodf" if precision == "float" else "fmod",
+        "two_pi": _lit(2.0 * math.pi, precision),
         "input_bits": ", ".join(f"{b}u" for b in form.input_bits),
         "initial": ", ".join(_lit(v, precision) for v in form.initial_readings()),
         "sigma_max": _big(form.sigma_limit(), precision),
-        "bound_text": dict(zip(("current", "drive", "position", "speed", "sigma"),
-                               (f"{v:.4g}" for v in (*[form.plausible_bounds()[k] for k in (0, 2, 3, 6)],
-                                                    form.sigma_limit())))),
+        "bound_text": dict(zip(("current", "drive", "position", "speed", "sigma", "angle"),
+                               (f"{v:.4g}" for v in (*[form.plausible_bounds(precision)[k]
+                                                       for k in (0, 2, 3, 6)],
+                                                    form.sigma_limit(),
+                                                    form.plausible_bounds(precision)[5])))),
         "fault_reasons": sorted(form.fault_reasons.items()),
         "recovery_time": RECOVERY_TIME_S,
         "speed_reference": (c_trig(f"{name}_sil", "double")

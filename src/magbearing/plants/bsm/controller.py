@@ -17,9 +17,12 @@ y = [i_x, i_y, i_m, x, y, phi, omega]:
 Fault tolerance. Every measured input is checked before use: a reading that is not finite,
 or whose magnitude is not below its plausible bound (``plausible_bounds``: coil currents
 2 voltage_limit / R, the drive current 2 voltage_limit / R_A, the positions twice the
-backup clearance, the speed twice the largest speed of the schedule and the command; the
-angle is checked for finiteness only), is replaced by the last good reading of that input
-and raises its fault bit. The speed integral is clamped to |k3 sigma| <= voltage_limit
+backup clearance, the speed twice the largest speed of the schedule and the command, the
+angle 2^53 rad in double and 2^24 rad in float, where one step of the number is 2 rad and
+no angle is left in it), is replaced by the last good reading of that input and raises its
+fault bit. A plausible angle beyond the range in which the step's sine and cosine of
+2 phi are accurate (``ANGLE_WRAP``) is reduced to one turn first (``fmod`` by 2 pi, exact),
+so the step computes with an angle in range whatever the reading. The speed integral is clamped to |k3 sigma| <= voltage_limit
 (``sigma_limit``), so that the integral term alone never asks for more than the supply.
 The internal-model states are not clamped: an implausible reading never reaches them, a
 plausible wrong one (a bias, a stuck or noisy sensor) drives them within their linear
@@ -36,12 +39,19 @@ from typing import ClassVar
 import numpy as np
 
 from magbearing.controllers import SpeedProfile
+from magbearing.kit import TRIG_LIMIT
 from magbearing.plants.bsm.params import BSMParams
 
 MAX_XI = 40
 FAULT_NONFINITE_INPUT, FAULT_SPEED_CLAMPED, FAULT_OUTPUT_LIMITED, FAULT_NONFINITE_STEP = 1, 2, 4, 8
 FAULT_IMPLAUSIBLE_CURRENT, FAULT_IMPLAUSIBLE_POSITION, FAULT_IMPLAUSIBLE_SPEED = 16, 32, 64
-FAULT_INTEGRAL_CLAMPED = 128
+FAULT_INTEGRAL_CLAMPED, FAULT_IMPLAUSIBLE_ANGLE = 128, 256
+ANGLE_BOUND = {"double": 2.0 ** 53, "float": 2.0 ** 24}
+"""Magnitude of an absurd angle reading [rad] per precision: one step of the number is
+2 rad there."""
+ANGLE_WRAP = {p: 0.5 * v for p, v in TRIG_LIMIT.items()}
+"""Beyond this magnitude [rad] the step reduces the angle to one turn before it takes sin
+and cos of 2 phi (half the range of the generated sine and cosine)."""
 FAULT_REASONS = {
     FAULT_NONFINITE_INPUT: "an input was NaN or infinite: its last good reading was used",
     FAULT_SPEED_CLAMPED: "the speed was outside the table: clamped",
@@ -54,10 +64,12 @@ FAULT_REASONS = {
     FAULT_IMPLAUSIBLE_SPEED: "a speed reading beyond its plausible bound: its last good "
                              "reading was used",
     FAULT_INTEGRAL_CLAMPED: "the speed integral reached the supply's authority: clamped",
+    FAULT_IMPLAUSIBLE_ANGLE: "an angle reading beyond its plausible bound: its last good "
+                             "reading was used",
 }
-# the bit of each measured input y = [i_x, i_y, i_m, x, y, phi, omega] (phi: finite only)
+# the bit of each measured input y = [i_x, i_y, i_m, x, y, phi, omega]
 INPUT_BITS = (FAULT_IMPLAUSIBLE_CURRENT,) * 3 + (FAULT_IMPLAUSIBLE_POSITION,) * 2 + (
-    0, FAULT_IMPLAUSIBLE_SPEED)
+    FAULT_IMPLAUSIBLE_ANGLE, FAULT_IMPLAUSIBLE_SPEED)
 
 
 @dataclass(frozen=True)
@@ -132,14 +144,14 @@ class BSMControllerForm:
         mats = [(1 - f) * M[j] + f * M[j + 1] for M in tabs]
         return (*mats, clamped)
 
-    def plausible_bounds(self) -> tuple[float, ...]:
-        """Magnitude bounds of the measured inputs [A, A, A, m, m, rad, rad/s] (inf: the
-        angle, checked for finiteness only)."""
+    def plausible_bounds(self, precision: str = "double") -> tuple[float, ...]:
+        """Magnitude bounds of the measured inputs [A, A, A, m, m, rad, rad/s] (the angle's
+        bound is that of the step's ``precision``: ``ANGLE_BOUND``)."""
         p, v = self.params, self.voltage_limit
         w = 2.0 * max(float(np.max(np.abs(self.omega_grid))),
                       *(abs(x) for x in self.speed_profile.range()))
         return (2.0 * v / p.R, 2.0 * v / p.R, 2.0 * v / p.R_A, 2.0 * p.clearance,
-                2.0 * p.clearance, math.inf, w)
+                2.0 * p.clearance, ANGLE_BOUND[precision], w)
 
     def sigma_limit(self) -> float:
         """|sigma| bound [rad]: voltage_limit / |k3| (inf without integral action)."""
@@ -216,6 +228,8 @@ class BSMControllerTwin:
         f, p = self.form, self.form.params
         good, fault = self.plausible(y, state)
         i_x, i_y, i_m, px, py, phi, w = good
+        if abs(phi) > ANGLE_WRAP["double"]:
+            phi = math.fmod(phi, 2.0 * math.pi)      # one turn (exact), as the C step
         a = self._accel(p, i_x, i_y, px, py, phi)
         Ac, Bc, Cc, Dc, clamped = f.matrices_at(w, regulator_off=t >= f.im_off_time)
         xi = state.xi.copy()

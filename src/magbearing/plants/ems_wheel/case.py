@@ -99,7 +99,8 @@ def design_ems(d, amplifier: str, c, source: str):
             anti_windup=c.anti_windup, tracking_time=c.tracking_time,
             force_law=c.force_law,
             nominal_gap=nominal_gap if c.force_law == "nominal_gap" else 0.0,
-            derivative_start=c.derivative_start, source=source)
+            derivative_start=c.derivative_start, source=source,
+            cover_clearance=d.cover_clearance)
     return lev, nominal_gap, loops, gains, tuning, analysis, form
 
 

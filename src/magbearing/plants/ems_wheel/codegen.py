@@ -27,8 +27,8 @@ def _state_bytes(precision: str) -> int:
 
     class State(ctypes.Structure):
         _fields_ = [("v", real * 15), ("sat", ctypes.c_int * 3), ("started", ctypes.c_int),
-                    ("k", ctypes.c_ulong), ("counts", ctypes.c_ulong * 6), ("last", Out),
-                    ("good", real * 4)]
+                    ("k", ctypes.c_ulonglong), ("ramp_k", ctypes.c_ulong),
+                    ("counts", ctypes.c_ulong * 6), ("last", Out), ("good", real * 4)]
 
     return ctypes.sizeof(State)
 
@@ -94,7 +94,7 @@ def generate_ems(form, *, name: str, precision: str = "double") -> GeneratedCode
         "name": name, "NAME": name.upper(), "scenario": form.source, "precision": precision,
         "real": real, "ts": f"{form.ts:g}", "ts_lit": lit(form.ts),
         "fabs": "fabsf" if precision == "float" else "fabs",
-        "sqrt": "sqrtf" if precision == "float" else "sqrt",
+        "sqrt": f"{name}_sqrtf" if precision == "float" else "sqrt",
         "ref": triple(form.ref), "kp": triple(form.kp), "ki": triple(form.ki),
         "kd": triple(form.kd), "tf": triple(form.tf),
         "sensor_gap_rest": lit(form.sensor_gap_rest), "gap_rest": lit(form.gap_rest),
@@ -103,7 +103,7 @@ def generate_ems(form, *, name: str, precision: str = "double") -> GeneratedCode
         "gap_floor": lit(form.gap_floor), "current_limit": lit(form.current_limit),
         "current_limit_text": f"{form.current_limit:g}",
         "ramp_time": form.ramp_time, "ramp_time_lit": lit(form.ramp_time) if form.ramp_time > 0 else "",
-        "ramp_time_text": f"{form.ramp_time:g}",
+        "ramp_time_text": f"{form.ramp_time:g}", "ramp_samples": form.ramp_samples(precision),
         "tracking_time": lit(form.tracking_time),
         "anti_windup": form.anti_windup_modes.index(form.anti_windup),
         "deriv_on_measurement": form.derivative_on_measurement,

@@ -33,10 +33,12 @@ wanted wrench could not be produced: no nonnegative exact allocation (NNLS), or 
 limited. A null-space shift is exact and feasible: counted as ``shifted``, not a fault.
 
 Fault tolerance. Every gap reading is checked before use: a reading that is not finite, or
-lies outside the open interval (L_s - L_e, L_s + L_e) (``gap_range``: a rotor a whole magnet
-gap below the base or at the magnets' faces; a dropout to 0 m is at its lower end), is
-replaced by the last good reading of that sensor (L_s before the first) and raises its
-fault bit (``FAULT_NONFINITE_INPUT``, ``FAULT_IMPLAUSIBLE_GAP``). Each integral is clamped
+lies outside the open interval (L_s - (c + L_e) / 2, L_s + L_e) (``gap_range``; c the rise
+at which the rim meets the cover, ``cover_clearance``: the lower end lies halfway between
+the reading of a rotor on the cover stop and one at the magnets' faces, so a dropout to
+0 m or a reading of a few um is refused; the upper end is a rotor a whole magnet gap below
+the base), is replaced by the last good reading of that sensor (L_s before the first) and
+raises its fault bit (``FAULT_NONFINITE_INPUT``, ``FAULT_IMPLAUSIBLE_GAP``). Each integral is clamped
 to |K_I s| <= the wrench all magnets produce at the rest gap with the current limit
 (``integral_limits``; ``FAULT_INTEGRAL_CLAMPED``), so that no reading, however wrong, can
 wind it up beyond what the actuators can answer. ``fault_word`` of the state is the last
@@ -100,6 +102,7 @@ class EMSControllerForm:
     nominal_gap: float = 0.0           # m, the fixed gap of force_law = "nominal_gap"
     derivative_start: str = "first_reading"   # x_-1: DERIVATIVE_STARTS
     source: str = ""                   # the scenario it was made for (generated comments)
+    cover_clearance: float | None = None   # m, rise of the cover stop (None: L_e - gap_floor)
 
     anti_windup_modes: ClassVar[tuple[str, ...]] = ANTI_WINDUP
     fault_reasons: ClassVar[dict[int, str]] = FAULT_REASONS
@@ -120,8 +123,28 @@ class EMSControllerForm:
                              f"allowed: a finite number > gap_floor = {self.gap_floor!r} [m]")
 
     def gap_range(self) -> tuple[float, float]:
-        """Open interval of plausible gap readings [m]: (L_s - L_e, L_s + L_e)."""
-        return (self.sensor_gap_rest - self.gap_rest, self.sensor_gap_rest + self.gap_rest)
+        """Open interval of plausible gap readings [m]: (L_s - (c + L_e) / 2, L_s + L_e),
+        c the rise of the cover stop (``cover_clearance``; without it L_e - gap_floor, a
+        rotor at the floor of the force law): no sensor can read a rotor above its stop."""
+        stop = (self.gap_rest - self.gap_floor if self.cover_clearance is None
+                else self.cover_clearance)
+        return (self.sensor_gap_rest - 0.5 * (stop + self.gap_rest),
+                self.sensor_gap_rest + self.gap_rest)
+
+    def ramp_samples(self, precision: str = "double") -> int:
+        """Samples after which the setpoint ramp is over in the generated step: the fewest
+        k with (k Ts) / ramp_time >= 1 as the step computes it in ``precision``, plus one
+        (the step's ramp counter stops there, so no counter wrap can restart the ramp)."""
+        if self.ramp_time <= 0.0:
+            return 0
+        real = np.float32 if precision == "float" else np.float64
+        ts, tr = real(self.ts), real(self.ramp_time)
+        k = int(math.ceil(self.ramp_time / self.ts))
+        while k > 0 and real(real(k - 1) * ts) / tr >= real(1.0):
+            k -= 1
+        while real(real(k) * ts) / tr < real(1.0):
+            k += 1
+        return k + 1
 
     def integral_limits(self) -> tuple[float, float, float]:
         """|s_j| bound per axis [m s, rad s]: K_I s at most the force (z) or torque (tilts)
