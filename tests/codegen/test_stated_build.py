@@ -79,7 +79,7 @@ def test_the_header_states_what_the_code_was_made_from():
     # collapsed (recomputed here from the final file, guard included)
     decls = [" ".join(d.split()) for d in re.findall(r"static\s+const[^;]*;", source)]
     assert macros["TABLES_SHA256"] == hashlib.sha256("\n".join(decls).encode()).hexdigest()
-    assert len(decls) == 7         # COLS, SUP_N, SUP and the gains, limits, references of the step
+    assert len(decls) == 8   # COLS, SUP_N, SUP, the gains, limits, references, injection_max
 
 
 def test_the_tables_checksum_follows_the_tables():

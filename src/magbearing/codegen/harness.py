@@ -124,5 +124,66 @@ class CorruptedMeasurement:
                                  counters=lambda: sil.counters(state, names))
 
 
-__all__ = ["FLOAT_RELATIVE_BOUND", "CorruptedMeasurement", "arm_sizes",
+class StepInjection:
+    """A generated controller whose own test-signal input carries ``signal`` (the step's
+    ``in.injection``, enabled with ``limit`` per output): in the compiled engine a cffi
+    callback sets sample k's values (k from the sample time), then calls the compiled
+    step. The simulation's counterpart is ``LoopSetup.injection`` (the engine adds the
+    signal to the command); the two agree bit for bit in double (tests/codegen/
+    test_injection.py).
+
+    Parameters
+    ----------
+    inner : GeneratedController
+        With generated ``code`` whose adapter has ``NAME_sil_injection``.
+    signal : numpy.ndarray
+        (n_samples, nu) values, the unit of each command.
+    limit : sequence of float
+        Per output the limit of the test signal (0: off).
+    ny : int
+        The plant's number of outputs.
+    """
+
+    def __init__(self, inner, signal, limit, ny: int):
+        self.inner, self.signal = inner, np.asarray(signal, float)
+        self.limit = [float(v) for v in limit]
+        self.ny = ny
+        self.ts = inner.ts
+        self.implementation = f"{inner.implementation}, test signal in the step"
+        self.errors: list[BaseException] = []
+
+    def init(self):
+        raise ValueError("StepInjection: the compiled engine only")
+
+    def counters(self, state) -> dict:
+        return {}
+
+    def c_binding(self, ffi, lib):
+        from magbearing.interfaces import ControllerBinding
+
+        sil = self.inner.library()
+        state, config = sil.new_instance(self.inner.form.sil_config())
+        names = tuple(self.inner.form.counter_names)
+        sil.injection(state, self.limit, None)
+        n, nu = self.signal.shape
+
+        def on_error(_type, exc, _tb):
+            self.errors.append(exc)
+
+        @ffi.callback("mb_step_fn", onerror=on_error)
+        def step(_s, _c, t, y, u):
+            k = min(int(round(t / self.ts)), n - 1)
+            sil.injection(state, None, self.signal[k])
+            out, flags = sil.step(state, config, t, [y[j] for j in range(self.ny)], nu)
+            for j in range(nu):
+                u[j] = float(out[j])
+            return flags
+
+        ctrl = ffi.new("mb_controller *")
+        ctrl.step = step
+        return ControllerBinding(descriptor=ctrl, keepalive=(step, state, config, sil),
+                                 counters=lambda: sil.counters(state, names))
+
+
+__all__ = ["FLOAT_RELATIVE_BOUND", "CorruptedMeasurement", "StepInjection", "arm_sizes",
            "closed_loop_deviation", "compile_shared", "ideal_converters", "strict_compile"]

@@ -136,6 +136,24 @@ def template_environment(package: str):
     return env
 
 
+def injection_markdown(name: str) -> str:
+    """The section of ``NAME.md`` on the step's test-signal input."""
+    NAME = name.upper()
+    return f"""## Test signal (identification)
+
+`in.injection[j]` is added to output j of the step (in the order of `{name}_outputs`, in its
+unit), the way the simulation adds `LoopSetup.injection`: at the controller's command,
+before the actuators' saturation (the step's own output limits come before it). Off unless
+enabled: `{name}_set_injection(&st, j, limit)` turns output j's signal on with |r| <= limit
+(cut to the output's span, `{name}_injection_max`); limit 0, the state after
+`{name}_init` and `{name}_reset`, turns it off, and the input is then not read. A value
+beyond the limit is clamped (`{NAME}_FAULT_INJECTION_LIMITED`), a NaN or infinite one not
+added (`{NAME}_FAULT_INJECTION_REJECTED`); the state never sees the signal (the last good
+output the step holds is the command without it). Feed a multisine, PRBS or chirp of
+`magbearing.identify.excitation` sample by sample, from a table in flash or a generator.
+"""
+
+
 def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: str = "") -> str:
     """NAME.md of generated code from its kit's template (``info["template_package"]``,
     ``info["md_template"]``), with the measured accuracy and the target sizes filled in,
@@ -145,6 +163,8 @@ def render_markdown(code: GeneratedCode, *, accuracy: str = "", target_sizes: st
     ctx["accuracy"], ctx["target_sizes"] = accuracy, target_sizes
     env = template_environment(code.info["template_package"])
     text = env.get_template(code.info["md_template"]).render(ctx)
+    if f"void {code.name}_set_injection(" in code.files.get(f"{code.name}.h", ""):
+        text = text.rstrip("\n") + "\n\n" + injection_markdown(code.name)
     build = code.info.get("build")
     if build:
         text = text.rstrip("\n") + "\n\n" + build["markdown"]

@@ -14,7 +14,10 @@ machine (``NAME`` is the symbol prefix):
 
 An adapter may also have ``unsigned int NAME_sil_fault(const void *state)``, the last
 step's whole fault word (the step's return only says whether it faulted); the
-processor-in-the-loop harness compares it between target and host.
+processor-in-the-loop harness compares it between target and host. It may have
+``void NAME_sil_injection(void *state, const double *limit, const double *r)``: the limits
+of the generated step's test-signal input (``NAME_set_injection``; NULL keeps them) and
+the values the next steps add to the outputs (NULL: 0).
 
 ``values`` are the form's run-time values (``ControllerForm.sil_config()``); the step has
 the compiled engine's controller signature, so the engine calls the generated code exactly
@@ -98,11 +101,15 @@ class SILLibrary:
             void {n}_sil_init(void *s, void *c, const double *values);
             int {n}_sil_step(void *s, const void *c, double t, const double *y, double *u);
             void {n}_sil_counters(const void *s, long *out);
+            void {n}_sil_injection(void *s, const double *limit, const double *r);
+            unsigned int {n}_sil_fault(const void *s);
         """)
         symbols = tuple(f"{n}_sil_{k}" for k in SIL_FUNCTIONS)
         self.lib = load_library(lambda: build_sil_library(code, flags=flags),
                                 lambda path: dlopen_checked(self.ffi, path, symbols))
         self._fn = {k: getattr(self.lib, f"{n}_sil_{k}") for k in SIL_FUNCTIONS}
+        self.has_injection = f"void {n}_sil_injection(" in code.sil_source
+        self.has_fault = f"unsigned int {n}_sil_fault(" in code.sil_source
 
     def new_instance(self, values) -> tuple[object, object]:
         """(state, config) buffers initialized with the run-time ``values``."""
@@ -127,6 +134,22 @@ class SILLibrary:
         ub = self.ffi.new("double[]", nu)
         flags = int(self._fn["step"](state, config, float(t), yb, ub))
         return np.array([ub[j] for j in range(nu)]), flags
+
+    def injection(self, state, limit, r) -> None:
+        """The test-signal input of the generated step (``NAME_sil_injection``): per output
+        the limit (None: kept) and the value of the next steps (None: 0)."""
+        if not self.has_injection:
+            raise ValueError(f"{self.code.name}: the adapter has no test-signal input")
+        lim = self.ffi.NULL if limit is None else self.ffi.new("double[]", [float(v) for v in limit])
+        val = self.ffi.NULL if r is None else self.ffi.new("double[]", [float(v) for v in r])
+        getattr(self.lib, f"{self.code.name}_sil_injection")(state, lim, val)
+
+    def fault(self, state) -> int:
+        """The last step's whole fault word (``NAME_sil_fault``; the step's return for an
+        adapter without it is not a word: ValueError)."""
+        if not self.has_fault:
+            raise ValueError(f"{self.code.name}: the adapter gives no fault word")
+        return int(getattr(self.lib, f"{self.code.name}_sil_fault")(state))
 
     def counters(self, state, names: tuple[str, ...]) -> dict[str, int]:
         out = self.ffi.new("long[]", max(1, len(names)))

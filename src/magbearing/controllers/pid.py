@@ -478,6 +478,11 @@ class PIDForm:
             "y_index": ", ".join(str(ch.y_index) for ch in self.channels),
             "u_index": ", ".join(str(ch.u_index) for ch in self.channels),
             "init_u": arr(init_u), "zero": lit(0.0),
+            # the test signal: added to every output, its largest limit the output's span
+            # (0 for an output no channel writes: its test signal stays off)
+            "injection_outputs": [f"u[{j}]" for j in range(self.nu)],
+            "injection_max": arr(next((ch.hi - ch.lo for ch in self.channels
+                                       if ch.u_index == j), 0.0) for j in range(self.nu)),
             "max_points": MAX_PROFILE_POINTS,
             "fault_input": FAULT_NONFINITE_INPUT, "fault_step": FAULT_NONFINITE_STEP,
             "state_bytes": _state_bytes(precision, len(self.channels), self.nu),
@@ -502,7 +507,8 @@ def _state_bytes(precision: str, nch: int, nu: int) -> int:
     class State(ctypes.Structure):
         _fields_ = [("integ", real * nch), ("dfilt", real * nch), ("xprev", real * nch),
                     ("started", ctypes.c_int), ("samples", ctypes.c_ulong),
-                    ("saturated", ctypes.c_ulong), ("rejected", ctypes.c_ulong), ("last", Out)]
+                    ("saturated", ctypes.c_ulong), ("rejected", ctypes.c_ulong), ("last", Out),
+                    ("injection_limit", real * nu)]
 
     return ctypes.sizeof(State)
 

@@ -17,21 +17,40 @@ from magbearing.interfaces import ControllerBinding
 
 
 class TargetController:
-    def __init__(self, form, target, ny: int, nu: int, *, label: str = "emulated target"):
+    """The target (an emulator or the host build) as a controller; with ``injection``
+    ((n_samples, nu) values, ``limit`` per output) the generated step's own test-signal
+    input carries sample k's values at sample k (the simulation's ``LoopSetup.injection``
+    added inside the step)."""
+
+    def __init__(self, form, target, ny: int, nu: int, *, label: str = "emulated target",
+                 injection=None, limit=None):
         self.form, self.target = form, target
+        self.injection = None if injection is None else np.asarray(injection, float)
+        self.limit = limit
         self.ts = form.ts
         self.ny, self.nu = ny, nu
         self.implementation = label
         self.instructions: list[int] = []
         self.error: BaseException | None = None
 
+    def _prepare(self) -> None:
+        self.target.init(self.form.sil_config())
+        if self.injection is not None:
+            self.target.set_injection(self.limit, None)
+
+    def _inject(self, t: float) -> None:
+        if self.injection is not None:
+            k = min(int(round(t / self.ts)), self.injection.shape[0] - 1)
+            self.target.set_injection(None, self.injection[k])
+
     # -- Python engine
     def init(self):
-        self.target.init(self.form.sil_config())
+        self._prepare()
         return self.target.save()
 
     def step(self, t, y, state):
         self.target.restore(state)
+        self._inject(float(t))
         u, flags, _fault, cost = self.target.step(float(t), np.asarray(y, float))
         if cost is not None:
             self.instructions.append(cost.instructions)
@@ -42,7 +61,7 @@ class TargetController:
 
     # -- compiled engine
     def c_binding(self, ffi, lib) -> ControllerBinding:
-        self.target.init(self.form.sil_config())
+        self._prepare()
         ny, nu = self.ny, self.nu
 
         def on_error(exc_type, exc, _tb):
@@ -56,6 +75,7 @@ class TargetController:
                 for j in range(nu):
                     u[j] = 0.0
                 return 1
+            self._inject(t)
             out, flags, _fault, cost = self.target.step(t, [y[j] for j in range(ny)])
             if cost is not None:
                 self.instructions.append(cost.instructions)

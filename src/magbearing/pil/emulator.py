@@ -58,7 +58,9 @@ class IOLayout:
         self.flags = self.values + 8 * MAX_VALUES
         self.fault = self.flags + 4
         self.sizes = self.fault + 4
-        self.size = self.sizes + 8
+        self.injection = self.sizes + 8
+        self.injection_limit = self.injection + 8 * nu
+        self.size = self.injection_limit + 8 * nu
 
 
 class UnicornTarget:
@@ -166,6 +168,15 @@ class UnicornTarget:
         low = self.stack_bottom + 4 * int(used[0]) if used.size else self.stack_top
         step_stack = max(0, self._entry_sp - low) if self._entry_sp else 0
         return u, int(flags), int(fault), StepCost(self._count, self._total, step_stack)
+
+    def set_injection(self, limit, r) -> None:
+        """The step's test signal from the next step on: per output the limit (None: kept)
+        and the value (None: 0)."""
+        lay = self.layout
+        if limit is not None:
+            self.uc.mem_write(self.io + lay.injection_limit, np.asarray(limit, "<f8").tobytes())
+        values = np.zeros(lay.nu) if r is None else np.asarray(r, "<f8")
+        self.uc.mem_write(self.io + lay.injection, values.tobytes())
 
     def save(self) -> bytes:
         """The adapter's state and configuration bytes (the controller's whole memory)."""

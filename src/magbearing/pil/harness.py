@@ -74,6 +74,9 @@ int @NAME@_sil_step(void *s, const void *c, double t, const double *y, double *u
 #if PIL_HAS_FAULT
 unsigned int @NAME@_sil_fault(const void *s);
 #endif
+#if PIL_HAS_INJECTION
+void @NAME@_sil_injection(void *s, const double *limit, const double *r);
+#endif
 
 #define PIL_NY @NY@
 #define PIL_NU @NU@
@@ -88,6 +91,8 @@ struct pil_io {
     int32_t flags;                   /* the adapter's step return */
     uint32_t fault;                  /* the step's fault word */
     uint32_t state_size, config_size;
+    double injection[PIL_NU];        /* the step's test signal (the commands' units) */
+    double injection_limit[PIL_NU];  /* its limit per output (0: off) */
 };
 
 struct pil_io pil_io;
@@ -104,6 +109,9 @@ void pil_init(void)
 
 void pil_step(void)
 {
+#if PIL_HAS_INJECTION
+    @NAME@_sil_injection(pil_state, pil_io.injection_limit, pil_io.injection);
+#endif
     pil_io.flags = @NAME@_sil_step(pil_state, pil_config, pil_io.t, pil_io.y, pil_io.u);
 #if PIL_HAS_FAULT
     pil_io.fault = @NAME@_sil_fault(pil_state);
@@ -209,6 +217,10 @@ class HarnessSpec:
     def has_fault(self) -> bool:
         return f"{self.code.name}_sil_fault(" in self.code.sil_source
 
+    @property
+    def has_injection(self) -> bool:
+        return f"void {self.code.name}_sil_injection(" in self.code.sil_source
+
     def source(self) -> str:
         return (HARNESS.replace("@NAME@", self.code.name).replace("@NY@", str(self.ny))
                 .replace("@NU@", str(self.nu)).replace("@STATE_MAX@", str(STATE_MAX))
@@ -248,8 +260,10 @@ def _run(cmd, what: str) -> str:
     return proc.stdout
 
 
-def target_link_command(tools: dict, sources, elf: Path, script: Path, has_fault: bool):
+def target_link_command(tools: dict, sources, elf: Path, script: Path, has_fault: bool,
+                        has_injection: bool = False):
     return [tools["gcc"], *TARGET_FLAGS, "-DPIL_TARGET", f"-DPIL_HAS_FAULT={int(has_fault)}",
+            f"-DPIL_HAS_INJECTION={int(has_injection)}",
             *LINK_FLAGS, "-T", str(script), "-I", str(elf.parent), *map(str, sources), "-lm",
             "-o", str(elf)]
 
@@ -262,7 +276,8 @@ def build_target(spec: HarnessSpec, tools: dict) -> Path:
         sources = spec.write(tmpdir)
         script = tmpdir / "pil.ld"
         script.write_text(LINKER_SCRIPT)
-        _run(target_link_command(tools, sources, tmpdir / "pil.elf", script, spec.has_fault),
+        _run(target_link_command(tools, sources, tmpdir / "pil.elf", script, spec.has_fault,
+                                 spec.has_injection),
              "arm-none-eabi-gcc (target build)")
         # the generated code's object alone: its own code and table sizes
         _run([tools["gcc"], *TARGET_FLAGS, "-c", str(tmpdir / f"{spec.code.name}.c"), "-o",
@@ -278,7 +293,8 @@ def build_host(spec: HarnessSpec) -> Path:
     identity and CPU, its hash checked before use: :mod:`magbearing._core.cache`)."""
     def build(tmpdir: Path) -> None:
         sources = spec.write(tmpdir)
-        _run(["gcc", *HOST_FLAGS, f"-DPIL_HAS_FAULT={int(spec.has_fault)}", "-I", str(tmpdir),
+        _run(["gcc", *HOST_FLAGS, f"-DPIL_HAS_FAULT={int(spec.has_fault)}",
+              f"-DPIL_HAS_INJECTION={int(spec.has_injection)}", "-I", str(tmpdir),
               *map(str, sources), "-lm", "-o", str(tmpdir / "libpil_host.so")],
              "gcc (host build)")
 

@@ -20,6 +20,7 @@ class HostTarget:
             struct pil_io {{
                 double t; double y[{spec.ny}]; double u[{spec.nu}]; double values[{MAX_VALUES}];
                 int32_t flags; uint32_t fault; uint32_t state_size, config_size;
+                double injection[{spec.nu}]; double injection_limit[{spec.nu}];
             }};
             extern struct pil_io pil_io;
             extern double pil_state[]; extern double pil_config[];
@@ -48,6 +49,15 @@ class HostTarget:
         self.lib.pil_step()
         return (np.array([io.u[j] for j in range(self.nu)]), int(io.flags), int(io.fault),
                 None)
+
+    def set_injection(self, limit, r) -> None:
+        """The step's test signal from the next step on: per output the limit (None: kept)
+        and the value (None: 0)."""
+        io = self.lib.pil_io
+        for j in range(self.nu):
+            if limit is not None:
+                io.injection_limit[j] = float(limit[j])
+            io.injection[j] = 0.0 if r is None else float(r[j])
 
     def save(self) -> bytes:
         return (bytes(self.ffi.buffer(self.lib.pil_state, self.state_size))

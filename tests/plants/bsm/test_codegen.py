@@ -75,7 +75,7 @@ def test_codegen_command_writes_header_source_and_notes(tmp_path, capsys):
     assert main(["codegen", str(SCEN.joinpath("bsm_fig6.toml")), "--out", str(out),
                  "--name", "bsm4"]) == 0
     names = sorted(p.name for p in out.iterdir())
-    assert names == ["bsm4.c", "bsm4.h", "bsm4.md"]
+    assert names == ["bsm4.c", "bsm4.cmake", "bsm4.h", "bsm4.md", "bsm4.mk"]
     text = (out / "bsm4.c").read_text()
     assert "malloc" not in text and "static const" in text
     md = (out / "bsm4.md").read_text()

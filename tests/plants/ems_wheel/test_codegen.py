@@ -84,11 +84,12 @@ def _object_symbols(code, tmp_path) -> dict[str, tuple[str, int]]:
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils nm is not installed")
-@pytest.mark.parametrize("precision,want", [("double", 464), ("float", 344)])
+@pytest.mark.parametrize("precision,want", [("double", 496), ("float", 360)])
 def test_table_bytes_are_what_the_compiled_object_holds(case, tmp_path, precision, want):
     """The constant tables the README states are the read-only data objects of the compiled
     step (nm -S): the 4x3 column table in the real type, the support tables in int, and the
-    per-axis gains, references and integral bounds (3 x 6 reals)."""
+    per-axis gains, references and integral bounds (3 x 6 reals) and the test signal's
+    largest limit of each current (4 reals)."""
     from magbearing.codegen.render import render_markdown
 
     code = generate_code(case, name="tb", precision=precision)

@@ -27,7 +27,8 @@ def _state_bytes(precision: str, form) -> int:
                     ("notch", real * nn), ("xi", real * nxi), ("started", ctypes.c_int),
                     ("frozen", ctypes.c_int), ("samples", ctypes.c_ulong),
                     ("saturated", ctypes.c_ulong), ("rejected", ctypes.c_ulong),
-                    ("im_active", ctypes.c_ulong), ("last", Out)]
+                    ("im_active", ctypes.c_ulong), ("last", Out),
+                    ("injection_limit", real * 6)]
 
     return ctypes.sizeof(State)
 
@@ -165,6 +166,9 @@ def render(form, *, name: str, precision: str, fold: bool, scenario: str = "") -
         "mu": lit(form.im.mu) if form.im else lit(0.0), "zero": lit(0.0),
         "lo": [lit(v) for v in form.lo], "hi": [lit(v) for v in form.hi],
         "init_u": ", ".join(lit(v) for v in init_u), "state_bytes": _state_bytes(precision, form),
+        # the test signal's largest limit: each current's span, the speed command's range
+        "injection_max": ", ".join(lit(v) for v in [form.hi[o] - form.lo[o] for o in range(5)]
+                                   + [form.speed_max]),
         "speed_reference": c_speed_reference(f"{name}_sil_reference"),
         # the float step's own sine and cosine (no double arithmetic, the same bits on the
         # host and the target); the double step keeps the C library's, as its twin's

@@ -144,7 +144,8 @@ def _state_bytes(nxi: int, precision: str) -> int:
     class State(ctypes.Structure):
         _fields_ = [("xi", real * (2 * nxi)), ("sigma", real), ("last", Out),
                     ("regulator_on", ctypes.c_int), ("clamped", ctypes.c_ulong),
-                    ("rejected", ctypes.c_ulong), ("good", real * 7)]
+                    ("rejected", ctypes.c_ulong), ("good", real * 7),
+                    ("injection_limit", real * 3)]
 
     return ctypes.sizeof(State)
 
@@ -188,6 +189,7 @@ def generate_bsm(form, *, name: str, precision: str = "double",
         "grid": ", ".join(_lit(v, precision) for v in form.omega_grid),
         "table_body": table_body, "rows": rows, "nnz": nnz, "dense": dense,
         "u_max": _lit(voltage_limit, precision), "u_max_text": f"{voltage_limit:g}",
+        "injection_max": ", ".join([_lit(2.0 * voltage_limit, precision)] * 3),
         "accel": accel, "alpha": alpha,
         "fabs": "fabsf" if precision == "float" else "fabs",
         "real_max": "FLT_MAX" if precision == "float" else "DBL_MAX",

@@ -28,7 +28,8 @@ def _state_bytes(precision: str) -> int:
     class State(ctypes.Structure):
         _fields_ = [("v", real * 15), ("sat", ctypes.c_int * 3), ("started", ctypes.c_int),
                     ("k", ctypes.c_ulonglong), ("ramp_k", ctypes.c_ulong),
-                    ("counts", ctypes.c_ulong * 6), ("last", Out), ("good", real * 4)]
+                    ("counts", ctypes.c_ulong * 6), ("last", Out), ("good", real * 4),
+                    ("injection_limit", real * 4)]
 
     return ctypes.sizeof(State)
 
@@ -70,6 +71,7 @@ def _count_ops(source: str, start: str) -> dict:
     """Arithmetic operators written in the step function's source, each loop body counted
     once (the loops over the 3 axes and 4 magnets run it more often): a lower bound."""
     body = source[source.index(start):]
+    body = body[:body.index("\n}\n") + 3]          # the function alone
     return {"mul": body.count(" * "), "add": body.count(" + ") + body.count(" - ")
             + body.count("+= "), "div": body.count(" / ")}
 
@@ -102,6 +104,7 @@ def generate_ems(form, *, name: str, precision: str = "double") -> GeneratedCode
         "mass": lit(form.mass), "gravity": lit(form.gravity), "k_mag": lit(form.k_mag),
         "gap_floor": lit(form.gap_floor), "current_limit": lit(form.current_limit),
         "current_limit_text": f"{form.current_limit:g}",
+        "injection_max": ", ".join([lit(form.current_limit)] * 4),
         "ramp_time": form.ramp_time, "ramp_time_lit": lit(form.ramp_time) if form.ramp_time > 0 else "",
         "ramp_time_text": f"{form.ramp_time:g}", "ramp_samples": form.ramp_samples(precision),
         "tracking_time": lit(form.tracking_time),
@@ -129,7 +132,7 @@ def generate_ems(form, *, name: str, precision: str = "double") -> GeneratedCode
     env = template_environment("magbearing.plants.ems_wheel")
     files = {f"{name}.h": env.get_template("ems.h.j2").render(ctx),
              f"{name}.c": env.get_template("ems.c.j2").render(ctx)}
-    ctx["ops"] = _count_ops(files[f"{name}.c"], f"void {name}_step(")
+    ctx["ops"] = _count_ops(files[f"{name}.c"], f"static void {name}_control(")
     tables = declared_tables(files[f"{name}.c"], name, real)
     ctx["table_bytes"] = sum(tables.values())
     info = {"precision": precision, "state_bytes": ctx["state_bytes"], "context": ctx,
