@@ -101,27 +101,10 @@ class CorruptedMeasurement:
         return self.inner.counters(state)
 
     def c_binding(self, ffi, lib):
-        from magbearing.interfaces import ControllerBinding
+        def step(sil, state, config, t, y):
+            return sil.step(state, config, t, self.corrupt(t, np.array(y)), self.nu)
 
-        sil = self.inner.library()
-        state, config = sil.new_instance(self.inner.form.sil_config())
-        names = tuple(self.inner.form.counter_names)
-
-        def on_error(_type, exc, _tb):
-            self.errors.append(exc)
-
-        @ffi.callback("mb_step_fn", onerror=on_error)
-        def step(_s, _c, t, y, u):
-            yc = self.corrupt(t, np.array([y[j] for j in range(self.ny)]))
-            out, flags = sil.step(state, config, t, yc, self.nu)
-            for j in range(self.nu):
-                u[j] = float(out[j])
-            return flags
-
-        ctrl = ffi.new("mb_controller *")
-        ctrl.step = step
-        return ControllerBinding(descriptor=ctrl, keepalive=(step, state, config, sil),
-                                 counters=lambda: sil.counters(state, names))
+        return _callback_binding(ffi, self.inner, self.ny, self.nu, step, self.errors)
 
 
 class StepInjection:
@@ -159,30 +142,43 @@ class StepInjection:
         return {}
 
     def c_binding(self, ffi, lib):
-        from magbearing.interfaces import ControllerBinding
+        n = self.signal.shape[0]
 
-        sil = self.inner.library()
-        state, config = sil.new_instance(self.inner.form.sil_config())
-        names = tuple(self.inner.form.counter_names)
-        sil.injection(state, self.limit, None)
-        n, nu = self.signal.shape
+        def step(sil, state, config, t, y):
+            if self.enabled is None:
+                sil.injection(state, self.limit, None)
+                self.enabled = True
+            sil.injection(state, None, self.signal[min(int(round(t / self.ts)), n - 1)])
+            return sil.step(state, config, t, y, self.signal.shape[1])
 
-        def on_error(_type, exc, _tb):
-            self.errors.append(exc)
+        self.enabled = None
+        return _callback_binding(ffi, self.inner, self.ny, self.signal.shape[1], step,
+                                 self.errors)
 
-        @ffi.callback("mb_step_fn", onerror=on_error)
-        def step(_s, _c, t, y, u):
-            k = min(int(round(t / self.ts)), n - 1)
-            sil.injection(state, None, self.signal[k])
-            out, flags = sil.step(state, config, t, [y[j] for j in range(self.ny)], nu)
-            for j in range(nu):
-                u[j] = float(out[j])
-            return flags
 
-        ctrl = ffi.new("mb_controller *")
-        ctrl.step = step
-        return ControllerBinding(descriptor=ctrl, keepalive=(step, state, config, sil),
-                                 counters=lambda: sil.counters(state, names))
+def _callback_binding(ffi, inner, ny: int, nu: int, step, errors):
+    """A compiled-engine binding whose step is a cffi callback around the generated code's
+    adapter: ``step(sil, state, config, t, y) -> (u, flags)``, errors collected."""
+    from magbearing.interfaces import ControllerBinding
+
+    sil = inner.library()
+    state, config = sil.new_instance(inner.form.sil_config())
+    names = tuple(inner.form.counter_names)
+
+    def on_error(_type, exc, _tb):
+        errors.append(exc)
+
+    @ffi.callback("mb_step_fn", onerror=on_error)
+    def callback(_s, _c, t, y, u):
+        out, flags = step(sil, state, config, t, [y[j] for j in range(ny)])
+        for j in range(nu):
+            u[j] = float(out[j])
+        return flags
+
+    ctrl = ffi.new("mb_controller *")
+    ctrl.step = callback
+    return ControllerBinding(descriptor=ctrl, keepalive=(callback, state, config, sil),
+                             counters=lambda: sil.counters(state, names))
 
 
 __all__ = ["FLOAT_RELATIVE_BOUND", "CorruptedMeasurement", "StepInjection", "arm_sizes",

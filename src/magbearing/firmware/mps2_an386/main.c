@@ -1,0 +1,155 @@
+/* The bare-metal example: the generated controller `ctl` in the sampling interrupt of an
+ * MPS2 AN386 board (Cortex-M4F at 25 MHz) under QEMU. The plant runs on the host and
+ * exchanges one sample per period with the board over UART0 (the board's ADC and PWM):
+ *
+ *   host -> board, once:        u32 magic, u32 samples, u32 nvalues, f64 values[nvalues],
+ *                               f64 limit[NU] (the test signal's limit per output, 0: off)
+ *   host -> board, per sample:  f64 y[NY] (the readings, SI), f64 r[NU] (the test signal)
+ *   board -> host, per sample:  f64 u[NU] (the commands), i32 flags, u32 fault word, and
+ *                               u32 ticks of the time base: at the interrupt's entry, over
+ *                               the step, at the interrupt's end (from the timer's wrap)
+ *   board -> host, at the end:  u32 magic, u32 overruns (ticks whose sample was not there)
+ *
+ * The SysTick timer interrupts at the sample rate and calls the step. While the host
+ * computes the plant the time base stands (the timer is held from the end of one
+ * interrupt until the next sample has arrived), so the board sees a plant that answers
+ * at once, as an ADC does. Porting to a real part: docs/firmware.md. */
+#include <stdint.h>
+#include <string.h>
+#include "ctl.h"
+
+#ifndef FW_NY
+#error "FW_NY: the number of readings (-DFW_NY=...)"
+#endif
+#ifndef FW_NU
+#error "FW_NU: the number of commands (-DFW_NU=...)"
+#endif
+#define FW_CLOCK_HZ 25000000u          /* the AN386's system clock */
+#define FW_MAGIC 0x4D424657u           /* "MBFW" */
+#define FW_MAX_VALUES 256
+
+/* the generated adapter: the scenario's run-time values (speed command, setpoints) around
+ * ctl_step; on a real part the application fills ctl_inputs itself (docs/firmware.md) */
+unsigned long ctl_sil_state_size(void);
+unsigned long ctl_sil_config_size(void);
+void ctl_sil_init(void *state, void *config, const double *values);
+int ctl_sil_step(void *state, const void *config, double t, const double *y, double *u);
+#if FW_HAS_FAULT
+unsigned int ctl_sil_fault(const void *state);
+#endif
+#if FW_HAS_INJECTION
+void ctl_sil_injection(void *state, const double *limit, const double *r);
+#endif
+
+/* ---- the board: SysTick, CMSDK UART0, semihosting exit ---- */
+#define SYST_CSR (*(volatile uint32_t *)0xE000E010u)
+#define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
+#define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
+#define SYST_RUN 7u                    /* ENABLE | TICKINT | CLKSOURCE (the core clock) */
+#define UART0_DATA (*(volatile uint32_t *)0x40004000u)
+#define UART0_STATE (*(volatile uint32_t *)0x40004004u)
+#define UART0_CTRL (*(volatile uint32_t *)0x40004008u)
+#define UART0_BAUDDIV (*(volatile uint32_t *)0x40004010u)
+
+static void uart_init(void)
+{
+    UART0_BAUDDIV = 16u;
+    UART0_CTRL = 3u;                   /* TX and RX enabled */
+}
+
+static void uart_read(void *buf, uint32_t n)
+{
+    uint8_t *p = (uint8_t *)buf;
+    while (n--) {
+        while (!(UART0_STATE & 2u)) { }            /* RX buffer full */
+        *p++ = (uint8_t)UART0_DATA;
+    }
+}
+
+static void uart_write(const void *buf, uint32_t n)
+{
+    const uint8_t *p = (const uint8_t *)buf;
+    while (n--) {
+        while (UART0_STATE & 1u) { }               /* TX buffer full */
+        UART0_DATA = *p++;
+    }
+}
+
+void fw_exit(int code)
+{
+    /* ARM semihosting SYS_EXIT: ApplicationExit (QEMU ends with status 0) or an error */
+    register uint32_t r0 __asm__("r0") = 0x18u;
+    register uint32_t r1 __asm__("r1") = code == 0 ? 0x20026u : 0x20023u;
+    __asm__ volatile ("bkpt 0xab" : "+r"(r0) : "r"(r1) : "memory");
+    for (;;) { }
+}
+
+/* ---- the controller's memory and the sample it works on ---- */
+static double ctl_state_mem[1024], ctl_config_mem[1024];     /* 8 KiB each, 8-aligned */
+static double y[FW_NY], r[FW_NU], u[FW_NU];
+static uint64_t k;                     /* samples taken: 64 bits, no wrap in a lifetime */
+static volatile int sample_ready, output_ready;
+static uint32_t overruns;
+static struct {
+    int32_t flags;
+    uint32_t fault, entry_ticks, step_ticks, isr_ticks;
+} rec;
+
+/* the sampling interrupt: read, step, write; the watchdog is kicked here on a real part */
+void SysTick_Handler(void)
+{
+    const uint32_t entry = SYST_RVR - SYST_CVR;    /* first: ticks since the timer's wrap */
+    uint32_t c0, c1;
+    if (!sample_ready) { overruns++; return; }
+    c0 = SYST_CVR;
+#if FW_HAS_INJECTION
+    ctl_sil_injection(ctl_state_mem, 0, r);
+#endif
+    rec.flags = ctl_sil_step(ctl_state_mem, ctl_config_mem, (double)k * (double)CTL_TS, y, u);
+    c1 = SYST_CVR;
+#if FW_HAS_FAULT
+    rec.fault = ctl_sil_fault(ctl_state_mem);
+#else
+    rec.fault = (uint32_t)rec.flags;
+#endif
+    k++;
+    rec.entry_ticks = entry;
+    rec.step_ticks = c0 - c1;
+    rec.isr_ticks = SYST_RVR - SYST_CVR;
+    sample_ready = 0;
+    output_ready = 1;
+    SYST_CSR = 0u;                     /* hold the time base until the next sample is there */
+}
+
+int main(void)
+{
+    uint32_t header[3], j;
+    static double values[FW_MAX_VALUES], limit[FW_NU];
+    uart_init();
+    uart_read(header, sizeof(header));
+    if (header[0] != FW_MAGIC || header[2] > FW_MAX_VALUES) return 2;
+    uart_read(values, 8u * header[2]);
+    uart_read(limit, sizeof(limit));
+    if (ctl_sil_state_size() > sizeof(ctl_state_mem) || ctl_sil_config_size() > sizeof(ctl_config_mem))
+        return 2;
+    ctl_sil_init(ctl_state_mem, ctl_config_mem, values);
+#if FW_HAS_INJECTION
+    ctl_sil_injection(ctl_state_mem, limit, 0);
+#endif
+    SYST_RVR = (uint32_t)((double)FW_CLOCK_HZ * (double)CTL_TS + 0.5) - 1u;  /* one period */
+    SYST_CVR = 0u;
+    for (j = 0; j < header[1]; j++) {
+        uart_read(y, sizeof(y));
+        uart_read(r, sizeof(r));
+        sample_ready = 1;
+        SYST_CSR = SYST_RUN;           /* the time base runs until the sampling interrupt */
+        while (!output_ready) __asm__ volatile ("wfi");
+        output_ready = 0;
+        uart_write(u, sizeof(u));
+        uart_write(&rec, sizeof(rec));
+    }
+    header[0] = FW_MAGIC;
+    header[1] = overruns;
+    uart_write(header, 8u);
+    return 0;
+}
