@@ -13,8 +13,18 @@ heavy modules (python-control, matplotlib, the kits) until one of them is called
 """
 
 from magbearing.api import (Design, Result, compare, design, generate_code, load_result,
-                            load_scenario, simulate)
+                            load_scenario, margins, simulate)
 from magbearing.version import __version__
 
 __all__ = ["Design", "Result", "__version__", "compare", "design", "generate_code",
-           "load_result", "load_scenario", "simulate"]
+           "load_result", "load_scenario", "margins", "plot", "simulate"]
+
+
+def __getattr__(name: str):
+    """``magbearing.plot`` (the figure functions) on first use, so that ``import
+    magbearing`` does not load matplotlib."""
+    if name == "plot":
+        from importlib import import_module
+
+        return import_module("magbearing.plot")
+    raise AttributeError(f"module 'magbearing' has no attribute {name!r}")

@@ -5,7 +5,9 @@ functions that return objects instead of writing files.
 ``Result`` (the run's :class:`~magbearing.sim.result.SimResult` and its summary);
 ``load_result`` reads a run folder written by ``magbearing run``; ``compare`` runs a
 comparison study; ``generate_code`` renders the controller as C99;
-``Design.to_control`` gives the design as named python-control systems.
+``Design.to_control`` gives the design as named python-control systems; ``margins``
+(or ``Design.margins``) the gain, phase and delay margins and the sensitivity peak of
+every loop, as the summary's ``loop_margins``.
 
 Every heavy module (python-control, matplotlib, the kits) is imported inside the functions,
 so ``import magbearing`` stays fast. All quantities are SI.
@@ -20,7 +22,7 @@ from pathlib import Path
 from typing import Any, Mapping
 
 __all__ = ["Design", "Result", "compare", "design", "generate_code", "load_result",
-           "load_scenario", "simulate"]
+           "load_scenario", "margins", "simulate"]
 
 TIMESERIES_STEM = "timeseries"
 """File name (without suffix) of a run folder's time series."""
@@ -70,17 +72,37 @@ class Design:
               F = C e with e = q_ref - q, L = C P, S = 1 / (1 + L), the closed loop
               ``control.feedback(plant, controller)``.
 
+            and, for every kit with loop models, ``"negative_feedback"``: loop name -> the
+            ``plant``, ``controller`` and SISO ``loop`` of that loop in the
+            negative-feedback convention whatever the kit's sign
+            (:func:`magbearing.analysis.negative_feedback`: ``control.feedback(plant,
+            controller)`` is the closed loop, S = 1 / (1 + loop)).
+
         Raises
         ------
         KitError
             The kit has no ``to_control`` (one line naming the kit), or the scenario has
             no controller.
 
+        Notes
+        -----
+        Margins of these systems by ``control.stability_margins`` need care: its default
+        method (``"best"``) keeps the polynomial method for the EMS wheel's loops, whose
+        roots near z = 1 are ill-conditioned, and reports gain margins of -11.6 dB at
+        17.3 Hz (z loop) and -5.6 dB at 8.8 Hz (tilt loops); the true ones are -16.9 dB at
+        9.6 Hz and +12.7 dB at 172.5 Hz (:meth:`margins`, a crossing-safe dense grid;
+        python-control's own ``method="frd"`` on a grid of 20 000 points agrees with it).
+        Take the margins from :meth:`margins` (``docs/analysis.md``).
+
         Examples
         --------
         >>> sys = mb.design(sc).to_control()                       # doctest: +SKIP
-        >>> control.stability_margins(sys["loops"]["z"]["loop"])   # doctest: +SKIP
+        >>> sys["negative_feedback"]["z"]["loop"]                  # doctest: +SKIP
+        <StateSpace>: ems_z_loop ...
+        >>> mb.design(sc).margins()["loops"]["z"]["gain_margin_lower_db"]  # doctest: +SKIP
+        -16.88...
         """
+        from magbearing.analysis import negative_feedback
         from magbearing.interfaces import KitError
         from magbearing.registry import kit_of
 
@@ -89,7 +111,51 @@ class Design:
         if convert is None:
             raise KitError(f"plant kit {kit.model!r} ({kit.title}) has no to_control: no "
                            "python-control systems for its designs")
-        return convert(self.case, **options)
+        out = dict(convert(self.case, **options))
+        loops = self.loop_models()
+        if loops:
+            out["negative_feedback"] = {name: negative_feedback(lp)
+                                        for name, lp in loops.items()}
+        return out
+
+    def loop_models(self) -> dict[str, Any]:
+        """The design's loops as ``magbearing.analysis.LoopModel`` (the kit's optional
+        ``loop_models``).
+
+        Returns
+        -------
+        dict
+            Loop name -> LoopModel (sampled-data plant with the computation delay, discrete
+            controller, the kit's feedback sign); empty for a kit without loop models or a
+            scenario without a controller.
+        """
+        from magbearing.run import loop_models
+
+        return loop_models(self.case)
+
+    def margins(self) -> dict[str, Any] | None:
+        """Gain, phase and delay margins, sensitivity peak and ISO 14839-3 zone of every
+        loop (:func:`magbearing.analysis.margins_summary`): the block ``loop_margins`` of
+        the run's summary, computed by the same function.
+
+        Returns
+        -------
+        dict or None
+            ``convention``, ``loops`` (name -> ``gain_margin_db`` and ``gain_margin_hz``,
+            ``gain_margin_lower_db`` and ``gain_margin_lower_hz``, ``phase_margin_deg``
+            and ``crossover_hz``, ``delay_margin_s``, ``sensitivity_peak`` and
+            ``sensitivity_peak_hz``, ``zone``, ``stable`` ...), ``sensitivity_peak``,
+            ``sensitivity_zone``, ``worst_loop``; None without loop models.
+
+        Examples
+        --------
+        >>> m = mb.design("scenarios/ems_levitation.toml").margins()  # doctest: +SKIP
+        >>> round(m["loops"]["z"]["gain_margin_db"], 1)                # doctest: +SKIP
+        12.7
+        """
+        from magbearing.run import loop_margins
+
+        return loop_margins(self.case)
 
 
 @dataclass(frozen=True)
@@ -256,6 +322,37 @@ def design(scenario) -> Design:
 
     case = build_case(_scenario(scenario))
     return Design(case=case, summary=design_summary(case))
+
+
+def margins(scenario) -> dict[str, Any] | None:
+    """The margins of every loop of a scenario's design (:meth:`Design.margins`).
+
+    Parameters
+    ----------
+    scenario : ScenarioHeader or str or Path or Design
+        A scenario, the path of a scenario file, or a design already made.
+
+    Returns
+    -------
+    dict or None
+        The block ``loop_margins`` of the summary (see :meth:`Design.margins`); None for a
+        kit without loop models or a scenario without a controller.
+
+    Raises
+    ------
+    ScenarioError
+        A bad scenario file.
+    DesignError
+        The controller cannot be designed.
+
+    Examples
+    --------
+    >>> m = mb.margins("scenarios/ems_levitation.toml")            # doctest: +SKIP
+    >>> m["loops"]["z"]["gain_margin_lower_db"], m["sensitivity_zone"]  # doctest: +SKIP
+    (-16.88..., 'A')
+    """
+    d = scenario if isinstance(scenario, Design) else design(scenario)
+    return d.margins()
 
 
 def simulate(scenario, *, engine: str | None = None) -> Result:

@@ -304,6 +304,14 @@ class PlantKit(Protocol):
     Optional: ``to_control(case)`` -> the design as named python-control systems (at least
     ``"plant"``, ``"controller"`` and ``"loop"``), what ``magbearing.api.Design.to_control``
     returns; a kit without it (or with None) is refused there with one line naming the kit.
+    Optional: ``loop_models(case)`` -> loop name -> ``magbearing.analysis.LoopModel``: the
+    linear loops of the design (the sampled-data plant, the zero-order hold and the
+    computation delay included, with its continuous plant; the discrete controller; the
+    kit's feedback sign: the loop closes as u = sign K y + d, d injected at the plant
+    input), from which the generic loop views, ``magbearing.margins`` and the summary's
+    ``loop_margins`` (sensitivity peak and ISO 14839-3 zone) come, all in the
+    negative-feedback convention L = -sign K P, S = 1 / (1 + L); an empty mapping (no
+    controller) or a kit without it: none of these.
     Optional: ``simulations(case)`` -> name -> case, the loops ``run_case`` simulates
     (``""`` the main run, the others the companions of its :class:`Run`); a kit that has
     it runs ``run_case`` as ``magbearing.kit.run_simulations`` of it, and a sweep runs the

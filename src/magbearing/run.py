@@ -178,8 +178,31 @@ def run_case(case, *, engine=None, progress=None) -> Run:
     return kit_of(case.scenario).run_case(case, engine=engine, progress=progress)
 
 
+def loop_models(case) -> dict:
+    """The design's loops as ``magbearing.analysis.LoopModel`` (the kit's optional
+    ``loop_models``); empty when the kit has none or the case has no controller."""
+    fn = getattr(kit_of(case.scenario), "loop_models", None)
+    return dict(fn(case) or {}) if fn is not None else {}
+
+
+def loop_margins(case) -> dict | None:
+    """The summary block ``loop_margins`` of the case's loops
+    (``magbearing.analysis.margins_summary``: gain, phase and delay margins, sensitivity
+    peak and ISO 14839-3 zone per loop); None without loops. What ``magbearing.margins``
+    returns, so the two agree by construction."""
+    from magbearing.analysis import margins_summary
+
+    return margins_summary(loop_models(case))
+
+
 def summarize(case, run: Run) -> dict:
-    return kit_of(case.scenario).summarize(case, run)
+    """The kit's summary, with ``loop_margins`` (:func:`loop_margins`) for a kit with loop
+    models."""
+    summary = kit_of(case.scenario).summarize(case, run)
+    block = loop_margins(case)
+    if block is not None:
+        summary["loop_margins"] = block
+    return summary
 
 
 def figures(case, run: Run) -> dict:

@@ -8,8 +8,14 @@ The names below are the public forms a kit may use (``from magbearing.analysis i
 iso_zone``); the modules are ``spectrum``, ``sensitivity``, ``power`` and ``pycontrol``.
 """
 
+from magbearing.analysis.loops import (ClosedLoop, LoopModel, LoopResponse, StepResponses,
+                                       closed_loop, frequency_grid, loop_gain_at,
+                                       loop_response, open_loop_matrices, pid_matrices,
+                                       sampled_plant,
+                                       step_responses)
+from magbearing.analysis.margins import Margins, loop_margins, margins_summary
 from magbearing.analysis.power import coil_power
-from magbearing.analysis.pycontrol import block_diagonal, named_ss, open_loop
+from magbearing.analysis.pycontrol import block_diagonal, named_ss, negative_feedback, open_loop
 from magbearing.analysis.sensitivity import (ZONE_LIMITS, SensitivityResult, freq_response,
                                              iso_zone, measured_sensitivity)
 from magbearing.analysis.spectrum import (angle_locked_amplitudes, fft_spectrum,
@@ -29,7 +35,12 @@ _ORDER_EXPORTS = {
     "plot_order_amplitude_vs_time": "order_plots", "plot_order_amplitude_vs_speed": "order_plots",
     "plot_speed_cascade": "order_plots",
 }
-__all__ = sorted(["ZONE_LIMITS", "SensitivityResult", "angle_locked_amplitudes",
+__all__ = sorted(["ClosedLoop", "LoopModel", "LoopResponse", "Margins", "StepResponses",
+                  "closed_loop", "frequency_grid", "loop_gain_at", "loop_margins",
+                  "loop_response", "margins_summary", "negative_feedback",
+                  "open_loop_matrices", "pid_matrices", "sampled_plant",
+                  "step_responses",
+                  "ZONE_LIMITS", "SensitivityResult", "angle_locked_amplitudes",
                   "block_diagonal", "coil_power", "fft_spectrum", "freq_response", "iso_zone",
                   "measured_sensitivity", "named_ss", "open_loop", "order_spectrum",
                   *_ORDER_EXPORTS])

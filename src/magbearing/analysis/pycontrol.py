@@ -98,3 +98,44 @@ def block_diagonal(systems: Sequence, *, name: str):
                     dt, inputs=[n for s in systems for n in s.input_labels],
                     outputs=[n for s in systems for n in s.output_labels],
                     states=[n for s in systems for n in s.state_labels], name=name)
+
+
+def negative_feedback(loop, *, prefix: str = ""):
+    """A loop model (``magbearing.analysis.LoopModel``) as python-control systems in the
+    negative-feedback convention, whatever the kit's own sign.
+
+    Parameters
+    ----------
+    loop : LoopModel
+        The loop.
+    prefix : str
+        Prefix of the systems' names.
+
+    Returns
+    -------
+    dict
+        ``"plant"`` (the sampled-data plant, every input and output), ``"controller"``
+        (K_neg = -sign K, so that ``control.feedback(plant, controller)`` is the closed
+        loop u = -K_neg y + d) and ``"loop"`` (the SISO L of the loop's channel, the other
+        loops closed: S = 1 / (1 + L), ``control.stability_margins`` takes it as is; mind
+        its method: ``docs/analysis.md``).
+    """
+    from magbearing.analysis.loops import open_loop_matrices
+
+    Ap, Bp, Cp, Dp = loop.plant
+    Ak, Bk, Ck, Dk = loop.controller
+    ins = [f"{loop.input_name}_{k}" if k != loop.channel else loop.input_name
+           for k in range(Bp.shape[1])]
+    outs = [f"{loop.output_name}_{k}" if k != loop.output else loop.output_name
+            for k in range(Cp.shape[0])]
+    tag = f"{prefix}{loop.name}".replace(" ", "_")
+    plant = named_ss(Ap, Bp, Cp, Dp, loop.ts, inputs=ins, outputs=outs,
+                     states=[f"xp{k}" for k in range(Ap.shape[0])], name=f"{tag}_plant")
+    ctrl = named_ss(Ak, -loop.sign * Bk, Ck, -loop.sign * Dk, loop.ts, inputs=outs,
+                    outputs=ins, states=[f"xk{k}" for k in range(Ak.shape[0])],
+                    name=f"{tag}_controller")
+    A, B, C, D = open_loop_matrices(loop)
+    lp = named_ss(A, B, C, D, loop.ts, inputs=[loop.input_name],
+                  outputs=[f"{loop.input_name}_loop"],
+                  states=[f"x{k}" for k in range(A.shape[0])], name=f"{tag}_loop")
+    return {"plant": plant, "controller": ctrl, "loop": lp}

@@ -97,6 +97,11 @@ class Kit:
         ``controller_form(case) -> ControllerForm | None`` (default: ``case.form``).
     to_control : callable or None
         ``to_control(case) -> {name: python-control system}``; None: not offered.
+    loop_models : callable or None
+        ``loop_models(case) -> {name: magbearing.analysis.LoopModel}``: the linear loops of
+        the design (the sampled-data plant with the computation delay, the discrete
+        controller, the kit's feedback sign), from which the loop views, the margins of
+        ``magbearing.margins`` and the summary's ``loop_margins`` come; None: not offered.
     """
 
     model: str
@@ -113,6 +118,7 @@ class Kit:
     check: Callable[[Any], list] = no_warnings
     controller_form: Callable[[Any], Any] = form_of
     to_control: Callable[[Any], dict] | None = None
+    loop_models: Callable[[Any], dict] | None = None
 
     def run_case(self, case: Any, *, engine: str | None = None,
                  progress: Callable[[float], None] | None = None) -> Run:

@@ -165,6 +165,13 @@ def to_control(case) -> dict[str, Any]:
     return out
 
 
+def _loop_models(case) -> dict[str, Any]:
+    """The PID loops as generic loop models (``symbolic.loop_models``)."""
+    from magbearing.symbolic.loop_models import loop_models
+
+    return loop_models(case)
+
+
 def machine_kit(*, model: str, title: str, scenario_type: type, examples: dict[str, str],
                 controller: Callable | None = None, summary: Callable | None = None,
                 figures: Callable | None = None, report_sections: Callable | None = None,
@@ -194,7 +201,8 @@ def machine_kit(*, model: str, title: str, scenario_type: type, examples: dict[s
                design_summary=_results.design_summary, study_row=_results.study_row,
                examples=dict(examples), report_sections=partial(sections_with,
                                                                 hook=report_sections),
-               check=partial(check_with, hook=check), to_control=to_control)
+               check=partial(check_with, hook=check), to_control=to_control,
+               loop_models=_loop_models)
 
 def build_kit(description: Description, *, model: str | None = None, title: str | None = None,
               examples: dict[str, str] | None = None, controller: Callable | None = None,

@@ -35,6 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.signal import cont2discrete
 
+from magbearing.analysis import LoopModel, pid_matrices, sampled_plant
 from magbearing_ball.model import BallParams
 
 
@@ -130,3 +131,18 @@ def closed_loop(p: BallParams, gains: PIDGains, ts: float, *, delay: bool = Fals
     return {"poles_z": [[float(v.real), float(v.imag)] for v in sorted(z, key=abs)],
             "max_pole_modulus": rho, "stable": bool(rho < 1.0),
             "slowest_decay_rate_per_s": slowest}
+
+
+def loop_model(p: BallParams, gains: PIDGains, ts: float, *, delay: bool = False,
+               gap: float | None = None) -> LoopModel:
+    """The gap loop as a ``magbearing.analysis.LoopModel``: the plant of :func:`linearize`
+    held over ``ts`` (with ``delay`` the command one sample late), the discrete PID of
+    ``magbearing.controllers.pid`` on e = r - g (negative feedback, sign -1)."""
+    a, b, c = linearize(p, gap)
+    d = np.zeros((1, 1))
+    return LoopModel(name="gap", ts=ts, plant=sampled_plant(a, b, c, d, ts, delay=delay),
+                     controller=pid_matrices(gains.kp, gains.ki, gains.kd, gains.tf, ts),
+                     sign=-1, input_name="i_cmd", input_unit="A", output_name="gap",
+                     output_unit="m", continuous_plant=(a, b, c, d), compute_delay=delay,
+                     signal="g", operating_value=p.g0 if gap is None else gap,
+                     description="levitation point, linearized magnet force, amplifier lag")

@@ -345,9 +345,18 @@ dac_bits = 0
 ''',
 }
 
+def loop_models(case: BallCase) -> dict[str, Any]:
+    """The gap loop on the design's parameters (``design.loop_model``); none without a PID."""
+    if case.gains is None:
+        return {}
+    c = case.scenario.controller
+    return {"gap": design.loop_model(case.scenario.design_params(), case.gains, c.sample_time,
+                                     delay=c.compute_delay)}
+
+
 KIT = Kit(model="ball", title="Levitated steel ball (1 DOF, one electromagnet, PID)",
           scenario_type=BallScenario, build_case=build_case, summarize=summarize,
           figures=figures, design_summary=design_summary, study_row=study_row,
-          report_sections=report_sections, examples=EXAMPLES)
+          report_sections=report_sections, examples=EXAMPLES, loop_models=loop_models)
 """The ball as a plant kit: ``build_case`` already checks the sampled closed loop of the
 one operating point, so ``check`` is the default (no further check, no warnings)."""

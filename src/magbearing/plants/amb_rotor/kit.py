@@ -78,6 +78,13 @@ def check(case) -> list[str]:
     return out
 
 
+def loop_models(case) -> dict[str, Any]:
+    """The five loops at standstill as generic loop models (``plants.amb_rotor.loop_models``)."""
+    from magbearing.plants.amb_rotor.loop_models import loop_models
+
+    return loop_models(case)
+
+
 def to_control(case) -> dict[str, Any]:
     """The design as named python-control systems (``plants.amb_rotor.analysis``)."""
     from magbearing.plants.amb_rotor.analysis import to_control
@@ -90,5 +97,5 @@ KIT = Kit(model="amb_rotor",
           scenario_type=AMBScenario, build_case=_case.build_case, summarize=_case.summarize,
           figures=figures, design_summary=_case.design_summary, study_row=_case.study_row,
           examples=EXAMPLES, simulations=_case.simulations, report_sections=report_sections,
-          check=check, to_control=to_control)
+          check=check, to_control=to_control, loop_models=loop_models)
 """The AMB rotor as a plant kit, registered as the entry point ``amb_rotor``."""

@@ -12,6 +12,7 @@ import numpy as np
 from magbearing.kit import Kit, ReportInput, Run, dump_scenario, scenario_from_dict
 from magbearing.plants.bsm import case as bsm_case
 from magbearing.plants.bsm import control as bsm_control
+from magbearing.plants.bsm import loop_models as bsm_loops
 from magbearing.plants.bsm.scenario import BSMScenario
 
 
@@ -86,5 +87,5 @@ KIT = Kit(model="bsm", title="Bearingless slice motor (Huettner et al., IFAC 200
           design_summary=bsm_case.design_summary, study_row=study_row, examples=examples,
           simulations=bsm_case.simulations, report_sections=report_sections,
           check=bsm_case.check, controller_form=controller_form,
-          to_control=bsm_control.to_control)
+          to_control=bsm_control.to_control, loop_models=bsm_loops.loop_models)
 """The slice motor as a plant kit, registered as the entry point ``bsm``."""

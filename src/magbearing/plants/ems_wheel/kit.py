@@ -12,6 +12,7 @@ import numpy as np
 from magbearing.kit import Kit, ReportInput, Run, dump_scenario, scenario_from_dict
 from magbearing.plants.ems_wheel import case as ems_case
 from magbearing.plants.ems_wheel import control as ems_control
+from magbearing.plants.ems_wheel import loop_models as ems_loops
 from magbearing.plants.ems_wheel.scenario import EMSScenario
 
 
@@ -90,5 +91,6 @@ KIT = Kit(model="ems_wheel",
           scenario_type=EMSScenario, build_case=ems_case.build_case, summarize=summarize,
           figures=ems_case.figures, design_summary=ems_case.design_summary,
           study_row=study_row, examples=examples, report_sections=report_sections,
-          check=check, to_control=ems_control.to_control)
+          check=check, to_control=ems_control.to_control,
+          loop_models=ems_loops.loop_models)
 """The EMS wheel as a plant kit, registered as the entry point ``ems_wheel``."""
