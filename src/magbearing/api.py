@@ -231,6 +231,8 @@ class Result:
         >>> ds = mb.simulate(sc).to_xarray()                       # doctest: +SKIP
         >>> ds["states__x"].attrs["units"]                         # doctest: +SKIP
         'm'
+        >>> ds.attrs["limit_clearance_m"]                          # doctest: +SKIP
+        0.00025
         """
         return self.result.to_xarray()
 

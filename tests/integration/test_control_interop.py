@@ -28,7 +28,8 @@ EMS_POLE_TOL = 1e-9         # same closed loop assembled two ways
 PID_RTOL = 1e-10            # state space against the PID formula
 SENS_RTOL = 1e-6            # sensitivity peak against the summary's
 NL_RTOL, NL_ATOL = 1e-7, 1e-12   # nlsys (solve_ivp, tight) against RK4 (1000 steps)
-SENS_POINTS = 600           # the summary's grid (plants.bsm.case.sensitivity_curves)
+SENS_POINTS = 4001          # around the summary's peak frequency (+-PEAK_SPAN)
+PEAK_SPAN = 0.02            # relative
 
 
 @pytest.fixture(scope="module")
@@ -92,8 +93,10 @@ def test_bsm_closed_loop_poles_are_the_design_model_poles(demo):
     np.testing.assert_allclose(_sorted_poles(cl.poles()), _sorted_poles(want), atol=POLE_TOL)
 
 
-def _peak(loop, ts):
-    f = np.geomspace(1.0, 0.5 / ts, SENS_POINTS)
+def _peak(loop, ts, f_peak):
+    """max |S| of the positive-feedback loop on a dense grid about f_peak [Hz]."""
+    f = np.linspace(f_peak * (1 - PEAK_SPAN), min(f_peak * (1 + PEAK_SPAN), 0.5 / ts),
+                    SENS_POINTS)
     L = np.array([complex(loop(np.exp(2j * math.pi * v * ts))) for v in f])
     return float(np.max(np.abs(1.0 / (1.0 - L))))
 
@@ -101,8 +104,9 @@ def _peak(loop, ts):
 def test_bsm_sensitivity_peak_from_the_loop(demo):
     w = design_speed(demo.case)
     loop = demo.to_control()["loop"]
-    want = sensitivity_summary(demo.case)["per_speed_rad_s"][f"{w:.6g}"]["peak"]
-    assert _peak(loop, loop.dt) == pytest.approx(want, rel=SENS_RTOL)
+    want = sensitivity_summary(demo.case)["per_speed_rad_s"][f"{w:.6g}"]
+    assert _peak(loop, loop.dt, want["peak_freq_hz"]) == pytest.approx(want["peak"],
+                                                                       rel=SENS_RTOL)
 
 
 def test_bsm_scheduled_controller_at_the_summary_speeds():
@@ -115,8 +119,9 @@ def test_bsm_scheduled_controller_at_the_summary_speeds():
     plant = d.to_control()["plant"]
     for w, k in ctl.items():
         loop = control.series(plant, k)
-        assert _peak(loop, plant.dt) == pytest.approx(per_speed[f"{w:.6g}"]["peak"],
-                                                      rel=SENS_RTOL)
+        want = per_speed[f"{w:.6g}"]
+        assert _peak(loop, plant.dt, want["peak_freq_hz"]) == pytest.approx(want["peak"],
+                                                                            rel=SENS_RTOL)
 
 
 def test_bsm_nonlinear_plant_matches_rk4(demo):

@@ -47,6 +47,7 @@ def assert_same(a: SimResult, b: SimResult):
         assert sb.data.shape == sa.data.shape, g
         assert np.array_equal(_bits(sa.data), _bits(sb.data)), g    # equal to the last bit
     assert (b.status, b.t_end, b.message) == (a.status, a.t_end, a.message)
+    assert b.limits == a.limits
 
 
 @pytest.mark.parametrize("fmt", ["npz", "netcdf", "parquet", "mat"])
@@ -88,7 +89,14 @@ def test_xarray_dataset_has_time_coordinate_units_and_run_attributes(result):
     assert (ds["applied__u_x"].attrs["units"], ds["applied__u_x"].attrs["group"]) == ("V",
                                                                                     "applied")
     assert ds["measured__omega"].attrs["units"] == "rad/s"
-    assert ds.attrs == {"status": "completed", "t_end": result.t_end, "message": ""}
+    # the demo's limits: the backup clearance, the +-24 V power stages (scenario values)
+    assert result.limits["clearance_m"] == 5e-4 and result.limits["voltage_limit_V"] == 24.0
+    assert (result.limits["u_x_min"], result.limits["u_x_max"]) == (-24.0, 24.0)
+    assert ds.attrs == {"status": "completed", "t_end": result.t_end, "message": "",
+                        **{f"limit_{k}": v for k, v in result.limits.items()}}
+    assert (ds["applied__u_x"].attrs["limit_min"], ds["applied__u_x"].attrs["limit_max"]) == (
+        -24.0, 24.0)
+    assert "limit_min" not in x.attrs
 
 
 def test_pandas_frame_is_indexed_by_time_with_prefixed_columns(result):

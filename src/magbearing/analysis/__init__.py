@@ -22,9 +22,10 @@ from magbearing.analysis.spectrum import (angle_locked_amplitudes, fft_spectrum,
                                           order_spectrum)
 
 
-# Order tracking (per-harmonic amplitudes under a varying speed), imported on first use so
+# Order tracking (per-harmonic amplitudes under a varying speed) and the figure functions
+# (order plots, loop views), imported on first use so
 # that importing magbearing.analysis does not load scipy.stats and matplotlib.
-_ORDER_EXPORTS = {
+_LAZY_EXPORTS = {
     "OrderTrackingError": "order_input",
     "OrderAmplitudes": "order_tracking", "order_amplitudes": "order_tracking",
     "OrderTrack": "vold_kalman", "track_orders": "vold_kalman",
@@ -34,6 +35,11 @@ _ORDER_EXPORTS = {
     "SpeedCascade": "order_plots", "speed_cascade": "order_plots",
     "plot_order_amplitude_vs_time": "order_plots", "plot_order_amplitude_vs_speed": "order_plots",
     "plot_speed_cascade": "order_plots",
+    # loop views (matplotlib figures)
+    "display_unit": "loop_plots", "loop_bode_figure": "loop_plots",
+    "loop_nyquist_figure": "loop_plots", "loop_sensitivity_figure": "loop_plots",
+    "loop_step_figure": "loop_plots", "loop_view_figures": "loop_plots",
+    "zone_bands": "loop_plots",
 }
 __all__ = sorted(["ClosedLoop", "LoopModel", "LoopResponse", "Margins", "StepResponses",
                   "closed_loop", "frequency_grid", "loop_gain_at", "loop_margins",
@@ -43,13 +49,13 @@ __all__ = sorted(["ClosedLoop", "LoopModel", "LoopResponse", "Margins", "StepRes
                   "ZONE_LIMITS", "SensitivityResult", "angle_locked_amplitudes",
                   "block_diagonal", "coil_power", "fft_spectrum", "freq_response", "iso_zone",
                   "measured_sensitivity", "named_ss", "open_loop", "order_spectrum",
-                  *_ORDER_EXPORTS])
+                  *_LAZY_EXPORTS])
 
 
 def __getattr__(name: str):
     """The order-tracking names, from their modules on first use."""
-    if name in _ORDER_EXPORTS:
+    if name in _LAZY_EXPORTS:
         from importlib import import_module
 
-        return getattr(import_module(f"magbearing.analysis.{_ORDER_EXPORTS[name]}"), name)
+        return getattr(import_module(f"magbearing.analysis.{_LAZY_EXPORTS[name]}"), name)
     raise AttributeError(f"module 'magbearing.analysis' has no attribute {name!r}")

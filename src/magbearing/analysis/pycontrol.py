@@ -128,7 +128,9 @@ def negative_feedback(loop, *, prefix: str = ""):
            for k in range(Bp.shape[1])]
     outs = [f"{loop.output_name}_{k}" if k != loop.output else loop.output_name
             for k in range(Cp.shape[0])]
-    tag = f"{prefix}{loop.name}".replace(" ", "_")
+    import re
+
+    tag = re.sub(r"[^A-Za-z0-9_]+", "_", f"{prefix}{loop.name}")   # python-control names
     plant = named_ss(Ap, Bp, Cp, Dp, loop.ts, inputs=ins, outputs=outs,
                      states=[f"xp{k}" for k in range(Ap.shape[0])], name=f"{tag}_plant")
     ctrl = named_ss(Ak, -loop.sign * Bk, Ck, -loop.sign * Dk, loop.ts, inputs=outs,

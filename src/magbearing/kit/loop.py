@@ -43,7 +43,8 @@ def loop_timing(scenario: Any) -> Timing:
 def loop_setup(scenario: Any, plant: Plant, sensors: Iterable[SensorChannel],
                actuators: Iterable[ActuatorChannel], *, controller_on: bool,
                u_init: tuple[float, ...] | None = None,
-               injection: np.ndarray | None = None) -> LoopSetup:
+               injection: np.ndarray | None = None,
+               limits: dict[str, float] | None = None) -> LoopSetup:
     """The sensor and actuator chains of a run, with the scenario's seed and faults.
 
     Parameters
@@ -62,6 +63,10 @@ def loop_setup(scenario: Any, plant: Plant, sensors: Iterable[SensorChannel],
         The input held before the first command (None: zeros).
     injection : numpy.ndarray or None
         A test signal (n_samples, nu) added to the command, or None.
+    limits : dict or None
+        Named limits of the machine, the unit in the name (``clearance_m``,
+        ``current_limit_A``, ``voltage_limit_V``): the run's ``SimResult.limits`` carries
+        them, beside the actuators' ranges, for the figures and the files.
 
     Returns
     -------
@@ -70,6 +75,7 @@ def loop_setup(scenario: Any, plant: Plant, sensors: Iterable[SensorChannel],
     """
     return LoopSetup(sensors=tuple(sensors), actuators=tuple(actuators), seed=scenario.seed,
                      controller_on=controller_on, u_init=u_init, injection=injection,
+                     limits=dict(limits or {}),
                      faults=check_fault_channels(scenario.faults, plant,
                                                  scenario.controller.sample_time))
 

@@ -21,7 +21,8 @@ from typing import Sequence
 
 import numpy as np
 
-from magbearing.sim.engine import LoopSetup, Timing, _result, c_loop_config, status_word
+from magbearing.sim.engine import (LoopSetup, Timing, _result, c_loop_config, run_limits,
+                                   status_word)
 from magbearing.sim.result import SimResult
 
 
@@ -195,7 +196,8 @@ def simulate_batch(plants: Sequence, controllers: Sequence, timing: Timing,
                     **setups[l].info}
             out.append(_result(p0, np.arange(m) * timing.ts, logs["log_x"][l, :m],
                                logs["log_y"][l, :m], logs["log_u_cmd"][l, :m],
-                               logs["log_u_app"][l, :m], int(status[l]), float(t_end[l]), info))
+                               logs["log_u_app"][l, :m], int(status[l]), float(t_end[l]), info,
+                               run_limits(p0, setups[l])))
         results = tuple(out)
     del keep, bindings
     return BatchRuns(status=words, t_end=t_end, samples=samples, peak=peak.T.copy(),

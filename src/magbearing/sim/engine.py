@@ -112,6 +112,10 @@ class LoopSetup:
         Entries copied into the result's ``info``.
     faults : tuple
         The sensor and actuator faults (``magbearing.sim.faults``), checked.
+    limits : dict
+        Named limits of the machine, the unit in the name (``clearance_m``,
+        ``current_limit_A``, ``voltage_limit_V``), copied into ``SimResult.limits`` beside
+        the actuators' ranges.
     """
 
     sensors: tuple[SensorChannel, ...]
@@ -122,6 +126,7 @@ class LoopSetup:
     injection: np.ndarray | None = None       # (n_samples, nu) added to the command
     info: dict = field(default_factory=dict)
     faults: tuple = ()                        # fault specs (magbearing.sim.faults)
+    limits: dict = field(default_factory=dict)   # named limits of the run (SimResult.limits)
 
     def noise(self, n: int, out: np.ndarray | None = None) -> np.ndarray | None:
         """The additive sensor noise of the run.
@@ -154,7 +159,21 @@ def status_word(plant: Plant, status: int) -> str:
     return {0: "completed", 1: plant.event_status, 2: "diverged"}[status]
 
 
-def _result(plant: Plant, t, X, Y, U, UA, status: int, t_end: float, info) -> SimResult:
+def run_limits(plant: Plant, setup: LoopSetup) -> dict[str, float]:
+    """The limits a run carries (``SimResult.limits``): the setup's named ones and each
+    actuator's saturation range as ``<input>_min`` / ``<input>_max`` (in the input's unit;
+    infinite ends left out)."""
+    out = {k: float(v) for k, v in setup.limits.items()}
+    for name, a in zip(plant.input_names, setup.actuators):
+        if math.isfinite(a.lo):
+            out[f"{name}_min"] = float(a.lo)
+        if math.isfinite(a.hi):
+            out[f"{name}_max"] = float(a.hi)
+    return out
+
+
+def _result(plant: Plant, t, X, Y, U, UA, status: int, t_end: float, info,
+            limits: dict | None = None) -> SimResult:
     msg = {0: "", 1: f"{plant.event_name} at t = {t_end:.6g} s",
            2: f"state became non-finite at t = {t_end:.6g} s"}[status]
     word = status_word(plant, status)
@@ -163,7 +182,7 @@ def _result(plant: Plant, t, X, Y, U, UA, status: int, t_end: float, info) -> Si
         measured=Signals(plant.output_names, plant.output_units, Y),
         commands=Signals(plant.input_names, plant.input_units, U),
         applied=Signals(plant.input_names, plant.input_units, UA),
-        status=word, t_end=t_end, message=msg, info=info)
+        status=word, t_end=t_end, message=msg, info=info, limits=dict(limits or {}))
 
 
 def simulate(plant: Plant, controller, timing: Timing, setup: LoopSetup, x0: Sequence[float],
@@ -263,7 +282,8 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
             last_report = time.monotonic()
     info = {"engine": "python", "integrator": timing.integrator, "controller_faults": flagged,
             "controller_counters": controller.counters(state) if running else {}, **setup.info}
-    return _result(plant, np.arange(n) * ts, X[:n], Y[:n], U[:n], UA[:n], status, t_stop, info)
+    return _result(plant, np.arange(n) * ts, X[:n], Y[:n], U[:n], UA[:n], status, t_stop, info,
+                   run_limits(plant, setup))
 
 
 def _advance(plant, x, u, tk, ts, h, timing):
@@ -378,4 +398,5 @@ def _simulate_compiled(plant, controller, timing, setup, x0, progress) -> SimRes
     t_stop = rs.t_event if status else n * timing.ts
     info = {"engine": "compiled", "integrator": "rk4", "controller_faults": int(rs.faults),
             "controller_counters": counters, **setup.info}
-    return _result(plant, T[:m], X[:m], Y[:m], U[:m], UA[:m], status, float(t_stop), info)
+    return _result(plant, T[:m], X[:m], Y[:m], U[:m], UA[:m], status, float(t_stop), info,
+                   run_limits(plant, setup))

@@ -7,7 +7,9 @@ netCDF variable name, hence the double underscore. The time of the samples is ``
 
 * :func:`to_xarray`: an ``xarray.Dataset`` with the coordinate ``t`` and one variable per
   signal, each with the attributes ``units``, ``group``, ``signal`` (its name in the group)
-  and ``description``; the dataset's attributes hold ``status``, ``t_end`` [s] and
+  and ``description`` (on commands and applied inputs ``limit_min`` and ``limit_max``); the
+  dataset's attributes hold ``status``, ``t_end`` [s], ``limit_<name>`` for each of the
+  run's limits (``SimResult.limits``) and
   ``message``.
 * :func:`to_pandas`: a ``pandas.DataFrame`` indexed by ``t`` with one column per signal,
   named as above; ``DataFrame.attrs`` holds ``units`` (column -> unit), ``status``,
@@ -31,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from magbearing.sim.result import (GROUPS, SimResult, Signals, column, result_meta,  # noqa: F401
-                                   signal_columns, to_pandas, to_xarray)
+                                   signal_columns, to_pandas, to_xarray, unflat_meta)
 
 FORMATS = {"npz": ".npz", "netcdf": ".nc", "parquet": ".parquet", "mat": ".mat"}
 SUFFIXES = {v: k for k, v in FORMATS.items()}
@@ -49,8 +51,9 @@ def _assemble(t: np.ndarray, meta: dict, columns: list[tuple[str, str, str, np.n
         data = (np.column_stack([c[3] for c in cols]) if cols
                 else np.zeros((t.size, 0)))
         groups[g] = Signals(tuple(c[1] for c in cols), tuple(c[2] for c in cols), data)
+    limits = {str(k): float(v) for k, v in (meta.get("limits") or {}).items()}
     return SimResult(t=t, status=str(meta["status"]), t_end=float(meta["t_end"]),
-                     message=str(meta.get("message", "")), **groups)
+                     message=str(meta.get("message", "")), limits=limits, **groups)
 
 
 def _netcdf_save(result: SimResult, path: Path) -> None:
@@ -67,7 +70,7 @@ def _netcdf_load(path: Path) -> SimResult:
         ds = ds.load()
     cols = [(str(v.attrs["group"]), str(v.attrs["signal"]), str(v.attrs.get("units", "")),
              np.asarray(v.values, dtype=float)) for v in ds.data_vars.values()]
-    return _assemble(np.asarray(ds["t"].values, dtype=float), dict(ds.attrs), cols)
+    return _assemble(np.asarray(ds["t"].values, dtype=float), unflat_meta(dict(ds.attrs)), cols)
 
 
 def _parquet_save(result: SimResult, path: Path) -> None:
@@ -110,9 +113,11 @@ def _mat_save(result: SimResult, path: Path) -> None:
                              "digits or _, at most 63); allowed formats for it: npz, netcdf, "
                              "parquet")
         groups[g][n], units[g][n] = x, u
+    meta = result_meta(result)
+    if not meta["limits"]:
+        meta.pop("limits")                      # MATLAB 5 files hold no empty struct
     savemat(path, {"t": np.asarray(result.t, dtype=float), **groups, "units": units,
-                   **result_meta(result)}, do_compression=True, oned_as="column",
-            long_field_names=True)
+                   **meta}, do_compression=True, oned_as="column", long_field_names=True)
 
 
 def _mat_load(path: Path) -> SimResult:
@@ -126,7 +131,8 @@ def _mat_load(path: Path) -> SimResult:
                  for n, x in signals.items()]
     # an empty MATLAB string reads back as an empty character array
     meta = {"status": _mat_text(data["status"]), "t_end": float(data["t_end"]),
-            "message": _mat_text(data.get("message", ""))}
+            "message": _mat_text(data.get("message", "")),
+            "limits": {k: float(v) for k, v in (data.get("limits") or {}).items()}}
     return _assemble(np.atleast_1d(np.asarray(data["t"], dtype=float)), meta, cols)
 
 

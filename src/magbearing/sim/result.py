@@ -60,6 +60,13 @@ class SimResult:
         Why it ended early ("" when it completed).
     info : dict
         The engine, the integrator, the controller's counters and faults.
+    limits : dict
+        The limits of the run, name -> value, the unit in the name or the signal's:
+        ``clearance_m`` (the backup bearing's radial clearance), ``current_limit_A``,
+        ``voltage_limit_V`` as the kit gives them, and each actuator's saturation range
+        ``<input>_min`` / ``<input>_max`` in the input's unit (stored in every format;
+        the xarray attributes ``limit_<name>`` and, on the commands and applied inputs,
+        ``limit_min`` / ``limit_max``).
     """
 
     t: np.ndarray
@@ -71,6 +78,7 @@ class SimResult:
     t_end: float
     message: str = ""
     info: dict[str, Any] = field(default_factory=dict)
+    limits: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not STATUS_WORD.match(str(self.status)):
@@ -130,8 +138,7 @@ class SimResult:
                 units.append(u)
         arrays["signal_names"] = np.array(names)
         arrays["signal_units"] = np.array(units)
-        arrays["meta"] = np.array(json.dumps({"status": self.status, "t_end": self.t_end,
-                                              "message": self.message}))
+        arrays["meta"] = np.array(json.dumps(result_meta(self)))
         np.savez_compressed(path, **arrays)
         return path
 
@@ -162,7 +169,9 @@ class SimResult:
             t = np.array(d["t"])
         return cls(t=t, status=meta.get("status", "completed"),
                    t_end=float(meta.get("t_end", t[-1] if t.size else 0.0)),
-                   message=meta.get("message", ""), **groups)
+                   message=meta.get("message", ""),
+                   limits={k: float(v) for k, v in (meta.get("limits") or {}).items()},
+                   **groups)
 
 
 # ----------------------------------------------------------------------------- views
@@ -190,8 +199,36 @@ def signal_columns(result: SimResult):
 
 
 def result_meta(result: SimResult) -> dict:
-    """The run's status, t_end [s] and message, as every format stores them."""
-    return {"status": result.status, "t_end": float(result.t_end), "message": result.message}
+    """The run's status, t_end [s], message and limits, as every format stores them."""
+    return {"status": result.status, "t_end": float(result.t_end), "message": result.message,
+            "limits": {k: float(v) for k, v in result.limits.items()}}
+
+
+LIMIT_PREFIX = "limit_"
+"""Prefix of a limit among the xarray dataset's (and the DataFrame's) attributes."""
+
+
+def _signal_limits(result: SimResult, group: str, name: str) -> dict:
+    if group not in ("commands", "applied"):
+        return {}
+    return {f"limit_{end}": result.limits[f"{name}_{end}"] for end in ("min", "max")
+            if f"{name}_{end}" in result.limits}
+
+
+def flat_meta(result: SimResult) -> dict:
+    """:func:`result_meta` with the limits as flat ``limit_<name>`` entries (attributes of
+    a netCDF file hold no nested tables)."""
+    meta = result_meta(result)
+    limits = meta.pop("limits")
+    return {**meta, **{f"{LIMIT_PREFIX}{k}": v for k, v in limits.items()}}
+
+
+def unflat_meta(attrs: dict) -> dict:
+    """The inverse of :func:`flat_meta`."""
+    meta = {k: v for k, v in attrs.items() if not str(k).startswith(LIMIT_PREFIX)}
+    meta["limits"] = {str(k)[len(LIMIT_PREFIX):]: float(v) for k, v in attrs.items()
+                      if str(k).startswith(LIMIT_PREFIX)}
+    return meta
 
 
 def to_xarray(result: SimResult) -> Any:
@@ -199,10 +236,11 @@ def to_xarray(result: SimResult) -> Any:
     import xarray as xr
 
     data_vars = {column(g, n): ("t", x, {"units": u, "group": g, "signal": n,
-                                         "description": f"{g} {n}: {GROUP_DESCRIPTIONS[g]}"})
+                                         "description": f"{g} {n}: {GROUP_DESCRIPTIONS[g]}",
+                                         **_signal_limits(result, g, n)})
                  for g, n, u, x in signal_columns(result)}
     coords = {"t": ("t", np.asarray(result.t), {"units": "s", "description": "sample instant"})}
-    return xr.Dataset(data_vars, coords=coords, attrs=result_meta(result))
+    return xr.Dataset(data_vars, coords=coords, attrs=flat_meta(result))
 
 
 def to_pandas(result: SimResult) -> Any:

@@ -139,7 +139,10 @@ def build_case(sc: AMBScenario) -> AMBCase:
     timing = loop_timing(sc)
     setup = loop_setup(sc, plant, sensors, actuators, controller_on=c.type != "off",
                        u_init=tuple(float(v) for v in u_init),
-                       injection=injection_signal(sc, timing.n_samples))
+                       injection=injection_signal(sc, timing.n_samples),
+                       limits={"clearance_m": p.backup_clearance,
+                               "current_limit_A": c.current_limit,
+                               "voltage_limit_V": p.amp_voltage})
     return AMBCase(scenario=sc, plant=plant, controller=controller, timing=timing, setup=setup,
                    x0=tuple(float(v) for v in x0), params=p, form=form,
                    x_op=tuple(float(v) for v in x_op), u_op=tuple(float(v) for v in u_op),

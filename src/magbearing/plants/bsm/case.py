@@ -98,7 +98,7 @@ def build_case(sc: BSMScenario) -> Case:
     x0 = (0.0, 0.0, i_m0, sc.initial.x, sc.initial.y, sc.initial.phi, sc.initial.vx,
           sc.initial.vy, w0)
     setup = loop_setup(sc, plant, _sensors(sc), act, controller_on=ctl.type != "off",
-                       u_init=u_init)
+                       u_init=u_init, limits={"clearance_m": p.clearance, "voltage_limit_V": v})
     return Case(scenario=sc, plant=plant, controller=controller, design=design,
                 timing=loop_timing(sc), setup=setup, x0=x0, speed_profile=profile)
 
@@ -192,11 +192,19 @@ def sensitivity_curves(case: Case) -> dict:
 
 def sensitivity_summary(case: Case) -> dict | None:
     """Peak of the axis sensitivity function and ISO 14839-3 zone per speed of
-    :func:`sensitivity_curves`, and the worst of them."""
-    curves = sensitivity_curves(case)
-    if not curves:
+    :func:`sensitivity_curves`, and the worst of them: the peaks of the loop models'
+    margins (``magbearing.analysis.loop_margins``, the summary's ``loop_margins``)."""
+    from magbearing.analysis import SensitivityResult, loop_margins
+    from magbearing.plants.bsm.loop_models import axis_loop, rated_speeds
+
+    if case.design is None:
         return None
-    out = {f"{w:.6g}": r.summary() for w, r in curves.items()}
+    out = {}
+    for w in rated_speeds(case):
+        m = loop_margins(axis_loop(case, w))
+        out[f"{w:.6g}"] = SensitivityResult(
+            freq_hz=np.zeros(0), magnitude=np.zeros(0), peak=m.sensitivity_peak,
+            peak_freq_hz=m.sensitivity_peak_hz, zone=m.zone).summary()
     worst = max(v["peak"] for v in out.values())
     return {"per_speed_rad_s": out, "worst_peak": worst,
             "worst_zone": next(v["zone"] for v in out.values() if v["peak"] == worst)}

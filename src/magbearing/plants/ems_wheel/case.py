@@ -122,7 +122,9 @@ def build_case(sc: EMSScenario) -> Case:
     x0 = levitated_state(inputs, c.z_ref) if levitated else rest_state(inputs)
     u_hold = levitation_point(p, c.z_ref).current      # the plant's levitation current
     u_init = (u_hold,) * 4 if levitated else (0.0,) * 4
-    setup = loop_setup(sc, plant, sensors, act, controller_on=c.type == "pid", u_init=u_init)
+    setup = loop_setup(sc, plant, sensors, act, controller_on=c.type == "pid", u_init=u_init,
+                       limits={"current_limit_A": p.current_limit,
+                               "cover_clearance_m": p.cover_clearance})
     return Case(scenario=sc, plant=plant, inputs=inputs, controller=controller, form=form,
                 levitation=lev, loops=loops, gains=gains, loop_analysis=analysis, tuning=tuning,
                 timing=loop_timing(sc), setup=setup, x0=tuple(float(v) for v in x0))
