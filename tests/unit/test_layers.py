@@ -52,6 +52,7 @@ MAY_IMPORT = {
     "codegen": {"_core", "sim", "interfaces"},
     "controllers": {"codegen", "sim", "synthesis", "interfaces"},
     "analysis": {"sim", "synthesis"},
+    "plot": {"analysis", "registry"},
     "identify": {"analysis"},
     "scenario": {"params", "jsonio", "interfaces", "registry"},
     "report": {"sim", "analysis", "scenario", "params", "interfaces", "registry"},

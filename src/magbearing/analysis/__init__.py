@@ -4,8 +4,17 @@ python-control objects from matrices, and order tracking (per-harmonic amplitude
 a varying speed: window fits on the rotor angle, detection against the measurement floor,
 attenuation or null, verdicts; the Vold-Kalman filter; order plots).
 
+Also: the linear loop models of a design and their views (``loops``: P, K, L, S, T, closed
+loop, steps; ``margins``: crossing-safe gain, phase and delay margins and the S peak;
+``loop_plots``: Bode, Nyquist, S and T, steps), run-up views (``runup``: mode lines over
+speed, critical speeds, separation margins; ``runup_plots``: Campbell diagram, unbalance
+response as Bode and polar plots) and figures of a run's signals (``signal_plots``: orbit,
+positions, currents, spectra).
+
 The names below are the public forms a kit may use (``from magbearing.analysis import
-iso_zone``); the modules are ``spectrum``, ``sensitivity``, ``power`` and ``pycontrol``.
+iso_zone``); the modules are ``spectrum``, ``sensitivity``, ``power``, ``pycontrol``,
+``loops``, ``margins``, ``runup`` and the figure modules ``loop_plots``, ``runup_plots``,
+``signal_plots`` and ``order_plots`` (imported on first use).
 """
 
 from magbearing.analysis.loops import (ClosedLoop, LoopModel, LoopResponse, StepResponses,
@@ -15,6 +24,8 @@ from magbearing.analysis.loops import (ClosedLoop, LoopModel, LoopResponse, Step
                                        step_responses)
 from magbearing.analysis.margins import Margins, loop_margins, margins_summary
 from magbearing.analysis.power import coil_power
+from magbearing.analysis.runup import (CriticalSpeed, ModeTrack, critical_speeds,
+                                       separation_margin, track_modes)
 from magbearing.analysis.pycontrol import block_diagonal, named_ss, negative_feedback, open_loop
 from magbearing.analysis.sensitivity import (ZONE_LIMITS, SensitivityResult, freq_response,
                                              iso_zone, measured_sensitivity)
@@ -36,12 +47,20 @@ _LAZY_EXPORTS = {
     "plot_order_amplitude_vs_time": "order_plots", "plot_order_amplitude_vs_speed": "order_plots",
     "plot_speed_cascade": "order_plots",
     # loop views (matplotlib figures)
-    "display_unit": "loop_plots", "loop_bode_figure": "loop_plots",
+    "display_unit": "signal_plots", "loop_bode_figure": "loop_plots",
     "loop_nyquist_figure": "loop_plots", "loop_sensitivity_figure": "loop_plots",
     "loop_step_figure": "loop_plots", "loop_view_figures": "loop_plots",
     "zone_bands": "loop_plots",
+    # a run's signals (matplotlib figures)
+    "PlotError": "signal_plots", "plot_currents": "signal_plots", "plot_orbit": "signal_plots",
+    "plot_positions": "signal_plots", "plot_spectrum": "signal_plots",
+    "run_signal": "signal_plots",
+    # run-up views (matplotlib figures)
+    "campbell_figure": "runup_plots", "unbalance_bode_figure": "runup_plots",
+    "unbalance_polar_figure": "runup_plots",
 }
-__all__ = sorted(["ClosedLoop", "LoopModel", "LoopResponse", "Margins", "StepResponses",
+__all__ = sorted(["CriticalSpeed", "ModeTrack", "critical_speeds", "separation_margin",
+                  "track_modes", "ClosedLoop", "LoopModel", "LoopResponse", "Margins", "StepResponses",
                   "closed_loop", "frequency_grid", "loop_gain_at", "loop_margins",
                   "loop_response", "margins_summary", "negative_feedback",
                   "open_loop_matrices", "pid_matrices", "sampled_plant",

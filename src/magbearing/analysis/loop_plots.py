@@ -20,33 +20,15 @@ from matplotlib.figure import Figure
 from magbearing.analysis.loops import LoopModel, loop_response, step_responses
 from magbearing.analysis.margins import Margins, loop_margins
 from magbearing.analysis.sensitivity import ZONE_LIMITS
+from magbearing.analysis.signal_plots import PlotError, display_unit, run_signal
 
 ZONE_COLOURS = {"A": "#d9f2d9", "B": "#fff3c4", "C": "#ffd9b3", "D": "#f7c1c1"}
 """Background of the ISO 14839-3 zones (A below 3, B to 4, C to 5, D above)."""
-DISPLAY = {"m": (1e6, "um"), "rad": (1e3, "mrad"), "m/s": (1e3, "mm/s")}
-"""SI unit -> (factor, unit shown)."""
 NYQUIST_VIEW = (-3.0, 1.0, -2.0, 2.0)
 """The Nyquist view around the critical point: Re from, to; Im from, to [1]."""
 RUN_SPAN = 4.0
 """The nonlinear run is shown over this many times the linear step's duration (at most
 the whole run)."""
-
-
-def display_unit(unit: str) -> tuple[float, str]:
-    """The factor and the unit a person reads for an SI unit (um for m, mrad for rad; the
-    unit itself otherwise).
-
-    Parameters
-    ----------
-    unit : str
-        An SI unit ("m", "rad", "A", "V", "N" ...).
-
-    Returns
-    -------
-    tuple of (float, str)
-        The factor to multiply by and the unit shown.
-    """
-    return DISPLAY.get(unit, (1.0, unit))
 
 
 def _colour(j: int) -> str:
@@ -254,13 +236,6 @@ def loop_sensitivity_figure(loops: Mapping[str, LoopModel],
     return fig
 
 
-def _run_signal(result, name: str):
-    for group in (result.states, result.measured):
-        if name in group.names:
-            return group[name], group.unit(name)
-    return None, ""
-
-
 def loop_step_figure(loops: Mapping[str, LoopModel], result=None, *, title: str = "") -> Figure:
     """Per loop: the reference and disturbance step responses of the linear closed loop
     (left) beside the nonlinear run's signal of that loop (right), in the units a person
@@ -309,7 +284,10 @@ def loop_step_figure(loops: Mapping[str, LoopModel], result=None, *, title: str 
 
 
 def _run_panel(ax, lp: LoopModel, result, span: float) -> None:
-    y, unit = _run_signal(result, lp.signal) if lp.signal else (None, "")
+    try:
+        y, unit = run_signal(result, lp.signal) if lp.signal else (None, "")
+    except PlotError:
+        y, unit = None, ""
     if y is None:
         ax.text(0.5, 0.5, f"no signal {lp.signal!r} in the run", ha="center",
                 transform=ax.transAxes)
@@ -357,5 +335,5 @@ def loop_view_figures(loops: Mapping[str, LoopModel], result=None, *, title: str
                                           title=head + "linear steps beside the nonlinear run")}
 
 
-__all__ = ["ZONE_COLOURS", "loop_bode_figure", "display_unit", "loop_view_figures",
+__all__ = ["ZONE_COLOURS", "loop_bode_figure", "loop_view_figures",
            "loop_nyquist_figure", "loop_sensitivity_figure", "loop_step_figure", "zone_bands"]

@@ -33,40 +33,6 @@ def positions_figure(case, res, title: str) -> Figure:
     return fig
 
 
-def campbell_figure(case, data) -> Figure:
-    fig, (ax, az) = _fig(2, h=3.4)
-    for row in data:
-        for m in row["modes"]:
-            c = {"forward": "tab:blue", "backward": "tab:red"}.get(m["whirl"], "tab:gray")
-            ax.plot(row["speed_rad_s"] * 60 / (2 * math.pi), m["freq_hz"], "o", ms=3, color=c)
-            az.plot(row["speed_rad_s"] * 60 / (2 * math.pi), m["damping"], "o", ms=3, color=c)
-    w = np.array([r["speed_rad_s"] for r in data])
-    ax.plot(w * 60 / (2 * math.pi), w / (2 * math.pi), "k--", lw=0.8, label="1x speed")
-    ax.set_ylabel("frequency [Hz]")
-    ax.set_title("Campbell diagram (blue forward, red backward, grey axial)")
-    ax.legend(fontsize=7)
-    az.set_ylabel("damping ratio")
-    az.set_xlabel("speed [rpm]")
-    fig.tight_layout()
-    return fig
-
-
-def unbalance_figure(curves: dict[str, dict]) -> Figure:
-    fig, (ax,) = _fig(1, h=3.6)
-    for label, c in curves.items():
-        w = np.array(c["speed_rad_s"]) * 60 / (2 * math.pi)
-        a = np.array(c["amplitude_m"])
-        for j, n in enumerate(c["sensors"]):
-            ax.semilogy(w, np.maximum(a[:, j], 1e-12) * 1e6, label=f"{n} ({label})",
-                        ls="-" if label == "feedback" else ":")
-    ax.set_xlabel("speed [rpm]")
-    ax.set_ylabel("synchronous amplitude [um] (floor 1e-6)")
-    ax.set_title("unbalance response over speed (linear sampled loop)")
-    ax.legend(fontsize=6, ncol=2)
-    fig.tight_layout()
-    return fig
-
-
 def coefficients_figure(coeffs) -> Figure:
     fig, (ak, ac) = _fig(2)
     for ax_name, c in coeffs.items():
@@ -107,19 +73,28 @@ def sensitivity_figure(sens, measured=None) -> Figure:
 
 
 def figures(case, run) -> dict[str, Figure]:
+    from magbearing.analysis import (campbell_figure, unbalance_bode_figure,
+                                     unbalance_polar_figure)
+    from magbearing.plants.amb_rotor import runup
+
     res = run.result
     title = f"{case.scenario.name}: {res.status}"
-    out = {"positions.png": positions_figure(case, res, title)}
+    out = {"positions.png": positions_figure(case, res, title),
+           "orbit.png": orbit_figure(res, case.params.backup_clearance, title)}
     if case.form is None:
         return out
-    out["campbell.png"] = campbell_figure(case, analysis.campbell(case))
-    curves = {"feedback": analysis.unbalance_curve(case)}
+    tracks, critical = runup.mode_lines(case)
+    op = runup.operating_speed(case)
+    out["campbell.png"] = campbell_figure(tracks, critical, operating=(op, op),
+                                          max_freq_hz=analysis.MAX_MODE_HZ)
+    curves = {"feedback": runup.unbalance_response(case)}
     if case.form.im is not None:
         lo, hi = case.form.im.speeds[0], case.form.im.speeds[-1]
         top = min(hi, case.params.top_speed)
-        curves["rejection on"] = analysis.unbalance_curve(case, np.linspace(lo, top, 20),
+        curves["rejection on"] = runup.unbalance_response(case, np.linspace(lo, top, 20),
                                                           im_on=True)
-    out["unbalance_response.png"] = unbalance_figure(curves)
+    out["unbalance_response.png"] = unbalance_bode_figure(curves, critical=critical)
+    out["unbalance_polar.png"] = unbalance_polar_figure(curves)
     f = np.geomspace(1.0, 2000.0, 60)
     out["bearing_coefficients.png"] = coefficients_figure(analysis.bearing_coefficients(case, f))
     from magbearing.plants.amb_rotor.case import measured_sensitivity_of
@@ -127,3 +102,19 @@ def figures(case, run) -> dict[str, Figure]:
     out["sensitivity.png"] = sensitivity_figure(analysis.sensitivity_per_axis(case),
                                                 measured_sensitivity_of(case, res))
     return out
+
+
+def orbit_figure(res, clearance: float, title: str) -> Figure:
+    """The orbits at bearings A and B (the readings s_Ax, s_Ay and s_Bx, s_By) with the
+    backup clearance, over the second half of the run (after the lift)."""
+    from magbearing.analysis import plot_orbit
+
+    fig, (a, b) = _fig(1, 2, h=4.2)
+    t0 = 0.5 * float(res.t[-1]) if res.t.size else None
+    for ax, plane in ((a, "A"), (b, "B")):
+        plot_orbit(res, f"s_{plane}x", f"s_{plane}y", clearance=clearance, t_start=t0,
+                   title=f"bearing {plane}, t >= {t0:.3g} s" if t0 is not None else plane,
+                   ax=ax)
+    fig.suptitle(f"{title}: orbits at the bearings")
+    fig.tight_layout()
+    return fig
