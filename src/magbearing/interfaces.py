@@ -278,6 +278,9 @@ class ReportInput:
         The sections append what the reader must know about the run.
     notes : list of str
         The sections append what the report could not show.
+    case : object or None
+        The case rebuilt from the scenario (its design), for sections that show the
+        design's analyses; None when it could not be built.
     """
 
     summary: dict[str, Any]
@@ -286,6 +289,7 @@ class ReportInput:
     folder: Any
     warnings: list[str]
     notes: list[str]
+    case: Any = None
 
 
 @runtime_checkable

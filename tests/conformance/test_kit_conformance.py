@@ -299,7 +299,7 @@ def test_report_renders_the_kit_sections(name, label, tmp_path):
     values = {"summary": json.loads((out / "summary.json").read_text()),
               "scenario": load_scenario(out / "scenario.toml"),
               "result": SimResult.load_npz(out / "timeseries.npz"), "folder": Path(out),
-              "warnings": [], "notes": []}
+              "warnings": [], "notes": [], "case": None}
     data = ReportInput(**{f.name: values[f.name] for f in dataclasses.fields(ReportInput)})
     sections = kit.report_sections(data)
     assert "sections failed" not in report

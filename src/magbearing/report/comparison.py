@@ -1,18 +1,22 @@
 """The comparison page of a study (``magbearing compare STUDY.toml --out DIR``):
 ``comparison.html`` with the table split into groups that fit the page (run, residual per
-harmonic, RMS and peak, power, sensitivity, the rest) and figures overlaid across the runs,
-made from each run folder's ``timeseries.npz`` (nothing is simulated again). One
-self-contained file: inline CSS, base64 images, no scripts.
+harmonic, RMS and peak, power, sensitivity, the rest) and figures overlaid across the runs
+(``report.overlays``), made from each run folder's ``timeseries.npz`` and
+``scenario.toml`` (nothing is simulated again). One self-contained file, no network: inline
+CSS, base64 PNG figures, and (with plotly installed) the Plotly library inlined once, which
+turns each PNG into an interactive figure; without the script the PNGs stay.
 """
 
 from __future__ import annotations
 
 import io
+import json
 import re
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from markupsafe import Markup
 from matplotlib.figure import Figure
 
 from magbearing.report.html import lookup, png_uri, fmt, render
@@ -51,6 +55,13 @@ def _cell(v: Any) -> dict:
     return {"text": fmt(v, 4), "num": num}
 
 
+def _scaled(v: Any, factor: float) -> Any:
+    """A number in the display unit of its column (``x_rms_m`` in um); others as they are."""
+    if isinstance(v, (int, float, np.number)) and not isinstance(v, bool):
+        return float(v) * factor
+    return v
+
+
 def _runs(out: Path, rows: list[dict]):
     """(label, plant, SimResult) of every run folder whose time series loads."""
     from magbearing.sim.result import SimResult
@@ -68,35 +79,14 @@ def _runs(out: Path, rows: list[dict]):
 
 def overlay_figures(out: str | Path, rows: list[dict],
                     window: tuple[float, float] | None = None) -> tuple[dict[str, Figure], list[str]]:
-    """Figures by name, one curve per run, read from the run folders' ``timeseries.npz``:
-    x of every run with a state ``x`` (the slice motor) over the analysis window, and z of
-    every run with a state ``z`` (the EMS wheel) over the whole run. Returns the figures
-    and notes on runs that could not be read."""
+    """The overlaid figures by name (``report.overlays``: x and z over time, orbits,
+    spectra, attenuation and residual per harmonic, |S| of each run's worst loop), read
+    from the run folders (nothing is simulated again). Returns the figures and notes on
+    runs that could not be read."""
+    from magbearing.report.overlays import overlays, to_matplotlib
+
     runs, notes = _runs(Path(out), rows)
-    figs: dict[str, Figure] = {}
-    specs = (("x_overlay.png", "x", 1e6, "x [um]", "Rotor position x, analysis window", window),
-             ("z_overlay.png", "z", 1e3, "z [mm]", "EMS wheel height z", None))
-    for name, state, scale, ylabel, title, win in specs:
-        sel = [(lab, res) for lab, _, res in runs if state in res.states.names]
-        if not sel:
-            continue
-        fig = Figure(figsize=(8, 3.4), layout="constrained")
-        ax = fig.add_subplot(1, 1, 1)
-        for j, (lab, res) in enumerate(sel):
-            t = res.t
-            keep = np.ones(t.shape, bool) if win is None else (t >= win[0]) & (t <= win[1])
-            if not keep.any():
-                notes.append(f"{lab}: no samples in the window for {name}")
-                continue
-            ax.plot(t[keep], res.states[state][keep] * scale, lw=0.8, label=lab,
-                    color=f"C{j % 10}")
-        ax.set_title(title)
-        ax.set_xlabel("t [s]")
-        ax.set_ylabel(ylabel)
-        ax.grid(True, alpha=0.3)
-        ax.legend(loc="upper right", fontsize=8)
-        figs[name] = fig
-    return figs, notes
+    return {o.name: to_matplotlib(o) for o in overlays(out, runs, rows, window, notes)}, notes
 
 
 def _png(fig: Figure) -> bytes:
@@ -105,22 +95,54 @@ def _png(fig: Figure) -> bytes:
     return buf.getvalue()
 
 
+def plotly_js() -> str | None:
+    """The Plotly library's script (inlined once per page: no network), or None when
+    plotly is not installed (the page then shows the PNG figures alone)."""
+    try:
+        from plotly.offline import get_plotlyjs
+    except ImportError:
+        return None
+    return get_plotlyjs()
+
+
+def _figures(out, rows, window, interactive: bool):
+    from magbearing.report.overlays import overlays, to_matplotlib, to_plotly
+
+    runs, notes = _runs(Path(out), rows)
+    figs = []
+    for j, o in enumerate(overlays(out, runs, rows, window, notes)):
+        spec = json.dumps(to_plotly(o), allow_nan=False) if interactive else None
+        figs.append({"uri": png_uri(_png(to_matplotlib(o))), "caption": o.name, "title": o.title,
+                     "id": f"fig{j}", "plotly": Markup(spec.replace("</", "<\\/")) if spec
+                     else None})
+    return figs, notes
+
+
 def comparison_html(out: str | Path, rows: list[dict], *, name: str, description: str = "",
                     window: tuple[float, float] | None = None,
-                    reports: bool = False) -> str:
-    """The comparison page of the study's output folder ``out`` as a string."""
+                    reports: bool = False, interactive: bool = True) -> str:
+    """The comparison page of the study's output folder ``out`` as a string: the table in
+    groups and the overlaid figures, each a PNG that, where the page's script runs and
+    ``interactive`` (and plotly is installed), becomes an interactive Plotly figure."""
+    from magbearing.report.primitives import key_unit
+
     groups = []
     for anchor, title, cols in column_groups(rows):
-        groups.append({"anchor": anchor, "title": title, "columns": cols,
+        units = [key_unit(c) for c in cols]
+        groups.append({"anchor": anchor, "title": title,
+                       "columns": [f"{n} [{u}]" if u else n for n, _, u in units],
                        "rows": [{"label": r.get("label", ""),
-                                 "cells": [_cell(lookup(r, c)) for c in cols]} for r in rows]})
-    figs, notes = overlay_figures(out, rows, window)
-    figures = [{"uri": png_uri(_png(f)), "caption": n} for n, f in figs.items()]
+                                 "cells": [_cell(_scaled(lookup(r, c), f))
+                                           for c, (_, f, _) in zip(cols, units)]}
+                                for r in rows]})
+    js = plotly_js() if interactive else None
+    figures, notes = _figures(out, rows, window, js is not None)
     links = ([{"href": f"{r['folder']}/report.html", "label": r["label"]} for r in rows]
              if reports else [])
     win = f"[{fmt(window[0])}, {fmt(window[1])}) s" if window else "none"
     return render("comparison.html.j2", title=name, description=description, rows=rows,
-                  window=win, groups=groups, figures=figures, links=links, notes=notes)
+                  window=win, groups=groups, figures=figures, links=links, notes=notes,
+                  plotly_js=Markup(js.replace("</script", "<\\/script")) if js else None)
 
 
 def write_comparison(out: str | Path, rows: list[dict], **kw) -> Path:
@@ -130,4 +152,5 @@ def write_comparison(out: str | Path, rows: list[dict], **kw) -> Path:
     return path
 
 
-__all__ = ["GROUPS", "column_groups", "comparison_html", "overlay_figures", "write_comparison"]
+__all__ = ["GROUPS", "column_groups", "comparison_html", "overlay_figures", "plotly_js",
+           "write_comparison"]

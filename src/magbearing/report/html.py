@@ -9,19 +9,17 @@ the Warnings section and the rest of the report still renders.
 
 from __future__ import annotations
 
-import base64
-import html
 import json
-import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from markupsafe import Markup
 
-MAX_ITEMS = 8        # scalars shown of a long list
-MAX_ROWS = 6         # rows shown of a list of lists (matrix, poles)
-MAX_DICTS = 3        # entries shown of a list of tables
+from magbearing.report.primitives import (esc, figure_html, fmt, lookup, nested_html,  # noqa: F401
+                                          png_uri, table, write_comparison_table)
+
+LOOP_FIGURES = ("loop_bode.png", "loop_nyquist.png", "loop_sensitivity.png", "loop_steps.png")
+"""The loop views: drawn in the loop section (from the design), not among the run's plots."""
 FIGURE_ORDER = ("positions.png", "orbit.png", "response.png", "currents.png", "speed.png", "push.png",
                 "regulation.png", "spectrum.png", "loops.png", "sensitivity.png")  # others follow by name
 
@@ -29,11 +27,14 @@ CSS = """
 body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1150px;color:#222;padding:0 1em}
 h1{font-size:1.6em;margin-bottom:.2em}h3{margin-bottom:.3em}
 h2{border-bottom:2px solid #3b6ea5;padding-bottom:.15em;margin-top:1.6em;color:#1f3f66}
-table{border-collapse:collapse;margin:.4em 0;font-size:.88em}
-th,td{border:1px solid #c8ccd2;padding:.2em .5em;text-align:left;vertical-align:top}
+table{border-collapse:collapse;margin:.4em 0;font-size:.86em;max-width:100%}
+th,td{border:1px solid #c8ccd2;padding:.2em .45em;text-align:left;vertical-align:top;
+overflow-wrap:anywhere}thead th{font-size:.92em}
+details>summary{cursor:pointer;color:#3b6ea5}details[open]>summary{margin-bottom:.3em}
 thead th{background:#e8eef6}table.kv>tbody>tr>th{background:#f4f6f9;font-weight:600}
 .body>table.kv>tbody>tr>th{min-width:11em}
-td.num{text-align:right;font-variant-numeric:tabular-nums;font-family:ui-monospace,monospace}
+td.num{text-align:right;font-variant-numeric:tabular-nums;font-family:ui-monospace,monospace;
+white-space:nowrap;overflow-wrap:normal}figure.wide{grid-column:1/-1}
 pre{background:#f6f8fa;border:1px solid #d8dde3;padding:.7em;overflow-x:auto;font-size:.82em}
 .badge{display:inline-block;padding:.15em .6em;border-radius:.8em;color:#fff;font-weight:600}
 .ok{background:#2e8b57}.bad{background:#c0392b}.body{overflow-x:auto}
@@ -42,7 +43,7 @@ pre{background:#f6f8fa;border:1px solid #d8dde3;padding:.7em;overflow-x:auto;fon
 .figs{display:grid;grid-template-columns:repeat(auto-fill,minmax(540px,1fr));gap:1em}
 figure{margin:0;border:1px solid #d8dde3;padding:.4em;background:#fff}
 figure img{width:100%;height:auto}figcaption{font-size:.85em;color:#555}nav a{margin-right:1em}
-.muted{color:#666;font-size:.9em}
+.muted{color:#666;font-size:.9em}.plot{display:none;width:100%}
 table.cmp{min-width:40%}table.cmp tbody tr:nth-child(even){background:#f7f9fc}
 table.cmp tbody th{background:#f4f6f9;white-space:nowrap}
 """
@@ -65,167 +66,21 @@ def render(template: str, **context: Any) -> str:
     return environment().get_template(template).render(**context)
 
 
-# ----------------------------------------------------------------------------- primitives
-def esc(v: Any) -> str:
-    """A value as escaped HTML text (quotes too).
-
-    Parameters
-    ----------
-    v : object
-        Anything; its ``str``.
-
-    Returns
-    -------
-    str
-        The escaped text.
-    """
-    return html.escape(str(v), quote=True)
-
-
-def fmt(v: Any, digits: int = 5) -> str:
-    """A value as a report shows it: numbers to ``digits`` significant digits, booleans as
-    yes / no, None as a dash.
-
-    Parameters
-    ----------
-    v : object
-        A number, a boolean, None or anything with a ``str``.
-    digits : int
-        Significant digits of a float.
-
-    Returns
-    -------
-    str
-        The text (not escaped).
-    """
-    if v is None:
-        return "—"
-    if isinstance(v, bool):
-        return "yes" if v else "no"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if isinstance(v, (float, np.floating)):
-        return "NaN" if math.isnan(v) else f"{float(v):.{digits}g}"
-    return str(v)
-
-
-def _cell(v: Any) -> str:
-    num = isinstance(v, (int, float, np.number)) and not isinstance(v, bool)
-    return f'<td class="num">{esc(fmt(v))}</td>' if num else f"<td>{esc(fmt(v))}</td>"
-
-
-def table(headers: list[str], rows: list[list[Any]]) -> str:
-    """An HTML table; numbers right-aligned (``class="num"``), every cell escaped.
-
-    Parameters
-    ----------
-    headers : list of str
-        The column headings.
-    rows : list of list
-        The rows, values as :func:`fmt` shows them.
-
-    Returns
-    -------
-    str
-        The table's HTML.
-    """
-    head = "".join(f"<th>{esc(h)}</th>" for h in headers)
-    body = "".join("<tr>" + "".join(_cell(v) for v in r) + "</tr>" for r in rows)
-    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
-
-
-def png_uri(data: bytes) -> str:
-    """A PNG image as a ``data:`` URI, for a self-contained page."""
-    return "data:image/png;base64," + base64.b64encode(data).decode("ascii")
-
-
-def figure_html(data: bytes, caption: str) -> str:
-    return (f'<figure><img src="{png_uri(data)}" alt="{esc(caption)}">'
-            f"<figcaption>{esc(caption)}</figcaption></figure>")
-
-
-def _scalar(v: Any) -> bool:
-    return v is None or isinstance(v, (str, int, float, bool, np.number))
-
-
-def _key(k: Any) -> str:
-    """An escaped key that may wrap after its underscores."""
-    return esc(k).replace("_", "_<wbr>")
-
-
-def _flat(v: list, complex_pair: bool = False) -> str:
-    if complex_pair and len(v) == 2 and all(isinstance(x, (int, float)) for x in v):
-        return f"{fmt(v[0])} {'-' if v[1] < 0 else '+'} {fmt(abs(v[1]))}j"
-    more = f", … ({len(v)} in all)" if len(v) > MAX_ITEMS else ""
-    return "[" + ", ".join(fmt(x) for x in v[:MAX_ITEMS]) + more + "]"
-
-
-def nested_html(obj: Any, key: str = "") -> str:
-    """A JSON-like value as nested tables; long lists are truncated ("… (n in all)"), pairs
-    under a key naming poles are shown as complex numbers, and tables of tables with the
-    same keys as one table with a column each.
-
-    Parameters
-    ----------
-    obj : object
-        A summary's value (dict, list, scalar).
-    key : str
-        The key it stands under (poles are recognised by it).
-
-    Returns
-    -------
-    str
-        The HTML.
-    """
-    if isinstance(obj, dict):
-        if not obj:
-            return '<span class="muted">empty</span>'
-        cols = list(obj.values())
-        if len(cols) > 1 and all(isinstance(c, dict) and c.keys() == cols[0].keys() for c in cols):
-            head = "".join(f"<th>{esc(k)}</th>" for k in obj)
-            body = "".join(f"<tr><th>{_key(r)}</th>" + "".join(
-                f"<td>{nested_html(c[r], str(r))}</td>" for c in cols) + "</tr>" for r in cols[0])
-            return (f'<table class="kv"><thead><tr><th></th>{head}</tr></thead>'
-                    f"<tbody>{body}</tbody></table>")
-        rows = "".join(f"<tr><th>{_key(k)}</th><td>{nested_html(v, str(k))}</td></tr>"
-                       for k, v in obj.items())
-        return f'<table class="kv"><tbody>{rows}</tbody></table>'
-    if not isinstance(obj, (list, tuple)):
-        return esc(fmt(obj))
-    n = len(obj)
-    if all(_scalar(x) for x in obj):
-        return esc(_flat(list(obj)))
-    if all(isinstance(x, (list, tuple)) and all(_scalar(y) for y in x) for x in obj):
-        lines = [_flat(list(x), "pole" in key) for x in obj[:MAX_ROWS]]
-        return "<br>".join(esc(s) for s in lines + ([f"… ({n} rows in all)"] if n > MAX_ROWS
-                                                        else []))
-    more = f'<span class="muted">… ({n} entries in all)</span>' if n > MAX_DICTS else ""
-    return nested_html({f"[{j}]": x for j, x in enumerate(obj[:MAX_DICTS])}, key) + more
-
-
-def lookup(row: dict, column: str) -> Any:
-    """The value of a table column in a row: the key itself, else the dotted path into
-    nested tables (None where it is missing)."""
-    if column in row:
-        return row[column]
-    v: Any = row
-    for part in column.split("."):
-        if not isinstance(v, dict) or part not in v:
-            return None
-        v = v[part]
-    return v
-
-
-def write_comparison_table(rows: list[dict], columns: list[str]) -> str:
-    """An HTML table with one row per dict and the given columns (a missing value shows as
-    "—"; a column "a.b" reaches into nested dicts when no key "a.b" exists)."""
-    return table(list(columns), [[lookup(r, c) for c in columns] for r in rows])
-
-
 # ----------------------------------------------------------------------------- data
 # ----------------------------------------------------------------------------- sections
+KEY_LOOP_FIELDS = ("sensitivity_peak", "sensitivity_peak_db", "sensitivity_zone", "worst_loop")
+
+
 def _metrics(s: dict) -> str:
-    return nested_html(s["metrics"]) if "metrics" in s else '<p class="muted">No metrics.</p>'
+    """The run's metrics and the design's sensitivity rating ("" when there is neither:
+    the section is then left out)."""
+    out = {}
+    lm = s.get("loop_margins")
+    if lm:
+        out["ISO 14839-3 rating"] = {k: lm.get(k) for k in KEY_LOOP_FIELDS}
+    if s.get("metrics"):
+        out.update(s["metrics"])
+    return nested_html(out) if out else ""
 
 
 def _status(s: dict) -> str:
@@ -346,7 +201,7 @@ def _params(sc) -> str:
 
 
 def _figures(run_dir: Path) -> str:
-    pngs = sorted(run_dir.glob("*.png"), key=lambda p: (
+    pngs = sorted((p for p in run_dir.glob("*.png") if p.name not in LOOP_FIGURES), key=lambda p: (
         FIGURE_ORDER.index(p.name) if p.name in FIGURE_ORDER else len(FIGURE_ORDER), p.name))
     if not pngs:
         return '<p class="muted">No figures in the folder.</p>'
@@ -402,10 +257,8 @@ def power_section(data, fn) -> str:
     return try_section(data.notes, "coil power", fn, data)
 
 
-def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
-    """Write ``run_dir/report.html`` (self-contained) and return its path."""
-    run_dir = Path(run_dir)
-    notes: list[str] = []
+def _read_folder(run_dir: Path, notes: list[str]):
+    """(summary, scenario text, scenario or None, SimResult or None) of a run folder."""
     try:
         summary = json.loads((run_dir / "summary.json").read_text())
     except (OSError, ValueError) as exc:
@@ -427,22 +280,89 @@ def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
         result = SimResult.load_npz(run_dir / "timeseries.npz")
     except Exception as exc:  # noqa: BLE001
         notes.append(f"timeseries.npz not readable ({type(exc).__name__}: {exc})")
+    return summary, scenario_text, sc, result
+
+
+def rebuild(sc, notes: list[str]):
+    """(case, loop models) of a scenario, designed again by its kit (the report's loop
+    views need the design, which a run folder does not store); (None, {}) with a note when
+    that fails.
+
+    Parameters
+    ----------
+    sc : ScenarioHeader
+        The scenario of the run folder.
+    notes : list of str
+        Where a failure is noted.
+
+    Returns
+    -------
+    tuple
+        The case (or None) and name -> LoopModel (empty for a kit without loop models).
+    """
+    from magbearing.registry import kit_of
+
+    try:
+        kit = kit_of(sc)
+        case = kit.build_case(sc)
+        fn = getattr(kit, "loop_models", None)
+        return case, dict(fn(case) or {}) if fn is not None else {}
+    except Exception as exc:  # noqa: BLE001 - the rest of the report must render
+        notes.append(f"design not rebuilt for the loop views ({type(exc).__name__}: {exc})")
+        return None, {}
+
+
+def _kit_parts(sc, summary, result, run_dir, case, notes, kit_warnings) -> list:
+    from magbearing.interfaces import ReportInput
+    from magbearing.registry import kit_of
+
+    data = ReportInput(summary=summary, scenario=sc, result=result, folder=run_dir,
+                       warnings=kit_warnings, notes=notes, case=case)
+    try:
+        return list(kit_of(sc).report_sections(data))
+    except Exception as exc:  # noqa: BLE001 - the rest of the report must render
+        notes.append(f"the plant kit's sections failed ({type(exc).__name__}: {exc})")
+        return []
+
+
+def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
+    """Write ``run_dir/report.html`` (self-contained) and return its path.
+
+    The sections: status, warnings, key metrics (the design's ISO 14839-3 rating and the
+    run's metrics), the loops (margins and the loop views, for a kit with loop models:
+    the design is rebuilt from ``scenario.toml``), the time plots, the kit's sections, the
+    design (long tables folded), the scenario; a section with nothing to show is left out.
+
+    Parameters
+    ----------
+    run_dir : str or Path
+        A folder of ``magbearing run``.
+    title : str or None
+        The page's title (default "magbearing run: <scenario>").
+
+    Returns
+    -------
+    pathlib.Path
+        ``run_dir/report.html``.
+    """
+    run_dir = Path(run_dir)
+    notes: list[str] = []
+    summary, scenario_text, sc, result = _read_folder(run_dir, notes)
     name = summary.get("scenario") or getattr(sc, "name", run_dir.name)
     title = title or f"magbearing run: {name}"
+    case, loops = rebuild(sc, notes) if sc is not None else (None, {})
     parts = [("status", "Status", try_section(notes, "status", _status, summary)),
-             ("metrics", "Key metrics", try_section(notes, "metrics", _metrics, summary)),
-             ("figures", "Time plots", _figures(run_dir))]
+             ("metrics", "Key metrics", try_section(notes, "metrics", _metrics, summary))]
+    if loops or summary.get("loop_margins"):
+        from magbearing.report.loops import loop_section
+
+        parts.append(("loops", "Loops: margins and loop views", try_section(
+            notes, "loop views", loop_section, summary.get("loop_margins"), loops, result,
+            str(name))))
+    parts.append(("figures", "Time plots", _figures(run_dir)))
     kit_warnings: list[str] = []
     if sc is not None:
-        from magbearing.interfaces import ReportInput
-        from magbearing.registry import kit_of
-
-        data = ReportInput(summary=summary, scenario=sc, result=result, folder=run_dir,
-                           warnings=kit_warnings, notes=notes)
-        try:
-            parts += kit_of(sc).report_sections(data)
-        except Exception as exc:  # noqa: BLE001 - the rest of the report must render
-            notes.append(f"the plant kit's sections failed ({type(exc).__name__}: {exc})")
+        parts += _kit_parts(sc, summary, result, run_dir, case, notes, kit_warnings)
     if (run_dir / "pil.json").exists():   # magbearing pil writes its section beside it
         parts.append(("pil", "Processor in the loop", try_section(
             notes, "processor in the loop", lambda: (run_dir / "pil_section.html").read_text())))
@@ -460,7 +380,8 @@ def write_report(run_dir: str | Path, *, title: str | None = None) -> Path:
     parts.insert(1, ("warnings", f"Warnings ({len(warnings)})", warn))
     doc = render("report.html.j2", title=title,
                  description=getattr(sc, "description", "") or "",
-                 sections=[{"anchor": a, "title": t, "body": Markup(b)} for a, t, b in parts])
+                 sections=[{"anchor": a, "title": t, "body": Markup(b)} for a, t, b in parts
+                           if b and b.strip()])
     out = run_dir / "report.html"
     out.write_text(doc, encoding="utf-8")
     return out

@@ -36,13 +36,10 @@ def summarize(case, run: Run) -> dict:
 
 def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dict:
     """RMS deviation of z from z_ref after 1 s [m], peak coil current [A], contact
-    entries, and the worst loop sensitivity (null for an unstable loop; the slice
-    motor's window does not apply to this machine's lift-off scenario)."""
-    from magbearing.plants.ems_wheel.loops import ems_loop_sensitivity
-
-    peaks = {name: ems_loop_sensitivity(loop, case.gains[name])
-             for name, loop in case.loops.items()}
-    worst = max(peaks.values(), key=lambda s: s.peak)
+    entries, and the worst loop sensitivity of the summary's ``loop_margins`` (null for an
+    unstable loop; the slice motor's window does not apply to this machine's lift-off
+    scenario)."""
+    rating = summary.get("loop_margins") or {}
     # RMS deviation from the reference (not the standard deviation: a rotor wedged on
     # the stops hardly moves but sits far from z_ref)
     z = run.result.states["z"] - case.scenario.controller.z_ref
@@ -53,8 +50,10 @@ def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dic
         "z_rms_m": float(np.sqrt(np.mean(z[after] ** 2))) if after.any() else None,
         "peak_coil_current_A": max(summary["peak_coil_current_A"].values()),
         "contacts": (summary.get("contacts") or {}).get("total_entries"),
-        "sensitivity_peak": worst.peak if worst.stable else None,   # strict JSON
-        "sensitivity_zone": worst.zone if worst.stable else "unstable loop",
+        # the summary's loop_margins (magbearing.margins): null for an unstable loop
+        "sensitivity_peak": rating.get("sensitivity_peak"),
+        "sensitivity_zone": ("unstable loop" if rating.get("sensitivity_zone") == "unstable"
+                             else rating.get("sensitivity_zone")),
     }
 
 
