@@ -227,8 +227,12 @@ def test_comparison_page_groups_escapes_and_embeds(study_out):
     text = (study_out / "comparison.html").read_text(encoding="utf-8")
     rows = json.loads((study_out / "comparison.json").read_text())
     assert "<title>short &lt;study&gt;</title>" in text and "&amp; the EMS wheel" in text
-    assert "http://" not in text and "https://" not in text and "<script" not in text.lower()
-    assert not re.search(r'src="(?!data:)', text)
+    # no network: every image a data URI, every script inline (Plotly, once)
+    assert not re.search(r"<script[^>]*\ssrc=", text, re.I)
+    page = re.sub(r"<script>.*?</script>", "", text, flags=re.S)
+    assert text.count("<script>") == 2 and "<script" not in page and "<link" not in page
+    assert not re.search(r'src="(?!data:)', page)
+    assert "http://" not in page and "https://" not in page
     groups = column_groups(rows)
     titles = [g[1] for g in groups]
     assert titles[:5] == ["Status and controller", "Residual per harmonic", "RMS and peak",
@@ -239,7 +243,11 @@ def test_comparison_page_groups_escapes_and_embeds(study_out):
     for t in titles:
         assert f"<h2>{t}</h2>" in text
     assert text.count('<table class="cmp">') == len(groups)
-    assert text.count('src="data:image/png;base64,') == 2           # x overlay, z overlay
+    figs = re.findall(r'<img src="data:image/png;base64,[^"]*" alt="[^"]*" id="(fig\d+)-png"',
+                      text)
+    assert len(figs) >= 6                         # each PNG with its interactive twin
+    for f in figs:
+        assert f'<div class="plot" id="{f}">' in text and f'"{f}": {{"data"' in text
     assert "baseline/report.html" in text and (study_out / "baseline" / "report.html").exists()
 
 
@@ -251,7 +259,17 @@ def test_overlay_figures_read_the_run_folders(study_out, monkeypatch):
     rows = json.loads((study_out / "comparison.json").read_text())
     monkeypatch.setattr(engine, "simulate", lambda *a, **k: pytest.fail("re-simulated"))
     figs, notes = overlay_figures(study_out, rows, (0.05, 0.1))
-    assert notes == [] and set(figs) == {"x_overlay.png", "z_overlay.png"}
+    assert notes == []
+    assert set(figs) == {"x_overlay.png", "z_overlay.png", "orbit_overlay.png",
+                         "spectrum_overlay.png", "attenuation_per_harmonic.png",
+                         "residual_per_harmonic.png", "sensitivity_overlay.png"}
+    # |S| of each run's worst loop: its peak is the summary's loop_margins peak
+    for line, r in zip(figs["sensitivity_overlay.png"].axes[0].get_lines(), rows):
+        block = json.loads((study_out / r["folder"] / "summary.json").read_text())["loop_margins"]
+        if block["sensitivity_peak"] is not None:
+            plotted = 10 ** (float(np.max(line.get_ydata())) / 20)
+            assert plotted <= block["sensitivity_peak"] * (1 + 1e-12)
+            assert plotted == pytest.approx(block["sensitivity_peak"], rel=5e-3)
     xs = figs["x_overlay.png"].axes[0]
     assert [line.get_label() for line in xs.get_lines()] == ["baseline", "internal model"]
     t = xs.get_lines()[0].get_xdata()

@@ -80,9 +80,9 @@ def test_report_is_self_contained_and_embeds_every_figure(bsm_run):
                                       "regulation.png"}
     for p in pngs:
         assert base64.b64encode(p.read_bytes()).decode("ascii") in text, p.name
-    # the folder's figures plus the computed sensitivity figure
-    assert text.count('src="data:image/png;base64,') == len(pngs) + 1
-    for heading in ("Warnings", "Time windows", "Sensitivity (ISO 14839-3)",
+    # the folder's figures, the computed sensitivity figure and the four loop views
+    assert text.count('src="data:image/png;base64,') == len(pngs) + 1 + 4
+    for heading in ("Warnings", "Key metrics", "Loops: margins and loop views", "Time windows", "Sensitivity (ISO 14839-3)",
                     "Coil currents and power", "Design", "Plant parameters", "scenario.toml"):
         assert f">{heading}" in text, heading
     assert "current disturbance" in text and "force disturbance" in text
