@@ -79,15 +79,23 @@ def test_no_notebook_forces_a_matplotlib_backend():
 
 
 def test_ems_margins(kernel_name, tmp_path):
-    out = _run("ems_margins.ipynb", kernel_name, tmp_path)
-    assert "loops: stable" in out
-    for loop in ("z", "phi", "theta"):
-        assert f"{loop}: stable" in out
-    assert "phase margin" in out and "gain margin" in out
     import re
 
-    pairs = re.findall(r"python-control phase margin\s+([-0-9.]+) deg \(summary\s+([-0-9.]+) deg\)",
-                       out)
-    assert len(pairs) == 3
-    for got, want in pairs:
-        assert abs(float(got) - float(want)) <= 0.1        # deg, printed to 0.1 deg
+    out = _run("ems_margins.ipynb", kernel_name, tmp_path)
+    for loop in ("z", "phi", "theta"):
+        m = re.search(rf"{loop}: gain margins ([-+0-9.]+) dB at\s+([0-9.]+) Hz, ([-+0-9.]+) dB "
+                      rf"at\s+([0-9.]+) Hz", out)
+        assert m, loop
+        assert abs(float(m.group(1)) - 12.7) <= 0.1 and abs(float(m.group(2)) - 172.5) <= 1.0
+        assert abs(float(m.group(3)) + 16.9) <= 0.15 and abs(float(m.group(4)) - 9.6) <= 0.1
+    # the notebook shows python-control's default method off and its dense grid right
+    dense = re.findall(r"dense frd:\s+([-+0-9.]+) dB at ([0-9.]+) Hz", out)
+    assert len(dense) == 3 and all(abs(float(db) + 16.9) <= 0.15 for db, _ in dense)
+    assert "default method:" in out
+
+
+def test_plotting(kernel_name, tmp_path):
+    images = []
+    out = _run("plotting.ipynb", kernel_name, tmp_path, images)
+    assert "limit_clearance_m" in out
+    assert images.count("image/png") == 13            # every figure of the notebook drawn

@@ -27,6 +27,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from matplotlib.figure import Figure
+
 from magbearing.analysis.loop_plots import (loop_bode_figure, loop_nyquist_figure,
                                             loop_sensitivity_figure, loop_step_figure,
                                             loop_view_figures)
@@ -36,6 +38,25 @@ from magbearing.analysis.runup_plots import (campbell_figure, unbalance_bode_fig
                                              unbalance_polar_figure)
 from magbearing.analysis.signal_plots import (PlotError, plot_currents, plot_orbit,
                                               plot_positions, plot_spectrum)
+
+
+class NotebookFigure(Figure):
+    """A matplotlib Figure that a notebook shows as PNG when it is a cell's value (IPython's
+    ``_repr_png_``), with any backend and without pyplot."""
+
+    def _repr_png_(self) -> bytes:
+        import io
+
+        buf = io.BytesIO()
+        self.savefig(buf, format="png", dpi=90)
+        return buf.getvalue()
+
+
+def _shown(fig: Figure) -> Figure:
+    """The figure as a :class:`NotebookFigure` (the same object: nothing else changes)."""
+    if type(fig) is Figure:
+        fig.__class__ = NotebookFigure
+    return fig
 
 
 def _result(source: Any):
@@ -98,7 +119,7 @@ def orbit(result, x: str = "x", y: str = "y", **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return plot_orbit(_result(result), x, y, **kw)
+    return _shown(plot_orbit(_result(result), x, y, **kw))
 
 
 def positions(result, signals=None, **kw):
@@ -118,7 +139,7 @@ def positions(result, signals=None, **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return plot_positions(_result(result), signals, **kw)
+    return _shown(plot_positions(_result(result), signals, **kw))
 
 
 def currents(result, **kw):
@@ -136,7 +157,7 @@ def currents(result, **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return plot_currents(_result(result), **kw)
+    return _shown(plot_currents(_result(result), **kw))
 
 
 def spectrum(result, signals=("x",), **kw):
@@ -156,7 +177,7 @@ def spectrum(result, signals=("x",), **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return plot_spectrum(_result(result), signals, **kw)
+    return _shown(plot_spectrum(_result(result), signals, **kw))
 
 
 def bode(source, **kw):
@@ -174,7 +195,7 @@ def bode(source, **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return loop_bode_figure(loops_of(source), **kw)
+    return _shown(loop_bode_figure(loops_of(source), **kw))
 
 
 def nyquist(source, **kw):
@@ -192,7 +213,7 @@ def nyquist(source, **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return loop_nyquist_figure(loops_of(source), **kw)
+    return _shown(loop_nyquist_figure(loops_of(source), **kw))
 
 
 def sensitivity(source, **kw):
@@ -211,7 +232,7 @@ def sensitivity(source, **kw):
     matplotlib.figure.Figure
         The figure.
     """
-    return loop_sensitivity_figure(loops_of(source), **kw)
+    return _shown(loop_sensitivity_figure(loops_of(source), **kw))
 
 
 def steps(source, result=None, **kw):
@@ -232,7 +253,8 @@ def steps(source, result=None, **kw):
         The figure.
     """
     run = result if result is not None else (source if hasattr(source, "result") else None)
-    return loop_step_figure(loops_of(source), _result(run) if run is not None else None, **kw)
+    return _shown(loop_step_figure(loops_of(source), _result(run) if run is not None else None,
+                                   **kw))
 
 
 def loop_views(source, result=None, **kw) -> dict:
@@ -254,17 +276,28 @@ def loop_views(source, result=None, **kw) -> dict:
         ``loop_steps.png`` -> Figure.
     """
     run = result if result is not None else (source if hasattr(source, "result") else None)
-    return loop_view_figures(loops_of(source), _result(run) if run is not None else None, **kw)
+    figs = loop_view_figures(loops_of(source), _result(run) if run is not None else None, **kw)
+    return {name: _shown(f) for name, f in figs.items()}
 
 
-campbell = campbell_figure
-unbalance_bode = unbalance_bode_figure
-unbalance_polar = unbalance_polar_figure
-order_amplitude_vs_time = plot_order_amplitude_vs_time
-order_amplitude_vs_speed = plot_order_amplitude_vs_speed
-speed_cascade = plot_speed_cascade
+def _wrapped(fn, name: str):
+    def shown(*args, **kw):
+        return _shown(fn(*args, **kw))
 
-__all__ = ["PlotError", "bode", "campbell", "currents", "loop_views", "loops_of", "nyquist",
+    shown.__name__ = name
+    shown.__doc__ = (f"``{fn.__module__}.{fn.__name__}``, the returned figure shown by a "
+                     f"notebook (:class:`NotebookFigure`).\n\n" + (fn.__doc__ or ""))
+    return shown
+
+
+campbell = _wrapped(campbell_figure, "campbell")
+unbalance_bode = _wrapped(unbalance_bode_figure, "unbalance_bode")
+unbalance_polar = _wrapped(unbalance_polar_figure, "unbalance_polar")
+order_amplitude_vs_time = _wrapped(plot_order_amplitude_vs_time, "order_amplitude_vs_time")
+order_amplitude_vs_speed = _wrapped(plot_order_amplitude_vs_speed, "order_amplitude_vs_speed")
+speed_cascade = _wrapped(plot_speed_cascade, "speed_cascade")
+
+__all__ = ["NotebookFigure", "PlotError", "bode", "campbell", "currents", "loop_views", "loops_of", "nyquist",
            "order_amplitude_vs_speed", "order_amplitude_vs_time", "orbit", "positions",
            "sensitivity", "spectrum", "speed_cascade", "steps", "unbalance_bode",
            "unbalance_polar"]
