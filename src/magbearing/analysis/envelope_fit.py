@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.polynomial import legendre
-from scipy import linalg, stats
+from scipy import linalg, special
 
 DEGREE_MAX = 24
 """Highest Legendre degree of an envelope over a window."""
@@ -53,10 +53,12 @@ class EnvelopeFit:
 def _design(u: np.ndarray, phi: np.ndarray, model: tuple[int, ...], degree: int):
     """Columns of every order up to ``degree``, and (order, degree) -> column indices."""
     basis = legendre.legvander(u, degree)
+    carriers = {m: [np.ones_like(phi)] if m == 0 else [np.cos(m * phi), np.sin(m * phi)]
+                for m in model}
     blocks, where, j = [], {}, 0
     for d in range(degree + 1):
         for m in model:
-            car = [np.ones_like(phi)] if m == 0 else [np.cos(m * phi), np.sin(m * phi)]
+            car = carriers[m]
             blocks += [basis[:, d] * c for c in car]
             where[(m, d)] = list(range(j, j + len(car)))
             j += len(car)
@@ -89,15 +91,17 @@ def fit_envelopes(x: np.ndarray, u: np.ndarray, phi: np.ndarray, model: tuple[in
     degree = _select_degrees(Rf, z, outside, x.size, model, cap, where)
     degree = _prune_degrees(Rf, z, outside, x.size, model, degree, where)
     sel = [c for m in model for d in range(degree[m] + 1) for c in where[(m, d)]]
-    Xs = X[:, sel]
-    scale = np.linalg.norm(Xs, axis=0)
-    Qs, Rs = linalg.qr(Xs / scale, mode="economic")
-    coef = linalg.solve_triangular(Rs, Qs.T @ x) / scale
+    # the chosen columns' least squares in the compressed problem (Rf[:, sel] has the
+    # column norms and singular values of X[:, sel]; Q^T of the full QR maps one to the other)
+    A = Rf[:, sel]
+    scale = np.linalg.norm(A, axis=0)
+    Qs, Rs = linalg.qr(A / scale, mode="economic")
+    coef = linalg.solve_triangular(Rs, Qs.T @ z) / scale
     rinv = linalg.solve_triangular(Rs, np.eye(len(sel)))
     cov = (rinv @ rinv.T) / np.outer(scale, scale)
     pos = {c: i for i, c in enumerate(sel)}
     columns = {m: [pos[c] for d in range(degree[m] + 1) for c in where[(m, d)]] for m in model}
-    residual = x - Xs @ coef
+    residual = x - X[:, sel] @ coef
     shifts = _next_degree_shifts(Rf, z, sel, coef, cov, degree, cap, where,
                                  float(residual @ residual), x.size)
     dof = max(1, x.size - len(sel))
@@ -210,28 +214,47 @@ def _start_amplitudes(Rf, z, model, where) -> dict:
 def _prune_degrees(Rf, z, outside, n, model, degree, where) -> dict:
     """Backward step after the forward selection: drop an order's highest degree while its
     removal does not raise the residual significantly (an envelope degree taken early can
-    become superfluous once a neighbour's is raised)."""
-    def rss(deg):
-        cols = [c for m in model for d in range(deg[m] + 1) for c in where[(m, d)]]
-        q, _ = np.linalg.qr(Rf[:, cols])
-        return outside + float(np.sum((z - q @ (q.T @ z)) ** 2)), len(cols)
+    become superfluous once a neighbour's is raised).
 
+    One factorisation for all steps: with the current model's (column-scaled) coefficients
+    ``b`` and their unit-noise covariance ``C``, leaving out the columns ``S`` raises the
+    residual's sum of squares by ``b_S^T C_SS^-1 b_S`` (the refit without them, in closed
+    form), and the kept columns' coefficients and covariance follow from ``b`` and ``C``
+    (``b_K - C_KS C_SS^-1 b_S``, ``C_KK - C_KS C_SS^-1 C_SK``)."""
     degree = dict(degree)
+    cols = [c for m in model for d in range(degree[m] + 1) for c in where[(m, d)]]
+    A = Rf[:, cols]
+    q, r = np.linalg.qr(A / np.linalg.norm(A, axis=0))
+    qz = q.T @ z
+    full = outside + float(np.sum((z - q @ qz) ** 2))
+    beta = linalg.solve_triangular(r, qz)
+    rinv = linalg.solve_triangular(r, np.eye(len(cols)))
+    cov = rinv @ rinv.T
     while True:
-        full, p = rss(degree)
+        pos = {c: i for i, c in enumerate(cols)}
+        p = len(cols)
         worst = None
         for m in model:
             if degree[m] == 0:
                 continue
-            fewer = {**degree, m: degree[m] - 1}
-            low, q = rss(fewer)
-            if not _significantly_better(low, full, p - q, n - p):
-                gain = (low - full) / (p - q)
+            top = [pos[c] for c in where[(m, degree[m])]]
+            b = beta[top]
+            rise = float(b @ np.linalg.solve(cov[np.ix_(top, top)], b))
+            if not _significantly_better(full + rise, full, len(top), n - p):
+                gain = rise / len(top)
                 if worst is None or gain < worst[0]:
-                    worst = (gain, m)
+                    worst = (gain, m, top, rise)
         if worst is None:
             return degree
-        degree[worst[1]] -= 1
+        _, m, top, rise = worst
+        keep = [i for i in range(p) if i not in top]
+        cks = cov[np.ix_(keep, top)]
+        lever = np.linalg.solve(cov[np.ix_(top, top)], np.column_stack([beta[top], cks.T]))
+        beta = beta[keep] - cks @ lever[:, 0]
+        cov = cov[np.ix_(keep, keep)] - cks @ lever[:, 1:]
+        cols = [cols[i] for i in keep]
+        full += rise
+        degree[m] -= 1
 
 
 def _next_degrees(cand, width, resid, outside, n, p):
@@ -258,7 +281,8 @@ def _significantly_better(rss_low: float, rss_high: float, extra: int, dof: int)
     if rss_high <= 0.0:
         return rss_low > 0.0
     f = ((rss_low - rss_high) / extra) / (rss_high / dof)
-    return bool(stats.f.sf(f, extra, dof) < DEGREE_SIGNIFICANCE)
+    # the F distribution's survival function (scipy.stats.f.sf without its argument checks)
+    return bool(f > 0.0 and special.fdtrc(extra, dof, f) < DEGREE_SIGNIFICANCE)
 
 
 def order_numbers(fit: EnvelopeFit, order: int) -> tuple[float, float, float, float, int, float]:

@@ -4,6 +4,7 @@ allowed; a ValueError, which the command line turns into exit status 2)."""
 
 from __future__ import annotations
 
+import functools
 from typing import Iterable
 
 import numpy as np
@@ -127,3 +128,22 @@ def uniform_step(t: np.ndarray) -> float:
         raise OrderTrackingError("t", f"steps {dt.min():.6g} .. {dt.max():.6g} s",
                                  "are not uniform", "equally spaced increasing sample times")
     return ts
+
+
+@functools.lru_cache(maxsize=1)
+def _blas_controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def one_blas_thread():
+    """A context in which BLAS runs on one thread (the order-tracking matrices are small:
+    one thread is fastest). The libraries are looked up once per process (a lookup reads
+    the process's loaded libraries, about 1-3 ms; a limit then costs about 10 us).
+
+    Returns
+    -------
+    context manager
+    """
+    return _blas_controller().limit(limits=1, user_api="blas")

@@ -51,11 +51,12 @@ from dataclasses import dataclass
 from typing import Iterable
 
 import numpy as np
-from scipy import stats
+from scipy import special
 
 from magbearing.analysis.envelope_fit import (DEGREE_MAX, EnvelopeFit, fit_envelopes,
                                               order_numbers)
-from magbearing.analysis.order_input import OrderTrackingError, as_orders, as_samples
+from magbearing.analysis.order_input import (OrderTrackingError, as_orders, as_samples,
+                                             one_blas_thread)
 
 SEARCH_FALSE_ALARM = 1e-3
 """False-alarm probability at which an integer order found in the residual joins the model."""
@@ -154,25 +155,43 @@ class OrderAmplitudes:
     subwindows: int
 
 
-def _residual_power(residual: np.ndarray, phi: np.ndarray, orders: np.ndarray) -> np.ndarray:
-    """|sum_n r_n exp(-j o phi_n)|^2 / n at the orders o: for white noise of variance s^2
-    its mean is s^2 at every o. Orders on a uniform grid are evaluated in blocks by
-    multiplying one exponential per block with the powers of the grid step."""
-    out = np.empty(orders.size)
-    n = phi.size
-    ph = phi - phi[0]
-    uniform = orders.size > 2 and np.allclose(np.diff(orders), orders[1] - orders[0], rtol=1e-9)
-    if not uniform:
-        for i, o in enumerate(orders):
-            out[i] = abs(np.exp(-1j * o * ph) @ residual) ** 2 / n
-        return out
-    block = 32
-    powers = np.exp(-1j * np.outer(np.arange(block) * (orders[1] - orders[0]), ph))
-    for i in range(0, orders.size, block):
-        k = min(block, orders.size - i)
-        e = powers[:k] * np.exp(-1j * orders[i] * ph)[None, :]
-        out[i:i + k] = np.abs(e @ residual) ** 2 / n
-    return out
+class _AngleSpectrum:
+    """``|sum_n r_n exp(-j o phi_n)|^2 / n`` of residuals r over one window's angles phi at
+    orders o: for white noise of variance s^2 its mean is s^2 at every o. Orders on a
+    uniform grid are evaluated in blocks of ``BLOCK``: the residual times one exponential
+    per block, against the powers of the grid step (computed once per window and step); a
+    few orders are evaluated one by one.
+    The last uniform grid's values are kept: a request for a shorter grid of the same
+    residual, start and step is a slice of them."""
+
+    BLOCK = 32
+
+    def __init__(self, phi: np.ndarray) -> None:
+        self.ph = phi - phi[0]
+        self.n = phi.size
+        self._steps: dict[float, np.ndarray] = {}
+        self._last = None               # (residual, first order, step, values)
+
+    def power(self, residual: np.ndarray, orders: np.ndarray) -> np.ndarray:
+        ph, n = self.ph, self.n
+        uniform = orders.size > self.BLOCK // 4 and np.allclose(
+            np.diff(orders), orders[1] - orders[0], rtol=1e-9)
+        if not uniform:             # a few orders (or an irregular set): one by one
+            return np.array([abs(np.exp(-1j * o * ph) @ residual) ** 2 / n for o in orders])
+        step = float(orders[1] - orders[0])
+        last = self._last
+        if (last is not None and last[0] is residual and last[1] == orders[0]
+                and last[2] == step and last[3].size >= orders.size):
+            return last[3][:orders.size].copy()
+        if step not in self._steps:
+            self._steps[step] = np.exp(-1j * np.outer(np.arange(self.BLOCK) * step, ph))
+        powers = self._steps[step]
+        out = np.empty(orders.size)
+        for i in range(0, orders.size, self.BLOCK):
+            k = min(self.BLOCK, orders.size - i)
+            out[i:i + k] = np.abs(powers[:k] @ (np.exp(-1j * orders[i] * ph) * residual)) ** 2 / n
+        self._last = (residual, float(orders[0]), step, out)
+        return out.copy()
 
 
 def _probe_grid(fit: EnvelopeFit, revolutions: float, top_order: float) -> np.ndarray:
@@ -188,17 +207,17 @@ def _probe_grid(fit: EnvelopeFit, revolutions: float, top_order: float) -> np.nd
     return grid, np.all(dist >= guard[None, :], axis=1)
 
 
-def _noise_levels(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyquist: float,
-                  targets: Iterable[int]) -> dict[int, tuple[float, int]]:
+def _noise_levels(fit: EnvelopeFit, spectrum: _AngleSpectrum, revolutions: float,
+                  nyquist: float, targets: Iterable[int]) -> dict[int, tuple[float, int]]:
     """Order -> (noise variance near it, its dof) from the residual's probes; the residual's
     variance over its dof where too few probes exist."""
     top = min(0.8 * nyquist, 2.0 * max(fit.model) + 4.0)
     grid, clear = _probe_grid(fit, revolutions, top)
-    n, p = phi.size, fit.coef.size
+    n, p = spectrum.n, fit.coef.size
     if clear.sum() < 4:
         var = float(np.sum(fit.residual ** 2)) / max(1, n - p)
         return {k: (var, max(1, n - p)) for k in targets}
-    power = _residual_power(fit.residual, phi, grid)[clear]
+    power = spectrum.power(fit.residual, grid)[clear]
     probes = grid[clear]
     out = {}
     for k in targets:
@@ -209,8 +228,8 @@ def _noise_levels(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyquist
     return out
 
 
-def _search_outside(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyquist: float,
-                    asked: tuple[int, ...]) -> list[int]:
+def _search_outside(fit: EnvelopeFit, spectrum: _AngleSpectrum, revolutions: float,
+                    nyquist: float, asked: tuple[int, ...]) -> list[int]:
     """Integer orders above the model, up to twice the highest asked plus 2, that the
     residual holds as a line: above its local noise (F test), above the residual's level at
     every probe within one order (a peak, not the skirt of a component between the orders)
@@ -219,18 +238,19 @@ def _search_outside(fit: EnvelopeFit, phi: np.ndarray, revolutions: float, nyqui
     cand = list(range(max(fit.model) + 1, top + 1))
     if not cand:
         return []
-    levels = _noise_levels(fit, phi, revolutions, nyquist, cand)
-    power = _residual_power(fit.residual, phi, np.array(cand, float))
+    levels = _noise_levels(fit, spectrum, revolutions, nyquist, cand)
+    power = spectrum.power(fit.residual, np.array(cand, float))
     grid, clear = _probe_grid(fit, revolutions, top + 1.0)
-    probes, probe_power = grid[clear], _residual_power(fit.residual, phi, grid)[clear]
+    probes, probe_power = grid[clear], spectrum.power(fit.residual, grid)[clear]
     largest = max(order_numbers(fit, m)[0] for m in fit.model)
-    least = phi.size * (SEARCH_MIN_RELATIVE * largest) ** 2 / 4.0   # n A^2 / 4 of order A
+    least = spectrum.n * (SEARCH_MIN_RELATIVE * largest) ** 2 / 4.0   # n A^2 / 4 of order A
     found = []
     for m, pw in zip(cand, power):
         var, dof = levels[m]
         near = probe_power[np.abs(probes - m) <= 1.0]
         peak = near.size == 0 or pw > np.max(near)
-        significant = var == 0.0 or stats.f.sf(pw / var, 2, dof) < SEARCH_FALSE_ALARM
+        # the F distribution's survival function (scipy.stats.f.sf without its checks)
+        significant = var == 0.0 or special.fdtrc(2, dof, pw / var) < SEARCH_FALSE_ALARM
         if pw > least and peak and significant:
             found.append(m)
     return found
@@ -301,8 +321,6 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
     OrderAmplitudes
         Amplitudes, phases and the fit's noise statistics (for ``detect_orders``).
     """
-    from threadpoolctl import threadpool_limits
-
     asked = as_orders("orders", orders)
     if isinstance(max_degree, bool) or int(max_degree) != max_degree or max_degree < 0:
         raise OrderTrackingError("max_degree", max_degree, "is out of range", "an integer >= 0")
@@ -328,7 +346,7 @@ def order_amplitudes(signal, phi, orders: Iterable[int], *, window=None,
                                      "orders below it")
     parts = int(np.ceil(revs / MAX_WINDOW_REVOLUTIONS))
     edges = lo + (hi - lo) * np.arange(parts + 1) / parts
-    with threadpool_limits(1, user_api="blas"):     # small matrices: one thread is fastest
+    with one_blas_thread():     # small matrices: one thread is fastest
         fits = [_sub_window(x, ph, a, b, asked, model, model_orders is None, int(max_degree), bw,
                             nyquist) for a, b in zip(edges[:-1], edges[1:])]
     return _combine(asked, fits, (lo, hi), revs, int(x.size))
@@ -342,13 +360,14 @@ def _sub_window(x, ph, lo, hi, asked, model, search, max_degree, bandwidth, nyqu
     u = 2.0 * (ph - lo) / (hi - lo) - 1.0
     cap = min(max_degree, int(2 * bandwidth * revs + DEGREE_MARGIN))
     fit = fit_envelopes(x, u, ph, model, cap)
+    spectrum = _AngleSpectrum(ph)
     for _ in range(SEARCH_ROUNDS if search else 0):
-        extra = _search_outside(fit, ph, revs, nyquist, asked)
+        extra = _search_outside(fit, spectrum, revs, nyquist, asked)
         if not extra:
             break
         fit = fit_envelopes(x, u, ph, tuple(sorted(set(fit.model) | set(extra))), cap)
     return (fit, {k: order_numbers(fit, k) for k in asked},
-            _noise_levels(fit, ph, revs, nyquist, asked))
+            _noise_levels(fit, spectrum, revs, nyquist, asked))
 
 
 def _combine(asked, fits, window, revs, samples) -> OrderAmplitudes:

@@ -35,7 +35,8 @@ from scipy import interpolate, linalg, sparse
 from scipy.special import comb
 
 from magbearing.analysis.order_input import (OrderTrackingError, as_orders, as_samples,
-                                             positive, readonly, uniform_step)
+                                             one_blas_thread, positive, readonly,
+                                             uniform_step)
 
 MAX_BANDWIDTH_DIVISOR = 2 * 64
 """The bandwidth is at most the sample rate over this (two samples per knot)."""
@@ -253,8 +254,6 @@ def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float |
     -------
     OrderTrack
     """
-    from threadpoolctl import threadpool_limits
-
     x = as_samples("signal", signal)
     ph = as_samples("phi", phi, x.size)
     tt = as_samples("t", t, x.size)
@@ -273,7 +272,7 @@ def track_orders(signal, phi, t, orders: Iterable[int], *, bandwidth_hz: float |
                                  "decimate or split the record")
     speed = np.gradient(ph, tt, edge_order=2) / (2 * np.pi)
     bw = _vkf_bandwidth(speed, ts, bandwidth_hz, bandwidth_per_rev)
-    with threadpool_limits(1, user_api="blas"):
+    with one_blas_thread():
         basis, coef, G = _vkf_solve(x, ph, tt, ks, bw, filter_order)
     sol = np.asarray(basis @ coef)
     env, j = [], 0
