@@ -153,18 +153,26 @@ def run_study(study: Study, base: Path, out: Path, *, progress=None) -> list[dic
 
 def add_attenuation(rows: list[dict], reference: str) -> None:
     """Per harmonic, the attenuation in dB of each residual ``x_h<k>_m`` against the run
-    labelled ``reference``, for the runs of the same plant as the reference."""
+    labelled ``reference``, for the runs of the same plant as the reference: null unless the
+    harmonic is present in both (a residual is null where the detection test calls it
+    absent, its floor ``x_h<k>_floor_m`` beside it); where only this run's is absent, the
+    lower bound the run's floor gives (``attenuation_h<k>_lower_bound_db``)."""
     ref = next((r for r in rows if r["label"] == reference), None)
     if ref is None:
         return
     for r in rows:
         if r.get("plant") != ref.get("plant"):
             continue
-        for key in [k for k in r if k.startswith("x_h") and k.endswith("_m")]:
+        for key in [k for k in r if k.startswith("x_h") and k.endswith("_m")
+                    and not k.endswith("_floor_m")]:
             a, b = ref.get(key), r[key]
             k = key[3:-2]
+            floor = r.get(f"x_h{k}_floor_m")
             r[f"attenuation_h{k}_db"] = (20 * math.log10(a / b) if a and b and a > 0 and b > 0
                                          else None)
+            if f"x_h{k}_floor_m" in r:
+                r[f"attenuation_h{k}_lower_bound_db"] = (
+                    20 * math.log10(a / floor) if a and b is None and floor else None)
 
 
 def _cell(v) -> str:

@@ -1,6 +1,8 @@
 """Comparison studies: the shipped study validates; a short study runs and tabulates."""
 
 import json
+import pytest
+import math
 from importlib import resources
 
 
@@ -59,8 +61,16 @@ def test_short_study_tabulates_the_trade_off(tmp_path, capsys):
     assert main(["compare", str(p), "--out", str(out)]) == 0
     rows = {r["label"]: r for r in json.loads((out / "comparison.json").read_text())}
     base, notch, im = rows["baseline"], rows["notch"], rows["internal model"]
-    # the internal model takes the harmonics out of the position ...
-    assert im["x_h1_m"] < base["x_h1_m"] / 50 and im["x_h2_m"] < base["x_h2_m"] / 50
+    # the internal model takes the harmonics out of the position (a harmonic the
+    # detection test calls absent is null, its floor beside it, and the attenuation null
+    # with the lower bound the floor gives) ...
+    for k in (1, 2):
+        left = im[f"x_h{k}_m"] if im[f"x_h{k}_m"] is not None else im[f"x_h{k}_floor_m"]
+        assert left < base[f"x_h{k}_m"] / 50
+        assert (im[f"attenuation_h{k}_db"] is None) == (im[f"x_h{k}_m"] is None)
+        if im[f"x_h{k}_m"] is None:
+            assert im[f"attenuation_h{k}_lower_bound_db"] == pytest.approx(
+                20 * math.log10(base[f"x_h{k}_m"] / im[f"x_h{k}_floor_m"]), rel=1e-12)
     # ... the notch out of the bearing current, leaving them in the position
     assert notch["bearing_copper_loss_W"] < base["bearing_copper_loss_W"] / 10
     assert notch["x_h1_m"] > base["x_h1_m"]

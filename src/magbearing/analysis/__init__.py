@@ -1,19 +1,22 @@
-"""Analysis of runs and designs, generic over machines: angle-locked amplitudes and
-spectra, the sensitivity function with its ISO 14839-3 zone, coil power, and named
-python-control objects from matrices, and order tracking (per-harmonic amplitudes under
-a varying speed: window fits on the rotor angle, detection against the measurement floor,
-attenuation or null, verdicts; the Vold-Kalman filter; order plots).
+"""Analysis of runs and designs, generic over machines: spectra, the sensitivity function
+with its ISO 14839-3 zone, coil power, and named python-control objects from matrices, and
+order tracking (per-harmonic amplitudes under a varying speed: window fits on the rotor
+angle, detection against the measurement floor, attenuation or null, verdicts, and the
+summary dictionaries every kit reports them in; the Vold-Kalman filter; order plots).
 
 The names below are the public forms a kit may use (``from magbearing.analysis import
-iso_zone``); the modules are ``spectrum``, ``sensitivity``, ``power`` and ``pycontrol``.
+iso_zone``); the modules are ``spectrum``, ``sensitivity``, ``power``, ``pycontrol`` and
+the order-tracking modules (``order_summary`` for the numbers of a run summary). The
+speed-polynomial envelope fit ``spectrum.angle_locked_amplitudes`` is not among them: the
+summaries measured per-harmonic numbers with it before order tracking, and it stays only as
+the baseline that ``scripts/order_tracking_table.py`` compares the methods against.
 """
 
 from magbearing.analysis.power import coil_power
 from magbearing.analysis.pycontrol import block_diagonal, named_ss, open_loop
 from magbearing.analysis.sensitivity import (ZONE_LIMITS, SensitivityResult, freq_response,
                                              iso_zone, measured_sensitivity)
-from magbearing.analysis.spectrum import (angle_locked_amplitudes, fft_spectrum,
-                                          order_spectrum)
+from magbearing.analysis.spectrum import fft_spectrum, order_spectrum
 
 
 # Order tracking (per-harmonic amplitudes under a varying speed), imported on first use so
@@ -28,9 +31,12 @@ _ORDER_EXPORTS = {
     "SpeedCascade": "order_plots", "speed_cascade": "order_plots",
     "plot_order_amplitude_vs_time": "order_plots", "plot_order_amplitude_vs_speed": "order_plots",
     "plot_speed_cascade": "order_plots",
+    "WindowOrders": "order_summary", "angle_window": "order_summary",
+    "window_orders": "order_summary", "orders_summary": "order_summary",
+    "fit_summary": "order_summary", "attenuation_summary": "order_summary",
+    "verdicts_summary": "order_summary",
 }
-__all__ = sorted(["ZONE_LIMITS", "SensitivityResult", "angle_locked_amplitudes",
-                  "block_diagonal", "coil_power", "fft_spectrum", "freq_response", "iso_zone",
+__all__ = sorted(["ZONE_LIMITS", "SensitivityResult", "block_diagonal", "coil_power", "fft_spectrum", "freq_response", "iso_zone",
                   "measured_sensitivity", "named_ss", "open_loop", "order_spectrum",
                   *_ORDER_EXPORTS])
 

@@ -4,10 +4,11 @@ the envelope degrees chosen by the data (the engine of ``order_tracking.order_am
 Every model order k is ``Re(c_k(u) exp(j k phi))``, ``c_k`` a Legendre polynomial in the
 window's normalised angle u. The full design (every order up to the degree cap) is reduced
 once by a QR factorisation of ``[X | x]``; the degree selection then works on that
-compressed problem: raise the degree of every order together while the next one or two
-degrees lower the residual significantly (F test), then order by order, then drop degrees
-whose removal is not significant. The final fit is solved again on the chosen columns (QR
-of the column-scaled design) for the coefficients, their covariance and the residual.
+compressed problem: from degree 0, raise the degrees order by order while the next one or
+two degrees lower the residual significantly (F test) and the new columns are not nearly
+collinear with the chosen ones, then drop degrees whose removal is not significant (in
+closed form from one factorisation). The final fit is solved on the chosen columns of the
+compressed problem for the coefficients, their covariance and the residual.
 """
 
 from __future__ import annotations
@@ -20,9 +21,13 @@ from scipy import linalg, special
 
 DEGREE_MAX = 24
 """Highest Legendre degree of an envelope over a window."""
-MIN_TOLERANCE = 1e-3
+MIN_TOLERANCE = 0.1
 """A new envelope column whose part not explained by the chosen columns is below this
-fraction of its norm is collinear with them and refused."""
+fraction of its norm is collinear with them and refused. At 1e-3 the envelopes of
+neighbouring orders could overlap (over 3.4 revolutions every order took degree 3): they
+absorbed a large order's envelope misfit, and in the slice motor's {1, 3} against {1, 2, 3}
+run harmonic 1 read 4 to 16 dB high against the leakage-free estimate (superposition without
+harmonic 2), within 2.6 dB at 0.1."""
 TIE_FRACTION = 0.9
 """Envelope degrees that lower the residual by this fraction of what the best one (per
 coefficient) does, or more, go to the order of the largest amplitude."""
@@ -141,28 +146,19 @@ def _orthogonalize(cols: np.ndarray, basis: np.ndarray) -> np.ndarray:
 
 def _select_degrees(Rf, z, outside, n, model, cap, where) -> dict:
     """Forward selection in the compressed problem (R of the full design, Q^T x): from
-    degree 0, raise the degree of every order together while the next one or two degrees
-    lower the residual significantly (F test at ``DEGREE_SIGNIFICANCE``), then order by
-    order (the one whose next degrees lower it most per coefficient; where others lower
-    it by ``TIE_FRACTION`` of that or more, the largest order), in both stages only
-    while the new columns are not nearly collinear with the chosen ones (tolerance below
-    ``MIN_TOLERANCE``)."""
+    degree 0, raise the degree of one order at a time while its next one or two degrees
+    lower the residual significantly (F test at ``DEGREE_SIGNIFICANCE``): the order whose
+    next degrees lower it most per coefficient, or where others lower it by
+    ``TIE_FRACTION`` of that or more, the largest order (an envelope misfit that two orders
+    explain about as well belongs to the larger); only while the new columns are not nearly
+    collinear with the chosen ones (tolerance below ``MIN_TOLERANCE``). Raising every order
+    together first, as this did before, let small orders take the degrees a large order's
+    envelope needed."""
     unit = Rf / np.linalg.norm(Rf, axis=0)
     start = [c for m in model for c in where[(m, 0)]]
     basis, _ = np.linalg.qr(unit[:, start])
     resid = z - basis @ (basis.T @ z)
     degree = {m: 0 for m in model}
-    while degree[model[0]] < cap:                 # first every order together
-        d = degree[model[0]]
-        cand = _orthogonalize(unit[:, [c for k in range(d + 1, min(cap, d + 2) + 1)
-                                       for m in model for c in where[(m, k)]]], basis)
-        option = _next_degrees(cand, len(start), resid, outside, n, basis.shape[1])
-        if not option or option[0] <= 0:
-            break
-        q, _ = np.linalg.qr(_orthogonalize(cand[:, :option[1] * len(start)], basis))
-        basis = np.hstack([basis, q])
-        resid = resid - q @ (q.T @ resid)
-        degree = {m: d + option[1] for m in model}
 
     def candidate(m):
         cols = [c for d in range(degree[m] + 1, min(cap, degree[m] + 2) + 1)

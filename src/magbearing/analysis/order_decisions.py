@@ -29,7 +29,11 @@ regressed on time and on the speed state (speed and its rate of change, to secon
 so an amplitude that follows the speed (an omega^2 growth repeating with the speed cycle)
 is explained by the speed terms, and what remains of a trend is the decay rate. The verdict
 is ``converging`` when that rate is a significant decay (one-sided t test) and the window
-loses at least ``MIN_DECAY_DB`` through it, else ``persistent`` (with its level).
+loses at least ``MIN_DECAY_DB`` through it; ``persistent`` (with its level) when the test
+excludes such a decay (the one-sided upper confidence bound of the decay over the window,
+at the same significance, is below ``MIN_DECAY_DB``); neither (no verdict, the numbers
+beside it) when the blocks settle neither, as for a residual that falls to a floor within
+the window rather than decaying at one rate.
 ``measurement floor`` when the order is absent; ``numerical floor`` when its amplitude (or
 the floor, if absent) is below the stated numerical floor of the signal. ``None`` with the
 reason when the window cannot carry the test (too few blocks, or the speed varies in step
@@ -295,6 +299,9 @@ class OrderVerdict(_Fields):
         Its standard error [1/s].
     decay_db : float or None
         The decay over the window at that rate [dB].
+    decay_db_bound : float or None
+        One-sided upper confidence bound of that decay at ``1 - DECAY_SIGNIFICANCE`` [dB]:
+        ``persistent`` needs it below ``MIN_DECAY_DB``.
     p_value : float or None
         One-sided probability of a decay this large were the amplitude not decaying.
     speed_explained : float or None
@@ -313,6 +320,7 @@ class OrderVerdict(_Fields):
     decay_rate_per_s: float | None
     decay_rate_stderr_per_s: float | None
     decay_db: float | None
+    decay_db_bound: float | None
     p_value: float | None
     speed_explained: float | None
     blocks: int
@@ -340,7 +348,8 @@ def _blocks(x, ph, tt, whole: OrderAmplitudes, block_revolutions: float,
     if count < MIN_BLOCKS:
         return count
     speed = np.gradient(ph, tt, edge_order=2) / (2 * np.pi)
-    accel = np.gradient(speed, tt, edge_order=2)
+    accel = np.gradient(speed, tt, edge_order=2)[sel]
+    x, ph, tt, speed = x[sel], ph[sel], tt[sel], speed[sel]     # the blocks lie in the window
     edges = lo + (hi - lo) * np.arange(count + 1) / count
     mids, sp, ac = [], [], []
     power = {k: [] for k in whole.orders}
@@ -409,14 +418,14 @@ def _decay_test(blocks: _Blocks, k: int):
     stderr = math.sqrt(scale * cov[1, 1]) / blocks.duration
     p_one = float(stats.t.sf(rate / stderr, max(dof, 1))) if stderr > 0 else 0.0
     share = 1.0 - rss / rss0 if rss0 > 0 else 0.0
-    return rate, stderr, p_one, float(min(max(share, 0.0), 1.0)), used, inflation
+    return rate, stderr, p_one, float(min(max(share, 0.0), 1.0)), used, inflation, dof
 
 
 def _verdict(k: int, det: OrderDetection, blocks, count: int, numerical_floor: float,
              block_revolutions: float) -> OrderVerdict:
     base = dict(order=k, floor=det.floor, floor_source=det.floor_source,
                 decay_rate_per_s=None, decay_rate_stderr_per_s=None, decay_db=None,
-                p_value=None, speed_explained=None, blocks=0)
+                decay_db_bound=None, p_value=None, speed_explained=None, blocks=0)
     seen = det.amplitude if det.detected else det.floor
     if numerical_floor > 0 and seen < numerical_floor:
         return OrderVerdict(**base, verdict="numerical floor",
@@ -435,10 +444,12 @@ def _verdict(k: int, det: OrderDetection, blocks, count: int, numerical_floor: f
     test = _decay_test(blocks, k)
     if isinstance(test, str):
         return OrderVerdict(**base, verdict=None, level=det.amplitude, reason=test)
-    rate, stderr, p_one, share, used, inflation = test
-    decay_db = 20 * math.log10(math.e) * rate * blocks.duration
+    rate, stderr, p_one, share, used, inflation, dof = test
+    per_rate = 20 * math.log10(math.e) * blocks.duration          # dB over the window per 1/s
+    decay_db = per_rate * rate
+    bound_db = per_rate * (rate + float(stats.t.isf(DECAY_SIGNIFICANCE, max(dof, 1))) * stderr)
     numbers = dict(decay_rate_per_s=rate, decay_rate_stderr_per_s=stderr, decay_db=decay_db,
-                   p_value=p_one, speed_explained=share, blocks=used)
+                   decay_db_bound=bound_db, p_value=p_one, speed_explained=share, blocks=used)
     base.update(numbers)
     if inflation > MAX_TREND_INFLATION:
         return OrderVerdict(**base, verdict=None, level=det.amplitude,
@@ -449,16 +460,36 @@ def _verdict(k: int, det: OrderDetection, blocks, count: int, numerical_floor: f
         return OrderVerdict(**base, verdict="converging", level=det.amplitude,
                             reason=f"decays at {rate:.3g} +- {stderr:.3g} 1/s beyond what the "
                                    f"speed explains ({decay_db:.3g} dB over the window)")
-    return OrderVerdict(**base, verdict="persistent", level=det.amplitude,
-                        reason=f"does not decay ({decay_db:.3g} dB over the window, rate "
-                               f"{rate:.3g} +- {stderr:.3g} 1/s); the speed explains "
-                               f"{100 * share:.0f} % of its variation")
+    if bound_db < MIN_DECAY_DB:
+        return OrderVerdict(**base, verdict="persistent", level=det.amplitude,
+                            reason=f"does not decay ({decay_db:.3g} dB over the window, at most "
+                                   f"{bound_db:.3g} dB, rate {rate:.3g} +- {stderr:.3g} 1/s); "
+                                   f"the speed explains {100 * share:.0f} % of its variation")
+    return OrderVerdict(**base, verdict=None, level=det.amplitude,
+                        reason=f"inconclusive: neither a significant decay nor its absence "
+                               f"({decay_db:.3g} dB over the window, up to {bound_db:.3g} dB; "
+                               f"rate {rate:.3g} +- {stderr:.3g} 1/s)")
+
+
+def _given_estimate(amplitudes, asked, window, ph) -> OrderAmplitudes:
+    """``amplitudes`` when it is the estimate of the asked orders over ``window``."""
+    if not isinstance(amplitudes, OrderAmplitudes):
+        raise OrderTrackingError("amplitudes", type(amplitudes).__name__, "is not an estimate",
+                                 "an OrderAmplitudes from order_amplitudes")
+    want = (float(ph[0]), float(ph[-1])) if window is None else tuple(map(float, window))
+    if tuple(amplitudes.orders) != asked or any(
+            abs(a - b) > 1e-9 * max(1.0, abs(b)) for a, b in zip(amplitudes.phi_window, want)):
+        raise OrderTrackingError("amplitudes", f"orders {list(amplitudes.orders)} over "
+                                 f"{list(amplitudes.phi_window)} rad", "is another estimate",
+                                 f"the estimate of orders {list(asked)} over {list(want)} rad")
+    return amplitudes
 
 
 def order_verdicts(signal, phi, t, orders, *, window=None, noise_std: float = 0.0,
                    adc_step: float = 0.0, numerical_floor: float = 0.0,
                    false_alarm: float = FALSE_ALARM,
-                   block_revolutions: float = BLOCK_REVOLUTIONS) -> dict[int, OrderVerdict]:
+                   block_revolutions: float = BLOCK_REVOLUTIONS,
+                   amplitudes: OrderAmplitudes | None = None) -> dict[int, OrderVerdict]:
     """What limits each order over a window: ``persistent`` (present, does not decay; with
     its level), ``converging`` (a significant decay; with its rate), ``measurement floor``
     (absent against the noise and ADC floor), ``numerical floor`` (below the signal's
@@ -485,6 +516,9 @@ def order_verdicts(signal, phi, t, orders, *, window=None, noise_std: float = 0.
         False-alarm probability of the detection test.
     block_revolutions : float
         Length of the blocks of the decay test [revolutions], at least 2.
+    amplitudes : OrderAmplitudes, optional
+        The window estimate of ``signal`` over ``window`` (``order_amplitudes`` with these
+        orders and this window), when already made; default: made here.
 
     Returns
     -------
@@ -503,7 +537,10 @@ def order_verdicts(signal, phi, t, orders, *, window=None, noise_std: float = 0.
     if not np.all(np.diff(tt) > 0):
         raise OrderTrackingError("t", "not increasing", "is out of order",
                                  "increasing sample times")
-    whole = order_amplitudes(x, ph, asked, window=window)
+    if amplitudes is None:
+        whole = order_amplitudes(x, ph, asked, window=window)
+    else:
+        whole = _given_estimate(amplitudes, asked, window, ph)
     det = detect_orders(whole, false_alarm=false_alarm, noise_std=noise_std, adc_step=adc_step)
     stated = float(noise_std) ** 2 + float(adc_step) ** 2 / 12
     blocks = _blocks(x, ph, tt, whole, block, stated)

@@ -1,4 +1,12 @@
-"""Harmonic amplitudes of a signal locked to the rotor angle (order tracking by regression).
+"""Spectra of a signal: against the rotor angle (``order_spectrum``, resampled at equal angle
+steps) and against time (``fft_spectrum``); and the speed-polynomial envelope fit
+``angle_locked_amplitudes``, which the run summaries used for their per-harmonic numbers
+before order tracking (``analysis.order_tracking``, ``analysis.order_summary``). It is no
+longer exported from ``magbearing.analysis``: it stays as the baseline that
+``scripts/order_tracking_table.py`` measures the order-tracking methods against (in a
+window of under 4 revolutions its envelope has degree 0, and its speed polynomial cannot
+follow an amplitude that differs between rising and falling speed). What follows describes
+that fit.
 
 Over a window, the signal is fitted by least squares with a constant plus cos(k phi) and
 sin(k phi) for each asked harmonic k, phi the unwrapped rotor angle. The fit resolves the

@@ -14,6 +14,16 @@ from magbearing.scenario import load_scenario_text
 SHIPPED = Path(__file__).resolve().parents[3] / "src" / "magbearing" / "scenarios"
 LINEAR_RTOL = 0.03       # nonlinear run vs linear prediction of the synchronous amplitude
 REJECTION_DB = 40.0      # the issue's target
+REJECTION_BOUND_DB = 35.0    # what the shipped probes' floor lets the window measure
+IDEAL = """
+[sensors.displacement]
+noise_std = 0.0
+adc_bits = 0
+[sensors.speed]
+noise_std = 0.0
+[actuators]
+dac_bits = 0
+"""
 
 
 @pytest.fixture(scope="module")
@@ -25,17 +35,44 @@ def unbalance_run():
     return case, run
 
 
-def test_rejection_drops_the_synchronous_response_by_40_db(unbalance_run):
+def test_rejection_takes_the_synchronous_response_below_what_the_probes_resolve(unbalance_run):
+    """Shipped scenario (probe noise 0.2 um, 14-bit ADC): with the rejection the 1x order of
+    the true displacement over the window's angle is absent at every sensor plane (below its
+    floor, the noise-driven motion and what the probes resolve); the attenuation is null
+    with the lower bound that floor gives, at least REJECTION_BOUND_DB."""
     case, run = unbalance_run
     m = amb.metrics(case, run)
     assert run.result.status == "completed"
-    assert m["rejection_off"]["min_attenuation_db"] >= REJECTION_DB, m["rejection_off"]
+    rej = m["rejection_off"]
+    on = amb.synchronous_orders(case, run.result, amb.window_of(case))
+    for name in amb.RADIAL:
+        assert on[name].detections[1].detected is False
+        assert m["synchronous_response"][name]["h1_m"] is None
+        floor = m["synchronous_response"][name]["h1_floor_m"]
+        assert floor > on[name].detections[1].amplitude
+        assert rej["attenuation_db"][name] is None
+        assert rej["attenuation_lower_bound_db"][name] == pytest.approx(
+            20 * np.log10(rej["synchronous_response"][name]["h1_m"] / floor), rel=1e-12)
+        assert rej["attenuation_lower_bound_db"][name] >= REJECTION_BOUND_DB
+    assert rej["min_attenuation_db"] is None
+
+
+def test_rejection_drops_the_synchronous_response_by_40_db_with_ideal_probes():
+    """The same scenario with ideal probes and converters: the 1x order is present in both
+    runs and falls by 40 dB or more at every sensor plane over the same angle window."""
+    text = (SHIPPED / "amb_unbalance.toml").read_text() + IDEAL
+    case = amb.build_case(load_scenario_text(text, source="test"))
+    m = amb.metrics(case, KIT.run_case(case))
+    rej = m["rejection_off"]
+    for name in amb.RADIAL:
+        assert rej["attenuation_db"][name] >= REJECTION_DB, rej
+    assert rej["min_attenuation_db"] >= REJECTION_DB
 
 
 def test_synchronous_response_without_rejection_follows_the_linear_loop(unbalance_run):
     case, run = unbalance_run
     off = run.companions["rejection_off"]
-    sim = amb.synchronous(case, off, amb.window_of(case))
+    sim = amb.synchronous(amb.synchronous_orders(case, off, amb.window_of(case)))
     cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, 1047.0),
                             dataclasses.replace(case.form, im=None), delay=True, im_on=False)
     pred = np.abs(linear.unbalance_response(cl, case.params, 1047.0))[:4]
@@ -47,14 +84,7 @@ INJECTED = '''name = "sens_short"
 t_end = 0.3
 [plant]
 model = "amb_rotor"
-[sensors.displacement]
-noise_std = 0.0
-adc_bits = 0
-[sensors.speed]
-noise_std = 0.0
-[actuators]
-dac_bits = 0
-[injection]
+''' + IDEAL + '''[injection]
 axis = "Ax"
 amplitude = 0.02
 '''

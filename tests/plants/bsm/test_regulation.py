@@ -28,8 +28,11 @@ def test_fig6_regulator_attenuates_by_60_db_while_the_speed_varies(fig6_summary)
     assert on["attenuation_db"] >= 60.0
     for k in "1234":
         assert on["attenuation_db_per_harmonic_x"][k] >= 60.0
-    # after the switch-off the residual is back at the unregulated level
-    assert abs(off["attenuation_db"]) < 1.0
+    # after the switch-off the residual is back at the unregulated level: run and reference
+    # are the same loop there, so there is no attenuation to report
+    assert off["attenuation_db"] is None
+    ref = off["reference_internal_model_off"]
+    assert off["x_rms_m"] == pytest.approx(ref["x_rms_m"], rel=1e-6)
     assert fig6_summary["counters"]["speed_clamped_samples"] == 0
 
 
@@ -58,10 +61,12 @@ def test_a_harmonic_left_out_stays_unattenuated():
     text = _constant_speed(FIG6).replace("harmonics = [1, 2, 3, 4]", "harmonics = [1, 2, 4]")
     case = build_case(load_scenario_text(text))
     s = summarize(case, run_case(case))
-    per_k = s["windows"][0]["attenuation_db_per_harmonic_x"]
-    assert per_k["3"] < 10.0
-    for k in ("1", "2", "4"):
-        assert per_k[k] > 40.0
+    w = s["windows"][0]
+    per_k = w["attenuation_per_harmonic_x"]
+    assert per_k["3"]["db"] < 10.0
+    for k in ("1", "2", "4"):           # a number where present, else the floor's bound
+        assert (per_k[k]["db"] if per_k[k]["db"] is not None
+                else per_k[k]["lower_bound_db"]) > 40.0
 
 
 @pytest.mark.parametrize("old,new,needle", [

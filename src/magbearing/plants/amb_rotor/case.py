@@ -14,7 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from magbearing.analysis import angle_locked_amplitudes
 from magbearing.controllers import SpeedProfile
 from magbearing.kit import (ActuatorChannel, GeneratedController, LoopCase, Run, SensorChannel,
                             finite, loop_setup, loop_timing, run_summary, study_window)
@@ -24,6 +23,9 @@ from magbearing.plants.amb_rotor.params import AMBRotorParams
 from magbearing.plants.amb_rotor.scenario import AMBScenario
 
 RADIAL = ("s_Ax", "s_Ay", "s_Bx", "s_By")
+MARGIN_SAMPLES = 4
+"""Samples beyond each end of a time window whose readings are taken too (the reference
+run's angle may reach the angle window a sample earlier or later)."""
 CHECK_POINTS = 9
 """Speeds of the stability check from 0 to 1.05 top_speed (plus the table's midpoints)."""
 
@@ -239,24 +241,77 @@ def window_of(case: AMBCase) -> tuple[float, float]:
     return float(start), float(case.scenario.t_end)
 
 
-def synchronous(case: AMBCase, res, window: tuple[float, float]) -> dict[str, Any] | None:
-    """Amplitude of the harmonics of the rotor angle at each radial sensor plane over the
-    window (true displacement, angle-locked least squares) [m]."""
+def _readings_near(case: AMBCase, res, window: tuple[float, float]):
+    """(samples of the time window with ``MARGIN_SAMPLES`` on each side, their true sensor
+    readings (n, 5) [m])."""
     t = res.t
-    w = (t >= window[0]) & (t < window[1])
-    if np.count_nonzero(w) < 50:
+    ts = float(t[1] - t[0]) if t.size > 1 else 0.0
+    w = (t >= window[0] - MARGIN_SAMPLES * ts) & (t < window[1] + MARGIN_SAMPLES * ts)
+    X = res.states.data[w]
+    u = np.zeros(case.plant.nu)
+    return w, np.array([np.asarray(case.plant.output(0.0, x, u, case.plant.params))[:5]
+                        for x in X])
+
+
+def synchronous_orders(case: AMBCase, res, window: tuple[float, float],
+                       phi_window: tuple[float, float] | None = None) -> dict | None:
+    """Order tracking of each radial sensor plane's true displacement over the window's
+    angle (``phi_window``, default the window's own): sensor -> ``analysis.WindowOrders`` of
+    the harmonics (1 and those of the unbalance rejection), detection floor the probes'
+    noise and ADC step; None for a window of fewer than 50 samples or 4 revolutions."""
+    from magbearing.analysis import angle_window, window_orders
+
+    t = res.t
+    inside = (t >= window[0]) & (t < window[1])
+    phi = res.states["phi"]
+    if np.count_nonzero(inside) < 50 or phi[inside][-1] - phi[inside][0] < 4 * 2 * math.pi:
         return None
-    phi = res.states["phi"][w]
-    if phi[-1] - phi[0] < 4 * 2 * math.pi:
-        return None
-    y = true_readings(case, res)[w]
+    win = phi_window if phi_window is not None else angle_window(phi, t, *window)
     ks = (1,) if case.form is None or case.form.im is None else tuple(
         sorted(set((1,) + case.form.im.harmonics)))
+    d = case.scenario.sensors.displacement
+    lsb = 4.0 * case.params.gap / 2 ** d.adc_bits if d.adc_bits else 0.0
+    w, y = _readings_near(case, res, window)
+    return {name: window_orders(y[:, j], phi[w], ks, win, noise_std=d.noise_std, adc_step=lsb)
+            for j, name in enumerate(RADIAL)}
+
+
+def synchronous(orders: dict | None) -> dict[str, Any] | None:
+    """Amplitude of the harmonics of the rotor angle at each radial sensor plane [m] (null
+    where the detection test calls it absent) and its floor, from ``synchronous_orders``."""
+    from magbearing.analysis import orders_summary
+
+    if orders is None:
+        return None
     out = {}
-    for j, name in enumerate(RADIAL):
-        amps = angle_locked_amplitudes(y[:, j], phi, ks, envelope=res.states["Omega"][w])
-        out[name] = {f"h{k}_m": finite(amps[k]) for k in ks}
+    for name, found in orders.items():
+        table = orders_summary(found, "m")
+        out[name] = {**{f"h{k}_m": v["amplitude_m"] for k, v in table.items()},
+                     **{f"h{k}_floor_m": v["floor_m"] for k, v in table.items()}}
     return out
+
+
+def _rejection_off(case: AMBCase, off, window, orders: dict) -> dict[str, Any] | None:
+    """The companion run without the unbalance rejection over the same angle window: its
+    synchronous response and the attenuation per sensor of the 1x order (null unless present
+    in both runs, a lower bound where only the rejecting run's is absent)."""
+    from magbearing.analysis import attenuation_summary
+
+    first = next(iter(orders.values()))
+    ref = synchronous_orders(case, off, window, first.window)
+    if ref is None:
+        return None
+    drops, bounds, reasons = {}, {}, {}
+    for name in RADIAL:
+        flat, detail = attenuation_summary(ref[name], orders[name], "m")
+        drops[name] = flat["1"]
+        bounds[name] = detail["1"]["lower_bound_db"]
+        reasons[name] = detail["1"]["reason"]
+    known = [v for v in drops.values() if v is not None]
+    return {"status": off.status, "synchronous_response": synchronous(ref),
+            "attenuation_db": drops, "attenuation_lower_bound_db": bounds,
+            "attenuation_reason": reasons,
+            "min_attenuation_db": finite(min(known)) if known else None}
 
 
 def metrics(case: AMBCase, run: Run) -> dict[str, Any]:
@@ -292,22 +347,18 @@ def metrics(case: AMBCase, run: Run) -> dict[str, Any]:
     out["time_to_99pct_top_speed_s"] = finite(t[reach[0]]) if reach.size else None
     out["measured_sensitivity"] = measured_sensitivity_of(case, res)
     window = window_of(case)
-    sync = synchronous(case, res, window)
+    orders = synchronous_orders(case, res, window)
     out["window_s"] = list(window)
-    out["synchronous_response"] = sync
+    out["synchronous_response"] = synchronous(orders)
+    if orders is not None:
+        from magbearing.analysis import fit_summary
+
+        out["synchronous_order_tracking"] = fit_summary(next(iter(orders.values())))
     off = run.companions.get("rejection_off")
-    if off is not None and sync is not None:
-        ref = synchronous(case, off, window)
-        if ref is not None:
-            drops = {}
-            for name in RADIAL:
-                on, o = sync[name]["h1_m"], ref[name]["h1_m"]
-                drops[name] = finite(20 * math.log10(o / on)) if on and o else None
-            out["rejection_off"] = {"status": off.status, "synchronous_response": ref,
-                                    "attenuation_db": drops,
-                                    "min_attenuation_db": finite(min(v for v in drops.values()
-                                                                 if v is not None))
-                                    if any(v is not None for v in drops.values()) else None}
+    if off is not None and orders is not None:
+        rejection = _rejection_off(case, off, window, orders)
+        if rejection is not None:
+            out["rejection_off"] = rejection
     return out
 
 
@@ -330,7 +381,8 @@ def study_row(case: AMBCase, run: Run, summary: dict[str, Any],
         r = bearing_radii(case, res)[w]
         row.update({"peak_radial_A_m": finite(r[:, 0].max()), "peak_radial_B_m": finite(r[:, 1].max()),
                     "rms_radial_A_m": finite(np.sqrt(np.mean(r[:, 0] ** 2)))})
-        sync = synchronous(case, res, window)
+        sync = synchronous(synchronous_orders(case, res, window))
         if sync is not None:
             row["sync_s_Ax_m"] = sync["s_Ax"]["h1_m"]
+            row["sync_s_Ax_floor_m"] = sync["s_Ax"]["h1_floor_m"]
     return row

@@ -210,9 +210,12 @@ def window_summaries(case: Case, run: Run) -> list[dict]:
     design_k = (set(sc.controller.harmonics) if sc.controller.type in ("internal_model", "notch")
                 else set())
     harmonics = sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
+    off = (sc.controller.regulator_off_time if sc.controller.type in ("internal_model", "notch")
+           else 0.0)
     return [bsm_window_summary(result, ref, w.t_start, w.t_end, w.label, harmonics,
                                sc.disturbance, sc.params(), settle_time=w.settle_time,
-                               position_sensor=sc.sensors.position) for w in sc.window]
+                               position_sensor=sc.sensors.position, regulator_off_time=off)
+            for w in sc.window]
 
 
 def speed_reference(case: Case, t: np.ndarray) -> np.ndarray:

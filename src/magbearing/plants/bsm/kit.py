@@ -21,10 +21,13 @@ def controller_form(case):
 
 
 def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dict:
-    """Residual per harmonic (angle-locked amplitude of x), RMS and peak position, copper
-    loss, peak voltage and convergence time over the window [s], sensitivity peak."""
-    from magbearing.analysis import angle_locked_amplitudes
+    """Residual per harmonic (order-tracked amplitude of x over the window's angle, null
+    where the detection test calls it absent, with its floor), RMS and peak position,
+    copper loss, peak voltage and convergence time over the window [s], sensitivity peak."""
+    from magbearing.analysis import angle_window, orders_summary, window_orders
     from magbearing.plants.bsm.power import bsm_coil_power
+    from magbearing.plants.bsm.window_orders import NUMERICAL_FLOOR_M
+    from magbearing.plants.bsm.windows import measurement_floor
 
     t0, t1 = window
     sc, result = case.scenario, run.result
@@ -33,7 +36,11 @@ def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dic
     x, y = result.states["x"], result.states["y"]
     r = np.hypot(x, y)
     ks = sorted({d.harmonic for d in sc.disturbance}) or [1]
-    amps = angle_locked_amplitudes(x[sel], result.states["phi"][sel], ks)
+    floor = measurement_floor(sc.sensors.position)
+    orders = orders_summary(window_orders(
+        x, result.states["phi"], ks, angle_window(result.states["phi"], t, t0, t1),
+        noise_std=floor["noise_std_m"], adc_step=floor["adc_step_m"],
+        numerical_floor=NUMERICAL_FLOOR_M), "m")
     power = bsm_coil_power(result, sc.params(), t0, t1)
     limit = 2.0 * float(np.max(r[sel])) if sel.any() else math.nan
     outside = np.nonzero(r > limit)[0]
@@ -42,7 +49,8 @@ def study_row(case, run: Run, summary: dict, window: tuple[float, float]) -> dic
     return {
         "status": summary["status"],
         "controller": sc.controller.type,
-        **{f"x_h{k}_m": a for k, a in amps.items()},
+        **{f"x_h{k}_m": v["amplitude_m"] for k, v in orders.items()},
+        **{f"x_h{k}_floor_m": v["floor_m"] for k, v in orders.items()},
         "x_rms_m": float(np.sqrt(np.mean(x[sel] ** 2))),
         "x_peak_m": float(np.max(np.abs(x[sel]))),
         "radial_peak_m": float(np.max(r[sel])),

@@ -29,7 +29,8 @@ def _windows(s: dict) -> str:
                      *(um(w, k) for k in ("x_peak_m", "y_peak_m", "x_rms_m", "y_rms_m")),
                      um(ref, "x_rms_m"), w.get("attenuation_db"),
                      (w.get("whole_window") or {}).get("attenuation_db"),
-                     "; ".join(f"{k}: {fmt(a * 1e6, 3)}" for k, a in amp.items()),
+                     "; ".join(f"{k}: {fmt(None if a is None else a * 1e6, 3)}"
+                               for k, a in amp.items()),
                      "; ".join(f"{k}: {fmt(a, 3)}" for k, a in att.items()),
                      w.get("limited_by") or ""])
     head = ["window", "t [s]", "disturbances", "transient [s]", "steady samples",

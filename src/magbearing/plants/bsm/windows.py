@@ -1,5 +1,5 @@
 """Per-window analysis of a slice-motor run: the onset transient, then peak, RMS, harmonic
-amplitudes and attenuation over the steady part, and the floor that limits them.
+amplitudes and attenuation over the steady part, and what limits them.
 
 A window that starts where a disturbance switches on holds the regulator's transient; its
 numbers would measure how fast the internal model converges, not how well it rejects. Each
@@ -11,17 +11,23 @@ are taken over the rest, the *steady* part, for both the run and its reference (
 model off) over the same interval. The whole window's numbers are kept under
 ``whole_window``.
 
-Harmonic amplitudes are fitted against the rotor angle with an envelope that varies with the
-speed (``analysis.spectrum``), so under a varying speed a harmonic the controller does not
-cancel does not leak into the ones it cancels.
+Harmonic amplitudes come from order tracking on the rotor angle
+(``analysis.order_summary``: the window fit with Legendre envelopes, its detection test
+against the residual spectrum and the position reading's noise and ADC step): an amplitude
+is null where the test calls the order absent, with its floor beside it. The reference run
+is measured over the steady part's angle window; the attenuation per harmonic is null
+(floors beside it, a lower bound where only this run's order is absent) unless the order is
+present in both. Where the internal model is off over the whole steady part the run and its
+reference are the same loop and every attenuation is null.
 
-What limits the steady numbers is named in ``limited_by``: the *floor*, when the steady RMS
-of x is below ``FLOOR_FACTOR`` times the resolution of the position reading (sensor noise,
-ADC step; a residual there cannot be told from the measurement) or below the numerical floor
-``NUMERICAL_FLOOR_M`` (rounding), or *convergence*, when the
-residual still falls by more than 3 dB from the first to the second half of the steady part
-(in a model without noise the internal model's error keeps decaying, and the attenuation
-then only says how long ago the disturbance set in); None when neither holds.
+What limits the steady numbers is named in ``limited_by``: the *measurement floor*, when the
+steady RMS of x is below ``FLOOR_FACTOR`` times the resolution of the position reading
+(sensor noise, ADC step; a residual there cannot be told from the measurement), the
+*numerical floor* ``NUMERICAL_FLOOR_M`` (rounding), *convergence* when the decay test of
+``analysis.order_verdicts`` finds a harmonic still decaying beyond what the speed explains
+(the attenuation then says how long ago the disturbance set in), *persistent* when the
+present harmonics pass the test without a decay; None when no test can say (a window too
+short for the decay test: at least ``MIN_BLOCKS`` blocks of ``BLOCK_REVOLUTIONS``).
 """
 
 from __future__ import annotations
@@ -30,37 +36,32 @@ import math
 
 import numpy as np
 
-from magbearing.analysis import angle_locked_amplitudes
 from magbearing.kit import SimResult
+from magbearing.plants.bsm.window_orders import (NUMERICAL_FLOOR_M, steady_orders,
+                                                whole_window_orders)
 
 SETTLE_FACTOR = 2.0            # 6 dB: the transient is over within a factor 2 of the level
 STEADY_FRACTION = 0.25         # the level is the RMS over the last quarter of the window
 MAX_SETTLE_FRACTION = 0.75     # at least the last quarter of a window is steady
 FLOOR_FACTOR = 3.0             # steady RMS below 3 x the measurement resolution: at the floor
-CONVERGING_DB = -3.0           # the residual still falls by more than 3 dB over the steady part
-NUMERICAL_FLOOR_M = 1e-12      # below this the residual is rounding: the compiled and the
-                               # Python engine agree on positions to ~1e-13 m
+BLOCK_REVOLUTIONS = 2.0        # blocks of the decay test (analysis.order_verdicts)
+MIN_BLOCKS = 6                 # ... of which it needs at least this many
 
 
 def _rms(v: np.ndarray) -> float:
     return float(np.sqrt(np.mean(v * v))) if v.size else float("nan")
 
 
-def _stats(result: SimResult, t0: float, t1: float, harmonics) -> dict:
+def _stats(result: SimResult, t0: float, t1: float) -> dict:
     t = result.t
     sel = (t >= t0) & (t < t1)
     x, y = result.states["x"][sel], result.states["y"][sel]
-    phi = result.states["phi"][sel]
-    omega = result.states["omega"][sel]
     return {
         "samples": int(sel.sum()),
         "x_peak_m": float(np.max(np.abs(x))) if x.size else float("nan"),
         "y_peak_m": float(np.max(np.abs(y))) if y.size else float("nan"),
         "x_rms_m": _rms(x), "y_rms_m": _rms(y),
         "x_measured_rms_m": _rms(result.measured["x"][sel]),
-        "x_harmonic_amplitude_m": {str(k): a for k, a in
-                                   angle_locked_amplitudes(x, phi, harmonics,
-                                                           envelope=omega).items()},
     }
 
 
@@ -100,26 +101,30 @@ def _floor_verdict(stats: dict, floor: dict) -> str | None:
         return None
     what = ("sensor noise" if floor["noise_std_m"] >= floor["adc_rms_m"] else
             "ADC resolution")
-    return (f"at the measurement floor: steady x RMS {stats['x_rms_m']:.3g} m is below "
-            f"{FLOOR_FACTOR:g} x the position reading's resolution {res:.3g} m (dominated by "
-            f"the {what}); the attenuation there measures the floor, not the regulator")
+    return (f"measurement floor: the steady x RMS is below {FLOOR_FACTOR:g} x the position "
+            f"reading's resolution (dominated by the {what}); the attenuation there measures "
+            "the floor, not the regulator")
 
 
 def bsm_window_summary(result: SimResult, reference: SimResult | None, t0: float, t1: float,
                        label: str, harmonics, disturbances, params=None, *,
-                       settle_time: float | None = None, position_sensor=None) -> dict:
+                       settle_time: float | None = None, position_sensor=None,
+                       regulator_off_time: float = math.inf) -> dict:
     """Summary of [t0, t1): what is active, the transient (``settle_time`` given, or
     measured), and over the steady part how big x and y are (the true rotor position; the
-    measured one differs under a measurement disturbance), their harmonic amplitudes and,
-    with a reference run with the internal model off, the attenuation in dB of the RMS
-    radial residual and per harmonic of x. ``position_sensor`` (the scenario's) gives the
-    measurement floor."""
+    measured one differs under a measurement disturbance), the order-tracked amplitudes of
+    x per harmonic with their floors and verdicts and, with a reference run with the
+    internal model off, the attenuation in dB of the RMS radial residual and per harmonic
+    of x over the same angle window. ``position_sensor`` (the scenario's) gives the
+    measurement floor; ``regulator_off_time`` [s] the switch-off of the internal model in
+    this run (from then on the run and its reference are the same loop)."""
     active = sorted({d.location for d in disturbances if d.t_on < t1 and d.t_off > t0})
     settle = (measured_settle_time(result, t0, t1) if settle_time is None
               else float(settle_time))
     ts0 = t0 + settle
+    floor = measurement_floor(position_sensor) if position_sensor is not None else None
     out = {"t_start": t0, "t_end": t1, "label": label, "disturbance_locations": active,
-           **_stats(result, ts0, t1, harmonics)}
+           **_stats(result, ts0, t1)}
     out["transient"] = {
         "settle_time_s": settle, "steady_from_s": ts0,
         "rule": ("given in the scenario" if settle_time is not None else
@@ -128,7 +133,14 @@ def bsm_window_summary(result: SimResult, reference: SimResult | None, t0: float
                  f"{STEADY_FRACTION:g} of the window"),
         "peak_radial_m": _peak_radial(result, t0, ts0),
     }
-    out["whole_window"] = _stats(result, t0, t1, harmonics)
+    same_loop = regulator_off_time <= ts0
+    orders = steady_orders(result, reference, ts0, t1, harmonics, floor,
+                           same_loop=same_loop, numerical_floor=NUMERICAL_FLOOR_M,
+                           block_revolutions=BLOCK_REVOLUTIONS)
+    out.update(orders.run_fields)
+    out["whole_window"] = {**_stats(result, t0, t1),
+                           **whole_window_orders(result, t0, t1, harmonics, floor,
+                                                 orders if settle == 0.0 else None)}
     if params is not None:
         from magbearing.plants.bsm.power import bsm_coil_power
 
@@ -137,45 +149,52 @@ def bsm_window_summary(result: SimResult, reference: SimResult | None, t0: float
                              "copper_loss_W": {c: v["copper_loss_W"] for c, v in pw["coils"].items()},
                              "total_copper_loss_W": pw["total_copper_loss_W"],
                              "peak_voltage_V": pw["peak_voltage_V"]}
-    trend = _trend_db(result, ts0, t1)
-    out["transient"]["steady_trend_db"] = trend
-    limited = None
-    if position_sensor is not None:
-        floor = measurement_floor(position_sensor)
+    if floor is not None:
         out["measurement_floor"] = floor
-        limited = _floor_verdict(out, floor)
-    if limited is None and out["x_rms_m"] < NUMERICAL_FLOOR_M:
-        limited = (f"the numerical floor: steady x RMS {out['x_rms_m']:.3g} m is below "
-                   f"{NUMERICAL_FLOOR_M:g} m, the rounding level of the simulated positions")
-    if limited is None and trend is not None and trend < CONVERGING_DB:
-        limited = (f"convergence: the residual still falls by {-trend:.3g} dB from the first to "
-                   "the second half of the steady part; the attenuation is a lower bound set by "
-                   "the time since the disturbance set in, not a floor")
-    out["limited_by"] = limited
+    out["limited_by"] = _limited_by(out, floor, orders.verdicts)
     if reference is not None:
-        ref = _stats(reference, ts0, t1, harmonics)
+        ref = {**_stats(reference, ts0, t1), **orders.reference_fields}
         out["reference_internal_model_off"] = ref
-        out["attenuation_db"] = _attenuation(ref, out)
-        out["attenuation_db_per_harmonic_x"] = {
-            k: (20 * math.log10(ref["x_harmonic_amplitude_m"][k] / a) if a > 0 else None)
-            for k, a in out["x_harmonic_amplitude_m"].items()}
-        whole_ref = _stats(reference, t0, t1, harmonics)
-        out["whole_window"]["attenuation_db"] = _attenuation(whole_ref, out["whole_window"])
+        out["attenuation_db"] = _attenuation(ref, out, floor, same_loop)
+        out["attenuation_db_per_harmonic_x"] = orders.attenuation
+        out["attenuation_per_harmonic_x"] = orders.attenuation_detail
+        out["whole_window"]["attenuation_db"] = _attenuation(
+            _stats(reference, t0, t1), out["whole_window"], floor, regulator_off_time <= t0)
     return out
 
 
-def _trend_db(result: SimResult, t0: float, t1: float) -> float | None:
-    """20 log10 of the radial RMS over the second half of [t0, t1) over the first half."""
-    mid = 0.5 * (t0 + t1)
-    r2 = result.states["x"] ** 2 + result.states["y"] ** 2
-    a = r2[(result.t >= t0) & (result.t < mid)]
-    b = r2[(result.t >= mid) & (result.t < t1)]
-    if not a.size or not b.size or not a.mean() > 0 or not b.mean() > 0:
+def _limited_by(out: dict, floor: dict | None, verdicts: dict) -> str | None:
+    """The measurement floor, the numerical floor, convergence, a persistent residual, or
+    None when no test can say."""
+    if floor is not None:
+        at_floor = _floor_verdict(out, floor)
+        if at_floor is not None:
+            return at_floor
+    if out["x_rms_m"] < NUMERICAL_FLOOR_M:
+        return (f"numerical floor: the steady x RMS is below {NUMERICAL_FLOOR_M:g} m, the "
+                "rounding level of the simulated positions")
+    said = {k: v["verdict"] for k, v in verdicts.items()}
+    decaying = [k for k, v in said.items() if v == "converging"]
+    if decaying:
+        return (f"convergence: harmonic {', '.join(decaying)} still decays beyond what the "
+                "speed explains (verdict_per_harmonic_x); the attenuation is a lower bound set "
+                "by the time since the disturbance set in, not a floor")
+    lasting = [k for k, v in said.items() if v == "persistent"]
+    if lasting:
+        return (f"persistent: harmonic {', '.join(lasting)} repeats with the speed and does "
+                "not decay; the attenuation is the regulator's steady level")
+    return None
+
+
+def _attenuation(ref: dict, run: dict, floor: dict | None, same_loop: bool) -> float | None:
+    """RMS radial residual of the reference over the run's [dB]; None where the run and its
+    reference are the same loop, or where the reference itself is at the measurement
+    floor (a ratio of two floors)."""
+    if same_loop:
         return None
-    return 10 * math.log10(float(b.mean()) / float(a.mean()))
-
-
-def _attenuation(ref: dict, run: dict) -> float | None:
+    if floor is not None and floor["resolution_m"] > 0 and \
+            ref["x_rms_m"] < FLOOR_FACTOR * floor["resolution_m"]:
+        return None
     num = math.hypot(ref["x_rms_m"], ref["y_rms_m"])
     den = math.hypot(run["x_rms_m"], run["y_rms_m"])
     return 20 * math.log10(num / den) if den > 0 and num > 0 else None
