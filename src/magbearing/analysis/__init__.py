@@ -30,7 +30,7 @@ _ORDER_EXPORTS = {
     "OrderVerdict": "order_decisions", "order_verdicts": "order_decisions",
     "SpeedCascade": "order_plots", "speed_cascade": "order_plots",
     "plot_order_amplitude_vs_time": "order_plots", "plot_order_amplitude_vs_speed": "order_plots",
-    "plot_speed_cascade": "order_plots",
+    "plot_speed_cascade": "order_plots", "order_figures": "order_plots",
     "WindowOrders": "order_summary", "angle_window": "order_summary",
     "window_orders": "order_summary", "orders_summary": "order_summary",
     "fit_summary": "order_summary", "attenuation_summary": "order_summary",

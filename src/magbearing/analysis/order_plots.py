@@ -1,5 +1,6 @@
 """Order plots: order amplitude against time and against speed (from a Vold-Kalman track),
-and a cascade (waterfall) of spectra over speed, for run-ups and speed cycles.
+and a cascade (waterfall) of spectra over speed, for run-ups and speed cycles;
+``order_figures`` makes the three of a run at once (what the kits' reports show).
 
 Every plotting function returns a new ``matplotlib.figure.Figure`` and touches no global
 state (no pyplot). Amplitudes are shown on a logarithmic axis in the unit the caller names,
@@ -13,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.figure import Figure
 
-from magbearing.analysis.order_input import (OrderTrackingError, as_samples, readonly,
-                                             uniform_step)
-from magbearing.analysis.vold_kalman import OrderTrack
+from magbearing.analysis.order_input import (OrderTrackingError, as_orders, as_samples,
+                                             readonly, uniform_step)
+from magbearing.analysis.vold_kalman import OrderTrack, track_orders
 
 SPEED_UNITS = {"Hz": 1.0, "rpm": 60.0}
 """Speed axis units: factor from the rotation frequency in Hz."""
@@ -249,3 +250,67 @@ def plot_speed_cascade(cascade: SpeedCascade, *, orders=(1, 2, 3, 4), unit: str 
     ax.set_ylabel(f"speed [{speed_unit}]")
     ax.set_title(title or "cascade of spectra over speed")
     return fig
+
+
+def order_figures(signal, phi, t, orders, *, unit: str = "m", scale: float = 1.0,
+                  speed_unit: str = "Hz", bandwidth_hz: float | None = None,
+                  bandwidth_per_rev: float | None = None, floor: float | None = None,
+                  frame_revolutions: float = 8.0, max_frequency_hz: float | None = None,
+                  title: str = "", prefix: str = "order") -> dict[str, Figure]:
+    """The order plots of a run-up or a speed cycle, by file name: amplitude of each order
+    against time and against speed (a Vold-Kalman track of the orders and one guard order
+    above them), and the cascade of spectra over speed.
+
+    Parameters
+    ----------
+    signal : array_like, shape (n,)
+        The signal [any unit].
+    phi : array_like, shape (n,)
+        Unwrapped rotor angle [rad].
+    t : array_like, shape (n,)
+        Equally spaced sample times [s].
+    orders : iterable of int
+        Orders to draw (>= 1).
+    unit, scale : str, float
+        Unit of the amplitude axes and the factor from the signal's unit into it.
+    speed_unit : str
+        ``"Hz"`` or ``"rpm"``.
+    bandwidth_hz, bandwidth_per_rev : float, optional
+        The tracking filter's bandwidth (``track_orders``; default 5 Hz).
+    floor : float, optional
+        A detection floor to draw [signal unit].
+    frame_revolutions : float
+        Frame length of the cascade [revolutions at the mean speed].
+    max_frequency_hz : float, optional
+        Highest frequency of the cascade [Hz].
+    title : str
+        Prefix of the figures' titles.
+    prefix : str
+        Prefix of the file names.
+
+    Returns
+    -------
+    dict
+        ``{prefix}_amplitude_time.png``, ``{prefix}_amplitude_speed.png``,
+        ``{prefix}_cascade.png`` -> ``Figure``.
+    """
+    drawn = list(as_orders("orders", orders))
+    if bandwidth_hz is None and bandwidth_per_rev is None:
+        bandwidth_hz = 5.0
+    track = track_orders(signal, phi, t, list(range(0, max(drawn) + 2)),
+                         bandwidth_hz=bandwidth_hz, bandwidth_per_rev=bandwidth_per_rev)
+    band = f"{np.median(track.bandwidth_hz):.3g} Hz"
+    head = f"{title}: " if title else ""
+    cascade = speed_cascade(signal, phi, t, frame_revolutions=frame_revolutions,
+                            max_frequency_hz=max_frequency_hz)
+    return {
+        f"{prefix}_amplitude_time.png": plot_order_amplitude_vs_time(
+            track, orders=drawn, unit=unit, scale=scale, floor=floor,
+            title=f"{head}order amplitudes (Vold-Kalman, {band})"),
+        f"{prefix}_amplitude_speed.png": plot_order_amplitude_vs_speed(
+            track, orders=drawn, unit=unit, scale=scale, speed_unit=speed_unit, floor=floor,
+            title=f"{head}order amplitudes against speed (Vold-Kalman, {band})"),
+        f"{prefix}_cascade.png": plot_speed_cascade(
+            cascade, orders=drawn, unit=unit, scale=scale, speed_unit=speed_unit,
+            title=f"{head}cascade of spectra over speed"),
+    }

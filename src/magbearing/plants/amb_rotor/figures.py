@@ -110,6 +110,9 @@ def figures(case, run) -> dict[str, Figure]:
     res = run.result
     title = f"{case.scenario.name}: {res.status}"
     out = {"positions.png": positions_figure(case, res, title)}
+    from magbearing.plants.amb_rotor.order_figures import amb_order_figures
+
+    out.update(amb_order_figures(case, res, title=title))
     if case.form is None:
         return out
     out["campbell.png"] = campbell_figure(case, analysis.campbell(case))

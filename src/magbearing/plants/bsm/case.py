@@ -202,14 +202,19 @@ def sensitivity_summary(case: Case) -> dict | None:
             "worst_zone": next(v["zone"] for v in out.values() if v["peak"] == worst)}
 
 
+def window_harmonics(sc: BSMScenario) -> list[int]:
+    """The harmonics a window reports: the internal model's and the disturbances' (or 1)."""
+    design_k = (set(sc.controller.harmonics) if sc.controller.type in ("internal_model", "notch")
+                else set())
+    return sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
+
+
 def window_summaries(case: Case, run: Run) -> list[dict]:
     from magbearing.plants.bsm.windows import bsm_window_summary
 
     sc = case.scenario
     result, ref = run.result, run.companions.get("reference")
-    design_k = (set(sc.controller.harmonics) if sc.controller.type in ("internal_model", "notch")
-                else set())
-    harmonics = sorted(design_k | {d.harmonic for d in sc.disturbance}) or [1]
+    harmonics = window_harmonics(sc)
     off = (sc.controller.regulator_off_time if sc.controller.type in ("internal_model", "notch")
            else 0.0)
     return [bsm_window_summary(result, ref, w.t_start, w.t_end, w.label, harmonics,
@@ -243,6 +248,9 @@ def figures(case: Case, run: Run) -> dict:
         from magbearing.plants.bsm.figures import sensitivity_figure
 
         out["sensitivity.png"] = sensitivity_figure(sensitivity_curves(case))
+    from magbearing.plants.bsm.order_figures import bsm_order_figures
+
+    out.update(bsm_order_figures(result, window_harmonics(sc), settle_time=settle, title=title))
     if case.scenario.disturbance:
         from magbearing.plants.bsm.regulation_figures import regulation_figure
 
