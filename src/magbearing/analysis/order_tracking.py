@@ -21,25 +21,19 @@ in ``docs/order-tracking.md``). The hard case is a large order whose amplitude f
 speed next to orders the controller has cancelled to 1e-5 of it, over a short window: the
 internal model on {1, 3} against {1, 2, 3} under the heartbeat speed (50 +- 7 Hz at
 1.2 Hz), 3.4 revolutions where the speed falls steepest. Against a least-squares fit with
-the true amplitude laws, harmonics 1 / 3 come out +41 / +47 dB with the speed-polynomial
-envelope (degree 0 below 4 revolutions), +49 / +62 dB by computed order tracking
-(resampling at equal angle steps, FFT over the whole revolutions), +34 / +43 dB with a
-Hann taper: the large order's modulation leaks. The window fit gives +0.17 / +0.43 dB
-(+0.01 / +0.03 at 2.5 revolutions; at 2 revolutions it would read +9 / +4 dB and its leak
-margin calls both absent instead), the Vold-Kalman window RMS 0.00 / 0.00 dB from 2
-revolutions on. The Vold-Kalman filter is exact there because its envelope over the window
-draws on about 1/bandwidth of samples around it (0.2 s, ten revolutions at 5 Hz): right
-inside a long steady stretch, wrong where a window starts at a switch of the disturbances
-or the end of a transient, and without closed-form noise statistics. The window fit uses
-exactly the window's samples and its noise propagates in closed form (the detection test's
-floor), so the window numbers come from it; the filter serves tracking against time and
-speed. With harmonics 1-4 varying slowly at 40 dB SNR and a 16-bit ADC, the window fit
-recovers every order within 0.27 % from 2 to 40 revolutions, and without noise the absent
-orders 5 and 6 stay below -106 dB of the largest. Its limit is what the window cannot
-resolve: a component that is not an order (a loop mode at a fixed frequency) within a
-fraction of an order of one. Over 3.4 revolutions a 1e-7 mode at 68 Hz, 11 to 25 Hz from
-order 1, is reported as order 1 (1.2e-7 for a true 1e-9); over 13 revolutions order 1 is
-absent; the Vold-Kalman filter over 2 s keeps it out (1.9e-9).
+the true amplitude laws, the speed-polynomial envelope (degree 0 below 4 revolutions),
+computed order tracking (resampling at equal angle steps, FFT over the whole revolutions)
+and its Hann-tapered form read harmonics 1 and 3 tens of dB high: the large order's
+modulation leaks. The window fit and the Vold-Kalman window RMS stay within a fraction of
+a dB. The Vold-Kalman filter is exact there because its envelope over the window draws on
+about 1/bandwidth of samples around it (0.2 s, ten revolutions at 5 Hz): right inside a
+long steady stretch, wrong where a window starts at a switch of the disturbances or the
+end of a transient, and without closed-form noise statistics. The window fit uses exactly
+the window's samples and its noise propagates in closed form (the detection test's floor),
+so the window numbers come from it; the filter serves tracking against time and speed. Its
+limit is what the window cannot resolve: a component that is not an order (a loop mode at
+a fixed frequency) within a fraction of an order of one, which a short window reports as
+that order and the Vold-Kalman filter over a long record keeps out.
 
 Signals are in any unit (the amplitudes are in the signal's unit); the angle ``phi`` is the
 unwrapped rotor angle in rad, ``t`` in s. Order 0 is the constant component.
