@@ -1,0 +1,170 @@
+"""The measured numbers of the machine pages, from runs of the shipped scenarios and study:
+the generated blocks ``bsm-windows`` (``docs/bsm_model.md``: the slice motor's Figs. 6 and
+7, attenuation per window and per harmonic, what limits each), ``amb-runs``
+(``docs/amb_rotor.md``: the AMB rotor's shipped scenarios, the unbalance rejection) and
+``bsm-lvad-study`` (``docs/analysis.md``: the comparison study), through
+``scripts/docs_blocks.py``.
+
+    python scripts/run_numbers.py [--write | --check]
+
+Takes about a minute (the runs, the AMB run-up's 2.8 s among them).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import tempfile
+import tomllib
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from docs_blocks import Block, main  # noqa: E402  (the sibling module of scripts/)
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = resources.files("magbearing").joinpath("scenarios")
+
+
+@lru_cache(maxsize=None)
+def summary(name: str, constant_rpm: float | None = None) -> dict:
+    """The summary of a shipped scenario (at a constant speed when ``constant_rpm``)."""
+    from magbearing.run import build_case, run_case, summarize
+    from magbearing.scenario import scenario_from_dict
+
+    data = tomllib.loads(SCENARIOS.joinpath(f"{name}.toml").read_text())
+    if constant_rpm is not None:
+        data["speed"] = {"profile": "constant", "rpm": constant_rpm}
+    case = build_case(scenario_from_dict(data))
+    return summarize(case, run_case(case))
+
+
+def _db(value: float | None, bound: float | None = None) -> str:
+    if value is not None:
+        return f"{value:.1f}"
+    return f">= {bound:.1f}" if bound is not None else "-"
+
+
+def _limited(text: str | None) -> str:
+    return "-" if not text else text.split(":")[0]
+
+
+def bsm_windows() -> str:
+    """Per window of Figs. 6 and 7 (and Fig. 6 at a constant speed): the steady part, the
+    RMS attenuation steady and over the whole window, per harmonic of x, what limits it."""
+    rows = ["| scenario | window [s] | steady from [s] | attenuation, steady / whole window "
+            "[dB] | per harmonic of x [dB] | limited by |", "|---|---|---|---|---|---|"]
+    cases = [("bsm_fig6", None, "bsm_fig6"), ("bsm_fig6", 3000.0, "bsm_fig6 at 3000 rpm"),
+             ("bsm_fig7", None, "bsm_fig7")]
+    for name, rpm, label in cases:
+        for w in summary(name, rpm)["windows"]:
+            per = w.get("attenuation_per_harmonic_x") or {}
+            harm = "; ".join(f"h{k} {_db(v['db'], v.get('lower_bound_db'))}"
+                             for k, v in per.items()) or "-"
+            rows.append(f"| {label} | {w['label']}, [{w['t_start']:g}, {w['t_end']:g}) | "
+                        f"{w['transient']['steady_from_s']:.4f} | "
+                        f"{_db(w.get('attenuation_db'))} / "
+                        f"{_db(w['whole_window'].get('attenuation_db'))} | {harm} | "
+                        f"{_limited(w.get('limited_by'))} |")
+    return "\n".join(rows)
+
+
+def _um(v: float) -> str:
+    return f"{v * 1e6:.1f}"
+
+
+def _amb_runup_prediction() -> list[float]:
+    """The linear sampled loop's synchronous amplitude at the run-up's final speed [m]."""
+    from magbearing.plants.amb_rotor import case as amb
+    from magbearing.plants.amb_rotor import linear
+    from magbearing.plants.amb_rotor.kit import KIT
+    from magbearing.scenario import load_scenario
+
+    case = amb.build_case(load_scenario(str(SCENARIOS.joinpath("amb_runup.toml"))))
+    run = KIT.run_case(case)
+    w = float(run.result.states["Omega"][-1])
+    cl = linear.closed_loop(linear.plant_matrices(case.plant, case.x_op, case.u_op, w),
+                            case.form, delay=True, im_on=False)
+    return [float(v) for v in np.abs(linear.unbalance_response(cl, case.params, w))[:4]]
+
+
+def amb_runs() -> str:
+    """The AMB rotor's shipped scenarios: lift-off, run-up, unbalance rejection."""
+    lev = summary("amb_levitation")["metrics"]
+    run = summary("amb_runup")["metrics"]
+    unb = summary("amb_unbalance")["metrics"]
+    after = lev["after_settle"]
+    sync = run["synchronous_response"]
+    amps = [v["h1_m"] for v in sync.values()]
+    pred = _amb_runup_prediction()
+    rej = unb["rejection_off"]
+    off = [v["h1_m"] for v in rej["synchronous_response"].values()]
+    on = unb["synchronous_response"]
+    on_txt = " / ".join(f"{v['h1_m'] * 1e9:.0f}" if v["h1_m"] is not None else
+                        f"< {v['h1_floor_m'] * 1e9:.0f}" for v in on.values())
+    att = ", ".join(_db(rej["attenuation_db"][n], rej["attenuation_lower_bound_db"][n])
+                    for n in on)
+    rows = ["| scenario | result | command |", "|---|---|---|",
+            f"| `amb_levitation.toml` | lifted from the backup bearings: both bearing planes "
+            f"within half the clearance at {lev['lift_off_time_s'] * 1e3:.1f} ms, levitating "
+            f"at the end: {_um(max(after['peak_radial_A_m'], after['peak_radial_B_m']))} um "
+            f"peak, {_um(max(after['rms_radial_A_m'], after['rms_radial_B_m']))} um RMS "
+            f"after {after['settle_time_s']:g} s; peak control current "
+            f"{lev['peak_control_current_A']:.2f} A | "
+            "`magbearing run scenarios/amb_levitation.toml --out lev` |",
+            f"| `amb_runup.toml` | 0 to 10 krpm, 99 % of top speed at "
+            f"{run['time_to_99pct_top_speed_s']:.2f} s, peak radial "
+            f"{_um(max(run['peak_radial_displacement_m'].values()))} um, synchronous "
+            f"{_um(min(amps))}-{_um(max(amps))} um at top speed (linear prediction "
+            f"{_um(min(pred))}-{_um(max(pred))} um) | "
+            "`magbearing run scenarios/amb_runup.toml --out runup` |",
+            f"| `amb_unbalance.toml` | 10 krpm, synchronous response "
+            f"{' / '.join(_um(v) for v in off)} um without the rejection, {on_txt} nm with it "
+            f"(below the floor: what the probes' noise and ADC resolve over the window "
+            f"[{unb['window_s'][0]:g}, {unb['window_s'][1]:g}) s); attenuation {att} dB | "
+            "`magbearing run scenarios/amb_unbalance.toml --out unb` |"]
+    return "\n".join(rows)
+
+
+def bsm_lvad_study() -> str:
+    """The slice-motor rows of the shipped comparison study ``studies/bsm_lvad.toml``."""
+    from magbearing.study import load_study, run_study
+
+    study, base = load_study(str(ROOT / "studies" / "bsm_lvad.toml"))
+    with tempfile.TemporaryDirectory() as tmp:
+        rows = run_study(study, base, Path(tmp) / "out")
+    rows = [r for r in rows if r.get("plant") == "bsm"]
+    ks = sorted(int(k[3:-2]) for k in rows[0] if k.startswith("x_h") and k.endswith("_m")
+                and not k.endswith("_floor_m"))
+    head = ("| run | residual of x per harmonic [nm] | attenuation per harmonic [dB] | "
+            "bearing copper loss [mW] | sensitivity peak (zone) |")
+    out = [head, "|---|---|---|---|---|"]
+    for r in rows:
+        res = "; ".join(f"h{k} {r[f'x_h{k}_m'] * 1e9:.1f}" if r[f"x_h{k}_m"] is not None else
+                        f"h{k} < {r[f'x_h{k}_floor_m'] * 1e9:.1f}" for k in ks)
+        att = "; ".join(f"h{k} {_db(r.get(f'attenuation_h{k}_db'), r.get(f'attenuation_h{k}_lower_bound_db'))}"
+                        for k in ks)
+        out.append(f"| {r['label']} | {res} | {att} | {r['bearing_copper_loss_W'] * 1e3:.2f} | "
+                   f"{r['sensitivity_peak']:.2f} ({r['sensitivity_zone']}) |")
+    return "\n".join(out)
+
+
+BLOCKS = [
+    Block(ROOT / "docs" / "bsm_model.md", "bsm-windows", bsm_windows, abs_tol=0.1,
+          rel_tol=0.01, about="0.1 (dB, s) + 1 % of the fresh number: noise-free runs, "
+          "equal to the last bit on one machine; 1 % covers another machine's rounding at "
+          "the numerical floor"),
+    Block(ROOT / "docs" / "amb_rotor.md", "amb-runs", amb_runs, abs_tol=0.1, rel_tol=0.05,
+          about="0.1 (ms, um, nm, A, dB, s) + 5 % of the fresh number: runs with probe noise "
+          "(the golden summaries' cross-machine tolerance)"),
+    Block(ROOT / "docs" / "analysis.md", "bsm-lvad-study", bsm_lvad_study, abs_tol=0.1,
+          rel_tol=0.05, about="0.1 (nm, dB, mW) + 5 % of the fresh number: runs with sensor "
+          "noise (the golden summaries' cross-machine tolerance)"),
+]
+
+
+if __name__ == "__main__":
+    sys.exit(main(BLOCKS, description=__doc__.splitlines()[0]))
