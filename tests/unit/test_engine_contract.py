@@ -21,53 +21,10 @@ import numpy as np
 import pytest
 
 from engine_loop import (ENGINES, LINEAR_EVENT_TOL, NOISE_SIGMAS, ROUNDING_ATOL,
-                         IntegrationCase, _on_callback_error, check_rk4_order_and_oracle,
-                         clock_plant, integrator_plant, make_plant, run, silent_plant)
+                         IntegrationCase, ScriptedController,
+                         check_rk4_order_and_oracle, clock_plant, integrator_plant,
+                         make_plant, run, silent_plant)
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
-
-
-# ---- test controllers --------------------------------------------------------------------
-class ScriptedController:
-    """Outputs row k of ``commands`` at its k-th call and records (t, y) of every call.
-
-    Explicit-state protocol (``kit.DiscreteController``): the state is the call count;
-    ``c_binding`` gives the compiled engine a C step that calls ``step``.
-    """
-
-    ts = 0.0
-
-    def __init__(self, commands, ny: int):
-        self.commands = np.atleast_2d(np.asarray(commands, float))
-        self.ny = ny
-        self.calls: list[tuple[float, np.ndarray]] = []
-
-    def init(self) -> int:
-        self.calls = []
-        return 0
-
-    def step(self, t, y, state):
-        self.calls.append((float(t), np.array(y, float)))
-        return self.commands[state], state + 1, 0
-
-    def counters(self, state) -> dict:
-        return {"steps": state}
-
-    def c_binding(self, ffi, lib):
-        from magbearing.kit import ControllerBinding
-
-        box = [self.init()]
-
-        def c_step(state, config, t, y, u):
-            out, box[0], flags = self.step(t, ffi.unpack(y, self.ny), box[0])
-            for i, v in enumerate(out):
-                u[i] = v
-            return flags
-
-        cb = ffi.callback("mb_step_fn", c_step, onerror=_on_callback_error)
-        ctrl = ffi.new("mb_controller *")
-        ctrl.step = cb
-        return ControllerBinding(descriptor=ctrl, keepalive=cb,
-                                 counters=lambda: self.counters(box[0]))
 
 
 # ---- clause 1 ----------------------------------------------------------------------------

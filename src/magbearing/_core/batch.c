@@ -139,6 +139,8 @@ KERNEL int mb_run_block(const mb_block_plant *pl, const mb_controller *ctrl,
             for (l = 0; l < n; l++) {
                 if (live[l] == 0.0) continue;
                 for (i = 0; i < ny; i++) yl[i] = y[i * n + l];
+                if (cfg->sensor_injection)      /* at the measured position, not logged */
+                    for (i = 0; i < ny; i++) yl[i] += cfg->sensor_injection[k * ny + i];
                 if (ctrl[l].step(ctrl[l].state, ctrl[l].config, tk, yl, ul)) br->faults[l]++;
                 for (i = 0; i < nu; i++) ucmd[i * n + l] = ul[i];
             }

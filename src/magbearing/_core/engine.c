@@ -2,7 +2,8 @@
  *
  * Timing contract (see magbearing.sim.engine for the full statement):
  *   t_k = k * ts. At t_k the sensors read y_k = output(t_k, x(t_k), u_held) + noise_k,
- *   quantized by the ADC. The controller maps y_k to a command, which is saturated and
+ *   quantized by the ADC. The controller maps y_k (plus an optional test signal at the
+ *   measured position) to a command; an optional test signal is added, the sum is saturated and
  *   quantized by the DAC, and held (zero-order hold) from t_k (delay 0) or from t_k + ts
  *   (delay 1). The plant is integrated from t_k to t_k+1 by `substeps` classical RK4
  *   steps (mb_advance.h: through the plant's pointers, or the plant's fused `advance`).
@@ -123,9 +124,16 @@ int mb_run(const mb_plant *pl, const mb_controller *ctrl, const mb_config *cfg,
                 y[i] = mb_quantize_inline(y[i], cfg->adc_bits[i], cfg->adc_lo[i], cfg->adc_hi[i]);
             }
         }
-        /* controller and actuators */
+        /* controller and actuators; an excitation at the measured position goes into a
+           copy of the readings (the log keeps them without it) */
         if (cfg->controller_on) {
-            if (ctrl->step(ctrl->state, ctrl->config, tk, y, u)) rs->faults++;
+            const double *y_in = y;
+            if (cfg->sensor_injection) {
+                double *yc = u + nu;
+                for (i = 0; i < ny; i++) yc[i] = y[i] + cfg->sensor_injection[k * ny + i];
+                y_in = yc;
+            }
+            if (ctrl->step(ctrl->state, ctrl->config, tk, y_in, u)) rs->faults++;
             for (i = 0; i < nu; i++) {
                 double v = u[i];
                 if (!(v == v)) v = 0.0;

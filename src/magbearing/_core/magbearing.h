@@ -61,6 +61,10 @@ typedef struct {
     int controller_on;      /* 0: the input stays at u_init */
     const double *injection; /* [n_samples][nu] test signal added to the command before
                                 saturation (an excitation at the controller output), or NULL */
+    const double *sensor_injection; /* [n_samples][ny] test signal added to the readings the
+                                controller steps on, after the ADC (an excitation at the
+                                measured position; the log keeps the readings without it),
+                                or NULL */
     int n_faults;           /* entries of `faults`; 0: no fault (the loop skips them) */
     mb_fault *faults;       /* [n_faults] sensor and actuator faults (magbearing.sim.faults) */
 } mb_config;

@@ -280,7 +280,7 @@ def loop_spec(case, code, form, src: PlantCSource) -> UnitSpec:
     if setup.faults:
         raise FMIError("faults: the loop unit has no fault table; allowed: a scenario "
                        "without [[faults]]")
-    if setup.injection is not None:
+    if setup.injection is not None or setup.sensor_injection is not None:
         raise FMIError("injection: the loop unit adds no test signal; allowed: none")
     if abs(float(timing.ts) - float(form.ts)) > 1e-12 * float(form.ts):
         raise FMIError(f"controller.sample_time: the loop needs the controller's sample time "

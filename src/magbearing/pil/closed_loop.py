@@ -77,8 +77,9 @@ def closed_loop(case, controller, t_end: float):
     t_end = min(float(t_end), timing.t_end)
     timing = replace(timing, t_end=t_end)
     setup = case.setup
-    if setup.injection is not None:
-        setup = replace(setup, injection=setup.injection[:timing.n_samples])
+    for name in ("injection", "sensor_injection"):
+        if getattr(setup, name) is not None:
+            setup = replace(setup, **{name: getattr(setup, name)[:timing.n_samples]})
     result = simulate(case.plant, controller, timing, setup, case.x0, engine="compiled")
     err = getattr(controller, "error", None)
     if err is not None:

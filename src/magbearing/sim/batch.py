@@ -52,9 +52,10 @@ def _same_structure(timing: Timing, setups: Sequence[LoopSetup]) -> None:
                 [(a.dac_bits, a.lo, a.hi) for a in first.actuators]:
             raise ValueError(f"batch run {j}: actuator limits or DAC differ from run 0; a "
                              "block shares them")
-        if (s.injection is None) != (first.injection is None) or (
-                s.injection is not None and not np.array_equal(s.injection, first.injection)):
-            raise ValueError(f"batch run {j}: the test-signal injection differs from run 0")
+        for name in ("injection", "sensor_injection"):
+            a, b = getattr(s, name), getattr(first, name)
+            if (a is None) != (b is None) or (a is not None and not np.array_equal(a, b)):
+                raise ValueError(f"batch run {j}: the test signal ({name}) differs from run 0")
     for j, s in enumerate(setups):
         if getattr(s, "faults", None):
             raise ValueError(f"batch run {j}: faults are not supported by the batched core; "
@@ -214,10 +215,11 @@ def block_key(plant, controller, timing: Timing, setup: LoopSetup):
     if (timing.integrator != "rk4" or setup.faults or getattr(plant, "c_binding", None) is None
             or (setup.controller_on and getattr(controller, "c_binding", None) is None)):
         return None
-    injection = None if setup.injection is None else np.asarray(setup.injection).tobytes()
+    signals = tuple(None if a is None else np.asarray(a).tobytes()
+                    for a in (setup.injection, setup.sensor_injection))
     return (plant.name, plant.nx, plant.nu, plant.ny, timing, setup.controller_on,
             tuple((c.adc_bits, c.lo, c.hi) for c in setup.sensors),
-            tuple((a.dac_bits, a.lo, a.hi) for a in setup.actuators), injection)
+            tuple((a.dac_bits, a.lo, a.hi) for a in setup.actuators), signals)
 
 
 def simulate_many(loops: Sequence[tuple], *, block: int = BLOCK_RUNS) -> list[SimResult]:

@@ -9,7 +9,10 @@ Timing contract (each clause has a test in tests/unit/test_engine_contract.py):
    once for the whole run), then quantized by the ADC.
 3. The controller maps y_k to a command u_k; an optional test signal (``injection``, an
    excitation at the controller output) is added; the sum is saturated, then quantized by
-   the DAC. A NaN command is replaced by 0 before the test signal is added.
+   the DAC. A NaN command is replaced by 0 before the test signal is added. A test signal
+   at the measured position (``sensor_injection``) is added to the readings the controller
+   steps on, after the ADC and the sensor faults, as the controller's software adds it; the
+   logged readings are those without it.
 4. Without computation delay u_k is held (zero-order hold) on [t_k, t_k+1). With a
    one-sample delay u_k is held on [t_k+1, t_k+2) and u_init on [t_0, t_1).
 5. Between samples the plant is integrated by ``substeps`` classical RK4 steps of
@@ -107,11 +110,16 @@ class LoopSetup:
     u_init : tuple of float or None
         The input before the first command (None: zeros).
     injection : numpy.ndarray or None
-        A test signal (n_samples, nu) added to the command.
+        A test signal (n_samples, nu) added to the command (an excitation at the
+        controller output), in the inputs' units.
     info : dict
         Entries copied into the result's ``info``.
     faults : tuple
         The sensor and actuator faults (``magbearing.sim.faults``), checked.
+    sensor_injection : numpy.ndarray or None
+        A test signal (n_samples, ny) added to the readings the controller steps on, after
+        the ADC (an excitation at the measured position), in the outputs' units; the logged
+        readings are those without it.
     """
 
     sensors: tuple[SensorChannel, ...]
@@ -122,6 +130,7 @@ class LoopSetup:
     injection: np.ndarray | None = None       # (n_samples, nu) added to the command
     info: dict = field(default_factory=dict)
     faults: tuple = ()                        # fault specs (magbearing.sim.faults)
+    sensor_injection: np.ndarray | None = None  # (n_samples, ny) added to the readings
 
     def noise(self, n: int, out: np.ndarray | None = None) -> np.ndarray | None:
         """The additive sensor noise of the run.
@@ -238,7 +247,8 @@ def _simulate_python(plant, controller, timing, setup, x0, progress) -> SimResul
         if faults:
             apply_sensor_faults(faults, k, y, after_adc=True)
         if setup.controller_on:
-            u, state, flags = controller.step(tk, y, state)
+            y_in = y if setup.sensor_injection is None else y + setup.sensor_injection[k]
+            u, state, flags = controller.step(tk, y_in, state)
             flagged += int(flags != 0)
             u = np.array(u, float)
             u = np.where(np.isnan(u), 0.0, u)
@@ -303,7 +313,7 @@ def _advance(plant, x, u, tk, ts, h, timing):
 
 
 def c_loop_config(ffi, timing: Timing, setup: LoopSetup, nu: int, noise: np.ndarray | None):
-    """The core's ``mb_config`` of a loop (timing, converters, limits, test signal, noise;
+    """The core's ``mb_config`` of a loop (timing, converters, limits, test signals, noise;
     no faults) and the arrays it points to, which must stay alive while it is used. Shared
     by the single-run engine and the batched core (``sim.batch``)."""
     n = timing.n_samples
@@ -329,6 +339,14 @@ def c_loop_config(ffi, timing: Timing, setup: LoopSetup, nu: int, noise: np.ndar
         if arr["injection"].shape != (n, nu):
             raise ValueError(f"injection: shape {arr['injection'].shape}; needs ({n}, {nu})")
         cfg.injection = ffi.cast("double *", ffi.from_buffer(arr["injection"]))
+    cfg.sensor_injection = ffi.NULL
+    if setup.sensor_injection is not None:
+        ny = len(setup.sensors)
+        arr["sensor_injection"] = np.ascontiguousarray(setup.sensor_injection, dtype=float)
+        if arr["sensor_injection"].shape != (n, ny):
+            raise ValueError(f"sensor_injection: shape {arr['sensor_injection'].shape}; needs "
+                             f"({n}, {ny})")
+        cfg.sensor_injection = ffi.cast("double *", ffi.from_buffer(arr["sensor_injection"]))
     cfg.n_faults, cfg.faults = 0, ffi.NULL
     return cfg, (arr, noise)
 
