@@ -55,8 +55,8 @@ MAY_IMPORT = {
     "identify": {"analysis"},
     "scenario": {"params", "jsonio", "interfaces", "registry"},
     "report": {"sim", "analysis", "scenario", "params", "interfaces", "registry"},
-    "kit": {"_core", "codegen", "interfaces", "jsonio", "params", "registry", "report",
-            "scenario", "sim"},
+    "kit": {"_core", "codegen", "identify", "interfaces", "jsonio", "params", "registry",
+            "report", "scenario", "sim"},
     "symbolic": {"kit", "controllers", "synthesis", "analysis"},
     "plants": {"kit", "controllers", "synthesis", "analysis", "symbolic"},
 }

@@ -22,11 +22,13 @@ The door holds, by what a kit writes:
   ``number`` and ``bits`` (strict fields with units and ranges), ``Bits``, ``FrozenMap``,
   ``like``, ``scalar_or_array``, ``RPM_TO_RAD_S``, the standard ``SimulationSection`` and
   ``SettledSimulationSection`` with ``substeps_field``, ``dump_scenario`` and
-  ``scenario_from_dict`` (for ``example_scenarios``); ``[[faults]]`` and ``[design]``
-  come with ``ScenarioHeader``;
+  ``scenario_from_dict`` (for ``example_scenarios``); ``[[faults]]``, ``[[excitation]]`` and
+  ``[design]`` come with ``ScenarioHeader``;
 - **the plant and the loop**: ``PlantModel``, ``SensorChannel``, ``ActuatorChannel``,
   ``Timing``, ``LoopSetup``, ``loop_timing`` (from the sample time), ``loop_setup``
-  (seed and faults from the scenario), ``run_simulations``, ``simulate``, ``SimResult``;
+  (seed, faults and the ``[[excitation]]`` test signals from the scenario),
+  ``excitation_signals`` and ``excitation_of`` (those signals on the sample grid),
+  ``run_simulations``, ``simulate``, ``SimResult``;
 - **the C of the plant**: ``load_kit_library`` (gcc through cffi, cached by content),
   ``plant_descriptor``, ``block_plant_descriptor``, ``core_text``;
 - **the controller's C**: ``GeneratedController`` (a form in the loop: its twin in the
@@ -55,6 +57,7 @@ from magbearing.interfaces import (ControllerBinding, ControllerForm, DesignErro
                                    Run)
 from magbearing.jsonio import write_json
 from magbearing.kit.base import Kit, LoopCase
+from magbearing.kit.excitation import excitation_of, excitation_signals
 from magbearing.kit.loop import loop_setup, loop_timing, run_simulations
 from magbearing.kit.sections import SettledSimulationSection, SimulationSection, substeps_field
 from magbearing.kit.summary import (controller_counts, finite, run_summary, scenario_notes,
@@ -92,7 +95,8 @@ __all__ = [
     "number", "scalar_or_array", "scenario_from_dict", "substeps_field",
     # the plant and the loop
     "ActuatorChannel", "LoopSetup", "PlantModel", "SensorChannel", "SimResult", "Timing",
-    "loop_setup", "loop_timing", "run_simulations", "simulate",
+    "excitation_of", "excitation_signals", "loop_setup", "loop_timing", "run_simulations",
+    "simulate",
     # the C of the plant
     "block_plant_descriptor", "core_text", "load_kit_library", "plant_descriptor",
     # the controller's C

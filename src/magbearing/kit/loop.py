@@ -4,7 +4,7 @@ its faults checked against the plant, and the runner of a kit's loops.
 Every kit's scenario has ``[controller]`` with ``sample_time`` [s] and ``compute_delay``
 (true: the output is held from t_k + Ts), ``[simulation]`` with ``substeps`` and
 ``integrator`` (:class:`~magbearing.kit.sections.SimulationSection`), ``t_end``, ``seed``
-and ``[[faults]]`` (:class:`~magbearing.scenario.base.ScenarioHeader`); the functions here
+``[[faults]]`` and ``[[excitation]]`` (:class:`~magbearing.scenario.base.ScenarioHeader`); the functions here
 read them from there, so that a kit writes only what is its own: which sensor and
 actuator chains its plant has, and how the loop starts.
 """
@@ -16,6 +16,7 @@ from typing import Any, Callable, Iterable, Mapping
 import numpy as np
 
 from magbearing.interfaces import Plant, Run
+from magbearing.kit.excitation import excitation_signals
 from magbearing.scenario.faults import check_fault_channels
 from magbearing.sim.blocks import ActuatorChannel, SensorChannel
 from magbearing.sim.engine import LoopSetup, Timing, simulate
@@ -61,17 +62,25 @@ def loop_setup(scenario: Any, plant: Plant, sensors: Iterable[SensorChannel],
     u_init : tuple of float or None
         The input held before the first command (None: zeros).
     injection : numpy.ndarray or None
-        A test signal (n_samples, nu) added to the command, or None.
+        A test signal of the kit's own (n_samples, nu) added to the command, or None; the
+        scenario's ``[[excitation]]`` entries at the controller output are added to it.
 
     Returns
     -------
     LoopSetup
-        What the engine needs besides the plant, the controller and the timing.
+        What the engine needs besides the plant, the controller and the timing; its
+        ``injection`` and ``sensor_injection`` hold the scenario's ``[[excitation]]``
+        (:func:`magbearing.kit.excitation_signals`).
     """
+    ts = scenario.controller.sample_time
+    command, sensor = excitation_signals(scenario, plant, loop_timing(scenario).n_samples, ts)
+    if injection is not None and command is not None:
+        command = command + np.asarray(injection, dtype=float)
     return LoopSetup(sensors=tuple(sensors), actuators=tuple(actuators), seed=scenario.seed,
-                     controller_on=controller_on, u_init=u_init, injection=injection,
-                     faults=check_fault_channels(scenario.faults, plant,
-                                                 scenario.controller.sample_time))
+                     controller_on=controller_on, u_init=u_init,
+                     injection=command if command is not None else injection,
+                     sensor_injection=sensor,
+                     faults=check_fault_channels(scenario.faults, plant, ts))
 
 
 def single_loop(case: Any) -> dict[str, Any]:

@@ -17,6 +17,7 @@ import numpy as np
 from pydantic import AfterValidator, Field, PrivateAttr, model_validator
 
 from magbearing.params.base import load_parameter_set
+from magbearing.scenario.excitation import MAX_EXCITATIONS, ExcitationSpec
 from magbearing.scenario.faults import (MAX_FAULTS, DesignParameters, FaultSpec,
                                         design_parameters)
 from magbearing.scenario.load import dump_scenario, scenario_from_dict
@@ -46,6 +47,9 @@ class ScenarioHeader(Section):
     faults : tuple of FaultSpec
         ``[[faults]]``: the sensor and actuator faults of the run
         (``magbearing.scenario.faults``).
+    excitation : tuple of ExcitationSpec
+        ``[[excitation]]``: the test signals injected into the loop at the controller
+        output or at the measured position (``magbearing.scenario.excitation``).
     """
 
     toml_path: ClassVar[str] = ""
@@ -59,6 +63,10 @@ class ScenarioHeader(Section):
     faults: tuple[FaultSpec, ...] = Field(
         (), max_length=MAX_FAULTS, description=f"sensor and actuator faults (at most "
         f"{MAX_FAULTS})", json_schema_extra={"allowed": f"at most {MAX_FAULTS} entries"})
+    excitation: tuple[ExcitationSpec, ...] = Field(
+        (), max_length=MAX_EXCITATIONS, description="test signals added to the loop at the "
+        f"controller output or the measured position (at most {MAX_EXCITATIONS})",
+        json_schema_extra={"allowed": f"at most {MAX_EXCITATIONS} entries"})
     _design_params: Any = PrivateAttr(default=None)
 
     @model_validator(mode="after")

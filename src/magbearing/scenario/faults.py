@@ -39,10 +39,16 @@ class _Fault(Section):
 
     @model_validator(mode="after")
     def _check_window(self):
-        if not (self.t_end > self.t_start and not math.isnan(self.t_end)):
-            raise ScenarioProblem("t_end", self.t_end, "is out of range",
-                                  f"a number > t_start = {self.t_start!r}, or inf [s]")
+        check_window(self.t_start, self.t_end)
         return self
+
+
+def check_window(t_start: float, t_end: float) -> None:
+    """Refuse a time window whose end is not after its start (ScenarioProblem naming
+    ``t_end``), as a validator of a section with ``t_start`` and ``t_end`` [s] raises it."""
+    if not (t_end > t_start and not math.isnan(t_end)):
+        raise ScenarioProblem("t_end", t_end, "is out of range",
+                              f"a number > t_start = {t_start!r}, or inf [s]")
 
 
 class DropoutFault(_Fault):

@@ -6,7 +6,8 @@ read JSON Schema check and complete scenario files with it). :func:`reference_ma
 lists every key of a scenario as a dotted path (``controller.sample_time``; the keys of an
 entry of an array of tables as ``window.settle_time``) with its type, unit, allowed range,
 default and description, one table per TOML table; a discriminated union (the speed
-profile, the plant section) is listed per variant. The documentation build writes the page
+profile, the plant section, the kinds of ``[[faults]]`` and the signals of
+``[[excitation]]``) is listed per variant. The documentation build writes the page
 of every installed kit, so the reference is always the schema's.
 
 Units, ranges and descriptions come from the fields themselves: the unit from
@@ -279,6 +280,13 @@ def _walk(model: type, prefix: str, heading: str, text: str) -> Iterator[Section
             if item is not None and _is_model(item):
                 later.append((item, f"{path}.", f"`[[{path}]]` (array of tables)",
                               _doc(item) + " Each entry of the array has these keys."))
+            elif item is not None and _variants(args[0]) is not None:
+                entries = _variants(args[0])            # an array of a discriminated union
+                key = _tag_key(entries)
+                for tag, sub in entries:
+                    label = f" with `{key} = \"{tag}\"`" if key and tag is not None else ""
+                    later.append((sub, f"{path}.", f"`[[{path}]]`{label} (array of tables)",
+                                  _doc(sub) + " Each such entry of the array has these keys."))
     yield SectionRows(heading=heading, text=text, rows=tuple(rows))
     for sub, sub_prefix, sub_heading, sub_text in later:
         yield from _walk(sub, sub_prefix, sub_heading, sub_text)

@@ -226,14 +226,17 @@ def _variants(ann: Any) -> list[Any]:
 
 
 def _union_tag_key(ann: Any) -> str:
-    """Name of the Literal field shared by every variant of a discriminated union."""
+    """Name of the Literal field shared by every variant of a discriminated union: the one
+    that tells the variants apart (one value each, all different), else the first shared."""
     variants = _variants(ann)
     names = [n for n, f in variants[0].model_fields.items()
              if typing.get_origin(f.annotation) is Literal]
-    for name in names:
-        if all(name in v.model_fields for v in variants):
+    shared = [n for n in names if all(n in v.model_fields for v in variants)]
+    for name in shared:
+        tags = [typing.get_args(v.model_fields[name].annotation) for v in variants]
+        if all(len(t) == 1 for t in tags) and len({t[0] for t in tags}) == len(tags):
             return name
-    return "type"
+    return shared[0] if shared else "type"
 
 
 def _resolve(loc: tuple, root: type[BaseModel]) -> tuple[list[str], FieldInfo | None, Any]:
