@@ -242,6 +242,115 @@ class ControllerForm(Protocol):
         """
 
 
+# ----------------------------------------------------------------------------- identification
+@dataclass(frozen=True)
+class ModelParameter:
+    """One physical parameter of a kit's :class:`IdentificationModel`.
+
+    Attributes
+    ----------
+    name : str
+        Its name (``"negative_stiffness"``, ``"current_gain"``, ``"delay"`` ...).
+    unit : str
+        Its SI unit.
+    nominal : float
+        The value of the case's parameter set (the design model).
+    lower, upper : float
+        The range a fit may explore (a fit refuses a value outside it).
+    description : str
+        What it is, in one line.
+    """
+
+    name: str
+    unit: str
+    nominal: float
+    lower: float
+    upper: float
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class IdentificationModel:
+    """A kit's linear loop about the operating point of a case, parametrized by physical
+    parameters: what the gray-box update (``magbearing.identify.graybox``) fits to measured
+    frequency responses, and what its controller is, to predict the loop's sensitivity.
+
+    The plant is the continuous system between samples, from the held commands to the
+    readings (deviations from the operating point, the plant's signal names and units);
+    the fitter samples it (zero-order hold) and applies the delay parameter to the held
+    commands, whole and fractional samples exactly. A computation delay of one sample (the
+    command held from t_k + Ts) is a delay of one sample time.
+
+    Attributes
+    ----------
+    parameters : tuple of ModelParameter
+        Every parameter ``plant`` takes, by name.
+    sample_time : float
+        The loop's sample time [s].
+    input_names, input_units : tuple of str
+        The commands the plant's inputs are (a subset of the kit plant's inputs).
+    output_names, output_units : tuple of str
+        The readings (a subset of the kit plant's outputs).
+    plant : callable
+        ``plant(values) -> (A, B, C, D)``, values a mapping of every parameter's name to its
+        value: the continuous state space (inputs and outputs in the order above), without
+        the delay.
+    delay : str or None
+        The name of the parameter that is the transport delay of the held commands [s]
+        (None: no delay beyond the zero-order hold).
+    controller : tuple of numpy.ndarray or None
+        The controller's linear map as it acts, discrete at ``sample_time``:
+        ``xi+ = Ac xi + Bc y, u = Cc xi + Dc y`` (readings in, commands out, deviations),
+        as ``(Ac, Bc, Cc, Dc)``; None: not known (no sensitivity prediction).
+    parameter_set : callable or None
+        ``parameter_set(values) -> {field: value}``: the fields of the kit's parameter set
+        (SI) that give these parameter values, the others unchanged; None: the parameters
+        are not fields of a set.
+    description : str
+        The operating point and what the model leaves out, in one line.
+    """
+
+    parameters: tuple[ModelParameter, ...]
+    sample_time: float
+    input_names: tuple[str, ...]
+    input_units: tuple[str, ...]
+    output_names: tuple[str, ...]
+    output_units: tuple[str, ...]
+    plant: Callable[[Mapping[str, float]], tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                 np.ndarray]]
+    delay: str | None = None
+    controller: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+    parameter_set: Callable[[Mapping[str, float]], dict[str, float]] | None = None
+    description: str = ""
+
+    def parameter(self, name: str) -> ModelParameter:
+        """The parameter called ``name``.
+
+        Parameters
+        ----------
+        name : str
+            A parameter's name.
+
+        Returns
+        -------
+        ModelParameter
+
+        Raises
+        ------
+        KeyError
+            No parameter of that name.
+        """
+        for p in self.parameters:
+            if p.name == name:
+                return p
+        raise KeyError(name)
+
+    @property
+    def nominal(self) -> dict[str, float]:
+        """Every parameter's nominal value, by name."""
+        return {p.name: p.nominal for p in self.parameters}
+
+
 # ----------------------------------------------------------------------------- case and run
 @dataclass(frozen=True)
 class Run:
@@ -304,6 +413,9 @@ class PlantKit(Protocol):
     Optional: ``to_control(case)`` -> the design as named python-control systems (at least
     ``"plant"``, ``"controller"`` and ``"loop"``), what ``magbearing.api.Design.to_control``
     returns; a kit without it (or with None) is refused there with one line naming the kit.
+    Optional: ``identification_model(case)`` -> :class:`IdentificationModel` (or None):
+    the case's linear loop with named physical parameters, which ``magbearing identify``
+    fits to a measured record; a kit without it is refused there with one line.
     Optional: ``simulations(case)`` -> name -> case, the loops ``run_case`` simulates
     (``""`` the main run, the others the companions of its :class:`Run`); a kit that has
     it runs ``run_case`` as ``magbearing.kit.run_simulations`` of it, and a sweep runs the

@@ -11,7 +11,9 @@ magbearing (``tests/unit/test_layers.py`` checks it). Every name here is documen
 The door holds, by what a kit writes:
 
 - **the interfaces** (:mod:`magbearing.interfaces`): ``Plant``, ``DiscreteController``,
-  ``ControllerForm``, ``PlantKit``, ``Run``, ``ReportInput``, ``ControllerBinding``;
+  ``ControllerForm``, ``PlantKit``, ``Run``, ``ReportInput``, ``ControllerBinding``, and
+  for the optional ``identification_model(case)`` ``IdentificationModel`` and
+  ``ModelParameter``;
   the registry (:mod:`magbearing.registry`): ``kits``, ``kit_for``, ``kit_of``;
 - **the kit object and its case**: :class:`Kit` (a ``PlantKit`` from the kit's
   functions), :class:`LoopCase` (the fields every case has);
@@ -53,8 +55,8 @@ from magbearing.codegen.render import (PRECISIONS, CodegenError, GeneratedCode, 
                                        check_request, template_environment)
 from magbearing.codegen.sil import GeneratedController
 from magbearing.interfaces import (ControllerBinding, ControllerForm, DesignError,
-                                   DiscreteController, KitError, Plant, PlantKit, ReportInput,
-                                   Run)
+                                   DiscreteController, IdentificationModel, KitError,
+                                   ModelParameter, Plant, PlantKit, ReportInput, Run)
 from magbearing.jsonio import write_json
 from magbearing.kit.base import Kit, LoopCase
 from magbearing.kit.excitation import excitation_of, excitation_signals
@@ -82,8 +84,8 @@ from magbearing.sim.result import SimResult
 __all__ = [
     # interfaces and registry
     "ControllerBinding", "ControllerForm", "DEFAULT_MODEL", "DiscreteController",
-    "ENTRY_POINT_GROUP", "Plant", "PlantKit", "ReportInput", "Run", "broken_kits", "kit_for",
-    "kit_of", "kits",
+    "ENTRY_POINT_GROUP", "IdentificationModel", "ModelParameter", "Plant", "PlantKit",
+    "ReportInput", "Run", "broken_kits", "kit_for", "kit_of", "kits",
     # the kit object and its case
     "Kit", "LoopCase",
     # parameters

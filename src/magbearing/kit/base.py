@@ -97,6 +97,9 @@ class Kit:
         ``controller_form(case) -> ControllerForm | None`` (default: ``case.form``).
     to_control : callable or None
         ``to_control(case) -> {name: python-control system}``; None: not offered.
+    identification_model : callable or None
+        ``identification_model(case) -> IdentificationModel``: the case's linear loop with
+        named physical parameters (``magbearing identify`` fits them); None: not offered.
     """
 
     model: str
@@ -113,6 +116,7 @@ class Kit:
     check: Callable[[Any], list] = no_warnings
     controller_form: Callable[[Any], Any] = form_of
     to_control: Callable[[Any], dict] | None = None
+    identification_model: Callable[[Any], Any] | None = None
 
     def run_case(self, case: Any, *, engine: str | None = None,
                  progress: Callable[[float], None] | None = None) -> Run:
