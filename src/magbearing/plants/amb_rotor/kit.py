@@ -85,10 +85,17 @@ def to_control(case) -> dict[str, Any]:
     return to_control(case)
 
 
+def identification_model(case):
+    """The loop with its physical parameters named (``plants.amb_rotor.identification``)."""
+    from magbearing.plants.amb_rotor.identification import identification_model
+
+    return identification_model(case)
+
+
 KIT = Kit(model="amb_rotor",
           title="Rigid rotor on two radial and one axial AMB (5 DOF, symbolic model)",
           scenario_type=AMBScenario, build_case=_case.build_case, summarize=_case.summarize,
           figures=figures, design_summary=_case.design_summary, study_row=_case.study_row,
           examples=EXAMPLES, simulations=_case.simulations, report_sections=report_sections,
-          check=check, to_control=to_control)
+          check=check, to_control=to_control, identification_model=identification_model)
 """The AMB rotor as a plant kit, registered as the entry point ``amb_rotor``."""

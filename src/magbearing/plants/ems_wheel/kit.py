@@ -85,10 +85,18 @@ def examples() -> dict[str, str]:
     return {"levitation": dump_scenario(scenario_from_dict(data))}
 
 
+def identification_model(case):
+    """The loop with its physical parameters named (``plants.ems_wheel.identification``)."""
+    from magbearing.plants.ems_wheel.identification import identification_model
+
+    return identification_model(case)
+
+
 KIT = Kit(model="ems_wheel",
           title="Electromagnetic suspension of a magnetic-bearing wheel (Park et al.)",
           scenario_type=EMSScenario, build_case=ems_case.build_case, summarize=summarize,
           figures=ems_case.figures, design_summary=ems_case.design_summary,
           study_row=study_row, examples=examples, report_sections=report_sections,
-          check=check, to_control=ems_control.to_control)
+          check=check, to_control=ems_control.to_control,
+          identification_model=identification_model)
 """The EMS wheel as a plant kit, registered as the entry point ``ems_wheel``."""
