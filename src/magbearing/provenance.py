@@ -212,9 +212,12 @@ def parameter_set_hashes(scenario, *, every_set: bool = False) -> dict[str, str]
         names = {getattr(plant, "parameter_set", None),
                  getattr(design, "parameter_set", None) if design is not None else None}
         files = (sorted(p.name for p in folder.iterdir() if p.name.endswith(".toml"))
-                 if every_set else sorted(f"{n}.toml" for n in names if n))
+                 if every_set else sorted(f"{n}.toml" for n in names if n and
+                                          not n.endswith(".toml")))
         for name in files:
             out[name] = text_sha256(folder.joinpath(name).read_bytes())
+        for name in sorted(n for n in names if n and n.endswith(".toml")):
+            out[name] = file_sha256(Path(name))            # a set file (an updated set)
     description = getattr(plant, "description", None)
     if isinstance(description, str):
         path = _description_file(description)

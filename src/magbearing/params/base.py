@@ -176,16 +176,33 @@ def build_params(cls: type[T], values: dict[str, Any], *, where: str = "") -> T:
     return cls(**out)
 
 
+def is_set_file(name: str) -> bool:
+    """Whether a ``parameter_set`` names a file (``*.toml``) rather than a shipped set.
+
+    Parameters
+    ----------
+    name : str
+        The scenario's ``parameter_set``.
+
+    Returns
+    -------
+    bool
+    """
+    return isinstance(name, str) and name.endswith(".toml")
+
+
 def load_parameter_set(cls: type[T], name: str, overrides: dict[str, Any] | None = None,
                        *, where: str = "plant.") -> T:
-    """A shipped named parameter set with overrides applied, validated.
+    """A named parameter set with overrides applied, validated.
 
     Parameters
     ----------
     cls : type
         The parameter dataclass; its sets are ``sets/NAME.toml`` beside its module.
     name : str
-        The set's name.
+        The set's name, or the path of a parameter-set file of the same format
+        (``NAME.toml``: an updated set written by ``magbearing identify``; a relative path
+        starts from the working directory, a scenario's from the scenario's folder).
     overrides : dict or None
         Field name -> value replacing the set's.
     where : str
@@ -202,10 +219,13 @@ def load_parameter_set(cls: type[T], name: str, overrides: dict[str, Any] | None
         An unknown set or override, a value out of range.
     """
     available = _set_names(cls)
-    if name not in available:
+    if not is_set_file(name) and name not in available:
         raise ParameterError(unknown_key_message(f"{where}parameter_set=", name, list(available))
-                             .replace(": unknown key", ": unknown parameter set"))
-    values = {k: v["value"] for k, v in _set_table(cls, name).get("values", {}).items()}
+                             .replace(": unknown key", ": unknown parameter set")
+                             + " or a parameter-set file NAME.toml")
+    table = _set_file(name, where) if is_set_file(name) else _set_table(cls, name)
+    values = {k: v.get("value") if isinstance(v, dict) else v
+              for k, v in table.get("values", {}).items()}
     values.update(overrides or {})
     return build_params(cls, values, where=where)
 
@@ -230,6 +250,27 @@ def _set_table(cls: type, name: str) -> dict[str, Any]:
     return tomllib.loads(sets_folder(cls).joinpath(f"{name}.toml").read_text(encoding="utf-8"))
 
 
+def _set_file(name: str, where: str = "plant.") -> dict[str, Any]:
+    """A parameter-set file's parsed TOML (read at each call: the file may change), or a
+    one-line ParameterError naming ``parameter_set``."""
+    from pathlib import Path
+
+    path = Path(name)
+    try:
+        table = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ParameterError(f"{where}parameter_set: {name!r} is not a file; allowed: a shipped "
+                             "set or the path of a parameter-set file NAME.toml") from None
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as exc:
+        reason = " ".join(str(exc).split())[:160]
+        raise ParameterError(f"{where}parameter_set: {name!r} is not a readable parameter-set "
+                             f"file ({reason}); allowed: TOML with a [values] table") from None
+    if not isinstance(table.get("values"), dict):
+        raise ParameterError(f"{where}parameter_set: {name!r} has no [values] table; allowed: "
+                             "a parameter-set file as the shipped sets/NAME.toml")
+    return table
+
+
 def parameter_set_notes(cls: type, name: str) -> dict[str, dict[str, Any]]:
     """The per-value notes (unit, source or assumed) of a shipped parameter set.
 
@@ -246,7 +287,9 @@ def parameter_set_notes(cls: type, name: str) -> dict[str, dict[str, Any]]:
         Field name -> the set's entry (``value``, ``unit``, ``source`` or ``assumed``,
         ``note``), a copy.
     """
-    return copy.deepcopy(dict(_set_table(cls, name).get("values", {})))
+    table = _set_file(name) if is_set_file(name) else _set_table(cls, name)
+    return copy.deepcopy({k: v if isinstance(v, dict) else {"value": v}
+                          for k, v in table.get("values", {}).items()})
 
 
 def describe(obj: Any) -> list[dict[str, Any]]:

@@ -14,7 +14,7 @@ import re
 from typing import Annotated, Any, ClassVar
 
 import numpy as np
-from pydantic import AfterValidator, Field, PrivateAttr, model_validator
+from pydantic import AfterValidator, Field, PrivateAttr, field_validator, model_validator
 
 from magbearing.params.base import load_parameter_set
 from magbearing.scenario.excitation import MAX_EXCITATIONS, ExcitationSpec
@@ -23,7 +23,7 @@ from magbearing.scenario.faults import (MAX_FAULTS, DesignParameters, FaultSpec,
 from magbearing.scenario.load import dump_scenario, scenario_from_dict
 from magbearing.scenario.section import (RPM_TO_RAD_S, Bits, FrozenMap,  # noqa: F401
                                          ScenarioError, ScenarioProblem, Section, bits, like,
-                                         number, scalar_or_array)
+                                         number, resolve_set_file, scalar_or_array)
 
 
 
@@ -225,7 +225,9 @@ class ParameterSetPlant(Section):
     A subclass sets ``params_type`` and declares ``model`` (its kit's name) and
     ``parameter_set`` (with its default set); an unknown set name, an unknown override or
     a value out of range is a one-line error naming ``plant.parameter_set`` or
-    ``plant.overrides.<field>``.
+    ``plant.overrides.<field>``. ``parameter_set`` may also name a parameter-set file
+    (``NAME.toml``, the format of the shipped sets; relative to the scenario's folder), as
+    ``magbearing identify`` writes an updated set.
 
     Attributes
     ----------
@@ -242,6 +244,11 @@ class ParameterSetPlant(Section):
         description="parameter field name -> value in that field's SI unit (the kit's "
         "parameter dataclass lists the fields, units and ranges)")
     _params: Any = PrivateAttr(default=None)
+
+    @field_validator("parameter_set", mode="after", check_fields=False)
+    @classmethod
+    def _set_file(cls, value, info):
+        return resolve_set_file(value, (info.context or {}).get("base_dir"))
 
     @model_validator(mode="after")
     def _build_params(self):

@@ -14,10 +14,11 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, ClassVar, Literal, Sequence, Union
 
-from pydantic import AfterValidator, Discriminator, Field, Strict, Tag, model_validator
+from pydantic import (AfterValidator, Discriminator, Field, Strict, Tag, field_validator,
+                      model_validator)
 
 from magbearing.scenario.section import (FrozenMap, ScenarioError, ScenarioProblem, Section,
-                                         number)
+                                         number, resolve_set_file)
 
 MAX_FAULTS = 64
 """Most fault entries a scenario may list."""
@@ -184,13 +185,19 @@ class DesignParameters(Section):
     on top of the plant's overrides)."""
 
     toml_path: ClassVar[str] = "design"
-    parameter_set: str | None = Field(None, strict=True, min_length=1, max_length=200,
-                                      description="shipped parameter set (default: the "
-                                      "plant's parameter_set)")
+    parameter_set: str | None = Field(None, strict=True, min_length=1, max_length=4096,
+                                      description="shipped parameter set, or a parameter-set "
+                                      "file NAME.toml relative to the scenario's folder "
+                                      "(default: the plant's parameter_set)")
     overrides: Annotated[dict[str, Any], AfterValidator(FrozenMap)] = Field(
         default_factory=FrozenMap,
         description="parameter field name -> value in that field's SI unit, as "
         "plant.overrides")
+
+    @field_validator("parameter_set", mode="after")
+    @classmethod
+    def _set_file(cls, value, info):
+        return resolve_set_file(value, (info.context or {}).get("base_dir"))
 
 
 def design_parameters(header: Any) -> Any:

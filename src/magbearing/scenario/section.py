@@ -20,7 +20,7 @@ import numpy as np
 from pydantic import AfterValidator, BaseModel, ConfigDict, Field, ValidationError
 from pydantic.fields import FieldInfo
 
-from magbearing.params.base import ParameterError, unknown_key_message
+from magbearing.params.base import ParameterError, is_set_file, unknown_key_message
 
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 """Conversion factor from rpm to rad/s."""
@@ -394,3 +394,27 @@ def validation_error_message(exc: ValidationError, root: type[BaseModel], prefix
         n = ctx.get("actual_length")
         return f"{path}: {_show(value)} has {n} entries; allowed: {_allowed(field)}"
     return f"{path}: {_show(value)} is invalid: {' '.join(str(err['msg']).split())}"
+
+
+def resolve_set_file(name: Any, base_dir: Any) -> Any:
+    """A ``parameter_set`` that names a file (``*.toml``) as an absolute path: a relative one
+    from ``base_dir`` (a scenario file's folder; None: the working directory); a shipped
+    set's name unchanged.
+
+    Parameters
+    ----------
+    name : str
+        The ``parameter_set`` value.
+    base_dir : pathlib.Path or None
+        Where a relative path starts.
+
+    Returns
+    -------
+    str
+        The name, or the file's absolute path.
+    """
+    from pathlib import Path
+
+    if not is_set_file(name) or Path(name).is_absolute():
+        return name
+    return str(((Path(base_dir) if base_dir is not None else Path.cwd()) / name).resolve())
