@@ -18,9 +18,17 @@ linear map. Here, generic over kits:
   plant input S = (I - K P)^-1 (u over a test signal added to the commands, ISO 14839-3),
   the process sensitivity P S and the sensitivity at the measured position
   (I - P K)^-1;
+* :func:`injection_response`: what a test signal r at one channel moves, the responses of
+  every command u and reading y over r: at the plant input j (``"plant_input"``, ISO
+  14839-3's point at the controller output) u / r = S e_j and y / r = P S e_j; at the
+  reading j (``"sensor"``) y / r = ((I - P K)^-1 - I) e_j and u / r = K (I - P K)^-1 e_j;
+  without a controller (``"open_loop"``, a plant measured alone) y / r = P e_j. Under
+  feedback the other loops move too: the ratio y_i / u_j of two records is not the
+  plant's P_ij unless the loop is single-input, so the fit compares responses to r;
 * :func:`fit_parameters`: weighted nonlinear least squares (``scipy.optimize.least_squares``,
-  trust-region reflective within each parameter's range) of the plant's entries to the
-  measured ones, each point weighted by 1 / std of the measurement (or the coherence, as
+  trust-region reflective within each parameter's range) of those responses to the
+  measured ones (:func:`magbearing.identify.frf.periodic_frf` of each recorded signal over
+  r), each point weighted by 1 / std of the measurement (or the coherence, as
   :func:`magbearing.identify.fit.fit_weights`). Positive parameters are fitted on a log
   scale, the others relative to a scale of their own (the delay: the sample time). A free
   delay is first scanned over a grid of a quarter sample (the phase of a delay has many
@@ -195,6 +203,82 @@ def loop_response(model, values: Mapping[str, float], freq_hz) -> dict[str, np.n
             "output_sensitivity": np.linalg.inv(np.eye(ny) - P @ K)}
 
 
+POINTS = ("plant_input", "sensor", "open_loop")
+
+
+def _injected(P: np.ndarray, K: np.ndarray | None, model, point: str, channel: str
+              ) -> dict[str, np.ndarray]:
+    """The responses of every command and reading to a unit test signal (module text)."""
+    ins, outs = list(model.input_names), list(model.output_names)
+    if point == "sensor":
+        j = outs.index(channel)
+        So = np.linalg.inv(np.eye(len(outs)) - P @ K)
+        Hy, Hu = So[:, :, j] - np.eye(len(outs))[j], (K @ So)[:, :, j]
+    else:
+        j = ins.index(channel)
+        if point == "open_loop":
+            Hy, Hu = P[:, :, j], np.broadcast_to(np.eye(len(ins))[j], (P.shape[0], len(ins)))
+        else:
+            S = np.linalg.inv(np.eye(len(ins)) - K @ P)
+            Hy, Hu = (P @ S)[:, :, j], S[:, :, j]
+    out = {name: Hu[:, k] for k, name in enumerate(ins)}
+    out.update({name: Hy[:, k] for k, name in enumerate(outs)})
+    return out
+
+
+def check_injection(model, point: str, channel: str) -> None:
+    """Refuse a point or channel the model does not have (one line).
+
+    Parameters
+    ----------
+    model : IdentificationModel
+        The kit's model.
+    point : str
+        ``"plant_input"``, ``"sensor"`` or ``"open_loop"``.
+    channel : str
+        The command (plant input, open loop) or the reading (sensor) the test signal is
+        added to.
+    """
+    if point not in POINTS:
+        raise IdentifyError(f"point: {point!r}; allowed: {', '.join(POINTS)}")
+    names = model.output_names if point == "sensor" else model.input_names
+    if channel not in names:
+        what = "readings" if point == "sensor" else "commands"
+        raise IdentifyError(f"channel: {channel!r} is not one of the model's {what}; allowed: "
+                            f"{', '.join(names)}")
+    if point != "open_loop" and model.controller is None:
+        raise IdentifyError(f"point: {point!r} needs the controller's linear map, which the "
+                            "model has not; allowed: open_loop")
+
+
+def injection_response(model, values: Mapping[str, float], freq_hz, *, point: str,
+                       channel: str) -> dict[str, np.ndarray]:
+    """The responses of every command and reading to a test signal (module docstring).
+
+    Parameters
+    ----------
+    model : IdentificationModel
+        The kit's model.
+    values : mapping
+        Parameter name -> value (missing ones: nominal).
+    freq_hz : array_like
+        Frequencies [Hz].
+    point : str
+        ``"plant_input"``, ``"sensor"`` or ``"open_loop"``.
+    channel : str
+        The command or reading the test signal is added to.
+
+    Returns
+    -------
+    dict
+        Signal name (every command and reading) -> complex response over r.
+    """
+    check_injection(model, point, channel)
+    P = sampled_plant_response(model, values, freq_hz)
+    K = None if point == "open_loop" else controller_response(model, freq_hz)
+    return _injected(P, K, model, point, channel)
+
+
 # ----------------------------------------------------------------------------- the fit
 @dataclass(frozen=True, eq=False)
 class GrayBoxFit:
@@ -223,7 +307,9 @@ class GrayBoxFit:
     n_points : int
         Complex points fitted.
     measured : dict
-        (output, input) -> FrequencyResponse that were fitted.
+        Signal name -> the measured response over the test signal that was fitted.
+    point, channel : str
+        Where the test signal entered (:func:`injection_response`).
     message : str
         The optimizer's message.
     """
@@ -239,7 +325,29 @@ class GrayBoxFit:
     normalized_cost: float
     n_points: int
     measured: dict = field(default_factory=dict)
+    point: str = "plant_input"
+    channel: str = ""
     message: str = ""
+
+    def responses(self, freq_hz, *, nominal: bool = False) -> dict[str, np.ndarray]:
+        """The model's responses to the test signal with the fitted (or the nominal)
+        values (:func:`injection_response`).
+
+        Parameters
+        ----------
+        freq_hz : array_like
+            Frequencies [Hz].
+        nominal : bool
+            The model's nominal values instead of the fitted ones.
+
+        Returns
+        -------
+        dict
+            Signal name -> complex response over the test signal.
+        """
+        values = self.model.nominal if nominal else self.values
+        return injection_response(self.model, values, freq_hz, point=self.point,
+                                  channel=self.channel)
 
     def predicted(self, freq_hz, *, nominal: bool = False) -> dict[str, np.ndarray]:
         """The loop's responses with the fitted (or the nominal) values
@@ -297,7 +405,8 @@ class GrayBoxFit:
 
     def summary(self) -> dict:
         """A JSON-ready description."""
-        return {"free": list(self.free), "coverage": self.coverage, "cost": self.cost,
+        return {"free": list(self.free), "point": self.point, "channel": self.channel,
+                "coverage": self.coverage, "cost": self.cost,
                 "normalized_cost": self.normalized_cost, "n_points": self.n_points,
                 "parameters": self.rows(),
                 "correlation": np.round(self.correlation, 6).tolist(),
@@ -313,7 +422,10 @@ class _Problem:
     base: dict
     log: np.ndarray
     scale: np.ndarray
-    pairs: list[tuple[int, int]]
+    point: str
+    channel: str
+    signals: list[str]
+    K: np.ndarray | None
     freq: np.ndarray
     data: np.ndarray
     weight: np.ndarray
@@ -340,14 +452,18 @@ class _Problem:
             abcd = self.plants[key] = m.plant(values)
         tau = float(values[m.delay]) if m.delay else 0.0
         P = held_response(*abcd, m.sample_time, tau, self.freq)
-        return np.concatenate([P[sel, o, i] for (o, i), sel in zip(self.pairs, self.masks)])
+        H = _injected(P, self.K, m, self.point, self.channel)
+        return np.concatenate([H[name][sel] for name, sel in zip(self.signals, self.masks)])
 
     def residuals(self, phi: np.ndarray) -> np.ndarray:
         e = self.weight * (self.response(self.values(phi)) - self.data)
         return np.concatenate([e.real, e.imag])
 
 
-def _problem(model, measured, free, start) -> _Problem:
+def _problem(model, measured, free, start, point, channel) -> _Problem:
+    from magbearing.identify.fit import fit_weights
+
+    check_injection(model, point, channel)
     names = [p.name for p in model.parameters]
     unknown = [n for n in free if n not in names]
     if unknown:
@@ -369,24 +485,19 @@ def _problem(model, measured, free, start) -> _Problem:
             scale.append(model.sample_time)
         else:
             scale.append(max(abs(p.nominal), 1e-2 * (p.upper - p.lower), 1e-300))
-    ins, outs = list(model.input_names), list(model.output_names)
-    pairs, freqs, data, weight, masks = [], [], [], [], []
-    from magbearing.identify.fit import fit_weights
-
-    for (o, i), frf in measured.items():
-        if o not in outs or i not in ins:
-            raise IdentifyError(f"measured: ({o!r}, {i!r}) is not a reading over a command of "
-                                f"the model; allowed: outputs {', '.join(outs)} over inputs "
-                                f"{', '.join(ins)}")
-        pairs.append((outs.index(o), ins.index(i)))
-        freqs.append(frf.freq_hz)
-        data.append(frf.response)
-        weight.append(fit_weights(frf))
-    grid = np.unique(np.concatenate(freqs))
-    for f in freqs:
-        masks.append(np.searchsorted(grid, f))
-    return _Problem(model, tuple(free), base, log, np.array(scale, float), pairs, grid,
-                    np.concatenate(data), np.concatenate(weight), masks)
+    known = list(model.input_names) + list(model.output_names)
+    for name in measured:
+        if name not in known:
+            raise IdentifyError(f"measured: {name!r} is not a command or reading of the "
+                                f"model; allowed: {', '.join(known)}")
+    signals = list(measured)
+    grid = np.unique(np.concatenate([measured[n].freq_hz for n in signals]))
+    K = None if point == "open_loop" else controller_response(model, grid)
+    return _Problem(model, tuple(free), base, log, np.array(scale, float), point, channel,
+                    signals, K, grid,
+                    np.concatenate([measured[n].response for n in signals]),
+                    np.concatenate([fit_weights(measured[n]) for n in signals]),
+                    [np.searchsorted(grid, measured[n].freq_hz) for n in signals])
 
 
 def _bounds(prob: _Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -418,19 +529,25 @@ def _delay_starts(prob: _Problem, x0: np.ndarray) -> list[np.ndarray]:
     return [x0] if best is None or np.allclose(best, x0) else [x0, best]
 
 
-def fit_parameters(model, measured: Mapping[tuple[str, str], FrequencyResponse], *,
-                   free: Sequence[str] | None = None, start: Mapping[str, float] | None = None,
+def fit_parameters(model, measured: Mapping[str, FrequencyResponse], *, point: str,
+                   channel: str, free: Sequence[str] | None = None,
+                   start: Mapping[str, float] | None = None,
                    coverage: float = 0.95) -> GrayBoxFit:
-    """Fit a kit model's parameters to measured plant responses (module docstring).
+    """Fit a kit model's parameters to measured responses to a test signal (module
+    docstring).
 
     Parameters
     ----------
     model : IdentificationModel
         The kit's model (``kit.identification_model(case)``).
     measured : mapping
-        (reading, command) -> the measured plant response between them (for example the
-        ``plant`` of :func:`magbearing.identify.closed_loop.closed_loop_frf`), with its
-        variance or coherence.
+        Signal name (a command or a reading of the model) -> its measured response over
+        the test signal (:func:`magbearing.identify.frf.periodic_frf` of the test signal
+        and the signal), with its variance or coherence.
+    point : str
+        Where the test signal entered: ``"plant_input"``, ``"sensor"`` or ``"open_loop"``.
+    channel : str
+        The command (or, at the sensor, the reading) it was added to.
     free : sequence of str, optional
         The parameters to fit (default: all); the others stay at ``start`` or nominal.
     start : mapping, optional
@@ -446,8 +563,8 @@ def fit_parameters(model, measured: Mapping[tuple[str, str], FrequencyResponse],
     Raises
     ------
     IdentifyError
-        An unknown parameter or pair of signals, a start outside a parameter's range, too
-        few points for the free parameters.
+        An unknown parameter, point, channel or signal, a start outside a parameter's
+        range, too few points for the free parameters.
     """
     from scipy.optimize import least_squares
     from scipy.stats import t as student_t
@@ -455,13 +572,13 @@ def fit_parameters(model, measured: Mapping[tuple[str, str], FrequencyResponse],
     if not 0 < coverage < 1:
         raise IdentifyError(f"coverage: {coverage!r}; allowed: 0 < coverage < 1")
     if not measured:
-        raise IdentifyError("measured: no response; allowed: at least one (reading, command) "
-                            "pair")
+        raise IdentifyError("measured: no response; allowed: at least one command or reading "
+                            "over the test signal")
     free = tuple(free) if free is not None else tuple(p.name for p in model.parameters)
     if not free:
         raise IdentifyError("free: no parameter to fit; allowed: one or more of "
                             + ", ".join(p.name for p in model.parameters))
-    prob = _problem(model, measured, free, start)
+    prob = _problem(model, measured, free, start, point, channel)
     n_points = prob.data.size
     dof = 2 * n_points - len(free)
     if dof < 1:
@@ -496,4 +613,5 @@ def fit_parameters(model, measured: Mapping[tuple[str, str], FrequencyResponse],
     return GrayBoxFit(model=model, values=values, free=free, std=std, intervals=intervals,
                       correlation=corr, coverage=float(coverage), cost=cost,
                       normalized_cost=cost / (n_points - len(free) / 2), n_points=n_points,
-                      measured=dict(measured), message=str(best.message))
+                      measured=dict(measured), point=point, channel=channel,
+                      message=str(best.message))
