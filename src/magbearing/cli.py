@@ -1,4 +1,4 @@
-"""Command line: ``magbearing run | check | demo | design | codegen | pil | fmu | report |
+"""Command line: ``magbearing run | check | demo | design | codegen | pil | fmu | identify | report |
 compare | sweep | verify | schema | scenarios | completion`` (also ``python -m magbearing``;
 ``magbearing --version``). Options every command shares (``-v``, ``-q``,
 ``--no-progress``), the streams and the closed pipe: :mod:`magbearing.cli_habits`.
@@ -434,6 +434,8 @@ def parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_pil)
     from magbearing.fmi.cli import add_parser as add_fmu_parser
     add_fmu_parser(sub)
+    from magbearing.commission.cli import add_parser as add_identify_parser
+    add_identify_parser(sub)
     p = sub.add_parser("check", help="validate a scenario file (and its design)")
     p.add_argument("scenario", help=SCENARIO_HELP)
     p.set_defaults(func=cmd_check)

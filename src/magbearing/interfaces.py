@@ -298,10 +298,13 @@ class IdentificationModel:
     delay : str or None
         The name of the parameter that is the transport delay of the held commands [s]
         (None: no delay beyond the zero-order hold).
-    controller : tuple of numpy.ndarray or None
+    controller : tuple of numpy.ndarray, callable or None
         The controller's linear map as it acts, discrete at ``sample_time``:
         ``xi+ = Ac xi + Bc y, u = Cc xi + Dc y`` (readings in, commands out, deviations),
-        as ``(Ac, Bc, Cc, Dc)``; None: not known (no sensitivity prediction).
+        as ``(Ac, Bc, Cc, Dc)``; or ``controller(values) -> (Ac, Bc, Cc, Dc)`` for a
+        nonlinear controller whose linear map depends on the operating point the plant's
+        parameters set (a force law that holds a heavier rotor at other currents); None:
+        not known (no sensitivity prediction).
     parameter_set : callable or None
         ``parameter_set(values) -> {field: value}``: the fields of the kit's parameter set
         (SI) that give these parameter values, the others unchanged; None: the parameters
@@ -319,7 +322,7 @@ class IdentificationModel:
     plant: Callable[[Mapping[str, float]], tuple[np.ndarray, np.ndarray, np.ndarray,
                                                  np.ndarray]]
     delay: str | None = None
-    controller: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+    controller: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | Callable | None = None
     parameter_set: Callable[[Mapping[str, float]], dict[str, float]] | None = None
     description: str = ""
 

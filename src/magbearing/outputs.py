@@ -51,8 +51,8 @@ from typing import Iterator
 __all__ = ["OutputError", "RUN_FILES", "check_target", "command_scope", "exchange",
            "output_folder", "recover"]
 
-RUN_FILES = ("summary.json", "comparison.json")
-"""A folder holding one of these was written by magbearing (run, demo, compare)."""
+RUN_FILES = ("summary.json", "comparison.json", "identification.json")
+"""A folder holding one of these was written by magbearing (run, demo, compare, identify)."""
 
 EXIT_BAD_INPUT, EXIT_ENVIRONMENT = 2, 3
 RENAME_EXCHANGE = 2

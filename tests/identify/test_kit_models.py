@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg as la
 
-from magbearing.identify.graybox import loop_response
+from magbearing.identify.graybox import controller_matrices, loop_response
 from magbearing.run import build_case
 from magbearing.scenario import load_scenario_text
 
@@ -74,7 +74,7 @@ def _closed_loop_poles(model, delay: bool) -> np.ndarray:
     aug[:n, :n], aug[:n, n:] = A, B
     E = la.expm(aug * model.sample_time)
     phi, gam = E[:n, :n], E[:n, n:]
-    Ac, Bc, Cc, Dc = model.controller
+    Ac, Bc, Cc, Dc = controller_matrices(model)
     nc = Ac.shape[0]
     if not delay:
         M = np.block([[phi + gam @ Dc @ C, gam @ Cc], [Bc @ C, Ac]])

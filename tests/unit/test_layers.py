@@ -61,7 +61,7 @@ MAY_IMPORT = {
     "plants": {"kit", "controllers", "synthesis", "analysis", "symbolic"},
 }
 APPLICATIONS = ("run", "study", "api", "sweep", "pil", "fmi", "verify", "cli", "cli_habits",
-                "__init__", "__main__")
+                "commission", "__init__", "__main__")
 """The top of the house: anything generic, kits only through the registry."""
 
 

@@ -457,6 +457,45 @@ def periodic_frf(u, y, *, sample_time: float, period_samples: int, lines,
                               "skip_periods": int(skip_periods)})
 
 
+def smooth_variance(frf: FrequencyResponse, width: int) -> FrequencyResponse:
+    """The response with its variance averaged over ``width`` neighbouring lines.
+
+    A variance from P periods has 2 (P - 1) degrees of freedom: weights of 1 / variance then
+    scatter (the expected weighted cost grows by nu / (nu - 2), 1.5 for four periods) and
+    bias a nonlinear fit towards the lines whose noise happened to be low. The noise of a
+    periodic estimate changes slowly over frequency (a multisine of equal amplitudes, a
+    PRBS), so its running mean over ``width`` lines has about ``width`` times the degrees of
+    freedom (Pintelon and Schoukens 2012, section 7.2, smooth a nonparametric noise model
+    the same way). Near the ends the window shrinks to the lines there are.
+
+    Parameters
+    ----------
+    frf : FrequencyResponse
+        A response with its variance.
+    width : int
+        Lines averaged (odd, >= 1; 1 leaves the variance as it is).
+
+    Returns
+    -------
+    FrequencyResponse
+        The same response with the smoothed variance (``description["variance_lines"]``).
+    """
+    if not (isinstance(width, (int, np.integer)) and width >= 1 and width % 2 == 1):
+        raise IdentifyError(f"width: {width!r}; allowed: an odd integer >= 1")
+    if frf.variance is None:
+        raise IdentifyError("variance: the response has none to smooth; allowed: a periodic "
+                            "or Welch estimate")
+    v = np.asarray(frf.variance, dtype=float)
+    half = width // 2
+    c = np.concatenate([[0.0], np.cumsum(v)])
+    lo = np.maximum(np.arange(v.size) - half, 0)
+    hi = np.minimum(np.arange(v.size) + half + 1, v.size)
+    smooth = (c[hi] - c[lo]) / (hi - lo)
+    return FrequencyResponse(frf.freq_hz, frf.response, smooth, frf.coherence, frf.unit,
+                             frf.method, frf.n_averages,
+                             {**frf.description, "variance_lines": int(width)})
+
+
 def stepped_sine_frf(excitation, u, y, *, input_unit: str = "1",
                      output_unit: str = "1") -> FrequencyResponse:
     """The response at each step of a stepped sine (lock-in over whole cycles).

@@ -33,7 +33,8 @@ linear map. Here, generic over kits:
   scale, the others relative to a scale of their own (the delay: the sample time). A free
   delay is first scanned over a grid of a quarter sample (the phase of a delay has many
   local minima), the fit started from the best point of the scan and from the nominal
-  values, the lower cost kept.
+  values, the lower cost kept. The Jacobian is by central differences of a relative step
+  of 1e-4 (``DIFF_STEP``): a kit's model may come from central differences itself.
 
 Confidence intervals: with r the weighted residuals (real and imaginary parts, each of
 variance 1/2 when the stated variance is right) and J their Jacobian at the optimum, the
@@ -58,6 +59,9 @@ from magbearing.identify.frf import FrequencyResponse
 DELAY_SCAN_STEP = 0.25         # samples between the starting delays of the scan
 DELAY_SCAN_SAMPLES = 4.0       # the scan covers nominal - 1 ... nominal + this [samples]
 PLANT_CACHE = 64               # plants kept per fit (the delay needs no new plant)
+DIFF_STEP = 1e-4               # relative step of the fit's central differences: a kit's
+                               # model may itself come from central differences (of 1e-7
+                               # accuracy), which a smaller step would differentiate as noise
 
 
 # ----------------------------------------------------------------------------- responses
@@ -146,7 +150,31 @@ def sampled_plant_response(model, values: Mapping[str, float], freq_hz) -> np.nd
     return held_response(A, B, C, D, model.sample_time, tau, freq_hz)
 
 
-def controller_response(model, freq_hz) -> np.ndarray:
+def controller_matrices(model, values: Mapping[str, float] | None = None) -> tuple:
+    """(Ac, Bc, Cc, Dc) of a model's controller at parameter values (the map itself, or
+    what the model's ``controller(values)`` gives).
+
+    Parameters
+    ----------
+    model : IdentificationModel
+        With ``controller``.
+    values : mapping, optional
+        Parameter name -> value (missing ones, or all without it: nominal).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+    """
+    if model.controller is None:
+        raise IdentifyError("controller: the kit's identification model has none; allowed: "
+                            "a model with the controller's linear map")
+    if callable(model.controller):
+        return tuple(model.controller({**model.nominal, **dict(values or {})}))
+    return tuple(model.controller)
+
+
+def controller_response(model, freq_hz, values: Mapping[str, float] | None = None
+                        ) -> np.ndarray:
     """K(z) = Cc (zI - Ac)^-1 Bc + Dc of a model's controller (u = K y as it acts).
 
     Parameters
@@ -155,16 +183,16 @@ def controller_response(model, freq_hz) -> np.ndarray:
         With ``controller``.
     freq_hz : array_like
         Frequencies [Hz].
+    values : mapping, optional
+        Parameter values (for a controller whose map depends on them).
 
     Returns
     -------
     numpy.ndarray
         (frequencies, inputs, outputs) complex.
     """
-    if model.controller is None:
-        raise IdentifyError("controller: the kit's identification model has none; allowed: "
-                            "a model with the controller's linear map")
-    Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(M, dtype=float)) for M in model.controller)
+    Ac, Bc, Cc, Dc = (np.atleast_2d(np.asarray(M, dtype=float))
+                      for M in controller_matrices(model, values))
     f = _freq(freq_hz)
     z = np.exp(2j * np.pi * f * model.sample_time)
     if Ac.size == 0:
@@ -196,7 +224,7 @@ def loop_response(model, values: Mapping[str, float], freq_hz) -> dict[str, np.n
         signal at the readings.
     """
     P = sampled_plant_response(model, values, freq_hz)
-    K = controller_response(model, freq_hz)
+    K = controller_response(model, freq_hz, values)
     nu, ny = P.shape[2], P.shape[1]
     S = np.linalg.inv(np.eye(nu) - K @ P)
     return {"plant": P, "controller": K, "sensitivity": S, "process_sensitivity": P @ S,
@@ -275,7 +303,7 @@ def injection_response(model, values: Mapping[str, float], freq_hz, *, point: st
     """
     check_injection(model, point, channel)
     P = sampled_plant_response(model, values, freq_hz)
-    K = None if point == "open_loop" else controller_response(model, freq_hz)
+    K = None if point == "open_loop" else controller_response(model, freq_hz, values)
     return _injected(P, K, model, point, channel)
 
 
@@ -431,6 +459,7 @@ class _Problem:
     weight: np.ndarray
     masks: list
     plants: dict = field(default_factory=dict)
+    controllers: dict = field(default_factory=dict)
 
     def values(self, phi: np.ndarray) -> dict:
         out = dict(self.base)
@@ -447,12 +476,18 @@ class _Problem:
         key = tuple(sorted((k, v) for k, v in values.items() if k != m.delay))
         abcd = self.plants.get(key)
         if abcd is None:
-            if len(self.plants) >= PLANT_CACHE:
-                self.plants.pop(next(iter(self.plants)))
+            for memo in (self.plants, self.controllers):
+                if len(memo) >= PLANT_CACHE:
+                    memo.pop(next(iter(memo)))
             abcd = self.plants[key] = m.plant(values)
         tau = float(values[m.delay]) if m.delay else 0.0
         P = held_response(*abcd, m.sample_time, tau, self.freq)
-        H = _injected(P, self.K, m, self.point, self.channel)
+        K = self.K
+        if callable(m.controller) and self.point != "open_loop":
+            K = self.controllers.get(key)
+            if K is None:
+                K = self.controllers[key] = controller_response(m, self.freq, values)
+        H = _injected(P, K, m, self.point, self.channel)
         return np.concatenate([H[name][sel] for name, sel in zip(self.signals, self.masks)])
 
     def residuals(self, phi: np.ndarray) -> np.ndarray:
@@ -492,7 +527,8 @@ def _problem(model, measured, free, start, point, channel) -> _Problem:
                                 f"model; allowed: {', '.join(known)}")
     signals = list(measured)
     grid = np.unique(np.concatenate([measured[n].freq_hz for n in signals]))
-    K = None if point == "open_loop" else controller_response(model, grid)
+    K = (None if point == "open_loop" or callable(model.controller)
+         else controller_response(model, grid))
     return _Problem(model, tuple(free), base, log, np.array(scale, float), point, channel,
                     signals, K, grid,
                     np.concatenate([measured[n].response for n in signals]),
@@ -589,7 +625,8 @@ def fit_parameters(model, measured: Mapping[str, FrequencyResponse], *, point: s
     best = None
     for x in _delay_starts(prob, x0):
         sol = least_squares(prob.residuals, x, bounds=(lo, hi), x_scale="jac", xtol=1e-12,
-                            ftol=1e-12, gtol=1e-12, max_nfev=200 * (len(free) + 1))
+                            ftol=1e-12, gtol=1e-12, max_nfev=200 * (len(free) + 1),
+                            jac="3-point", diff_step=DIFF_STEP)
         if best is None or sol.cost < best.cost:
             best = sol
     cost = 2.0 * float(best.cost)                    # least_squares keeps half the sum

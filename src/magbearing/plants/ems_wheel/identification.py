@@ -21,7 +21,10 @@ The plant of a parameter value is the Jacobian of the kit's own model (``model.r
 rotor at z_ref with every coil at i0, the contact impulses left out (no contact there);
 the commands are the four coil-current commands, the readings the four sensor gaps. The
 controller is the linear map of the twin's step (pose, PID, allocation, force law) by
-central differences about the same point.
+central differences about the same point, with the integrals holding the wrench that makes
+the coils carry the levitation current i0 = 2 f0 / k_i of the parameter values: the force
+law is nonlinear, so a plant whose magnets are weaker than the design's is held at other
+currents, where the law's gain di/df is another (a function of the values, therefore).
 """
 
 from __future__ import annotations
@@ -86,23 +89,30 @@ def _plant(inputs, z_ref: float):
     return J[:n, :n], J[:n, n:], J[n:, :n], J[n:, n:]
 
 
-def _controller(form, gaps: np.ndarray):
-    """(Ac, Bc, Cc, Dc) of the twin's step about the readings ``gaps`` at rest (states:
-    integral, filtered derivative, last derivative input per axis; the step at t = 1e6 s,
-    past any setpoint ramp)."""
+def _controller(form, gaps: np.ndarray, current: float):
+    """(Ac, Bc, Cc, Dc) of the twin's step about the readings ``gaps`` at rest with every
+    coil commanded ``current`` [A] (the integrals holding the wrench that the force law
+    turns into it; states: integral, filtered derivative, last derivative input per axis;
+    the step at t = 1e6 s, past any setpoint ramp)."""
     twin = form.twin()
     pose = np.array(twin.pose(gaps))
     x_prev = -pose if form.derivative_on_measurement else np.zeros(3)
+    w = form.magnet_radius
+    gap = (form.nominal_gap if form.force_law == "nominal_gap"
+           else form.gap_rest - pose[0] + w * pose[2])          # magnet 1, the level rotor's
+    demand = 4.0 * form.k_mag * current ** 2 / gap ** 2 - form.mass * form.gravity
+    integ = (demand / form.ki[0] if form.ki[0] > 0 else 0.0, 0.0, 0.0)
     base = dataclasses.replace(twin.init(), started=True, good=tuple(gaps),
-                               xprev=tuple(x_prev))
+                               xprev=tuple(x_prev), integ=integ,
+                               u_dem=(demand, 0.0, 0.0), u_ach=(demand, 0.0, 0.0))
     u0 = np.asarray(twin.step(1e6, gaps, base)[0])
 
     def f(dz):
-        state = dataclasses.replace(base, integ=tuple(dz[0:3]), dfilt=tuple(dz[3:6]),
-                                    xprev=tuple(x_prev + dz[6:9]))
+        state = dataclasses.replace(base, integ=tuple(np.asarray(integ) + dz[0:3]),
+                                    dfilt=tuple(dz[3:6]), xprev=tuple(x_prev + dz[6:9]))
         u, new, _ = twin.step(1e6, gaps + dz[9:], state)
-        return np.concatenate([new.integ, new.dfilt, np.asarray(new.xprev) - x_prev,
-                               np.asarray(u) - u0])
+        return np.concatenate([np.asarray(new.integ) - integ, new.dfilt,
+                               np.asarray(new.xprev) - x_prev, np.asarray(u) - u0])
 
     J = central_jacobian(f, 13, scale=STEP)
     return J[:9, :9], J[:9, 9:], J[9:, :9], J[9:, 9:]
@@ -146,11 +156,16 @@ def identification_model(case) -> IdentificationModel | None:
     params.append(ModelParameter("delay", "s", ts if c.compute_delay else 0.0, 0.0, 8 * ts,
                                  "transport delay of the held current commands"))
     gaps = np.array(ems.sensor_gaps(p, c.z_ref, 0.0, 0.0), float)
+    f0 = p.weight / 4.0
+
+    def controller_of(values):
+        return _controller(case.form, gaps, 2.0 * f0 / values["current_gain"])
+
     return IdentificationModel(
         parameters=tuple(params), sample_time=ts, input_names=ems.INPUT_NAMES,
         input_units=ems.INPUT_UNITS, output_names=ems.OUTPUT_NAMES,
         output_units=ems.OUTPUT_UNITS, plant=plant_of, delay="delay",
-        controller=_controller(case.form, gaps),
+        controller=controller_of,
         parameter_set=lambda values: set_fields(values, p, c.z_ref),
         description=f"rotor level at z_ref = {c.z_ref:g} m, every coil at {lev.current:.4g} A, "
                     "no contact, no push")
